@@ -1,0 +1,18 @@
+# The paper's sphere example (section V-C): a disk of radius 0.2 m on the sphere of radius 2 m
+# centred at the origin, from the north pole heading +x to (sqrt2, -sqrt2, 0) heading
+# (1, 1, 0)/sqrt2, phases of T = 2 s.
+# Every node reads this file: `--ros-args --params-file config/sphere.yaml`.
+/**:
+  ros__parameters:
+    surface:
+      kind: sphere
+      radius: 2.0
+      center: [0.0, 0.0, 0.0]
+    disk_radius: 0.2
+    initial_position: [0.0, 0.0, 2.0]
+    initial_heading: [1.0, 0.0, 0.0]
+    phase_time: 2.0
+    # The example's goal, for `rolling-disk simulate --example sphere` and `rolling-disk demo`.
+    example:
+      goal_position: [1.4142135623730951, -1.4142135623730951, 0.0]
+      goal_heading: [0.7071067811865476, 0.7071067811865476, 0.0]

@@ -1,0 +1,1 @@
+"""The ``rolling-disk`` command line: one subcommand per module of this package."""

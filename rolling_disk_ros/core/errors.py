@@ -1,0 +1,18 @@
+"""Domain exceptions of the core; each subclasses ValueError so callers can catch broadly."""
+
+
+class InvalidParameterError(ValueError):
+    """A configuration value is out of its allowed range.
+
+    The message always names the parameter, the value given and what is allowed.
+    """
+
+    def __init__(self, name: str, value: object, allowed: str) -> None:
+        self.name = name
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f'invalid {name}: {value!r} (allowed: {allowed})')
+
+
+class PlanningError(ValueError):
+    """A goal cannot be planned: off the surface, heading along the normal, non-finite."""

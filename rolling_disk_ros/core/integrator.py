@@ -1,0 +1,201 @@
+"""Integration of (4)-(7) that stays on the invariant set and respects input switches.
+
+Inside a segment with constant (u1, u2) the rates are exact polynomials,
+w_r(t) = w_r0 + u1 t and w_s(t) = w_s0 + u2 t, so only (x, gamma) needs a numerical method:
+classical RK4 with steps bounded by a rotation angle of the body frame, each step followed by
+the orthogonal projection onto {phi = 0, |gamma| = 1, gamma . n = 0} (Hairer, BIT 41, 2001:
+projection keeps the order of the base method). A segment is always integrated up to its end
+and never across it (the reference notes measure RK4 falling to first order otherwise).
+
+Two motions have closed forms on every surface or on surfaces that offer them, and are used
+when ``closed_forms`` is on: turning in place (w_r = 0: gamma rotates about n by the exact
+steering angle) and rolling without steering (w_s = 0: the contact point follows a geodesic,
+DESIGN.md section 2, given exactly by :meth:`Surface.geodesic_flow` where it exists).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Iterable, List, Optional, Tuple
+
+import numpy as np
+
+from rolling_disk_ros.core.dynamics import DiskState, max_invariant_residual, project_state
+from rolling_disk_ros.core.profiles import Segment
+from rolling_disk_ros.core.surfaces import Surface
+
+#: Largest rotation of the body frame in one RK4 step [rad]; the global error scales as its
+#: fourth power (about 1e-10 m on the paper's sphere maneuver at this value).
+MAX_STEP_ANGLE = 1e-2
+#: Largest RK4 step [s], whatever the rates.
+MAX_STEP = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Sampled result of :func:`simulate`.
+
+    Attributes
+    ----------
+    times : ndarray, shape (k,)
+        Sample times [s].
+    positions, headings : ndarray, shape (k, 3)
+        x and gamma at the samples.
+    rates : ndarray, shape (k, 2)
+        (w_r, w_s) at the samples [rad/s].
+    inputs : ndarray, shape (k, 2)
+        (u1, u2) applied from each sample on [rad/s^2].
+    max_residual : float
+        Largest invariant residual seen at any integration step (distance in m).
+    final : DiskState
+        The state at the last sample.
+
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    rates: np.ndarray
+    inputs: np.ndarray
+    max_residual: float
+    final: DiskState
+
+
+def _rotate_about(gamma: np.ndarray, n: np.ndarray, angle: float) -> np.ndarray:
+    """Rotate the tangent ``gamma`` about the unit normal ``n`` by ``angle`` [rad]."""
+    return math.cos(angle) * gamma + math.sin(angle) * np.cross(n, gamma)
+
+
+def _rk4_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np.ndarray,
+               w_r0: float, w_s0: float, u1: float, u2: float, duration: float,
+               residuals: Optional[List[float]]) -> Tuple[np.ndarray, np.ndarray]:
+    """Projected RK4 on (x, gamma) over one constant-input segment."""
+    w_s_peak = max(abs(w_s0), abs(w_s0 + u2 * duration))
+    v_peak = radius * max(abs(w_r0), abs(w_r0 + u1 * duration))
+
+    def rhs(xi: np.ndarray, gi: np.ndarray, tau: float) -> Tuple[np.ndarray, np.ndarray]:
+        v = radius * (w_r0 + u1 * tau)
+        w_s = w_s0 + u2 * tau
+        n, shape = surface.normal_and_shape_operator(xi)
+        return v * gi, w_s * np.cross(n, gi) - v * float(gi @ shape @ gi) * n
+
+    tau = 0.0
+    while tau < duration:
+        _, shape = surface.normal_and_shape_operator(x)
+        rate = w_s_peak + v_peak * float(np.linalg.norm(shape))
+        h = min(duration - tau, MAX_STEP, MAX_STEP_ANGLE / rate if rate > 0.0 else MAX_STEP)
+        if duration - tau - h < 1e-3 * h:
+            h = duration - tau
+        k1x, k1g = rhs(x, gamma, tau)
+        k2x, k2g = rhs(x + 0.5 * h * k1x, gamma + 0.5 * h * k1g, tau + 0.5 * h)
+        k3x, k3g = rhs(x + 0.5 * h * k2x, gamma + 0.5 * h * k2g, tau + 0.5 * h)
+        k4x, k4g = rhs(x + h * k3x, gamma + h * k3g, tau + h)
+        x = x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        gamma = gamma + (h / 6.0) * (k1g + 2.0 * k2g + 2.0 * k3g + k4g)
+        x, gamma = project_state(surface, x, gamma)
+        if residuals is not None:
+            residuals.append(max_invariant_residual(surface, x, gamma))
+        tau += h
+    return x, gamma
+
+
+def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: float, u2: float,
+                      duration: float, closed_forms: bool = True,
+                      residuals: Optional[List[float]] = None) -> DiskState:
+    """Advance ``state`` by ``duration`` [s] under constant accelerations (u1, u2).
+
+    Parameters
+    ----------
+    surface : Surface
+        The surface M.
+    radius : float
+        Disk radius r [m].
+    state : DiskState
+        Start state, on the invariant set.
+    u1, u2 : float
+        Rolling and steering accelerations [rad/s^2], constant over the segment.
+    duration : float
+        Segment length [s], >= 0.
+    closed_forms : bool
+        Use the exact solutions for turning in place and for geodesic rolling where available.
+    residuals : list of float, optional
+        If given, the invariant residual after every step is appended to it.
+
+    Returns
+    -------
+    DiskState
+        The state at the end of the segment, projected onto the invariant set.
+
+    """
+    if duration <= 0.0:
+        return state
+    w_r0, w_s0 = state.rolling_rate, state.steering_rate
+    roll = w_r0 * duration + 0.5 * u1 * duration ** 2
+    steer = w_s0 * duration + 0.5 * u2 * duration ** 2
+    x, gamma = state.position, state.heading
+    done = False
+    if closed_forms and w_r0 == 0.0 and u1 == 0.0:
+        gamma = _rotate_about(gamma, surface.normal(x), steer)
+        done = True
+    elif closed_forms and w_s0 == 0.0 and u2 == 0.0:
+        flow = surface.geodesic_flow(x, gamma, radius * roll)
+        if flow is not None:
+            x, gamma = flow
+            done = True
+    if done:
+        x, gamma = project_state(surface, x, gamma)
+        if residuals is not None:
+            residuals.append(max_invariant_residual(surface, x, gamma))
+    else:
+        x, gamma = _rk4_steps(surface, radius, x, gamma, w_r0, w_s0, u1, u2, duration,
+                              residuals)
+    return DiskState(x, gamma, w_r0 + u1 * duration, w_s0 + u2 * duration,
+                     state.roll_angle + roll, state.steer_angle + steer)
+
+
+def simulate(surface: Surface, radius: float, state: DiskState, segments: Iterable[Segment],
+             sample_time: Optional[float] = None, closed_forms: bool = True) -> Trajectory:
+    """Integrate a piecewise-constant input profile from ``state``.
+
+    Parameters
+    ----------
+    surface, radius, state
+        As for :func:`integrate_segment`; the profile starts at time 0.
+    segments : iterable of Segment
+        Contiguous or not; gaps between segments are integrated with zero input.
+    sample_time : float, optional
+        Also record samples every ``sample_time`` seconds (segment ends are always recorded).
+    closed_forms : bool
+        As for :func:`integrate_segment`.
+
+    """
+    residuals = [max_invariant_residual(surface, state.position, state.heading)]
+    samples = [(0.0, state, (0.0, 0.0))]
+    t = 0.0
+
+    def advance(current: DiskState, t_now: float, u1: float, u2: float,
+                until: float) -> Tuple[DiskState, float]:
+        while t_now < until:
+            step = until - t_now if sample_time is None else min(sample_time, until - t_now)
+            current = integrate_segment(surface, radius, current, u1, u2, step, closed_forms,
+                                        residuals)
+            t_now = until if until - t_now - step <= 1e-12 else t_now + step
+            samples.append((t_now, current, (u1, u2)))
+        return current, t_now
+
+    for segment in segments:
+        if segment.start > t:
+            state, t = advance(state, t, 0.0, 0.0, segment.start)
+        samples[-1] = (samples[-1][0], samples[-1][1], (segment.u1, segment.u2))
+        state, t = advance(state, t, segment.u1, segment.u2, segment.end)
+    samples[-1] = (samples[-1][0], samples[-1][1], (0.0, 0.0))
+    return Trajectory(
+        times=np.array([s[0] for s in samples]),
+        positions=np.array([s[1].position for s in samples]),
+        headings=np.array([s[1].heading for s in samples]),
+        rates=np.array([(s[1].rolling_rate, s[1].steering_rate) for s in samples]),
+        inputs=np.array([s[2] for s in samples]),
+        max_residual=float(max(residuals)),
+        final=state,
+    )

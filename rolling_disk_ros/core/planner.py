@@ -1,0 +1,200 @@
+"""The three-phase rest-to-rest motion planner of the paper, section III.
+
+(1) steer in place from gamma0 to the heading gamma1 of the path at x0; (2) roll along the path
+to xf, arriving with heading gamma2; (3) steer in place to gammaf. Each phase uses the bang-bang
+profile (9) and lasts T. The path is the shortest geodesic from x0 to xf (the straight segment
+on a plane, the great circle on a sphere, as in sections IV-B and V-B), so phase 2 is pure
+rolling. All angles use ``atan2`` with the signed axis; the paper's ``tan^-1(a / b)`` is wrong
+past 90 degrees and divides by zero at 90 degrees.
+
+Cases the paper leaves out are handled: a goal at the start point (steer only), 180 degree
+turns, antipodal points on a sphere (the great circle along the current heading), a goal
+heading that is not tangent (projected; rejected if within 1 degree of the normal), and a goal
+position off the surface (projected within a tolerance, rejected beyond it). Phases that have
+nothing to do are left out, so a plan has one to three phases, or none at all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Tuple
+
+import numpy as np
+
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.profiles import bang_bang, input_at, ROLL, Segment, STEER
+from rolling_disk_ros.core.surfaces import Geodesic, Surface
+
+#: Default largest distance of a goal from the surface that is projected, not rejected [m].
+SURFACE_TOLERANCE = 0.01
+#: A heading whose tangent part is below sin(1 degree) of its length is "along the normal".
+MIN_TANGENT_FRACTION = math.sin(math.radians(1.0))
+#: Phases moving less than this angle [rad] are left out of the plan.
+ANGLE_TOLERANCE = 1e-12
+#: Paths shorter than this [m] mean the goal is at the start point.
+LENGTH_TOLERANCE = 1e-12
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One rest-to-rest phase: kind ('steer' or 'roll'), timing and the angle it moves.
+
+    ``angle`` is the heading change about n [rad] for 'steer' and the wheel's rolling angle
+    (path length / r) [rad] for 'roll'; ``peak_rate`` = 2 angle / duration [rad/s].
+    """
+
+    kind: str
+    start: float
+    duration: float
+    angle: float
+    peak_rate: float
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A planned maneuver: constant-acceleration segments and what they should achieve.
+
+    Attributes
+    ----------
+    segments : tuple of Segment
+        The input profile, contiguous from time 0.
+    phases : tuple of Phase
+        The phases the segments implement.
+    start : DiskState
+        The start state (at rest) the plan was made from.
+    goal_position, goal_heading : ndarray, shape (3,)
+        The goal after projection onto the surface and its tangent plane.
+    path : Geodesic
+        The contact path of the rolling phase.
+
+    """
+
+    segments: Tuple[Segment, ...]
+    phases: Tuple[Phase, ...]
+    start: DiskState
+    goal_position: np.ndarray
+    goal_heading: np.ndarray
+    path: Geodesic
+
+    @property
+    def duration(self) -> float:
+        """Total length of the plan [s]."""
+        return self.segments[-1].end if self.segments else 0.0
+
+    def input_at(self, t: float) -> Tuple[float, float]:
+        """(u1, u2) at time ``t`` [s] since the plan's start."""
+        return input_at(self.segments, t)
+
+
+def steering_angle(gamma_from: np.ndarray, gamma_to: np.ndarray, n: np.ndarray) -> float:
+    """Signed angle [rad] in (-pi, pi] turning ``gamma_from`` into ``gamma_to`` about ``n``.
+
+    atan2(n . (gamma_from x gamma_to), gamma_from . gamma_to); both tangent at the same point.
+    """
+    return math.atan2(float(n @ np.cross(gamma_from, gamma_to)), float(gamma_from @ gamma_to))
+
+
+def _finite_vector(name: str, value: np.ndarray) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise PlanningError(f'{name} must be three finite numbers, got {np.asarray(value).tolist()}')
+    return v
+
+
+def project_pose(surface: Surface, position: np.ndarray, heading: np.ndarray, what: str = 'goal',
+                 surface_tolerance: float = SURFACE_TOLERANCE) -> Tuple[np.ndarray, np.ndarray]:
+    """Project a pose onto the surface and its tangent plane, or reject it.
+
+    Parameters
+    ----------
+    surface : Surface
+        The surface M.
+    position, heading : array_like, shape (3,)
+        The pose; the heading need not be unit or exactly tangent.
+    what : str
+        'goal' or 'start', for the error messages.
+    surface_tolerance : float
+        Largest distance from M that is projected [m].
+
+    Returns
+    -------
+    (x, gamma) : ndarray, shape (3,) each
+        The point on M and the unit tangent heading.
+
+    Raises
+    ------
+    PlanningError
+        Non-finite numbers, a position farther than ``surface_tolerance`` from M, or a heading
+        within 1 degree of the normal.
+
+    """
+    p = _finite_vector(f'{what} position', position)
+    h = _finite_vector(f'{what} heading', heading)
+    x = surface.project(p)
+    off = float(np.linalg.norm(x - p))
+    if off > surface_tolerance:
+        raise PlanningError(f'{what} position {p.tolist()} is {off:.6g} m off the '
+                            f'{surface.kind} (tolerance {surface_tolerance:g} m)')
+    n = surface.normal(x)
+    length = float(np.linalg.norm(h))
+    tangent = h - float(h @ n) * n
+    tangent_length = float(np.linalg.norm(tangent))
+    if not length > 0.0 or tangent_length < MIN_TANGENT_FRACTION * length:
+        raise PlanningError(f'{what} heading {h.tolist()} is along the surface normal '
+                            f'{np.round(n, 6).tolist()}; it must have a tangent part')
+    return x, tangent / tangent_length
+
+
+def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
+                  start_heading: np.ndarray, goal_position: np.ndarray, goal_heading: np.ndarray,
+                  phase_time: float = 2.0,
+                  surface_tolerance: float = SURFACE_TOLERANCE) -> Plan:
+    """Plan the rest-to-rest maneuver from a start pose to a goal pose (section III).
+
+    Parameters
+    ----------
+    surface : Surface
+        The surface M.
+    radius : float
+        Disk radius r [m], > 0.
+    start_position, start_heading : array_like, shape (3,)
+        Start pose (the disk is at rest there).
+    goal_position, goal_heading : array_like, shape (3,)
+        Goal pose; projected onto M within ``surface_tolerance``.
+    phase_time : float
+        Length T of each phase [s], > 0.
+    surface_tolerance : float
+        See :func:`project_pose`.
+
+    Raises
+    ------
+    InvalidParameterError
+        Non-positive or non-finite radius or phase time.
+    PlanningError
+        An invalid start or goal pose (see :func:`project_pose`).
+
+    """
+    for name, value in (('disk_radius', radius), ('phase_time', phase_time)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise InvalidParameterError(name, value, 'a finite number > 0')
+    x0, gamma0 = project_pose(surface, start_position, start_heading, 'start', surface_tolerance)
+    xf, gammaf = project_pose(surface, goal_position, goal_heading, 'goal', surface_tolerance)
+    path = surface.shortest_geodesic(x0, xf, gamma0)
+    if path.length <= LENGTH_TOLERANCE:
+        turns = ((STEER, steering_angle(gamma0, gammaf, surface.normal(x0))),)
+    else:
+        turns = ((STEER, steering_angle(gamma0, path.start_tangent, surface.normal(x0))),
+                 (ROLL, path.length / radius),
+                 (STEER, steering_angle(path.end_tangent, gammaf, surface.normal(xf))))
+    segments = []
+    phases = []
+    t = 0.0
+    for kind, angle in turns:
+        if abs(angle) <= ANGLE_TOLERANCE:
+            continue
+        segments.extend(bang_bang(t, phase_time, angle, kind))
+        phases.append(Phase(kind, t, phase_time, angle, 2.0 * angle / phase_time))
+        t += phase_time
+    return Plan(tuple(segments), tuple(phases), DiskState(x0, gamma0), xf, gammaf, path)

@@ -1,0 +1,402 @@
+"""Smooth surfaces M = {x in R^3 : phi(x) = 0} on which the disk rolls.
+
+Every surface gives phi, its gradient and Hessian, the unit normal ``n = grad phi / |grad phi|``
+and ``N = dn/dx = (I - n n^T) H / |grad phi|`` (paper, section II), a projection onto M and the
+distance from M. Closed-form geodesics (and the exact geodesic flow) are offered where they
+exist; the planner uses them, and other surfaces get a numerical geodesic instead.
+
+A surface kind is registered with :func:`register_surface` together with its parameter specs,
+so that config files, node parameters and the command line all use one set of names::
+
+    >>> sphere = make_surface('sphere', {'radius': 2.0})
+    >>> sphere.normal(np.array([0.0, 0.0, 2.0]))
+    array([0., 0., 1.])
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+import math
+from typing import ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Type, Union
+
+import numpy as np
+
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+
+#: Newton projection onto M stops when the first-order distance is below this [m].
+PROJECTION_TOLERANCE = 1e-14
+#: Newton projection gives up after this many iterations.
+PROJECTION_MAX_ITERATIONS = 50
+#: |n0 x nf| below this means coincident or antipodal points on a sphere.
+PARALLEL_TOLERANCE = 1e-12
+
+ParameterValue = Union[float, Tuple[float, float, float]]
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One named surface parameter: a positive or free scalar, or a 3-vector."""
+
+    name: str
+    default: ParameterValue
+    description: str
+    unit: str = 'm'
+    positive: bool = False
+
+    @property
+    def is_vector(self) -> bool:
+        """Whether the parameter is a 3-vector rather than a scalar."""
+        return isinstance(self.default, tuple)
+
+
+@dataclass(frozen=True)
+class Geodesic:
+    """A geodesic arc from x0 to xf on a surface.
+
+    Attributes
+    ----------
+    length : float
+        Arc length [m].
+    start_tangent, end_tangent : ndarray, shape (3,)
+        Unit tangents at x0 and xf, in the direction of travel.
+    points : ndarray, shape (k, 3)
+        Samples of the arc at equal arc-length steps, first x0 and last xf.
+    tangents : ndarray, shape (k, 3)
+        Unit tangents at ``points``.
+    method : str
+        How it was found ('closed form' or the numerical method).
+
+    """
+
+    length: float
+    start_tangent: np.ndarray
+    end_tangent: np.ndarray
+    points: np.ndarray
+    tangents: np.ndarray
+    method: str = 'closed form'
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / math.sqrt(float(v @ v))
+
+
+class Surface(abc.ABC):
+    """An implicit smooth surface phi(x) = 0 with a non-vanishing gradient on it."""
+
+    #: The registered name of the surface kind.
+    kind: ClassVar[str] = ''
+    #: The parameters that define this kind, in order.
+    parameters: ClassVar[Tuple[ParameterSpec, ...]] = ()
+
+    @abc.abstractmethod
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        """Evaluate phi at points ``x`` of shape (..., 3); returns shape (...)."""
+
+    @abc.abstractmethod
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """Return grad phi at points of shape (..., 3), shape (..., 3)."""
+
+    @abc.abstractmethod
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        """Return the Hessian of phi at one point ``x`` of shape (3,), shape (3, 3)."""
+
+    @abc.abstractmethod
+    def describe(self) -> Dict[str, object]:
+        """Return ``{'kind': ..., <parameter>: value, ...}`` as plain Python values."""
+
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        """Unit normal n(x) = grad phi / |grad phi| at points of shape (..., 3)."""
+        g = self.gradient(x)
+        return g / np.linalg.norm(g, axis=-1, keepdims=True)
+
+    def shape_operator(self, x: np.ndarray) -> np.ndarray:
+        """N(x) = dn/dx = (I - n n^T) H(x) / |grad phi| at one point, shape (3, 3) [1/m]."""
+        g = self.gradient(x)
+        norm = math.sqrt(float(g @ g))
+        n = g / norm
+        h = self.hessian(x)
+        return (h - np.outer(n, n @ h)) / norm
+
+    def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return ``(n(x), N(x))`` at one point in one pass (the integrator's hot path)."""
+        g = self.gradient(x)
+        norm = math.sqrt(float(g @ g))
+        n = g / norm
+        h = self.hessian(x)
+        return n, (h - np.outer(n, n @ h)) / norm
+
+    def normal_curvature(self, x: np.ndarray, gamma: np.ndarray) -> float:
+        """Normal curvature kappa_n = gamma^T N(x) gamma in the unit tangent direction [1/m]."""
+        return float(gamma @ self.shape_operator(x) @ gamma)
+
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        """Distance of points (..., 3) from M [m]; first order |phi| / |grad phi| by default."""
+        return np.abs(self.phi(x)) / np.linalg.norm(self.gradient(x), axis=-1)
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Closest-point projection of one point onto M by Newton steps along grad phi.
+
+        Raises
+        ------
+        PlanningError
+            If the iteration does not converge (the point is too far from M).
+
+        """
+        y = np.array(x, dtype=float)
+        for _ in range(PROJECTION_MAX_ITERATIONS):
+            g = self.gradient(y)
+            gg = float(g @ g)
+            value = float(self.phi(y))
+            if gg == 0.0 or not math.isfinite(value):
+                break
+            step = value / gg
+            y = y - step * g
+            if abs(step) * math.sqrt(gg) <= PROJECTION_TOLERANCE * (1.0 + float(abs(y).max())):
+                return y
+        raise PlanningError(f'cannot project point {list(np.round(x, 6))} onto the {self.kind}')
+
+    def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
+                          samples: int = 65) -> Geodesic:
+        """Shortest geodesic from x0 to xf (both on M); ``heading`` breaks ties.
+
+        The base class has no closed form; kinds without one use a numerical solver.
+        """
+        raise PlanningError(f'no geodesic solver for surface {self.kind!r}')
+
+    def geodesic_flow(self, x: np.ndarray, gamma: np.ndarray,
+                      s: float) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+        """Exact point and tangent after arc length ``s`` along the geodesic (x, gamma).
+
+        Returns None where no closed form exists; the integrator then integrates (4)-(5).
+        """
+        return None
+
+
+_REGISTRY: Dict[str, Type[Surface]] = {}
+
+
+def register_surface(cls: Type[Surface]) -> Type[Surface]:
+    """Class decorator adding a surface kind to the registry used by :func:`make_surface`."""
+    _REGISTRY[cls.kind] = cls
+    return cls
+
+
+def surface_kinds() -> Tuple[str, ...]:
+    """Names of the registered surface kinds."""
+    return tuple(sorted(_REGISTRY))
+
+
+def surface_parameters(kind: str) -> Tuple[ParameterSpec, ...]:
+    """Parameter specs of a surface kind (raises InvalidParameterError if unknown)."""
+    return _surface_class(kind).parameters
+
+
+def _surface_class(kind: str) -> Type[Surface]:
+    try:
+        return _REGISTRY[kind]
+    except KeyError:
+        raise InvalidParameterError('surface', kind, ' | '.join(surface_kinds())) from None
+
+
+def _coerce(spec: ParameterSpec, value: object) -> ParameterValue:
+    if spec.is_vector:
+        try:
+            vector = tuple(float(v) for v in value)  # type: ignore[union-attr]
+        except (TypeError, ValueError):
+            raise InvalidParameterError(spec.name, value, 'three numbers') from None
+        if len(vector) != 3 or not all(math.isfinite(v) for v in vector):
+            raise InvalidParameterError(spec.name, value, 'three finite numbers')
+        return vector  # type: ignore[return-value]
+    try:
+        scalar = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidParameterError(spec.name, value, 'a number') from None
+    if not math.isfinite(scalar):
+        raise InvalidParameterError(spec.name, value, 'a finite number')
+    if spec.positive and scalar <= 0.0:
+        raise InvalidParameterError(spec.name, value, 'a number > 0')
+    return scalar
+
+
+def make_surface(kind: str, params: Optional[Mapping[str, object]] = None) -> Surface:
+    """Build a surface of a registered kind from named parameters.
+
+    Parameters
+    ----------
+    kind : str
+        One of :func:`surface_kinds`, e.g. 'plane' or 'sphere'.
+    params : mapping, optional
+        Parameter name to value (scalars, or 3-sequences for vectors). Missing ones take their
+        defaults; unknown names are rejected.
+
+    Raises
+    ------
+    InvalidParameterError
+        Unknown kind, unknown parameter name, or a value out of range.
+
+    """
+    cls = _surface_class(kind)
+    given = dict(params or {})
+    specs = {spec.name: spec for spec in cls.parameters}
+    unknown = sorted(set(given) - set(specs))
+    if unknown:
+        raise InvalidParameterError(f'{kind} parameter', unknown[0], ', '.join(specs) or 'none')
+    values = {name: _coerce(spec, given.get(name, spec.default)) for name, spec in specs.items()}
+    return cls(**values)  # type: ignore[call-arg]
+
+
+@register_surface
+class Plane(Surface):
+    """The plane through ``point`` with normal ``normal`` (need not be unit): phi = n.(x - p)."""
+
+    kind = 'plane'
+    parameters = (
+        ParameterSpec('point', (0.0, 0.0, 0.0), 'a point of the plane'),
+        ParameterSpec('normal', (0.0, 0.0, 1.0), 'normal direction, need not be unit', unit='1'),
+    )
+
+    def __init__(self, point: Sequence[float] = (0.0, 0.0, 0.0),
+                 normal: Sequence[float] = (0.0, 0.0, 1.0)) -> None:
+        n = np.asarray(normal, dtype=float)
+        norm = float(np.linalg.norm(n))
+        if not norm > 0.0:
+            raise InvalidParameterError('normal', tuple(normal), 'a non-zero vector')
+        self.point = np.asarray(point, dtype=float)
+        self.unit_normal = n / norm
+
+    def describe(self) -> Dict[str, object]:
+        """Return the kind and parameters as plain values."""
+        return {'kind': self.kind, 'point': self.point.tolist(),
+                'normal': self.unit_normal.tolist()}
+
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        """Signed distance n.(x - p)."""
+        return (np.asarray(x) - self.point) @ self.unit_normal
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """Constant unit normal."""
+        return np.broadcast_to(self.unit_normal, np.shape(x)).copy()
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        """Zero."""
+        return np.zeros((3, 3))
+
+    def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return n and N = 0."""
+        return self.unit_normal, np.zeros((3, 3))
+
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        """Exact distance |n.(x - p)|."""
+        return np.abs(self.phi(x))
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Exact orthogonal projection."""
+        x = np.asarray(x, dtype=float)
+        return x - float(self.phi(x)) * self.unit_normal
+
+    def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
+                          samples: int = 65) -> Geodesic:
+        """The straight segment (zero length and tangent ``heading`` if x0 = xf)."""
+        delta = xf - x0
+        length = float(np.linalg.norm(delta))
+        tangent = delta / length if length > 0.0 else _unit(heading)
+        s = np.linspace(0.0, 1.0, samples)[:, None]
+        points = x0 + s * delta
+        return Geodesic(length, tangent, tangent.copy(), points, np.tile(tangent, (samples, 1)))
+
+    def geodesic_flow(self, x: np.ndarray, gamma: np.ndarray,
+                      s: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Straight line: x + s gamma, gamma unchanged."""
+        return x + s * gamma, gamma
+
+
+@register_surface
+class Sphere(Surface):
+    """The sphere |x - c| = R, written as phi = |x - c|^2 - R^2 as in the paper, section V."""
+
+    kind = 'sphere'
+    parameters = (
+        ParameterSpec('radius', 1.0, 'sphere radius R', positive=True),
+        ParameterSpec('center', (0.0, 0.0, 0.0), 'sphere centre c'),
+    )
+
+    def __init__(self, radius: float = 1.0, center: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        if not radius > 0.0:
+            raise InvalidParameterError('radius', radius, 'a number > 0')
+        self.radius = float(radius)
+        self.center = np.asarray(center, dtype=float)
+
+    def describe(self) -> Dict[str, object]:
+        """Return the kind and parameters as plain values."""
+        return {'kind': self.kind, 'radius': self.radius, 'center': self.center.tolist()}
+
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        """|x - c|^2 - R^2."""
+        d = np.asarray(x) - self.center
+        return np.einsum('...i,...i->...', d, d) - self.radius ** 2
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """2 (x - c)."""
+        return 2.0 * (np.asarray(x) - self.center)
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        """2 I."""
+        return 2.0 * np.eye(3)
+
+    def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return n = (x - c)/|x - c| and N = (I - n n^T)/|x - c|."""
+        d = x - self.center
+        rho = math.sqrt(float(d @ d))
+        n = d / rho
+        return n, (np.eye(3) - np.outer(n, n)) / rho
+
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        """Exact distance ||x - c| - R|."""
+        return np.abs(np.linalg.norm(np.asarray(x) - self.center, axis=-1) - self.radius)
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Radial projection (undefined at the centre)."""
+        d = np.asarray(x, dtype=float) - self.center
+        rho = float(np.linalg.norm(d))
+        if not rho > 0.0:
+            raise PlanningError('cannot project the centre of the sphere onto it')
+        return self.center + d * (self.radius / rho)
+
+    def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
+                          samples: int = 65) -> Geodesic:
+        """Great-circle arc; for antipodal points, the great circle along ``heading``.
+
+        With n0, nf the unit normals, sigma1 = unit(n0 x nf), the arc starts along
+        gamma1 = sigma1 x n0, ends along gamma2 = sigma1 x nf and has length R atan2(|n0 x nf|,
+        n0 . nf) (paper, section V-B, with atan2 instead of tan^-1).
+        """
+        n0 = _unit(x0 - self.center)
+        nf = _unit(xf - self.center)
+        cross = np.cross(n0, nf)
+        s = float(np.linalg.norm(cross))
+        theta = math.atan2(s, float(n0 @ nf))
+        if s > PARALLEL_TOLERANCE:
+            sigma = cross / s
+        else:
+            # Coincident (theta = 0) or antipodal (theta = pi): every great circle through x0
+            # qualifies; take the one along the current heading.
+            t = _unit(heading - (heading @ n0) * n0)
+            sigma = np.cross(n0, t)
+        gamma1 = np.cross(sigma, n0)
+        angles = np.linspace(0.0, theta, samples)
+        radial = np.cos(angles)[:, None] * n0 + np.sin(angles)[:, None] * gamma1
+        tangents = -np.sin(angles)[:, None] * n0 + np.cos(angles)[:, None] * gamma1
+        end_tangent = np.cross(sigma, nf) if s > PARALLEL_TOLERANCE else tangents[-1]
+        return Geodesic(self.radius * theta, gamma1, end_tangent,
+                        self.center + self.radius * radial, tangents)
+
+    def geodesic_flow(self, x: np.ndarray, gamma: np.ndarray,
+                      s: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Rotation about sigma = n x gamma by the angle s / R."""
+        d = x - self.center
+        n = d / math.sqrt(float(d @ d))
+        angle = s / self.radius
+        c, si = math.cos(angle), math.sin(angle)
+        return (self.center + self.radius * (c * n + si * gamma), c * gamma - si * n)
+
