@@ -8,7 +8,7 @@ subcommand runs, so ``rolling-disk simulate`` works without ROS installed.
 import argparse
 import importlib
 import sys
-from typing import List, Optional
+from typing import List, NoReturn, Optional
 
 #: Subcommand name -> (module, one-line help).
 SUBCOMMANDS = {
@@ -21,13 +21,22 @@ SUBCOMMANDS = {
 }
 
 
+class OneLineErrorParser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line on stderr with exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``<prog>: error: <message>`` and exit 2."""
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """Run ``rolling-disk`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
     argv = sys.argv[1:] if argv is None else argv
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrorParser(
         prog='rolling-disk',
         description='Rolling disk on a smooth surface (Rehan and Reyhanoglu, IEEE L-CSS 2018).')
-    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND',
+                                parser_class=OneLineErrorParser)
     sub.required = True
     # argparse needs every subparser before parsing; build only the one asked for, and
     # list the others with their help (cheap: no module import).

@@ -1,0 +1,200 @@
+"""``rolling-disk simulate``: plan and integrate a maneuver offline, without a ROS graph.
+
+Examples::
+
+    rolling-disk simulate --example sphere --json
+    rolling-disk simulate --surface sphere --param radius=2 --param center=0,0,1 \\
+        --start 0 0 3 1 0 0 --goal 0 0 -1 0 1 0
+"""
+
+import argparse
+from dataclasses import dataclass, field
+import json
+import math
+import sys
+from typing import Any, Dict, List, Sequence, Tuple
+
+import numpy as np
+
+from rolling_disk_ros.config_files import config_path, read_parameters
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.integrator import simulate
+from rolling_disk_ros.core.planner import Plan, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds
+
+DEFAULT_DISK_RADIUS = 0.2
+DEFAULT_PHASE_TIME = 2.0
+
+
+def finite_float(text: str) -> float:
+    """Argparse type: a finite float."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f'not a finite number: {text!r}')
+    return value
+
+
+def parameter_assignment(text: str) -> Tuple[str, object]:
+    """Argparse type for ``NAME=VALUE``: a number, comma-separated numbers, or text."""
+    name, sep, raw = text.partition('=')
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f'expected NAME=VALUE, got {text!r}')
+    try:
+        numbers = [float(part) for part in raw.split(',')]
+    except ValueError:
+        return name.strip(), raw
+    if not all(math.isfinite(v) for v in numbers):
+        raise argparse.ArgumentTypeError(f'{name}: not finite: {raw!r}')
+    return name.strip(), numbers[0] if len(numbers) == 1 else numbers
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the options of ``simulate``."""
+    parser.add_argument('--example', help='load a paper example from config/<EXAMPLE>.yaml '
+                        '(flat, sphere, ...); other flags override its values')
+    parser.add_argument('--surface', choices=surface_kinds(), help='surface kind')
+    parser.add_argument('--param', type=parameter_assignment, action='append', default=[],
+                        metavar='NAME=VALUE',
+                        help='surface parameter, repeatable; vectors as comma-separated numbers')
+    pose = ('X', 'Y', 'Z', 'HX', 'HY', 'HZ')
+    parser.add_argument('--start', type=finite_float, nargs=6, metavar=pose,
+                        help='start position [m] and heading (need not be unit)')
+    parser.add_argument('--goal', type=finite_float, nargs=6, metavar=pose,
+                        help='goal position [m] and heading (need not be unit)')
+    parser.add_argument('--disk-radius', type=finite_float,
+                        help=f'disk radius r [m] (default {DEFAULT_DISK_RADIUS})')
+    parser.add_argument('--phase-time', type=finite_float,
+                        help=f'length T of each phase [s] (default {DEFAULT_PHASE_TIME})')
+    parser.add_argument('--surface-tolerance', type=finite_float, default=SURFACE_TOLERANCE,
+                        help='largest distance of the goal from the surface that is projected '
+                        '[m] (default %(default)s)')
+    parser.add_argument('--no-closed-forms', action='store_true',
+                        help='integrate every segment with projected RK4, even where the '
+                        'motion has a closed form')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+
+
+class UsageError(ValueError):
+    """A missing or inconsistent combination of options."""
+
+
+@dataclass
+class Settings:
+    """What one simulation needs, after merging the example file and the flags."""
+
+    surface: str = 'plane'
+    surface_params: Dict[str, object] = field(default_factory=dict)
+    start: List[float] = field(default_factory=list)
+    goal: List[float] = field(default_factory=list)
+    disk_radius: float = DEFAULT_DISK_RADIUS
+    phase_time: float = DEFAULT_PHASE_TIME
+
+
+def _settings(args: argparse.Namespace) -> Settings:
+    """Merge the example file (if any) with the flags; flags win."""
+    settings = Settings()
+    if args.example:
+        values = read_parameters(config_path(args.example))
+        settings = Settings(
+            surface=str(values.get('surface.kind', 'plane')),
+            surface_params={k.split('.', 1)[1]: v for k, v in values.items()
+                            if k.startswith('surface.') and k != 'surface.kind'},
+            start=list(values.get('initial_position', [])) + list(
+                values.get('initial_heading', [])),
+            goal=list(values.get('example.goal_position', [])) + list(
+                values.get('example.goal_heading', [])),
+            disk_radius=float(values.get('disk_radius', DEFAULT_DISK_RADIUS)),
+            phase_time=float(values.get('phase_time', DEFAULT_PHASE_TIME)))
+    if args.surface and args.surface != settings.surface:
+        settings.surface, settings.surface_params = args.surface, {}
+    settings.surface_params.update(dict(args.param))
+    for key in ('start', 'goal', 'disk_radius', 'phase_time'):
+        if getattr(args, key) is not None:
+            setattr(settings, key, getattr(args, key))
+    for key in ('start', 'goal'):
+        if len(getattr(settings, key)) != 6:
+            raise UsageError(f'--{key} X Y Z HX HY HZ is required (or --example)')
+    return settings
+
+
+def _angle_between(a: np.ndarray, b: np.ndarray) -> float:
+    return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b))
+
+
+def run_simulation(surface: Surface, radius: float, start: Sequence[float],
+                   goal: Sequence[float], phase_time: float, surface_tolerance: float,
+                   closed_forms: bool) -> Dict[str, Any]:
+    """Plan, integrate and summarise one maneuver as a JSON-ready dict."""
+    plan: Plan = plan_maneuver(surface, radius, np.array(start[:3]), np.array(start[3:]),
+                               np.array(goal[:3]), np.array(goal[3:]), phase_time,
+                               surface_tolerance)
+    trajectory = simulate(surface, radius, plan.start, plan.segments, closed_forms=closed_forms)
+    final = trajectory.final
+    phase_ends: List[Dict[str, Any]] = []
+    for phase in plan.phases:
+        i = int(np.argmin(np.abs(trajectory.times - (phase.start + phase.duration))))
+        phase_ends.append({'time': float(trajectory.times[i]),
+                           'position': trajectory.positions[i].tolist(),
+                           'heading': trajectory.headings[i].tolist()})
+    return {
+        'surface': surface.describe(),
+        'disk_radius': radius,
+        'phase_time': phase_time,
+        'start_position': plan.start.position.tolist(),
+        'start_heading': plan.start.heading.tolist(),
+        'goal_position': plan.goal_position.tolist(),
+        'goal_heading': plan.goal_heading.tolist(),
+        'path_length': plan.path.length,
+        'duration': plan.duration,
+        'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
+                    'angle': p.angle, 'peak_rate': p.peak_rate, 'end': e}
+                   for p, e in zip(plan.phases, phase_ends)],
+        'final_position': final.position.tolist(),
+        'final_heading': final.heading.tolist(),
+        'final_rates': [final.rolling_rate, final.steering_rate],
+        'position_error': float(np.linalg.norm(final.position - plan.goal_position)),
+        'heading_error': _angle_between(final.heading, plan.goal_heading),
+        'max_residual': trajectory.max_residual,
+        'integration': 'closed forms where exact, else projected RK4' if closed_forms
+        else 'projected RK4',
+    }
+
+
+def _summary(result: Dict[str, Any]) -> str:
+    surface = result['surface']
+    described = ', '.join(f'{k}={v}' for k, v in surface.items() if k != 'kind')
+    lines = [f"{surface['kind']} ({described}), disk radius {result['disk_radius']} m, "
+             f"T = {result['phase_time']} s, path {result['path_length']:.6f} m"]
+    for i, phase in enumerate(result['phases'], 1):
+        lines.append(f"  phase {i}: {phase['kind']:5s} {phase['start']:6.2f}-"
+                     f"{phase['start'] + phase['duration']:.2f} s  angle {phase['angle']:+.6f} "
+                     f"rad  peak rate {phase['peak_rate']:+.6f} rad/s")
+    fmt = '[' + ', '.join(['{:.9f}'] * 3) + ']'
+    lines += [
+        f"final position {fmt.format(*result['final_position'])}  "
+        f"error {result['position_error']:.3g} m",
+        f"final heading  {fmt.format(*result['final_heading'])}  "
+        f"error {result['heading_error']:.3g} rad",
+        'final rates    w_r {:.3g} rad/s, w_s {:.3g} rad/s'.format(
+            *result['final_rates']),
+        f"max invariant residual {result['max_residual']:.3g}",
+    ]
+    return '\n'.join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``simulate``; exit 2 with one line on stderr for any invalid input."""
+    try:
+        settings = _settings(args)
+        surface = make_surface(settings.surface, settings.surface_params)
+        result = run_simulation(surface, settings.disk_radius, settings.start, settings.goal,
+                                settings.phase_time, args.surface_tolerance,
+                                not args.no_closed_forms)
+    except (InvalidParameterError, PlanningError, UsageError, FileNotFoundError) as error:
+        print(f'rolling-disk simulate: error: {error}', file=sys.stderr)
+        return 2
+    print(json.dumps(result) if args.json else _summary(result))
+    return 0
