@@ -72,7 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='largest distance of the goal from the surface that is projected '
                         '[m] (default %(default)s)')
     parser.add_argument('--no-closed-forms', action='store_true',
-                        help='integrate every segment with projected RK4, even where the '
+                        help='integrate every segment with projected Runge-Kutta, even where the '
                         'motion has a closed form')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
@@ -158,8 +158,8 @@ def run_simulation(surface: Surface, radius: float, start: Sequence[float],
         'position_error': float(np.linalg.norm(final.position - plan.goal_position)),
         'heading_error': _angle_between(final.heading, plan.goal_heading),
         'max_residual': trajectory.max_residual,
-        'integration': 'closed forms where exact, else projected RK4' if closed_forms
-        else 'projected RK4',
+        'integration': 'closed forms where exact, else projected Runge-Kutta' if closed_forms
+        else 'projected Runge-Kutta',
     }
 
 

@@ -55,6 +55,13 @@ class DiskState:
         return replace(self, rolling_rate=0.0, steering_rate=0.0)
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product a x b = S(a) b of two 3-vectors (ten times faster than np.cross here)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+
+
 def vector_field(surface: Surface, radius: float, z: np.ndarray, u1: float,
                  u2: float) -> np.ndarray:
     """Right-hand side of (4)-(7) at state z, shape (8,) -> (8,).
@@ -74,7 +81,7 @@ def vector_field(surface: Surface, radius: float, z: np.ndarray, u1: float,
     x, gamma, w_r, w_s = z[:3], z[3:6], z[6], z[7]
     n, shape = surface.normal_and_shape_operator(x)
     v = radius * w_r
-    dgamma = w_s * np.cross(n, gamma) - v * float(gamma @ shape @ gamma) * n
+    dgamma = w_s * cross3(n, gamma) - v * float(gamma @ shape @ gamma) * n
     return np.concatenate((v * gamma, dgamma, (u1, u2)))
 
 

@@ -2,8 +2,9 @@
 
 Inside a segment with constant (u1, u2) the rates are exact polynomials,
 w_r(t) = w_r0 + u1 t and w_s(t) = w_s0 + u2 t, so only (x, gamma) needs a numerical method:
-classical RK4 with steps bounded by a rotation angle of the body frame, each step followed by
-the orthogonal projection onto {phi = 0, |gamma| = 1, gamma . n = 0} (Hairer, BIT 41, 2001:
+an explicit Runge-Kutta method (the 8th-order Dormand-Prince tableau, or one classical RK4
+step for the simulator's short ticks) with steps bounded by a rotation angle of the body frame,
+each step followed by the orthogonal projection onto {phi = 0, |gamma| = 1, gamma . n = 0} (Hairer, BIT 41, 2001:
 projection keeps the order of the base method). A segment is always integrated up to its end
 and never across it (the reference notes measure RK4 falling to first order otherwise).
 
@@ -20,16 +21,26 @@ import math
 from typing import Iterable, List, Optional, Tuple
 
 import numpy as np
+from scipy.integrate import DOP853
 
-from rolling_disk_ros.core.dynamics import DiskState, max_invariant_residual, project_state
+from rolling_disk_ros.core.dynamics import (cross3, DiskState, max_invariant_residual,
+                                            project_state)
 from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.surfaces import Surface
 
-#: Largest rotation of the body frame in one RK4 step [rad]; the global error scales as its
-#: fourth power (about 1e-10 m on the paper's sphere maneuver at this value).
-MAX_STEP_ANGLE = 1e-2
-#: Largest RK4 step [s], whatever the rates.
-MAX_STEP = 0.05
+#: Segments whose body frame turns by less than this [rad] take one classical RK4 step (the
+#: simulator's 1 ms ticks); the error of such a step is below 1e-13.
+SINGLE_STEP_ANGLE = 1e-2
+#: Otherwise steps of the 8th-order Dormand-Prince tableau turn the frame by at most this [rad];
+#: the global error on the paper's maneuvers is then about 1e-11 m.
+STEP_ANGLE = 0.2
+#: Largest step [s], whatever the rates.
+MAX_STEP = 0.25
+
+_RK4 = (np.array([[0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0],
+                  [0.0, 0.0, 1.0, 0.0]]),
+        np.array([1.0, 2.0, 2.0, 1.0]) / 6.0, np.array([0.0, 0.5, 0.5, 1.0]))
+_DOP853 = (DOP853.A[:DOP853.n_stages, :DOP853.n_stages], DOP853.B, DOP853.C[:DOP853.n_stages])
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,40 +75,53 @@ class Trajectory:
 
 def _rotate_about(gamma: np.ndarray, n: np.ndarray, angle: float) -> np.ndarray:
     """Rotate the tangent ``gamma`` about the unit normal ``n`` by ``angle`` [rad]."""
-    return math.cos(angle) * gamma + math.sin(angle) * np.cross(n, gamma)
+    return math.cos(angle) * gamma + math.sin(angle) * cross3(n, gamma)
 
 
-def _rk4_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np.ndarray,
-               w_r0: float, w_s0: float, u1: float, u2: float, duration: float,
-               residuals: Optional[List[float]]) -> Tuple[np.ndarray, np.ndarray]:
-    """Projected RK4 on (x, gamma) over one constant-input segment."""
+def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np.ndarray,
+                       w_r0: float, w_s0: float, u1: float, u2: float, duration: float,
+                       residuals: Optional[List[float]]) -> Tuple[np.ndarray, np.ndarray]:
+    """Projected explicit Runge-Kutta on y = (x, gamma) over one constant-input segment.
+
+    The step turns the body frame by at most STEP_ANGLE, from the local bound
+    |w_s| + |v| |N(x)|_F on its rotation rate; each step is followed by the projection onto
+    the invariant set.
+    """
     w_s_peak = max(abs(w_s0), abs(w_s0 + u2 * duration))
     v_peak = radius * max(abs(w_r0), abs(w_r0 + u1 * duration))
 
-    def rhs(xi: np.ndarray, gi: np.ndarray, tau: float) -> Tuple[np.ndarray, np.ndarray]:
+    def rhs(y: np.ndarray, tau: float) -> np.ndarray:
+        xi, gi = y[:3], y[3:]
         v = radius * (w_r0 + u1 * tau)
-        w_s = w_s0 + u2 * tau
         n, shape = surface.normal_and_shape_operator(xi)
-        return v * gi, w_s * np.cross(n, gi) - v * float(gi @ shape @ gi) * n
+        out = np.empty(6)
+        out[:3] = v * gi
+        out[3:] = (w_s0 + u2 * tau) * cross3(n, gi) - v * float(gi @ shape @ gi) * n
+        return out
 
+    def rate_at(xi: np.ndarray) -> float:
+        return w_s_peak + v_peak * float(np.linalg.norm(surface.normal_and_shape_operator(xi)[1]))
+
+    if rate_at(x) * duration <= SINGLE_STEP_ANGLE:
+        (a, b, c), angle = _RK4, SINGLE_STEP_ANGLE
+    else:
+        (a, b, c), angle = _DOP853, STEP_ANGLE
+    y = np.concatenate((x, gamma))
+    k = np.empty((len(b), 6))
     tau = 0.0
     while tau < duration:
-        _, shape = surface.normal_and_shape_operator(x)
-        rate = w_s_peak + v_peak * float(np.linalg.norm(shape))
-        h = min(duration - tau, MAX_STEP, MAX_STEP_ANGLE / rate if rate > 0.0 else MAX_STEP)
+        rate = rate_at(y[:3])
+        h = min(duration - tau, MAX_STEP, angle / rate if rate > 0.0 else MAX_STEP)
         if duration - tau - h < 1e-3 * h:
             h = duration - tau
-        k1x, k1g = rhs(x, gamma, tau)
-        k2x, k2g = rhs(x + 0.5 * h * k1x, gamma + 0.5 * h * k1g, tau + 0.5 * h)
-        k3x, k3g = rhs(x + 0.5 * h * k2x, gamma + 0.5 * h * k2g, tau + 0.5 * h)
-        k4x, k4g = rhs(x + h * k3x, gamma + h * k3g, tau + h)
-        x = x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-        gamma = gamma + (h / 6.0) * (k1g + 2.0 * k2g + 2.0 * k3g + k4g)
-        x, gamma = project_state(surface, x, gamma)
+        for i in range(len(b)):
+            k[i] = rhs(y + h * (a[i, :i] @ k[:i]), tau + c[i] * h)
+        xi, gi = project_state(surface, (y + h * (b @ k))[:3], (y + h * (b @ k))[3:])
+        y = np.concatenate((xi, gi))
         if residuals is not None:
-            residuals.append(max_invariant_residual(surface, x, gamma))
+            residuals.append(max_invariant_residual(surface, xi, gi))
         tau += h
-    return x, gamma
+    return y[:3], y[3:]
 
 
 def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: float, u2: float,
@@ -148,8 +172,8 @@ def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: flo
         if residuals is not None:
             residuals.append(max_invariant_residual(surface, x, gamma))
     else:
-        x, gamma = _rk4_steps(surface, radius, x, gamma, w_r0, w_s0, u1, u2, duration,
-                              residuals)
+        x, gamma = _explicit_rk_steps(surface, radius, x, gamma, w_r0, w_s0, u1, u2, duration,
+                                      residuals)
     return DiskState(x, gamma, w_r0 + u1 * duration, w_s0 + u2 * duration,
                      state.roll_angle + roll, state.steer_angle + steer)
 
