@@ -10,13 +10,12 @@ import time
 from typing import Callable, Tuple
 
 import numpy as np
-from scipy.integrate import solve_ivp
-
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.dynamics import vector_field
 from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.planner import Plan, plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface, Surface
+from scipy.integrate import solve_ivp
 
 
 def _example(name: str) -> Tuple[Surface, float, Plan]:
@@ -60,10 +59,10 @@ def main() -> None:
         surface, radius, plan = _example(name)
         runs = {
             'DOP853 rtol 1e-12 (baseline)': lambda: _dop853(surface, radius, plan),
-            'generic projected RK (8th order)': lambda: simulate(surface, radius, plan.start, plan.segments,
-                                              closed_forms=False).final.position,
-            'closed forms where exact': lambda: simulate(surface, radius, plan.start,
-                                                   plan.segments).final.position,
+            'generic projected RK (8th order)': lambda: simulate(
+                surface, radius, plan.start, plan.segments, closed_forms=False).final.position,
+            'closed forms where exact': lambda: simulate(
+                surface, radius, plan.start, plan.segments).final.position,
         }
         print(f'{name} example ({plan.duration:.0f} s maneuver), best of {args.repeat}:')
         baseline = None

@@ -20,7 +20,7 @@ def config_directories() -> List[Path]:
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.insert(0, Path(get_package_share_directory(PACKAGE)) / 'config')
-    except Exception:  # noqa: B902 - ament index absent or package not registered there
+    except (ImportError, LookupError, ValueError):  # no ament index, or package not in it
         pass
     return [c for c in candidates if c.is_dir()]
 
@@ -41,7 +41,7 @@ def config_path(name: str) -> Path:
 
 
 def read_parameters(path: Path) -> Dict[str, object]:
-    """The wildcard (``/**``) parameters of a ROS 2 parameter file, flattened with dots.
+    """Read the wildcard (``/**``) parameters of a ROS 2 parameter file, flattened with dots.
 
     ``{'surface': {'kind': 'plane'}}`` becomes ``{'surface.kind': 'plane'}``, the names the
     nodes declare.

@@ -26,7 +26,7 @@ def simulate_json(*args: str) -> dict:
 
 
 def assert_reached(result: dict, goal_position, goal_heading) -> None:
-    """The issue's acceptance: 1e-9 m, 1e-9 rad, rates below 1e-9, residual below 1e-10."""
+    """Assert the issue's acceptance: 1e-9 m, 1e-9 rad, rates below 1e-9, residual below 1e-10."""
     heading = np.asarray(goal_heading, float) / np.linalg.norm(goal_heading)
     assert np.linalg.norm(np.subtract(result['final_position'], goal_position)) < 1e-9
     assert np.linalg.norm(np.subtract(result['final_heading'], heading)) < 1e-9

@@ -1,4 +1,4 @@
-"""``rolling-disk simulate``: plan and integrate a maneuver offline, without a ROS graph.
+r"""``rolling-disk simulate``: plan and integrate a maneuver offline, without a ROS graph.
 
 Examples::
 

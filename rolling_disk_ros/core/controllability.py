@@ -5,7 +5,8 @@ at an equilibrium (w_r = w_s = 0) with kappa = gamma^T N gamma the brackets are
 
     [g1, f]            = (r gamma, -r kappa n, 0, 0)
     [g2, f]            = (0, S(n) gamma, 0, 0)
-    [g2, [f, [g1, f]]] = (r S(n) gamma, -r gamma^T (N + N^T) S(n) gamma n - r S(N gamma) gamma, 0, 0)
+    [g2, [f, [g1, f]]] = (r S(n) gamma,
+                          -r gamma^T (N + N^T) S(n) gamma n - r S(N gamma) gamma, 0, 0)
 
 (the last from [f, [g1, f]] = D[g1, f] f - Df [g1, f] differentiated along g2; at the
 equilibrium f = 0 and only the w_s-derivative survives). On the plane and the sphere these
@@ -24,7 +25,7 @@ RANK_TOLERANCE = 1e-9
 
 def equilibrium_brackets(surface: Surface, radius: float, position: np.ndarray,
                          heading: np.ndarray) -> np.ndarray:
-    """The five fields g1, g2, [g1,f], [g2,f], [g2,[f,[g1,f]]] at (x, gamma, 0, 0).
+    """Evaluate the fields g1, g2, [g1,f], [g2,f], [g2,[f,[g1,f]]] at (x, gamma, 0, 0).
 
     Parameters
     ----------

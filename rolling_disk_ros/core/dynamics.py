@@ -46,12 +46,12 @@ class DiskState:
     steer_angle: float = 0.0
 
     def as_vector(self) -> np.ndarray:
-        """The state vector z = (x, gamma, w_r, w_s), shape (8,)."""
+        """Return the state vector z = (x, gamma, w_r, w_s), shape (8,)."""
         return np.concatenate((self.position, self.heading,
                                (self.rolling_rate, self.steering_rate)))
 
     def at_rest(self) -> 'DiskState':
-        """The same pose with both rates zero."""
+        """Return the same pose with both rates zero."""
         return replace(self, rolling_rate=0.0, steering_rate=0.0)
 
 

@@ -22,7 +22,7 @@ def body_frame(gamma: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 def quaternion_from_matrix(rotation: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) with w >= 0 of a rotation matrix, shape (4,).
+    """Return the unit quaternion (x, y, z, w), w >= 0, of a rotation matrix, shape (4,).
 
     Shepperd's method: it divides by the largest of 4 w^2, 4 x^2, 4 y^2, 4 z^2, so it is exact
     to round-off near the identity and at 180 degree rotations alike.
@@ -77,7 +77,7 @@ def matrix_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
 
 
 def heading_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
-    """The body x axis (forward heading) of a quaternion (x, y, z, w), shape (3,)."""
+    """Return the body x axis (forward heading) of a quaternion (x, y, z, w), shape (3,)."""
     return matrix_from_quaternion(quaternion)[:, 0]
 
 

@@ -4,7 +4,8 @@ Inside a segment with constant (u1, u2) the rates are exact polynomials,
 w_r(t) = w_r0 + u1 t and w_s(t) = w_s0 + u2 t, so only (x, gamma) needs a numerical method:
 an explicit Runge-Kutta method (the 8th-order Dormand-Prince tableau, or one classical RK4
 step for the simulator's short ticks) with steps bounded by a rotation angle of the body frame,
-each step followed by the orthogonal projection onto {phi = 0, |gamma| = 1, gamma . n = 0} (Hairer, BIT 41, 2001:
+each step followed by the orthogonal projection onto {phi = 0, |gamma| = 1, gamma . n = 0}
+(Hairer, BIT 41, 2001:
 projection keeps the order of the base method). A segment is always integrated up to its end
 and never across it (the reference notes measure RK4 falling to first order otherwise).
 
@@ -21,12 +22,11 @@ import math
 from typing import Iterable, List, Optional, Tuple
 
 import numpy as np
-from scipy.integrate import DOP853
-
 from rolling_disk_ros.core.dynamics import (cross3, DiskState, max_invariant_residual,
                                             project_state)
 from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.surfaces import Surface
+from scipy.integrate import DOP853
 
 #: Segments whose body frame turns by less than this [rad] take one classical RK4 step (the
 #: simulator's 1 ms ticks); the error of such a step is below 1e-13.
