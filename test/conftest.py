@@ -1,0 +1,142 @@
+"""
+Shared test set-up: keep every ROS 2 node on this machine, and start nodes safely.
+
+A ROS 2 node sends DDS discovery traffic out of every network interface by default.
+Nothing may leave the machines this suite runs on, and parallel runs (two CI jobs, a
+developer's demo) must not see each other's topics. So, at import time, before any test
+module can import rclpy (pytest imports conftest.py first; the middleware reads these
+variables when a context is created), this module:
+
+- sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (Jazzy: discovery stays on loopback);
+- sets a ROS_DOMAIN_ID of the suite's own: ROS_DOMAIN_ID_TEST if given, otherwise
+  1 + pid % 100, so that concurrent runs rarely share a domain;
+- removes ROS_LOCALHOST_ONLY (deprecated in Jazzy, and it conflicts with the above) and
+  the variables that would point discovery at other hosts (static peers, a discovery
+  server, a Fast DDS XML profile).
+
+Subprocesses inherit os.environ; the ``ros_env`` fixture returns it as a dict.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+ROS_TEST_ENV = {
+    'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+    'ROS_DOMAIN_ID': os.environ.get('ROS_DOMAIN_ID_TEST', str(1 + os.getpid() % 100)),
+}
+_UNSAFE_VARIABLES = (
+    'ROS_LOCALHOST_ONLY',
+    'ROS_STATIC_PEERS',
+    'ROS_DISCOVERY_SERVER',
+    'FASTRTPS_DEFAULT_PROFILES_FILE',
+    'FASTDDS_DEFAULT_PROFILES_FILE',
+)
+
+RCLPY_IMPORTED_BEFORE_CONFTEST = 'rclpy' in sys.modules
+os.environ.update(ROS_TEST_ENV)
+for _name in _UNSAFE_VARIABLES:
+    os.environ.pop(_name, None)
+
+# Executable name (as in setup.py console_scripts) -> module whose main() it runs.
+EXECUTABLES = {
+    'rolling-disk': 'rolling_disk_ros.cli.main',
+    'simulator': 'rolling_disk_ros.nodes.simulator',
+    'planner': 'rolling_disk_ros.nodes.planner',
+    'command_bridge': 'rolling_disk_ros.nodes.command_bridge',
+}
+
+
+@pytest.fixture
+def ros_env():
+    """Return a fresh copy of the environment for subprocesses that may start nodes."""
+    env = dict(os.environ)
+    env.update(ROS_TEST_ENV)
+    for name in _UNSAFE_VARIABLES:
+        env.pop(name, None)
+    env['PYTHONUNBUFFERED'] = '1'
+    env['RCUTILS_COLORIZED_OUTPUT'] = '0'
+    # Import the package from this source tree even when it is not installed.
+    env['PYTHONPATH'] = os.pathsep.join(
+        [REPO_ROOT] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
+    return env
+
+
+class PackageProcess:
+    """A package executable running as a subprocess, with its output in files."""
+
+    def __init__(self, name, args, env, cwd, log_dir):
+        self.name = name
+        self._stdout_path = os.path.join(log_dir, '%s.%d.stdout' % (name, id(self)))
+        self._stderr_path = os.path.join(log_dir, '%s.%d.stderr' % (name, id(self)))
+        # Run main() the way the console script does, without needing an install.
+        module = EXECUTABLES.get(name, name)
+        code = 'import sys; from %s import main; sys.exit(main())' % module
+        self.argv = [sys.executable, '-c', code, *args]
+        with open(self._stdout_path, 'wb') as out, open(self._stderr_path, 'wb') as err:
+            self.popen = subprocess.Popen(
+                self.argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err,
+                env=env, cwd=cwd, start_new_session=True)
+
+    def poll(self):
+        """Return the exit code, or None while it runs."""
+        return self.popen.poll()
+
+    def stdout(self):
+        """Return everything it has written to stdout so far."""
+        with open(self._stdout_path, errors='replace') as f:
+            return f.read()
+
+    def stderr(self):
+        """Return everything it has written to stderr so far."""
+        with open(self._stderr_path, errors='replace') as f:
+            return f.read()
+
+    def describe(self):
+        """Return a text for assertion messages: command, exit code and stderr."""
+        return '%s (exit code %s)\n--- stderr ---\n%s' % (
+            self.name, self.popen.poll(), self.stderr()[-5000:])
+
+    def stop(self, timeout=10.0):
+        """Send SIGINT, then SIGKILL to its process group after timeout s; return the code."""
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                pass
+        if self.popen.poll() is None:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+            self.popen.wait()
+        return self.popen.returncode
+
+
+@pytest.fixture
+def start_executable(ros_env, tmp_path):
+    """
+    Start package executables by name; stop them all (SIGINT, then SIGKILL) at teardown.
+
+    The name is a key of EXECUTABLES or any module with a main(). For example
+    ``proc = start_executable('simulator', '--ros-args', '-p', 'rate:=50.0')`` returns a
+    PackageProcess; use ``proc.describe()`` in assertion messages. Keyword arguments
+    ``env`` and ``cwd`` override the defaults (``ros_env`` and the test's tmp_path).
+    """
+    started = []
+
+    def start(name, *args, env=None, cwd=None):
+        proc = PackageProcess(
+            name, args, ros_env if env is None else env,
+            str(tmp_path) if cwd is None else cwd, str(tmp_path))
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in reversed(started):
+        proc.stop()
+        # Shown by pytest only when the test failed.
+        print(proc.describe(), file=sys.stderr)
