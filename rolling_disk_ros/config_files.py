@@ -20,7 +20,7 @@ def config_directories() -> List[Path]:
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.insert(0, Path(get_package_share_directory(PACKAGE)) / 'config')
-    except (ImportError, LookupError, ValueError):  # no ament index, or package not in it
+    except (ImportError, LookupError, OSError, ValueError):  # no ament index, or not in it
         pass
     return [c for c in candidates if c.is_dir()]
 
