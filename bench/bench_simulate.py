@@ -1,4 +1,5 @@
-"""Time to simulate the paper's sphere example against scipy's DOP853 on the same equations.
+"""
+Time to simulate the paper's sphere example against scipy's DOP853 on the same equations.
 
 Run: ``python bench/bench_simulate.py [--repeat N]``. Prints wall time per run, the final
 position error against the goal and the ratio to the DOP853 baseline (rtol = atol = 1e-12,

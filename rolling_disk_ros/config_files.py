@@ -1,4 +1,5 @@
-"""Find and read the package's parameter files (``config/*.yaml``).
+"""
+Find and read the package's parameter files (``config/*.yaml``).
 
 The files are installed to ``share/rolling_disk_ros/config`` by colcon and by pip, and sit at
 the top of the source tree in an editable install; all three places are searched.
@@ -41,7 +42,8 @@ def config_path(name: str) -> Path:
 
 
 def read_parameters(path: Path) -> Dict[str, object]:
-    """Read the wildcard (``/**``) parameters of a ROS 2 parameter file, flattened with dots.
+    """
+    Read the wildcard (``/**``) parameters of a ROS 2 parameter file, flattened with dots.
 
     ``{'surface': {'kind': 'plane'}}`` becomes ``{'surface.kind': 'plane'}``, the names the
     nodes declare.

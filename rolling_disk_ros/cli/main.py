@@ -1,4 +1,5 @@
-"""Entry point of ``rolling-disk``: dispatch to the subcommand modules.
+"""
+Entry point of ``rolling-disk``: dispatch to the subcommand modules.
 
 Each subcommand lives in ``rolling_disk_ros.cli.<name>`` and provides
 ``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported only when their

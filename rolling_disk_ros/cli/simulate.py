@@ -1,4 +1,5 @@
-r"""``rolling-disk simulate``: plan and integrate a maneuver offline, without a ROS graph.
+r"""
+``rolling-disk simulate``: plan and integrate a maneuver offline, without a ROS graph.
 
 Examples::
 

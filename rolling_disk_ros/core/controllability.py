@@ -1,4 +1,5 @@
-"""Controllability at equilibria: the paper's Lie brackets (section III) on any surface.
+"""
+Controllability at equilibria: the paper's Lie brackets (section III) on any surface.
 
 With z = (x, gamma, w_r, w_s), drift f and input fields g1 = e_{w_r}, g2 = e_{w_s} as in (8),
 at an equilibrium (w_r = w_s = 0) with kappa = gamma^T N gamma the brackets are
@@ -25,7 +26,8 @@ RANK_TOLERANCE = 1e-9
 
 def equilibrium_brackets(surface: Surface, radius: float, position: np.ndarray,
                          heading: np.ndarray) -> np.ndarray:
-    """Evaluate the fields g1, g2, [g1,f], [g2,f], [g2,[f,[g1,f]]] at (x, gamma, 0, 0).
+    """
+    Evaluate the fields g1, g2, [g1,f], [g2,f], [g2,[f,[g1,f]]] at (x, gamma, 0, 0).
 
     Parameters
     ----------

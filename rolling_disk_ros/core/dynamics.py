@@ -1,4 +1,5 @@
-"""The rolling disk's state and its dynamics, equations (4)-(7) of the paper.
+"""
+The rolling disk's state and its dynamics, equations (4)-(7) of the paper.
 
     (4) x'     = r w_r gamma
     (5) gamma' = w_s S(n(x)) gamma - r w_r (gamma^T N(x) gamma) n(x)
@@ -21,7 +22,8 @@ from rolling_disk_ros.core.surfaces import Surface
 
 @dataclass(frozen=True, eq=False)
 class DiskState:
-    """State of the disk (paper, section III) plus the accumulated joint angles.
+    """
+    State of the disk (paper, section III) plus the accumulated joint angles.
 
     Attributes
     ----------
@@ -64,7 +66,8 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def vector_field(surface: Surface, radius: float, z: np.ndarray, u1: float,
                  u2: float) -> np.ndarray:
-    """Right-hand side of (4)-(7) at state z, shape (8,) -> (8,).
+    """
+    Right-hand side of (4)-(7) at state z, shape (8,) -> (8,).
 
     Parameters
     ----------
@@ -87,7 +90,8 @@ def vector_field(surface: Surface, radius: float, z: np.ndarray, u1: float,
 
 def invariant_residuals(surface: Surface, position: np.ndarray,
                         heading: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Residuals of the invariant set: distance from M [m], | |gamma| - 1 |, |gamma . n|.
+    """
+    Residuals of the invariant set: distance from M [m], | |gamma| - 1 |, |gamma . n|.
 
     Accepts one state (shape (3,)) or many (shape (k, 3)); returns arrays of shape () or (k,).
     """

@@ -2,7 +2,8 @@
 
 
 class InvalidParameterError(ValueError):
-    """A configuration value is out of its allowed range.
+    """
+    A configuration value is out of its allowed range.
 
     The message always names the parameter, the value given and what is allowed.
     """

@@ -1,4 +1,5 @@
-"""The disk's body frame (gamma, sigma, n) and its ROS quaternion.
+"""
+The disk's body frame (gamma, sigma, n) and its ROS quaternion.
 
 In ROS terms ``base_link`` has x = gamma (forward), y = sigma = n x gamma (left, the wheel
 axle) and z = n (away from the surface); the rotation matrix odom <- base_link has these as
@@ -14,7 +15,8 @@ import numpy as np
 
 
 def body_frame(gamma: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Rotation matrix [gamma, n x gamma, n] (columns), shape (3, 3).
+    """
+    Rotation matrix [gamma, n x gamma, n] (columns), shape (3, 3).
 
     ``gamma`` must be a unit tangent at the point whose unit normal is ``n``.
     """
@@ -22,7 +24,8 @@ def body_frame(gamma: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 def quaternion_from_matrix(rotation: np.ndarray) -> np.ndarray:
-    """Return the unit quaternion (x, y, z, w), w >= 0, of a rotation matrix, shape (4,).
+    """
+    Return the unit quaternion (x, y, z, w), w >= 0, of a rotation matrix, shape (4,).
 
     Shepperd's method: it divides by the largest of 4 w^2, 4 x^2, 4 y^2, 4 z^2, so it is exact
     to round-off near the identity and at 180 degree rotations alike.
@@ -56,7 +59,8 @@ def quaternion_from_matrix(rotation: np.ndarray) -> np.ndarray:
 
 
 def matrix_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a quaternion (x, y, z, w), normalised first, shape (3, 3).
+    """
+    Rotation matrix of a quaternion (x, y, z, w), normalised first, shape (3, 3).
 
     Raises
     ------

@@ -1,4 +1,5 @@
-"""Integration of (4)-(7) that stays on the invariant set and respects input switches.
+"""
+Integration of (4)-(7) that stays on the invariant set and respects input switches.
 
 Inside a segment with constant (u1, u2) the rates are exact polynomials,
 w_r(t) = w_r0 + u1 t and w_s(t) = w_s0 + u2 t, so only (x, gamma) needs a numerical method:
@@ -45,7 +46,8 @@ _DOP853 = (DOP853.A[:DOP853.n_stages, :DOP853.n_stages], DOP853.B, DOP853.C[:DOP
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
-    """Sampled result of :func:`simulate`.
+    """
+    Sampled result of :func:`simulate`.
 
     Attributes
     ----------
@@ -81,7 +83,8 @@ def _rotate_about(gamma: np.ndarray, n: np.ndarray, angle: float) -> np.ndarray:
 def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np.ndarray,
                        w_r0: float, w_s0: float, u1: float, u2: float, duration: float,
                        residuals: Optional[List[float]]) -> Tuple[np.ndarray, np.ndarray]:
-    """Projected explicit Runge-Kutta on y = (x, gamma) over one constant-input segment.
+    """
+    Projected explicit Runge-Kutta on y = (x, gamma) over one constant-input segment.
 
     The step turns the body frame by at most STEP_ANGLE, from the local bound
     |w_s| + |v| |N(x)|_F on its rotation rate; each step is followed by the projection onto
@@ -127,7 +130,8 @@ def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np
 def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: float, u2: float,
                       duration: float, closed_forms: bool = True,
                       residuals: Optional[List[float]] = None) -> DiskState:
-    """Advance ``state`` by ``duration`` [s] under constant accelerations (u1, u2).
+    """
+    Advance ``state`` by ``duration`` [s] under constant accelerations (u1, u2).
 
     Parameters
     ----------
@@ -180,7 +184,8 @@ def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: flo
 
 def simulate(surface: Surface, radius: float, state: DiskState, segments: Iterable[Segment],
              sample_time: Optional[float] = None, closed_forms: bool = True) -> Trajectory:
-    """Integrate a piecewise-constant input profile from ``state``.
+    """
+    Integrate a piecewise-constant input profile from ``state``.
 
     Parameters
     ----------

@@ -1,4 +1,5 @@
-"""The three-phase rest-to-rest motion planner of the paper, section III.
+"""
+The three-phase rest-to-rest motion planner of the paper, section III.
 
 (1) steer in place from gamma0 to the heading gamma1 of the path at x0; (2) roll along the path
 to xf, arriving with heading gamma2; (3) steer in place to gammaf. Each phase uses the bang-bang
@@ -39,7 +40,8 @@ LENGTH_TOLERANCE = 1e-12
 
 @dataclass(frozen=True)
 class Phase:
-    """One rest-to-rest phase: kind ('steer' or 'roll'), timing and the angle it moves.
+    """
+    One rest-to-rest phase: kind ('steer' or 'roll'), timing and the angle it moves.
 
     ``angle`` is the heading change about n [rad] for 'steer' and the wheel's rolling angle
     (path length / r) [rad] for 'roll'; ``peak_rate`` = 2 angle / duration [rad/s].
@@ -54,7 +56,8 @@ class Phase:
 
 @dataclass(frozen=True, eq=False)
 class Plan:
-    """A planned maneuver: constant-acceleration segments and what they should achieve.
+    """
+    A planned maneuver: constant-acceleration segments and what they should achieve.
 
     Attributes
     ----------
@@ -89,7 +92,8 @@ class Plan:
 
 
 def steering_angle(gamma_from: np.ndarray, gamma_to: np.ndarray, n: np.ndarray) -> float:
-    """Signed angle [rad] in (-pi, pi] turning ``gamma_from`` into ``gamma_to`` about ``n``.
+    """
+    Signed angle [rad] in (-pi, pi] turning ``gamma_from`` into ``gamma_to`` about ``n``.
 
     atan2(n . (gamma_from x gamma_to), gamma_from . gamma_to); both tangent at the same point.
     """
@@ -106,7 +110,8 @@ def _finite_vector(name: str, value: np.ndarray) -> np.ndarray:
 
 def project_pose(surface: Surface, position: np.ndarray, heading: np.ndarray, what: str = 'goal',
                  surface_tolerance: float = SURFACE_TOLERANCE) -> Tuple[np.ndarray, np.ndarray]:
-    """Project a pose onto the surface and its tangent plane, or reject it.
+    """
+    Project a pose onto the surface and its tangent plane, or reject it.
 
     Parameters
     ----------
@@ -152,7 +157,8 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
                   start_heading: np.ndarray, goal_position: np.ndarray, goal_heading: np.ndarray,
                   phase_time: float = 2.0,
                   surface_tolerance: float = SURFACE_TOLERANCE) -> Plan:
-    """Plan the rest-to-rest maneuver from a start pose to a goal pose (section III).
+    """
+    Plan the rest-to-rest maneuver from a start pose to a goal pose (section III).
 
     Parameters
     ----------

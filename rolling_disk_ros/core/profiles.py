@@ -1,4 +1,5 @@
-"""Piecewise-constant acceleration inputs and the paper's bang-bang profile (9).
+"""
+Piecewise-constant acceleration inputs and the paper's bang-bang profile (9).
 
 A profile is a tuple of :class:`Segment` s, each holding (u1, u2) constant on
 [start, start + duration). Integrating a profile segment by segment never steps across a
@@ -17,7 +18,8 @@ STEER = 'steer'
 
 @dataclass(frozen=True)
 class Segment:
-    """Constant rolling and steering accelerations over [start, start + duration).
+    """
+    Constant rolling and steering accelerations over [start, start + duration).
 
     Attributes
     ----------
@@ -40,7 +42,8 @@ class Segment:
 
 
 def bang_bang(start: float, phase_time: float, angle: float, channel: str) -> Tuple[Segment, ...]:
-    """Profile (9): +2 w*/T on the first half of the phase, -2 w*/T on the second.
+    """
+    Profile (9): +2 w*/T on the first half of the phase, -2 w*/T on the second.
 
     The rate is a triangle peaking at w* = 2 angle / T, so the phase moves exactly ``angle``
     [rad] (rolling angle for ``channel='roll'``, heading angle for ``'steer'``) and ends at rest.
