@@ -1,0 +1,114 @@
+"""Timed commands: a time-ordered queue of (u1, u2) switches integrated exactly.
+
+A command says from when it applies. The schedule keeps the commands still to come and
+integrates (4)-(7) exactly up to each switch time with :func:`integrate_segment`, never across
+one, so transport delay and the executor's tick do not move the switches.
+
+Replacement rule: a command stamped t replaces every pending command stamped t or later.
+Publishing a plan in time order therefore queues all of it, and one command stamped t cancels
+whatever was planned from t on (the planner's preemption). A command stamped before the
+schedule's current time is applied from the current time (its lateness is returned so the
+caller can report it). Times are integer nanoseconds, as in ROS stamps.
+"""
+
+from __future__ import annotations
+
+import bisect
+from typing import List, Tuple
+
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.integrator import integrate_segment
+from rolling_disk_ros.core.surfaces import Surface
+
+#: Nanoseconds per second.
+NS_PER_S = 1_000_000_000
+
+Command = Tuple[int, float, float]
+
+
+class CommandSchedule:
+    """The disk's state under a queue of timed acceleration commands.
+
+    Parameters
+    ----------
+    surface : Surface
+        The surface M.
+    radius : float
+        Disk radius r [m].
+    state : DiskState
+        State at ``time_ns``.
+    time_ns : int
+        Current time [ns].
+    command : (float, float)
+        (u1, u2) [rad/s^2] in force at ``time_ns``.
+
+    """
+
+    def __init__(self, surface: Surface, radius: float, state: DiskState, time_ns: int,
+                 command: Tuple[float, float] = (0.0, 0.0)) -> None:
+        self._surface = surface
+        self._radius = radius
+        self._state = state
+        self._time_ns = int(time_ns)
+        self._command = (float(command[0]), float(command[1]))
+        self._pending: List[Command] = []
+
+    @property
+    def state(self) -> DiskState:
+        """The state at :attr:`time_ns`."""
+        return self._state
+
+    @property
+    def time_ns(self) -> int:
+        """Time [ns] the state is integrated to."""
+        return self._time_ns
+
+    @property
+    def command(self) -> Tuple[float, float]:
+        """(u1, u2) [rad/s^2] in force now."""
+        return self._command
+
+    @property
+    def pending(self) -> Tuple[Command, ...]:
+        """Commands still to come, as (time_ns, u1, u2), in time order (all after now)."""
+        return tuple(self._pending)
+
+    def push(self, time_ns: int, u1: float, u2: float) -> int:
+        """Queue (u1, u2) from ``time_ns``, replacing every pending command from then on.
+
+        Returns
+        -------
+        int
+            How late the command is [ns]: ``time_ns`` before now means it applies now; 0 if
+            it is on time.
+
+        """
+        effective = max(int(time_ns), self._time_ns)
+        del self._pending[bisect.bisect_left(self._pending, (effective,)):]
+        if effective == self._time_ns:
+            self._command = (float(u1), float(u2))
+        else:
+            self._pending.append((effective, float(u1), float(u2)))
+        return effective - int(time_ns)
+
+    def reset(self, state: DiskState) -> None:
+        """Replace the state (now), drop every pending command and set the input to zero."""
+        self._state = state
+        self._command = (0.0, 0.0)
+        self._pending.clear()
+
+    def advance(self, time_ns: int) -> None:
+        """Integrate to ``time_ns``, applying each pending command at its time; no-op if past."""
+        while self._pending and self._pending[0][0] <= time_ns:
+            switch, u1, u2 = self._pending.pop(0)
+            self._integrate_to(switch)
+            self._command = (u1, u2)
+        self._integrate_to(int(time_ns))
+
+    def _integrate_to(self, time_ns: int) -> None:
+        if time_ns <= self._time_ns:
+            return
+        duration = (time_ns - self._time_ns) / NS_PER_S
+        self._state = integrate_segment(self._surface, self._radius, self._state,
+                                        self._command[0], self._command[1], duration)
+        self._time_ns = time_ns

@@ -1,0 +1,224 @@
+"""The one module converting ROS messages to core types and back.
+
+Conventions (DESIGN.md section 4, documented in docs/simulator.md and docs/planner.md):
+
+- Poses live in the ``odom`` frame; a pose's orientation is the body frame
+  (x = heading gamma, y = n x gamma, z = surface normal n), so the goal heading is the
+  pose's x axis.
+- ``nav_msgs/Odometry`` carries the contact point and that orientation, and the body twist in
+  ``base_link``: angular (-r w_r sigma^T N gamma, r w_r gamma^T N gamma, w_s), linear
+  (r w_r, 0, 0). Hence w_r = twist.linear.x / r and w_s = twist.angular.z.
+- ``geometry_msgs/AccelStamped`` commands: ``accel.angular.y`` = u1 (rolling acceleration about
+  the axle, +y), ``accel.angular.z`` = u2 (steering acceleration about the normal), both in
+  rad/s^2, frame ``base_link``, ``header.stamp`` = the time the command takes effect
+  (0 = on arrival).
+- Times are integer nanoseconds (:func:`time_to_ns`, :func:`ns_to_time`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence, Tuple
+
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import AccelStamped, Pose, PoseStamped
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.frames import heading_from_quaternion, pose_quaternion
+from rolling_disk_ros.core.integrator import Trajectory
+from rolling_disk_ros.core.kinematics import body_twist
+from rolling_disk_ros.core.planner import Plan
+from rolling_disk_ros.core.schedule import NS_PER_S
+from rolling_disk_ros.core.surfaces import Surface
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+#: Virtual joint names of ``plan_trajectory``: the wheel's rolling angle and the steering angle.
+PLAN_JOINTS = ('roll', 'steer')
+
+
+def time_to_ns(stamp: Time) -> int:
+    """Return a ``builtin_interfaces/Time`` (or Duration) as integer nanoseconds."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def ns_to_time(ns: int) -> Time:
+    """Integer nanoseconds (>= 0) as a ``builtin_interfaces/Time``."""
+    sec, nanosec = divmod(int(ns), NS_PER_S)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def ns_to_duration(ns: int) -> Duration:
+    """Integer nanoseconds (>= 0) as a ``builtin_interfaces/Duration``."""
+    sec, nanosec = divmod(int(ns), NS_PER_S)
+    return Duration(sec=sec, nanosec=nanosec)
+
+
+def _vector(v) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def pose_to_core(pose: Pose) -> Tuple[np.ndarray, np.ndarray]:
+    """Position [m] and heading (the orientation's x axis, unit) of a ``geometry_msgs/Pose``.
+
+    Raises
+    ------
+    ValueError
+        Non-finite numbers or a zero quaternion.
+
+    """
+    position = _vector(pose.position)
+    q = pose.orientation
+    quaternion = np.array([q.x, q.y, q.z, q.w], dtype=float)
+    if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
+        raise ValueError(f'pose has non-finite numbers: position {position.tolist()}, '
+                         f'orientation {quaternion.tolist()}')
+    return position, heading_from_quaternion(quaternion)
+
+
+def pose_from_core(position: np.ndarray, heading: np.ndarray, normal: np.ndarray) -> Pose:
+    """Return a ``geometry_msgs/Pose`` at ``position``, orientation (gamma, n x gamma, n)."""
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(c) for c in position)
+    q = pose_quaternion(np.asarray(heading, dtype=float), np.asarray(normal, dtype=float))
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = \
+        (float(c) for c in q)
+    return pose
+
+
+def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
+    """Return the disk state in a ``nav_msgs/Odometry`` (joint angles are not in it: zero).
+
+    Parameters
+    ----------
+    msg : nav_msgs/Odometry
+        Pose of ``base_link`` in ``odom``; twist in ``base_link``.
+    radius : float
+        Disk radius r [m], to turn the forward speed into w_r.
+
+    Raises
+    ------
+    ValueError
+        Non-finite numbers or a zero quaternion.
+
+    """
+    position, heading = pose_to_core(msg.pose.pose)
+    speed = float(msg.twist.twist.linear.x)
+    steering_rate = float(msg.twist.twist.angular.z)
+    if not (math.isfinite(speed) and math.isfinite(steering_rate)):
+        raise ValueError(f'odometry twist is not finite: linear.x {speed}, '
+                         f'angular.z {steering_rate}')
+    return DiskState(position, heading, speed / radius, steering_rate)
+
+
+def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp_ns: int,
+                        frame_id: str, child_frame_id: str) -> Odometry:
+    """Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist."""
+    msg = Odometry()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose = pose_from_core(state.position, state.heading,
+                                   surface.normal(state.position))
+    angular, linear = body_twist(surface, radius, state)
+    twist = msg.twist.twist
+    twist.angular.x, twist.angular.y, twist.angular.z = (float(c) for c in angular)
+    twist.linear.x, twist.linear.y, twist.linear.z = (float(c) for c in linear)
+    return msg
+
+
+def pose_stamped_from_state(surface: Surface, state: DiskState, stamp_ns: int,
+                            frame_id: str) -> PoseStamped:
+    """Return a ``geometry_msgs/PoseStamped`` of the state's pose."""
+    msg = PoseStamped()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.pose = pose_from_core(state.position, state.heading, surface.normal(state.position))
+    return msg
+
+
+def joint_state_from_state(state: DiskState, stamp_ns: int,
+                           names: Sequence[str]) -> JointState:
+    """Return a ``sensor_msgs/JointState``: (roll, steer) angles [rad] and rates [rad/s]."""
+    msg = JointState()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.name = list(names)
+    msg.position = [float(state.roll_angle), float(state.steer_angle)]
+    msg.velocity = [float(state.rolling_rate), float(state.steering_rate)]
+    return msg
+
+
+def accel_command(u1: float, u2: float, stamp_ns: int, frame_id: str) -> AccelStamped:
+    """Return a timed ``geometry_msgs/AccelStamped`` (u1 in angular.y, u2 in angular.z)."""
+    msg = AccelStamped()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.accel.angular.y = float(u1)
+    msg.accel.angular.z = float(u2)
+    return msg
+
+
+def command_from_accel(msg: AccelStamped) -> Tuple[int, float, float]:
+    """(stamp [ns], u1, u2 [rad/s^2]) of a command; the other components are not used.
+
+    Raises
+    ------
+    ValueError
+        If u1 or u2 is not finite.
+
+    """
+    u1, u2 = float(msg.accel.angular.y), float(msg.accel.angular.z)
+    if not (math.isfinite(u1) and math.isfinite(u2)):
+        raise ValueError(f'non-finite command u1={u1}, u2={u2}')
+    return time_to_ns(msg.header.stamp), u1, u2
+
+
+def path_from_trajectory(surface: Surface, trajectory: Trajectory, start_ns: int,
+                         frame_id: str) -> Path:
+    """Return a ``nav_msgs/Path`` of sampled states, each pose stamped start + its time."""
+    msg = Path()
+    msg.header.stamp = ns_to_time(start_ns)
+    msg.header.frame_id = frame_id
+    for t, x, gamma in zip(trajectory.times, trajectory.positions, trajectory.headings):
+        pose = PoseStamped()
+        pose.header.stamp = ns_to_time(start_ns + round(float(t) * NS_PER_S))
+        pose.header.frame_id = frame_id
+        pose.pose = pose_from_core(x, gamma, surface.normal(x))
+        msg.poses.append(pose)
+    return msg
+
+
+def joint_trajectory_from_plan(plan: Plan, start_ns: int, frame_id: str) -> JointTrajectory:
+    """Return the plan as a ``trajectory_msgs/JointTrajectory`` (virtual joints roll, steer).
+
+    One point per input switch (and one at the end): ``time_from_start`` = the switch time,
+    positions = rolling and steering angles moved since the start [rad], velocities = rates
+    [rad/s], accelerations = the (u1, u2) [rad/s^2] applied from that point on (zero at the
+    end). ``header.stamp`` is the plan's start time.
+    """
+    msg = JointTrajectory()
+    msg.header.stamp = ns_to_time(start_ns)
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(PLAN_JOINTS)
+    angles = [0.0, 0.0]
+    rates = [0.0, 0.0]
+    t = 0.0
+    for segment in plan.segments + (None,):
+        start = plan.duration if segment is None else segment.start
+        # Coast over any gap, then record the switch.
+        gap = start - t
+        angles = [angles[i] + rates[i] * gap for i in range(2)]
+        point = JointTrajectoryPoint()
+        point.time_from_start = ns_to_duration(round(start * NS_PER_S))
+        point.positions = list(angles)
+        point.velocities = list(rates)
+        u = (0.0, 0.0) if segment is None else (segment.u1, segment.u2)
+        point.accelerations = [float(u[0]), float(u[1])]
+        msg.points.append(point)
+        if segment is not None:
+            d = segment.duration
+            angles = [angles[i] + rates[i] * d + 0.5 * u[i] * d * d for i in range(2)]
+            rates = [rates[i] + u[i] * d for i in range(2)]
+            t = segment.end
+    return msg

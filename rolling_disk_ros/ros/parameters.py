@@ -1,0 +1,221 @@
+"""Declaring and validating node parameters, including the surface every node shares.
+
+Each parameter is declared with a ``ParameterDescriptor`` (description with its unit, range,
+read-only flag) so that ``ros2 param describe`` and rqt show it. Bad values stop the node at
+start-up with :class:`~rolling_disk_ros.core.errors.InvalidParameterError`, whose message names
+the parameter, the value and what is allowed; :func:`rolling_disk_ros.ros.runner.run_node`
+prints that one line and exits non-zero.
+
+The surface parameters are ``surface.kind`` (read-only string) plus ``surface.<name>`` for each
+:class:`~rolling_disk_ros.core.surfaces.ParameterSpec` of that kind (a double or a double[3]),
+the names ``rolling-disk simulate --param`` uses. New kinds registered in
+:mod:`rolling_disk_ros.core.surfaces` need no change here. Overrides naming a ``surface.*``
+parameter that the kind does not have (a typo) are refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Dict, Iterable, Optional, Tuple
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+
+from rolling_disk_ros.core.errors import InvalidParameterError
+from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, \
+    surface_parameters
+
+#: Prefix of the surface parameters.
+SURFACE_PREFIX = 'surface.'
+
+
+@dataclass(frozen=True)
+class NodeParameter:
+    """A node parameter: name, default (its type), description, unit and allowed values.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name.
+    default : float, int, bool, str or tuple
+        Default value; a tuple of 3 floats is a double[3] vector, a tuple of str a string[].
+    description : str
+        One line for ``ros2 param describe``.
+    unit : str
+        SI unit ('' for none).
+    low, high : float, optional
+        Inclusive range of a scalar number.
+    read_only : bool
+        Structural parameters that cannot change while the node runs.
+    nonzero : bool
+        For vectors: the zero vector is refused (directions).
+
+    """
+
+    name: str
+    default: object
+    description: str
+    unit: str = ''
+    low: Optional[float] = None
+    high: Optional[float] = None
+    read_only: bool = False
+    nonzero: bool = False
+
+    def allowed(self) -> str:
+        """Human-readable statement of the allowed values."""
+        unit = f' {self.unit}' if self.unit else ''
+        if isinstance(self.default, bool):
+            return 'true or false'
+        if isinstance(self.default, str):
+            return 'a string'
+        if isinstance(self.default, tuple) and self.default and \
+                isinstance(self.default[0], str):
+            return 'a list of strings'
+        if isinstance(self.default, tuple):
+            extra = ', not all zero' if self.nonzero else ''
+            return f'three finite floating-point numbers{extra}{unit}'
+        kind = 'an integer' if isinstance(self.default, int) else 'a floating-point number'
+        if self.low is not None and self.high is not None:
+            return f'{kind} in [{self.low:g}, {self.high:g}]{unit}'
+        return f'{kind}{unit}'
+
+
+def _override(node: Node, name: str) -> object:
+    """Return the value given for ``name`` on the command line or in a params file, or None.
+
+    rclpy keeps these in ``Node._parameter_overrides`` and has no public accessor for them.
+    """
+    parameter = node._parameter_overrides.get(name)  # noqa: SLF001 - see docstring
+    return None if parameter is None else _plain(parameter.value)
+
+
+def _plain(value: object) -> object:
+    """Parameter values as plain Python values (arrays become lists)."""
+    if isinstance(value, (str, bytes, bool, int, float)) or value is None:
+        return value
+    return list(value)  # type: ignore[call-overload]
+
+
+def _descriptor(spec: NodeParameter) -> ParameterDescriptor:
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    descriptor = ParameterDescriptor(description=spec.description + unit,
+                                     additional_constraints=spec.allowed(),
+                                     read_only=spec.read_only)
+    if spec.low is not None and spec.high is not None:
+        if isinstance(spec.default, int) and not isinstance(spec.default, bool):
+            descriptor.integer_range = [IntegerRange(from_value=int(spec.low),
+                                                     to_value=int(spec.high), step=1)]
+        elif isinstance(spec.default, float):
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    return descriptor
+
+
+def _default(spec: NodeParameter) -> object:
+    return list(spec.default) if isinstance(spec.default, tuple) else spec.default
+
+
+def _check(spec: NodeParameter, value: object) -> object:
+    """Validate a declared value beyond what rclpy checks; return it as a plain value."""
+    if isinstance(spec.default, float):
+        if not math.isfinite(value):  # type: ignore[arg-type]
+            raise InvalidParameterError(spec.name, value, spec.allowed())
+        return float(value)  # type: ignore[arg-type]
+    if isinstance(spec.default, tuple) and spec.default and isinstance(spec.default[0], float):
+        vector = tuple(float(v) for v in value)  # type: ignore[union-attr]
+        if len(vector) != 3 or not all(math.isfinite(v) for v in vector) or \
+                (spec.nonzero and not any(vector)):
+            raise InvalidParameterError(spec.name, list(vector), spec.allowed())
+        return vector
+    if isinstance(spec.default, tuple):
+        return tuple(value)  # type: ignore[arg-type]
+    return value
+
+
+def declare_parameter(node: Node, spec: NodeParameter) -> object:
+    """Declare one parameter on ``node`` and return its validated value.
+
+    Raises
+    ------
+    InvalidParameterError
+        Wrong type (e.g. ``1`` for a double: write ``1.0``), out of range, non-finite, a vector
+        without three numbers.
+
+    """
+    try:
+        value = node.declare_parameter(spec.name, _default(spec), _descriptor(spec)).value
+    except InvalidParameterTypeException:
+        given = _override(node, spec.name)
+        hint = ''
+        if isinstance(spec.default, (float, tuple)) and not isinstance(given, str):
+            hint = ' (write floating-point values with a decimal point: 1.0, not 1)'
+        raise InvalidParameterError(spec.name, given, spec.allowed() + hint) from None
+    except InvalidParameterValueException:
+        raise InvalidParameterError(spec.name, _override(node, spec.name),
+                                    spec.allowed()) from None
+    return _check(spec, _plain(value))
+
+
+def declare_parameters(node: Node, specs: Iterable[NodeParameter]) -> Dict[str, object]:
+    """Declare several parameters; return ``{name: value}`` (see :func:`declare_parameter`)."""
+    return {spec.name: declare_parameter(node, spec) for spec in specs}
+
+
+def surface_parameter_specs(kind: str) -> Tuple[NodeParameter, ...]:
+    """Return the node parameters ``surface.<name>`` of a surface kind (all read-only)."""
+    specs = []
+    for spec in surface_parameters(kind):
+        default = tuple(float(v) for v in spec.default) if spec.is_vector \
+            else float(spec.default)  # type: ignore[arg-type]
+        description = spec.description + (' (> 0)' if spec.positive else '')
+        specs.append(NodeParameter(SURFACE_PREFIX + spec.name, default, description,
+                                   spec.unit if spec.unit != '1' else '', read_only=True))
+    return tuple(specs)
+
+
+def declare_surface(node: Node) -> Surface:
+    """Declare ``surface.kind`` and that kind's ``surface.*`` parameters; build the surface.
+
+    Raises
+    ------
+    InvalidParameterError
+        Unknown kind, an override naming a ``surface.*`` parameter the kind does not have,
+        or a value the surface refuses (for instance a non-positive sphere radius).
+
+    """
+    kinds = surface_kinds()
+    kind = declare_parameter(node, NodeParameter(
+        SURFACE_PREFIX + 'kind', 'plane', 'surface kind: ' + ', '.join(kinds), read_only=True))
+    if kind not in kinds:
+        raise InvalidParameterError(SURFACE_PREFIX + 'kind', kind, ' | '.join(kinds))
+    specs = surface_parameter_specs(str(kind))
+    known = {spec.name for spec in specs} | {SURFACE_PREFIX + 'kind'}
+    overrides = node._parameter_overrides  # noqa: SLF001 - see _override
+    unknown = sorted(name for name in overrides
+                     if name.startswith(SURFACE_PREFIX) and name not in known)
+    if unknown:
+        raise InvalidParameterError(
+            unknown[0], _override(node, unknown[0]),
+            f'the parameters of surface kind {kind!r}: ' + ', '.join(sorted(known)))
+    values = declare_parameters(node, specs)
+    try:
+        return make_surface(str(kind), {name[len(SURFACE_PREFIX):]: value
+                                        for name, value in values.items()})
+    except InvalidParameterError as error:
+        name = SURFACE_PREFIX + error.name if SURFACE_PREFIX + error.name in known \
+            else error.name
+        raise InvalidParameterError(name, error.value, error.allowed) from None
+
+
+#: Disk radius r, shared by every node.
+DISK_RADIUS = NodeParameter('disk_radius', 0.2, 'disk (wheel) radius r', 'm', 1e-3, 10.0,
+                            read_only=True)
+#: Frame of poses and of the odometry (REP 105).
+ODOM_FRAME_ID = NodeParameter('odom_frame_id', 'odom', 'world-fixed frame of poses and goals',
+                              read_only=True)
+#: Body frame: x = heading gamma, y = n x gamma (the axle), z = surface normal n.
+BASE_FRAME_ID = NodeParameter('base_frame_id', 'base_link',
+                              'body frame (x forward, y along the axle, z along the normal)',
+                              read_only=True)
