@@ -12,10 +12,12 @@ The JSON object is :meth:`Surface.describe`: ``{"kind": "sphere", "radius": 2.0,
 """
 
 import json
-from typing import Mapping
+from pathlib import Path
+from typing import Dict, Mapping, Optional, Sequence, Tuple
 
+from rolling_disk_ros.config_files import read_parameters
 from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_parameters
+from rolling_disk_ros.core.surfaces import make_surface, Surface
 
 #: Relative name of the latched topic with the simulator's surface description.
 SURFACE_TOPIC = 'surface_description'
@@ -60,8 +62,35 @@ def surface_from_parameters(parameters: Mapping[str, object]) -> Surface:
     """
     if 'surface.kind' not in parameters:
         raise InvalidParameterError('surface.kind', None, 'a surface kind in the parameters')
-    kind = str(parameters['surface.kind'])
-    names = {spec.name for spec in surface_parameters(kind)}
     params = {key[len('surface.'):]: value for key, value in parameters.items()
-              if key.startswith('surface.') and key[len('surface.'):] in names}
-    return make_surface(kind, params)
+              if key.startswith('surface.') and key != 'surface.kind'}
+    return make_surface(str(parameters['surface.kind']), params)
+
+
+def surface_from_options(kind: Optional[str], params: Sequence[Tuple[str, object]],
+                         params_file: Optional[str]) -> Optional[Surface]:
+    """The surface given on a command line: ``--surface KIND --param N=V ...`` or a params file.
+
+    ``--surface`` and ``--param`` override the file's values. Returns None if neither is given.
+
+    Raises
+    ------
+    InvalidParameterError
+        Unknown kind or parameter, or a value out of range.
+    OSError
+        The params file cannot be read.
+
+    """
+    parameters: Dict[str, object] = {}
+    if params_file:
+        parameters.update(read_parameters(Path(params_file)))
+    if kind:
+        if parameters.get('surface.kind') not in (None, kind):
+            parameters = {k: v for k, v in parameters.items() if not k.startswith('surface.')}
+        parameters['surface.kind'] = kind
+    parameters.update({f'surface.{name}': value for name, value in params})
+    if 'surface.kind' not in parameters:
+        if params:
+            raise InvalidParameterError('--param', params[0][0], 'with --surface or a file')
+        return None
+    return surface_from_parameters(parameters)

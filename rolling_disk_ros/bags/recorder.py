@@ -1,0 +1,193 @@
+"""A recorder node writing serialized messages, as they arrive, into a rosbag2 MCAP bag.
+
+What ``ros2 bag record`` does, in the pip environment: raw (CDR) subscriptions, no
+deserialization, straight into a ``rosbags`` writer in MCAP storage with metadata version 9,
+each topic with its message definition, RIHS01 type hash and the QoS its publishers offer.
+
+Nothing is lost at 1 kHz: every subscription is reliable (unless a publisher only offers best
+effort) with a deep queue, so the middleware buffers what the executor has not taken yet, and
+a callback does nothing but append bytes to the current MCAP chunk. Topics are discovered
+from the graph, including ones that appear after recording started. :meth:`Recorder.close`
+always writes the summary and ``metadata.yaml``, so a stopped recording is a valid bag.
+"""
+
+import importlib
+from pathlib import Path
+import time
+from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Set
+
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+
+#: Topics the package's nodes publish (relative to the namespace unless absolute): the default.
+DEFAULT_TOPICS = (
+    'odom', 'pose', 'joint_states', 'cmd_accel', 'plan', 'goal_pose', 'goal_status',
+    'effort_controller/commands', 'magnet/current', 'magnet/force', 'adhesion_margin',
+    'surface_description', 'cmd_schedule', '/diagnostics', '/clock',
+)
+#: Messages the middleware buffers per topic while the executor is busy (10 s at 1 kHz).
+QUEUE_DEPTH = 10000
+#: Nanoseconds per second.
+NS_PER_S = 1_000_000_000
+#: rosbag2 metadata version written (what Jazzy's ros2 bag writes).
+BAG_VERSION = 9
+#: The recorder's node name.
+NODE_NAME = 'rolling_disk_recorder'
+
+
+def _qos_time(duration) -> QosTime:
+    sec, nsec = divmod(int(duration.nanoseconds), NS_PER_S)
+    return QosTime(sec, nsec)
+
+
+def bag_qos(profile: QoSProfile) -> Qos:
+    """Convert an rclpy QoS profile (as the graph reports it) to the rosbags metadata form."""
+    return Qos(
+        QosHistory[profile.history.name],
+        int(profile.depth),
+        QosReliability[profile.reliability.name],
+        QosDurability[profile.durability.name],
+        _qos_time(profile.deadline),
+        _qos_time(profile.lifespan),
+        QosLiveliness[profile.liveliness.name],
+        _qos_time(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def subscription_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
+    """The subscription QoS matching every offer, as rosbag2 adapts it, with a deep queue.
+
+    Reliable unless some publisher is best effort; transient local only if every publisher
+    is (so latched topics recorded late still deliver their last message).
+    """
+    reliable = all(p.reliability != ReliabilityPolicy.BEST_EFFORT for p in offered)
+    latched = bool(offered) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def message_class(msgtype: str) -> type:
+    """The Python class of a ROS type name such as ``nav_msgs/msg/Odometry``."""
+    package, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+class Recorder(Node):
+    """Subscribe raw to the chosen topics and write every message into an MCAP bag.
+
+    Parameters
+    ----------
+    output : Path
+        The bag directory to create (must not exist).
+    topics : iterable of str, optional
+        Topic names, relative ones resolved in the node's namespace. None with
+        ``record_all=False`` means :data:`DEFAULT_TOPICS`.
+    record_all : bool
+        Record every topic in the graph (hidden ones excluded), as ``ros2 bag record -a``.
+    custom_data : mapping of str to str
+        Stored in the bag's ``metadata.yaml`` (custom_data).
+    storage : StoragePlugin
+        MCAP (default, as Jazzy) or SQLITE3.
+
+    """
+
+    def __init__(self, output: Path, topics: Optional[Iterable[str]] = None,
+                 record_all: bool = False, custom_data: Optional[Mapping[str, str]] = None,
+                 storage: StoragePlugin = StoragePlugin.MCAP, **node_kwargs) -> None:
+        super().__init__(NODE_NAME, **node_kwargs)
+        self._record_all = record_all
+        names = DEFAULT_TOPICS if topics is None else tuple(topics)
+        self._wanted: Set[str] = set() if record_all else {
+            self.resolve_topic_name(name) for name in names}
+        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._writer = Writer(Path(output), version=BAG_VERSION, storage_plugin=storage)
+        for key, value in (custom_data or {}).items():
+            self._writer.set_custom_data(key, value)
+        self._writer.open()
+        self._raw_subscriptions: Dict[str, object] = {}
+        self._skipped: Set[str] = set()
+        self.counts: Dict[str, int] = {}
+        self.last_message_time = time.monotonic()
+        self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+
+    @property
+    def recorded_topics(self) -> List[str]:
+        """Topics subscribed so far, sorted."""
+        return sorted(self._raw_subscriptions)
+
+    def _wants(self, name: str) -> bool:
+        if self._record_all:
+            return not any(part.startswith('_') for part in name.split('/'))
+        return name in self._wanted
+
+    def discover(self) -> List[str]:
+        """Subscribe to wanted topics that appeared in the graph; return the new ones."""
+        added = []
+        for name, types in self.get_topic_names_and_types():
+            if name in self._raw_subscriptions or name in self._skipped or not self._wants(name):
+                continue
+            if self._subscribe(name, types):
+                added.append(name)
+        return added
+
+    def _subscribe(self, name: str, types: Sequence[str]) -> bool:
+        msgtype = types[0]
+        if len(types) > 1:
+            self.get_logger().warning(f'{name} has several types {list(types)}; '
+                                      f'recording {msgtype}')
+        if msgtype not in self._typestore.types:
+            self.get_logger().warning(f'not recording {name}: no definition of {msgtype}')
+            self._skipped.add(name)
+            return False
+        try:
+            cls = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError):
+            self.get_logger().warning(f'not recording {name}: cannot import {msgtype}')
+            self._skipped.add(name)
+            return False
+        publishers = [p for p in self.get_publishers_info_by_topic(name)
+                      if p.topic_type == msgtype]
+        offered = [p.qos_profile for p in publishers]
+        hashes = {str(p.topic_type_hash) for p in publishers if p.topic_type_hash}
+        rihs01 = hashes.pop() if len(hashes) == 1 else self._typestore.hash_rihs01(msgtype)
+        msgdef, _ = self._typestore.generate_msgdef(msgtype, ros_version=2)
+        connection = self._writer.add_connection(
+            name, msgtype, msgdef=msgdef, rihs01=rihs01,
+            offered_qos_profiles=[bag_qos(p) for p in offered])
+        self.counts[name] = 0
+        writer = self._writer
+        counts = self.counts
+        clock = self.get_clock()
+        use_sim_time = self._use_sim_time
+
+        def on_message(data: bytes, info: dict) -> None:
+            stamp = clock.now().nanoseconds if use_sim_time else info['received_timestamp']
+            writer.write(connection, stamp, data)
+            counts[name] += 1
+            self.last_message_time = time.monotonic()
+
+        self._raw_subscriptions[name] = self.create_subscription(
+            cls, name, on_message, subscription_qos(offered), raw=True)
+        self.get_logger().info(f'recording {name} ({msgtype})')
+        return True
+
+    def close(self) -> None:
+        """Stop writing: write the MCAP summary and metadata.yaml (idempotent)."""
+        for subscription in self._raw_subscriptions.values():
+            self.destroy_subscription(subscription)
+        self._raw_subscriptions.clear()
+        if self._writer.storage is not None:
+            self._writer.close()
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
+        self.close()
+        super().destroy_node()
