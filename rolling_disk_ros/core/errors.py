@@ -17,3 +17,7 @@ class InvalidParameterError(ValueError):
 
 class PlanningError(ValueError):
     """A goal cannot be planned: off the surface, heading along the normal, non-finite."""
+
+
+class InfeasiblePlanError(PlanningError):
+    """No plan can stay within the robot's limits (actuation.shortest_feasible_phase_time)."""
