@@ -1,4 +1,5 @@
-"""The actuation model against hand computations, and ``phase_time: auto`` on a wall climb.
+"""
+The actuation model against hand computations, and ``phase_time: auto`` on a wall climb.
 
 Every expected value is derived here from the physics (DESIGN.md section 6), written out with
 plain floats for each case: contact geometry, the point-mass force balance, the torque

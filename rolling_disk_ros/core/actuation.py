@@ -1,4 +1,5 @@
-"""From commanded accelerations (u1, u2) to wheel and steering torques and a magnet setpoint.
+"""
+From commanded accelerations (u1, u2) to wheel and steering torques and a magnet setpoint.
 
 The robot is treated as a point mass m at the contact point x, carried by a disk of radius r
 (DESIGN.md section 6, reference/math_numerics.md sections 5.2 and 5.3). With the body frame
@@ -83,7 +84,8 @@ def _check(name: str, value: float, allowed: str, ok: Callable[[float], bool]) -
 
 @dataclass(frozen=True)
 class MagnetModel:
-    """Electromagnet force as a function of coil current, F(I) = F_sat tanh(k I^2 / F_sat).
+    """
+    Electromagnet force as a function of coil current, F(I) = F_sat tanh(k I^2 / F_sat).
 
     For small currents F = k I^2 (pole flux proportional to the current, force to its square;
     reference/math_numerics.md section 5.2 gives k = mu0 N^2 A / (4 g^2) for a U-core with pole
@@ -113,7 +115,8 @@ class MagnetModel:
                                                  / self.saturation_force)
 
     def current(self, force: float) -> float:
-        """Coil current [A] >= 0 giving ``force`` [N]: sqrt(F_sat atanh(F / F_sat) / k).
+        """
+        Coil current [A] >= 0 giving ``force`` [N]: sqrt(F_sat atanh(F / F_sat) / k).
 
         Raises
         ------
@@ -129,7 +132,8 @@ class MagnetModel:
 
 @dataclass(frozen=True, eq=False)
 class RobotParameters:
-    """Physical parameters and limits of a magnetic-adhesion rolling robot (SI units).
+    """
+    Physical parameters and limits of a magnetic-adhesion rolling robot (SI units).
 
     The field names are the command bridge's node parameter names; every error names the field.
 
@@ -208,7 +212,8 @@ class RobotParameters:
 
 @dataclass(frozen=True, eq=False)
 class Actuation:
-    """What the model asks for one state and command, and what the bridge sends.
+    """
+    What the model asks for one state and command, and what the bridge sends.
 
     Attributes
     ----------
@@ -267,7 +272,8 @@ def smooth_sign(rate: float, smoothing_rate: float) -> float:
 
 
 def holding_force(robot: RobotParameters, normal: np.ndarray) -> float:
-    """F_hold = SF m [|g_t| / mu + g . n]_+ [N]: the pull that holds the robot at rest.
+    """
+    F_hold = SF m [|g_t| / mu + g . n]_+ [N]: the pull that holds the robot at rest.
 
     Parameters
     ----------
@@ -284,7 +290,8 @@ def holding_force(robot: RobotParameters, normal: np.ndarray) -> float:
 
 
 def worst_case_holding_force(robot: RobotParameters) -> float:
-    """Largest holding force over all orientations, SF m |g| sqrt(1 + 1 / mu^2) [N].
+    """
+    Largest holding force over all orientations, SF m |g| sqrt(1 + 1 / mu^2) [N].
 
     With psi the angle between n and g, |g_t| / mu + g . n = |g| (sin psi / mu + cos psi), whose
     maximum over psi in [0, pi] is |g| sqrt(1 / mu^2 + 1), at tan psi = 1 / mu: an overhang
@@ -299,7 +306,8 @@ def worst_case_holding_force(robot: RobotParameters) -> float:
 def required_magnet_force(robot: RobotParameters, normal: np.ndarray,
                           tangential_acceleration: np.ndarray, speed: float,
                           normal_curvature: float) -> float:
-    """F_req = SF m (|a_t - g_t| / mu + g . n + v^2 kappa_n) [N], unclamped (may be < 0).
+    """
+    F_req = SF m (|a_t - g_t| / mu + g . n + v^2 kappa_n) [N], unclamped (may be < 0).
 
     Parameters
     ----------
@@ -376,7 +384,8 @@ def _margin(robot: RobotParameters, magnet_need: float, wheel: float, steer: flo
 
 
 def _adhesion_scale(robot: RobotParameters, contact: _Contact, u1: float) -> float:
-    """Largest s in [0, 1] with F_req(s u1) <= F_max; the best s if even s = 0 is too much.
+    """
+    Largest s in [0, 1] with F_req(s u1) <= F_max; the best s if even s = 0 is too much.
 
     F_req(s) <= F_max  <=>  |s A + B| <= R with A = r u1 gamma, B = v w_s sigma - g_t and
     R = mu (F_max / (SF m) - g . n - v^2 kappa_n): a quadratic in s.
@@ -402,7 +411,8 @@ def _adhesion_scale(robot: RobotParameters, contact: _Contact, u1: float) -> flo
 
 def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: float,
             u2: float) -> Actuation:
-    """Torques, magnet setpoint, feasibility and margin for command (u1, u2) in ``state``.
+    """
+    Torques, magnet setpoint, feasibility and margin for command (u1, u2) in ``state``.
 
     Parameters
     ----------
@@ -462,7 +472,8 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
 
 
 def hold(robot: RobotParameters, surface: Surface, state: DiskState) -> Actuation:
-    """Safe output for a timeout or an e-stop: zero torques, magnet never below holding.
+    """
+    Safe output for a timeout or an e-stop: zero torques, magnet never below holding.
 
     The setpoint is the one for zero accelerations in the current state, which is at least the
     holding force at rest for the current orientation (and covers the centripetal load of a
@@ -473,7 +484,8 @@ def hold(robot: RobotParameters, surface: Surface, state: DiskState) -> Actuatio
 
 
 def hold_without_state(robot: RobotParameters) -> Actuation:
-    """Safe output when the state is unknown: zero torques, worst-case holding force.
+    """
+    Safe output when the state is unknown: zero torques, worst-case holding force.
 
     The setpoint is :func:`worst_case_holding_force`, capped at ``max_magnet_force`` (flagged
     ``adhesion_limited`` and with a negative margin when the magnet cannot cover it). The contact
@@ -492,7 +504,8 @@ def hold_without_state(robot: RobotParameters) -> Actuation:
 
 @dataclass(frozen=True)
 class PlanLoad:
-    """Peak loads of a plan run through the actuation model.
+    """
+    Peak loads of a plan run through the actuation model.
 
     Attributes
     ----------
@@ -536,7 +549,8 @@ def _sample(surface: Surface, robot: RobotParameters, plan: Plan,
 
 def _load(robot: RobotParameters, contacts: Sequence[_Contact], trajectory: Trajectory,
           speedup: float, phase_time: float) -> PlanLoad:
-    """Evaluate the sampled plan run ``speedup`` times faster (rates x k, inputs x k^2).
+    """
+    Evaluate the sampled plan run ``speedup`` times faster (rates x k, inputs x k^2).
 
     At every sample both the input before and after it are evaluated, so that the switch
     instants of the bang-bang profile, where the loads jump, are covered exactly.
@@ -574,7 +588,8 @@ def _contacts(surface: Surface, robot: RobotParameters,
 
 def plan_load(robot: RobotParameters, surface: Surface, plan: Plan,
               samples_per_phase: int = SAMPLES_PER_PHASE) -> PlanLoad:
-    """Run a whole plan through :func:`actuate`: peak torques, peak magnet force, least margin.
+    """
+    Run a whole plan through :func:`actuate`: peak torques, peak magnet force, least margin.
 
     The plan is integrated with :func:`~rolling_disk_ros.core.integrator.simulate` and sampled
     ``samples_per_phase`` times per phase plus at every switch, where both the input before and
@@ -592,7 +607,8 @@ def shortest_feasible_phase_time(
         margin: float = DEFAULT_PLAN_MARGIN, initial_phase_time: float = 2.0,
         surface_tolerance: float = SURFACE_TOLERANCE,
         samples_per_phase: int = SAMPLES_PER_PHASE) -> Tuple[float, Plan, PlanLoad]:
-    """Find the shortest phase time T whose plan keeps at least ``margin`` on every limit.
+    """
+    Find the shortest phase time T whose plan keeps at least ``margin`` on every limit.
 
     Time scaling: the plan for phase time T is the plan for T0 run k = T0 / T times faster. Its
     path and headings at the normalised time t / T do not depend on T ((4)-(5) are homogeneous of
