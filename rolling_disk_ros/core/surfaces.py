@@ -31,12 +31,16 @@ PROJECTION_MAX_ITERATIONS = 50
 #: |n0 x nf| below this means coincident or antipodal points on a sphere.
 PARALLEL_TOLERANCE = 1e-12
 
-ParameterValue = Union[float, Tuple[float, float, float]]
+ParameterValue = Union[float, Tuple[float, float, float], str]
 
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One named surface parameter: a positive or free scalar, or a 3-vector."""
+    """One named surface parameter: a positive or free scalar, a 3-vector, or a text.
+
+    The type follows the default: a float, a 3-tuple of floats, or a str (e.g. the expression of
+    an implicit surface; node parameters of type string).
+    """
 
     name: str
     default: ParameterValue
@@ -48,6 +52,11 @@ class ParameterSpec:
     def is_vector(self) -> bool:
         """Whether the parameter is a 3-vector rather than a scalar."""
         return isinstance(self.default, tuple)
+
+    @property
+    def is_string(self) -> bool:
+        """Whether the parameter is a text rather than a number or a 3-vector."""
+        return isinstance(self.default, str)
 
 
 @dataclass(frozen=True)
@@ -101,12 +110,21 @@ class Surface(abc.ABC):
     def hessian(self, x: np.ndarray) -> np.ndarray:
         """Return the Hessian of phi at one point ``x`` of shape (3,), shape (3, 3)."""
 
+    def hessians(self, x: np.ndarray) -> np.ndarray:
+        """Hessians at points of shape (..., 3), shape (..., 3, 3); loops over :meth:`hessian`.
+
+        Kinds override it with a vectorised formula; the numerical geodesic solver uses it.
+        """
+        x = np.asarray(x, dtype=float)
+        flat = x.reshape(-1, 3)
+        return np.array([self.hessian(p) for p in flat]).reshape(x.shape + (3,))
+
     @abc.abstractmethod
     def describe(self) -> Dict[str, object]:
         """Return ``{'kind': ..., <parameter>: value, ...}`` as plain Python values."""
 
     def normal(self, x: np.ndarray) -> np.ndarray:
-        """Unit normal n(x) = grad phi / |grad phi| at points of shape (..., 3)."""
+        """Return the unit normal n(x) = grad phi / |grad phi| at points of shape (..., 3)."""
         g = self.gradient(x)
         return g / np.linalg.norm(g, axis=-1, keepdims=True)
 
@@ -127,7 +145,7 @@ class Surface(abc.ABC):
         return n, (h - np.outer(n, n @ h)) / norm
 
     def normal_curvature(self, x: np.ndarray, gamma: np.ndarray) -> float:
-        """Normal curvature kappa_n = gamma^T N(x) gamma in the unit tangent direction [1/m]."""
+        """Return kappa_n = gamma^T N(x) gamma, the normal curvature along a unit tangent [1/m]."""
         return float(gamma @ self.shape_operator(x) @ gamma)
 
     def distance(self, x: np.ndarray) -> np.ndarray:
@@ -160,9 +178,12 @@ class Surface(abc.ABC):
                           samples: int = 65) -> Geodesic:
         """Shortest geodesic from x0 to xf (both on M); ``heading`` breaks ties.
 
-        The base class has no closed form; kinds without one use a numerical solver.
+        The base class has no closed form: it runs the numerical solver
+        :func:`rolling_disk_ros.core.geodesic.shortest_geodesic` (PlanningError if it finds
+        none).
         """
-        raise PlanningError(f'no geodesic solver for surface {self.kind!r}')
+        from rolling_disk_ros.core.geodesic import shortest_geodesic
+        return shortest_geodesic(self, x0, xf, heading, samples)
 
     def geodesic_flow(self, x: np.ndarray, gamma: np.ndarray,
                       s: float) -> Optional[Tuple[np.ndarray, np.ndarray]]:
@@ -200,6 +221,10 @@ def _surface_class(kind: str) -> Type[Surface]:
 
 
 def _coerce(spec: ParameterSpec, value: object) -> ParameterValue:
+    if spec.is_string:
+        if not isinstance(value, str) or not value.strip():
+            raise InvalidParameterError(spec.name, value, 'a non-empty text')
+        return value
     if spec.is_vector:
         try:
             vector = tuple(float(v) for v in value)  # type: ignore[union-attr]
@@ -297,7 +322,7 @@ class Plane(Surface):
 
     def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
                           samples: int = 65) -> Geodesic:
-        """The straight segment (zero length and tangent ``heading`` if x0 = xf)."""
+        """Return the straight segment (zero length and tangent ``heading`` if x0 = xf)."""
         delta = xf - x0
         length = float(np.linalg.norm(delta))
         tangent = delta / length if length > 0.0 else _unit(heading)
@@ -399,4 +424,3 @@ class Sphere(Surface):
         angle = s / self.radius
         c, si = math.cos(angle), math.sin(angle)
         return (self.center + self.radius * (c * n + si * gamma), c * gamma - si * n)
-

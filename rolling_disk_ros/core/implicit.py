@@ -1,0 +1,189 @@
+"""A user's own surface phi(x, y, z) = 0, given as a text expression.
+
+The text is checked before anything evaluates it: its tokens must be numbers, the names x, y, z,
+the constants and functions of :data:`FUNCTIONS` and :data:`CONSTANTS`, and the operators
+``+ - * / ** ( )``; its syntax tree must then be arithmetic only (numbers, names, unary and
+binary operators, calls of the allowed functions with one argument). Only then does sympy's
+``parse_expr`` build the expression, with a namespace holding nothing but these names, so no
+attribute access, indexing, keyword, lambda, string or unknown name can ever run. The gradient
+and Hessian are differentiated symbolically and compiled to numpy with ``sympy.lambdify``.
+
+sympy is imported when the first implicit surface is built, not with the package.
+"""
+
+from __future__ import annotations
+
+import ast
+import io
+import re
+import tokenize
+from typing import Callable, Dict, List, Tuple
+
+import numpy as np
+
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.surfaces import ParameterSpec, register_surface, Surface
+
+#: The coordinates the expression is written in.
+VARIABLES = ('x', 'y', 'z')
+#: Functions allowed in the expression (sympy names), each taking one argument.
+FUNCTIONS = ('sin', 'cos', 'tan', 'asin', 'acos', 'atan', 'sinh', 'cosh', 'tanh', 'exp', 'log',
+             'sqrt', 'Abs')
+#: Named constants allowed in the expression.
+CONSTANTS = ('pi', 'E')
+#: Longest expression accepted [characters].
+MAX_LENGTH = 2000
+#: Points where |grad phi| is below this are degenerate and refused.
+GRADIENT_TOLERANCE = 1e-10
+
+_OPERATORS = frozenset({'+', '-', '*', '/', '**', '(', ')'})
+_NUMBER = re.compile(r'(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?')
+_SKIPPED = frozenset({tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER})
+_NODES = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Constant, ast.Load,
+          ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.USub, ast.UAdd)
+
+
+def _reject(text: object, why: str) -> InvalidParameterError:
+    return InvalidParameterError('phi', text, f'an expression in x, y, z ({why}); numbers, '
+                                 f'+ - * / ** ( ), {", ".join(CONSTANTS + FUNCTIONS)}')
+
+
+def check_expression(text: object) -> str:
+    """Return ``text`` stripped if it is a safe arithmetic expression in x, y, z.
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming the first offending token or construct; nothing of ``text`` is evaluated.
+
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise _reject(text, 'a non-empty text')
+    text = text.strip()
+    if len(text) > MAX_LENGTH:
+        raise _reject(text[:40] + '...', f'at most {MAX_LENGTH} characters')
+    if '\n' in text or '\r' in text:
+        raise _reject(text, 'one line')
+    names = set(VARIABLES + FUNCTIONS + CONSTANTS)
+    try:
+        tokens = list(tokenize.generate_tokens(io.StringIO(text).readline))
+    except (tokenize.TokenError, SyntaxError) as error:
+        raise _reject(text, f'cannot be read: {error}') from None
+    for token in tokens:
+        if token.type in _SKIPPED:
+            continue
+        if token.type == tokenize.NAME and token.string in names:
+            continue
+        if token.type == tokenize.NUMBER and _NUMBER.fullmatch(token.string):
+            continue
+        if token.type == tokenize.OP and token.string in _OPERATORS:
+            continue
+        hint = '; use ** for powers' if token.string == '^' else ''
+        raise _reject(text, f'{token.string!r} is not allowed{hint}')
+    try:
+        tree = ast.parse(text, mode='eval')
+    except SyntaxError as error:
+        raise _reject(text, f'syntax error: {error.msg}') from None
+    for node in ast.walk(tree):
+        if not isinstance(node, _NODES):
+            raise _reject(text, f'{type(node).__name__} is not allowed')
+        if isinstance(node, ast.Call):
+            if (not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS
+                    or node.keywords or len(node.args) != 1):
+                raise _reject(text, 'only calls f(argument) of the allowed functions')
+        elif isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise _reject(text, f'{node.value!r} is not a real number')
+    called = {node.func.id for node in ast.walk(tree) if isinstance(node, ast.Call)}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name) and node.id in FUNCTIONS and node.id not in called:
+            raise _reject(text, f'{node.id} must be called')
+    return text
+
+
+def _compile(text: str) -> Tuple[Callable, Callable, Callable, List[bool]]:
+    """Parse a checked expression; return numpy functions phi, grad, Hessian and dependence."""
+    import sympy
+    from sympy.parsing.sympy_parser import parse_expr, standard_transformations
+
+    symbols = sympy.symbols(VARIABLES, real=True)
+    local = dict(zip(VARIABLES, symbols))
+    local.update({name: getattr(sympy, name) for name in FUNCTIONS + CONSTANTS})
+    namespace = {'Integer': sympy.Integer, 'Float': sympy.Float, 'Rational': sympy.Rational,
+                 'Symbol': sympy.Symbol, '__builtins__': {}}
+    expression = parse_expr(text, local_dict=local, global_dict=namespace,
+                            transformations=standard_transformations)
+    gradient = [sympy.diff(expression, s) for s in symbols]
+    hessian = [[sympy.diff(g, s) for s in symbols] for g in gradient]
+    depends = [bool(g.free_symbols) or g != 0 for g in gradient]
+    return (sympy.lambdify(symbols, expression, 'numpy'),
+            sympy.lambdify(symbols, gradient, 'numpy'),
+            sympy.lambdify(symbols, [e for row in hessian for e in row], 'numpy'),
+            depends)
+
+
+def _components(function: Callable, x: np.ndarray, count: int) -> np.ndarray:
+    """Evaluate a compiled list of ``count`` expressions at points (..., 3): shape (..., count)."""
+    x = np.asarray(x, dtype=float)
+    values = function(x[..., 0], x[..., 1], x[..., 2])
+    shape = x.shape[:-1]
+    return np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in values],
+                    axis=-1)
+
+
+@register_surface
+class Implicit(Surface):
+    """The surface phi(x, y, z) = 0 for an expression ``phi`` (see :func:`check_expression`).
+
+    Derivatives are exact (symbolic). Geodesics come from the numerical solver. Points where
+    the gradient vanishes (within :data:`GRADIENT_TOLERANCE`) are refused by :meth:`project`,
+    so a start or goal there is rejected when the plan or the node starts.
+    """
+
+    kind = 'implicit'
+    parameters = (
+        ParameterSpec('phi', 'x**2 + y**2/4 + z**2 - 1',
+                      'phi(x, y, z) with M = {phi = 0}: numbers, x, y, z, + - * / ** ( ), '
+                      + ', '.join(CONSTANTS + FUNCTIONS), unit=''),
+    )
+
+    def __init__(self, phi: str = 'x**2 + y**2/4 + z**2 - 1') -> None:
+        self.expression = check_expression(phi)
+        self._phi, self._gradient, self._hessian, depends = _compile(self.expression)
+        if not any(depends):
+            raise _reject(phi, 'it must depend on x, y or z')
+
+    def describe(self) -> Dict[str, object]:
+        """Return the kind and the expression."""
+        return {'kind': self.kind, 'phi': self.expression}
+
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        """Evaluate phi at points (..., 3); returns shape (...)."""
+        return _components(lambda *c: [self._phi(*c)], x, 1)[..., 0]
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """Return grad phi at points (..., 3), shape (..., 3)."""
+        return _components(self._gradient, x, 3)
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        """Hessian at one point, shape (3, 3)."""
+        return self.hessians(x)
+
+    def hessians(self, x: np.ndarray) -> np.ndarray:
+        """Hessians at points (..., 3), shape (..., 3, 3)."""
+        h = _components(self._hessian, x, 9)
+        return h.reshape(h.shape[:-1] + (3, 3))
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Newton projection onto M; PlanningError where grad phi vanishes."""
+        x = np.asarray(x, dtype=float)
+        self._check_regular(x)
+        y = super().project(x)
+        self._check_regular(y)
+        return y
+
+    def _check_regular(self, x: np.ndarray) -> None:
+        g = self.gradient(x)
+        if not float(np.linalg.norm(g)) > GRADIENT_TOLERANCE:
+            raise PlanningError(f'the gradient of phi = {self.expression} vanishes at '
+                                f'{np.round(x, 9).tolist()}: not a regular point of the surface')

@@ -1,0 +1,106 @@
+"""The torus of revolution about the z axis (pipe bends).
+
+phi = (rho - R)^2 + dz^2 - r^2 with d = x - center and rho = |d_xy|, so |grad phi| = 2 r on
+the surface. phi is smooth away from the z axis, which lies R - r > 0 from the surface. The
+meridians and the outer and inner equators are geodesics; shortest geodesics between general
+points come from the numerical solver of :mod:`rolling_disk_ros.core.geodesic`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, Sequence, Tuple
+
+import numpy as np
+
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.surfaces import ParameterSpec, register_surface, Surface
+
+#: Points closer than this [m] to the z axis or to the core circle cannot be projected.
+CORE_TOLERANCE = 1e-12
+
+
+@register_surface
+class Torus(Surface):
+    """The torus with core circle of radius R (``major_radius``) and tube radius r < R."""
+
+    kind = 'torus'
+    parameters = (
+        ParameterSpec('major_radius', 2.0, 'radius R of the core circle', positive=True),
+        ParameterSpec('minor_radius', 0.5, 'tube radius r, 0 < r < R', positive=True),
+        ParameterSpec('center', (0.0, 0.0, 0.0), 'centre (the axis is along z)'),
+    )
+
+    def __init__(self, major_radius: float = 2.0, minor_radius: float = 0.5,
+                 center: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        if not (math.isfinite(major_radius) and major_radius > 0.0):
+            raise InvalidParameterError('major_radius', major_radius, 'a number > 0')
+        if not (math.isfinite(minor_radius) and 0.0 < minor_radius < major_radius):
+            raise InvalidParameterError('minor_radius', minor_radius,
+                                        f'a number in (0, major_radius = {major_radius:g})')
+        self.major_radius = float(major_radius)
+        self.minor_radius = float(minor_radius)
+        self.center = np.asarray(center, dtype=float)
+
+    def describe(self) -> Dict[str, object]:
+        """Return the kind and parameters as plain values."""
+        return {'kind': self.kind, 'major_radius': self.major_radius,
+                'minor_radius': self.minor_radius, 'center': self.center.tolist()}
+
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        """(rho - R)^2 + dz^2 - r^2."""
+        d = np.asarray(x) - self.center
+        rho = np.hypot(d[..., 0], d[..., 1])
+        return (rho - self.major_radius) ** 2 + d[..., 2] ** 2 - self.minor_radius ** 2
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """2 ((rho - R) d_xy / rho, dz), shape (..., 3)."""
+        d = np.asarray(x) - self.center
+        rho = np.hypot(d[..., 0], d[..., 1])
+        scale = 2.0 * (rho - self.major_radius) / rho
+        return np.stack((scale * d[..., 0], scale * d[..., 1], 2.0 * d[..., 2]), axis=-1)
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        """Return the Hessian at one point, shape (3, 3)."""
+        return self.hessians(x)
+
+    def hessians(self, x: np.ndarray) -> np.ndarray:
+        """2 [u u^T + (rho - R)/rho (I - u u^T)] on the xy block (u = d_xy/rho), 2 at zz."""
+        d = np.asarray(x, dtype=float) - self.center
+        rho = np.hypot(d[..., 0], d[..., 1])
+        u = d[..., :2] / rho[..., None]
+        ratio = (rho - self.major_radius) / rho
+        uu = u[..., :, None] * u[..., None, :]
+        h = np.zeros(np.shape(d) + (3,))
+        h[..., :2, :2] = 2.0 * (uu + ratio[..., None, None] * (np.eye(2) - uu))
+        h[..., 2, 2] = 2.0
+        return h
+
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        """Exact distance |dist(x, core circle) - r|."""
+        d = np.asarray(x) - self.center
+        rho = np.hypot(d[..., 0], d[..., 1])
+        return np.abs(np.hypot(rho - self.major_radius, d[..., 2]) - self.minor_radius)
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Closest point: along the ray from the nearest point of the core circle."""
+        x = np.asarray(x, dtype=float)
+        d = x - self.center
+        rho = math.hypot(float(d[0]), float(d[1]))
+        if not rho > CORE_TOLERANCE:
+            raise PlanningError(f'cannot project {x.tolist()} onto the torus: it is on its axis')
+        offset = math.hypot(rho - self.major_radius, float(d[2]))
+        if not offset > CORE_TOLERANCE:
+            raise PlanningError(f'cannot project {x.tolist()} onto the torus: it is on the core '
+                                'circle')
+        tube = self.minor_radius / offset
+        radial = self.major_radius + (rho - self.major_radius) * tube
+        return self.center + np.array([d[0] * radial / rho, d[1] * radial / rho, d[2] * tube])
+
+    def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return n and N = (I - n n^T) H / |grad phi|."""
+        g = self.gradient(x)
+        norm = math.sqrt(float(g @ g))
+        n = g / norm
+        h = self.hessians(x)
+        return n, (h - np.outer(n, n @ h)) / norm
