@@ -1,4 +1,5 @@
-"""Open rosbag2 bags (MCAP or SQLite3), ours or ``ros2 bag record``'s, with one-line errors.
+"""
+Open rosbag2 bags (MCAP or SQLite3), ours or ``ros2 bag record``'s, with one-line errors.
 
 A bag is a directory holding ``metadata.yaml`` and its storage files; a single ``.mcap`` or
 ``.db3`` file is accepted too. Messages are decoded with the ROS 2 Jazzy type store of
@@ -35,7 +36,8 @@ class BagError(RuntimeError):
 
 @dataclass(frozen=True)
 class TopicSummary:
-    """One topic of a bag.
+    """
+    One topic of a bag.
 
     Attributes
     ----------
@@ -76,7 +78,7 @@ class Bag:
                     'closed (recorder killed?); `ros2 bag reindex` or the file itself may help')
             raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
         if path.is_file() and path.suffix not in STORAGE_SUFFIXES:
-            hint = ' (a ROS 1 bag: convert it with rosbags-convert)' if path.suffix == '.bag' else ''
+            hint = ' (a ROS 1 bag: convert it with rosbags-convert)' * (path.suffix == '.bag')
             raise BagError(f'{path}: not a rosbag2 bag or storage file{hint}')
         try:
             self._reader = Reader(path)
@@ -121,44 +123,44 @@ class Bag:
 
     @property
     def storage(self) -> str:
-        """Storage id: ``mcap`` or ``sqlite3``."""
+        """Return the storage id: ``mcap`` or ``sqlite3``."""
         if self.path.is_file():
             return 'mcap' if self.path.suffix == '.mcap' else 'sqlite3'
         return self._info.get('storage_identifier', '')
 
     @property
     def version(self) -> Optional[int]:
-        """rosbag2 metadata version (9 on Jazzy); None for a bare storage file."""
+        """Return the metadata format number (9 on Jazzy); None for a bare storage file."""
         return self._info.get('version')
 
     @property
     def custom_data(self) -> Dict[str, str]:
-        """The bag's custom_data key-value pairs (empty if none)."""
+        """Return the bag's custom_data key-value pairs (empty if none)."""
         return dict(self._info.get('custom_data') or {})
 
     @property
     def ros_distro(self) -> Optional[str]:
-        """The ros_distro the bag was written with (``rosbags`` for ours)."""
+        """Return the ros_distro the bag was written with (``rosbags`` for ours)."""
         return self._reader.ros_distro
 
     @property
     def message_count(self) -> int:
-        """Number of messages in the bag."""
+        """Return the number of messages in the bag."""
         return self._reader.message_count
 
     @property
     def start_ns(self) -> int:
-        """Receive time of the first message [ns]."""
+        """Return the receive time of the first message [ns]."""
         return self._reader.start_time
 
     @property
     def end_ns(self) -> int:
-        """Receive time just after the last message [ns]."""
+        """Return the receive time just after the last message [ns]."""
         return self._reader.end_time
 
     @property
     def topics(self) -> Dict[str, TopicSummary]:
-        """Topics by absolute name."""
+        """Return the topics by absolute name."""
         summaries: Dict[str, TopicSummary] = {}
         for connection in self._reader.connections:
             previous = summaries.get(connection.topic)
@@ -176,7 +178,8 @@ class Bag:
     def raw_messages(self, topics: Optional[Iterable[str]] = None,
                      progress: Optional[ProgressCallback] = None
                      ) -> Iterator[Tuple[Connection, int, bytes]]:
-        """Yield ``(connection, receive time [ns], CDR bytes)`` in storage order.
+        """
+        Yield ``(connection, receive time [ns], CDR bytes)`` in storage order.
 
         ``topics`` restricts to those absolute names (default: all). ``progress(done, total)`` is
         called every few thousand messages and at the end.
@@ -211,7 +214,8 @@ class Bag:
     def messages(self, topics: Optional[Iterable[str]] = None,
                  progress: Optional[ProgressCallback] = None
                  ) -> Iterator[Tuple[str, int, object]]:
-        """Yield ``(topic, receive time [ns], decoded message)``; undecodable types are skipped.
+        """
+        Yield ``(topic, receive time [ns], decoded message)``; undecodable types are skipped.
 
         Raises
         ------
@@ -220,14 +224,25 @@ class Bag:
 
         """
         for connection, stamp, data in self.raw_messages(topics, progress):
-            if not self.can_decode(connection.msgtype):
-                continue
-            try:
-                message = self._typestore.deserialize_cdr(data, connection.msgtype)
-            except Exception as exc:  # noqa: B902 - serde raises several kinds
-                raise BagError(f'{self.path}: a {connection.msgtype} message on '
-                               f'{connection.topic} does not decode: {_one_line(exc)}') from None
-            yield connection.topic, stamp, message
+            if self.can_decode(connection.msgtype):
+                yield connection.topic, stamp, self.decode(data, connection.msgtype,
+                                                           connection.topic)
+
+    def decode(self, data: bytes, msgtype: str, topic: str = '') -> object:
+        """
+        Deserialize one CDR message of a type :meth:`can_decode` accepts.
+
+        Raises
+        ------
+        BagError
+            If the bytes do not decode as that type.
+
+        """
+        try:
+            return self._typestore.deserialize_cdr(data, msgtype)
+        except Exception as exc:  # noqa: B902 - serde raises several kinds
+            raise BagError(f'{self.path}: a {msgtype} message on {topic} does not decode: '
+                           f'{_one_line(exc)}') from None
 
     def close(self) -> None:
         """Close the storage files."""
@@ -244,7 +259,8 @@ class Bag:
 
 
 def open_bag(path: object) -> Bag:
-    """Open a bag directory (or a single ``.mcap`` / ``.db3`` file) for reading.
+    """
+    Open a bag directory (or a single ``.mcap`` / ``.db3`` file) for reading.
 
     Raises
     ------
@@ -253,4 +269,3 @@ def open_bag(path: object) -> Bag:
 
     """
     return Bag(Path(str(path)))
-

@@ -1,4 +1,5 @@
-"""A recorder node writing serialized messages, as they arrive, into a rosbag2 MCAP bag.
+"""
+A recorder node writing serialized messages, as they arrive, into a rosbag2 MCAP bag.
 
 What ``ros2 bag record`` does, in the pip environment: raw (CDR) subscriptions, no
 deserialization, straight into a ``rosbags`` writer in MCAP storage with metadata version 9,
@@ -60,7 +61,8 @@ def bag_qos(profile: QoSProfile) -> Qos:
 
 
 def subscription_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
-    """The subscription QoS matching every offer, as rosbag2 adapts it, with a deep queue.
+    """
+    Return the subscription QoS matching every offer, as rosbag2 adapts it, with a deep queue.
 
     Reliable unless some publisher is best effort; transient local only if every publisher
     is (so latched topics recorded late still deliver their last message).
@@ -75,13 +77,14 @@ def subscription_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
 
 
 def message_class(msgtype: str) -> type:
-    """The Python class of a ROS type name such as ``nav_msgs/msg/Odometry``."""
+    """Return the Python class of a ROS type name such as ``nav_msgs/msg/Odometry``."""
     package, kind, name = msgtype.split('/')
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
 class Recorder(Node):
-    """Subscribe raw to the chosen topics and write every message into an MCAP bag.
+    """
+    Subscribe raw to the chosen topics and write every message into an MCAP bag.
 
     Parameters
     ----------
@@ -120,7 +123,7 @@ class Recorder(Node):
 
     @property
     def recorded_topics(self) -> List[str]:
-        """Topics subscribed so far, sorted."""
+        """Return the topics subscribed so far, sorted."""
         return sorted(self._raw_subscriptions)
 
     def _wants(self, name: str) -> bool:

@@ -1,4 +1,5 @@
-"""The surface a run took place on, as a JSON string stored with the run.
+"""
+The surface a run took place on, as a JSON string stored with the run.
 
 A bag carries its surface in one of two places, both read by ``rolling-disk analyze``:
 
@@ -31,7 +32,8 @@ def surface_to_json(surface: Surface) -> str:
 
 
 def surface_from_json(text: str) -> Surface:
-    """Build the surface a :func:`surface_to_json` string describes.
+    """
+    Build the surface a :func:`surface_to_json` string describes.
 
     Raises
     ------
@@ -50,7 +52,8 @@ def surface_from_json(text: str) -> Surface:
 
 
 def surface_from_parameters(parameters: Mapping[str, object]) -> Surface:
-    """Build the surface from flattened node parameters (``surface.kind``, ``surface.<name>``).
+    """
+    Build the surface from flattened node parameters (``surface.kind``, ``surface.<name>``).
 
     This is the form :func:`rolling_disk_ros.config_files.read_parameters` returns.
 
@@ -69,7 +72,8 @@ def surface_from_parameters(parameters: Mapping[str, object]) -> Surface:
 
 def surface_from_options(kind: Optional[str], params: Sequence[Tuple[str, object]],
                          params_file: Optional[str]) -> Optional[Surface]:
-    """The surface given on a command line: ``--surface KIND --param N=V ...`` or a params file.
+    """
+    Return the surface of ``--surface KIND --param N=V ...`` or of a params file.
 
     ``--surface`` and ``--param`` override the file's values. Returns None if neither is given.
 

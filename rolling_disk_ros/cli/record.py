@@ -1,4 +1,5 @@
-r"""``rolling-disk record``: record topics into a rosbag2 bag (MCAP, metadata version 9).
+r"""
+``rolling-disk record``: record topics into a rosbag2 bag (MCAP, metadata version 9).
 
 Examples::
 
@@ -17,6 +18,7 @@ import sys
 import time
 
 from rolling_disk_ros.cli.simulate import finite_float, parameter_assignment
+from rolling_disk_ros.config_files import read_parameters
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.surfaces import surface_kinds
 
@@ -58,6 +60,7 @@ def _fail(message: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Record until stopped; return 0, or 2 for bad arguments."""
+    from rolling_disk_ros.bags.analysis import DISK_RADIUS_KEY
     from rolling_disk_ros.bags.surface_json import (CUSTOM_DATA_KEY, surface_from_options,
                                                     surface_to_json)
     if args.all and args.topics:
@@ -72,6 +75,10 @@ def run(args: argparse.Namespace) -> int:
     except (InvalidParameterError, OSError) as exc:
         return _fail(str(exc))
     custom_data = {CUSTOM_DATA_KEY: surface_to_json(surface)} if surface else {}
+    if args.params_file:
+        radius = read_parameters(Path(args.params_file)).get('disk_radius')
+        if radius is not None:
+            custom_data[DISK_RADIUS_KEY] = repr(float(radius))
     ros_args = list(args.extra)
     if ros_args and ros_args[0] != '--ros-args':
         return _fail(f'unrecognized arguments: {" ".join(ros_args)}')

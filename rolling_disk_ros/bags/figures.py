@@ -1,0 +1,191 @@
+"""
+Figures of a recorded run, after the paper's Figs. 4-6 and 8-10, as PNG files.
+
+- ``position.png``: contact point x(t) [m] (Figs. 4 and 8);
+- ``frame.png``: heading gamma(t) and axle sigma(t) (Figs. 5 and 9);
+- ``inputs_rates.png``: inputs u1, u2 [rad/s^2] and rates w_r, w_s [rad/s] (Figs. 6 and 10);
+- ``path3d.png``: the contact path in 3-D on the surface, with the plan and the goal;
+- ``torques.png`` and ``adhesion.png`` where the bag has torques, magnet or margin data.
+
+matplotlib runs with the Agg backend: no display is needed.
+"""
+
+from pathlib import Path
+from typing import List
+
+import matplotlib
+
+matplotlib.use('Agg')
+
+import matplotlib.pyplot as plt  # noqa: E402, I100, I202 - the backend must be chosen first
+import numpy as np  # noqa: E402
+
+from rolling_disk_ros.bags.analysis import RunData  # noqa: E402
+from rolling_disk_ros.core.surfaces import Surface  # noqa: E402
+
+#: Figure resolution [dots per inch].
+DPI = 110
+#: Points per axis of the surface mesh drawn under the path.
+MESH_POINTS = 40
+#: Extra room around the path when drawing a plane [fraction of the path's extent].
+PLANE_MARGIN = 0.15
+COMPONENTS = ('1', '2', '3')
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _time_axis(ax) -> None:
+    ax.set_xlabel('time t [s]')
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc='best', fontsize='small')
+
+
+def plot_position(run: RunData, path: Path) -> Path:
+    """Plot contact point components x1, x2, x3 [m] against time (paper Figs. 4 and 8)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, label in enumerate(COMPONENTS):
+        ax.plot(run.odom_times, run.positions[:, i], label=f'$x_{label}$')
+    if run.goal is not None:
+        for i in range(3):
+            ax.axhline(run.goal[0][i], color=f'C{i}', linestyle=':', linewidth=0.8)
+    ax.set_ylabel('position [m]')
+    ax.set_title('Contact point x(t) (dotted: goal)')
+    _time_axis(ax)
+    return _save(fig, path)
+
+
+def plot_frame(run: RunData, path: Path) -> Path:
+    """Plot heading gamma(t) and axle sigma(t) = n x gamma components (paper Figs. 5 and 9)."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for i, label in enumerate(COMPONENTS):
+        top.plot(run.odom_times, run.headings[:, i], label=rf'$\gamma_{label}$')
+        bottom.plot(run.odom_times, run.sigmas[:, i], label=rf'$\sigma_{label}$')
+    top.set_ylabel(r'heading $\gamma$ [1]')
+    top.set_title(r'Body frame: heading $\gamma(t)$ and axle $\sigma(t) = n \times \gamma$')
+    top.grid(True, alpha=0.3)
+    top.legend(loc='best', fontsize='small')
+    bottom.set_ylabel(r'axle $\sigma$ [1]')
+    _time_axis(bottom)
+    return _save(fig, path)
+
+
+def plot_inputs_rates(run: RunData, path: Path) -> Path:
+    """Plot inputs u1, u2 (steps from each command's stamp) and rates w_r, w_s (Figs. 6 and 10)."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    if run.inputs is not None:
+        times = np.append(run.inputs.times, max(run.inputs.times[-1], run.odom_times[-1]))
+        for i, label in enumerate(('$u_1$ (rolling)', '$u_2$ (steering)')):
+            values = np.append(run.inputs.values[:, i], run.inputs.values[-1, i])
+            top.step(times, values, where='post', label=label)
+    else:
+        top.text(0.5, 0.5, 'no cmd_accel in the bag', ha='center', transform=top.transAxes)
+    top.set_ylabel(r'acceleration [rad/s$^2$]')
+    top.set_title('Inputs and rates')
+    top.grid(True, alpha=0.3)
+    if run.inputs is not None:
+        top.legend(loc='best', fontsize='small')
+    if run.rolling_rate is not None:
+        bottom.plot(run.rolling_rate.times, run.rolling_rate.values, label=r'$\omega_r$')
+    elif run.disk_radius:
+        bottom.plot(run.odom_times, run.speeds / run.disk_radius, label=r'$\omega_r$')
+    else:
+        bottom.plot(run.odom_times, run.speeds, label=r'$r\,\omega_r$ [m/s]')
+    if run.steering_rate is not None:
+        bottom.plot(run.steering_rate.times, run.steering_rate.values, label=r'$\omega_s$')
+    else:
+        bottom.plot(run.odom_times, run.steering_rates, label=r'$\omega_s$')
+    bottom.set_ylabel('rate [rad/s]')
+    _time_axis(bottom)
+    return _save(fig, path)
+
+
+def _draw_surface(ax, surface: Surface, points: np.ndarray) -> None:
+    description = surface.describe()
+    if description['kind'] == 'sphere':
+        radius = float(description['radius'])
+        center = np.asarray(description['center'], dtype=float)
+        u, v = np.meshgrid(np.linspace(0.0, 2.0 * np.pi, MESH_POINTS),
+                           np.linspace(0.0, np.pi, MESH_POINTS // 2))
+        ax.plot_wireframe(center[0] + radius * np.cos(u) * np.sin(v),
+                          center[1] + radius * np.sin(u) * np.sin(v),
+                          center[2] + radius * np.cos(v), color='0.6', linewidth=0.3)
+    elif description['kind'] == 'plane':
+        normal = np.asarray(description['normal'], dtype=float)
+        base = surface.project(points.mean(axis=0))
+        helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
+        e1 = np.cross(normal, helper)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(normal, e1)
+        extent = max(float(np.ptp(points, axis=0).max()), 1.0) * (0.5 + PLANE_MARGIN)
+        a, b = np.meshgrid(np.linspace(-extent, extent, 2), np.linspace(-extent, extent, 2))
+        grid = base + a[..., None] * e1 + b[..., None] * e2
+        ax.plot_surface(grid[..., 0], grid[..., 1], grid[..., 2], color='0.8', alpha=0.3)
+
+
+def plot_path3d(run: RunData, path: Path) -> Path:
+    """Plot the contact path in 3-D on the surface, the planned path and the goal."""
+    fig = plt.figure(figsize=(6.5, 6))
+    ax = fig.add_subplot(projection='3d')
+    points = run.positions
+    if run.surface is not None:
+        _draw_surface(ax, run.surface, points)
+    ax.plot(points[:, 0], points[:, 1], points[:, 2], color='C0', linewidth=2,
+            label='contact path (odom)')
+    if len(run.plan_points):
+        ax.plot(run.plan_points[:, 0], run.plan_points[:, 1], run.plan_points[:, 2],
+                color='C1', linestyle='--', label='plan')
+    ax.scatter(*points[0], color='C2', s=30, label='start')
+    if run.goal is not None:
+        ax.scatter(*run.goal[0], color='C3', marker='x', s=50, label='goal')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_zlabel('z [m]')
+    ax.set_title('Contact path on the surface')
+    ax.legend(loc='upper left', fontsize='small')
+    if run.surface is not None and run.surface.describe()['kind'] == 'sphere':
+        ax.set_box_aspect((1.0, 1.0, 1.0))
+    return _save(fig, path)
+
+
+def plot_torques(run: RunData, path: Path) -> Path:
+    """Plot wheel and steering torques [N m] against time."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, name in enumerate(run.torque_names):
+        ax.plot(run.torques.times, run.torques.values[:, i], label=name)
+    ax.set_ylabel('torque [N m]')
+    ax.set_title('Joint torques (effort_controller/commands)')
+    _time_axis(ax)
+    return _save(fig, path)
+
+
+def plot_adhesion(run: RunData, path: Path) -> Path:
+    """Plot magnet quantities and adhesion margins against time."""
+    rows = [series for series in (run.magnet, run.margins) if series]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(7, 3.2 * len(rows)), sharex=True,
+                             squeeze=False)
+    for ax, group, title in zip(axes[:, 0], rows, ('magnet', 'adhesion margin')):
+        for label, series in group.items():
+            ax.plot(series.times, series.values, label=label)
+        ax.set_ylabel(f'{title} (unit as published)')
+        _time_axis(ax)
+    axes[0, 0].set_title('Magnet and adhesion')
+    return _save(fig, path)
+
+
+def write_figures(run: RunData, directory: Path) -> List[Path]:
+    """Write every figure the run has data for into ``directory``; return their paths."""
+    directory.mkdir(parents=True, exist_ok=True)
+    written = [plot_position(run, directory / 'position.png'),
+               plot_frame(run, directory / 'frame.png'),
+               plot_inputs_rates(run, directory / 'inputs_rates.png'),
+               plot_path3d(run, directory / 'path3d.png')]
+    if run.torques is not None:
+        written.append(plot_torques(run, directory / 'torques.png'))
+    if run.magnet or run.margins:
+        written.append(plot_adhesion(run, directory / 'adhesion.png'))
+    return written

@@ -1,0 +1,275 @@
+"""
+Bags: recording over the real middleware, reading both storages, metrics, bad bags.
+
+The analysis is checked on bags this test writes itself with rosbags (not with the recorder):
+a run on the sphere of radius 2 m along the great circle through the north pole, whose final
+error, off-surface residual, torques, margin and gaps are known in closed form here.
+"""
+
+import json
+import math
+from pathlib import Path
+import time
+
+from conftest import ROS_TEST_ENV  # noqa: F401 - conftest sets the network env first
+import numpy as np
+import pytest
+from rolling_disk_ros.cli.main import main
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_typestore, Stores
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+R = 2.0
+#: The last odometry stops this far [rad of central angle] short of the goal.
+SHORTFALL = 1e-3
+#: One recorded pose lies this far [m] off the sphere, radially.
+OFFSET = 2.5e-3
+ODOM_PERIOD_NS = 10_000_000
+GAP_NS = 60_000_000
+START_NS = 1_700_000_000_000_000_000
+PEAK_TORQUE = (1.25, -0.4)
+MIN_MARGIN = 0.35
+TIGHT = 1e-12
+
+
+def _header(stamp_ns, frame='odom'):
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    return TS.types['std_msgs/msg/Header'](
+        stamp=TS.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=frame)
+
+
+def _pose(theta, radial=R):
+    """Pose on the great circle x = R (sin t, 0, cos t): frame = rotation about y by t."""
+    point = TS.types['geometry_msgs/msg/Point'](
+        x=radial * math.sin(theta), y=0.0, z=radial * math.cos(theta))
+    quat = TS.types['geometry_msgs/msg/Quaternion'](
+        x=0.0, y=math.sin(theta / 2), z=0.0, w=math.cos(theta / 2))
+    return TS.types['geometry_msgs/msg/Pose'](position=point, orientation=quat)
+
+
+def _vector3(x=0.0, y=0.0, z=0.0):
+    return TS.types['geometry_msgs/msg/Vector3'](x=x, y=y, z=z)
+
+
+def write_synthetic_bag(path, storage, surface_in_topic):
+    """Write the known run; return the expected metrics, computed here."""
+    odometry = TS.types['nav_msgs/msg/Odometry']
+    twist = TS.types['geometry_msgs/msg/TwistWithCovariance']
+    pose_cov = TS.types['geometry_msgs/msg/PoseWithCovariance']
+    thetas = np.linspace(0.0, math.pi / 2 - SHORTFALL, 201)
+    stamps = START_NS + ODOM_PERIOD_NS * np.arange(len(thetas))
+    stamps[100:] += GAP_NS  # one gap of 70 ms between samples 99 and 100
+    off_surface = 50
+    with Writer(path, version=9, storage_plugin=storage) as writer:
+        if not surface_in_topic:
+            writer.set_custom_data('rolling_disk_ros.surface', json.dumps(
+                {'kind': 'sphere', 'radius': R, 'center': [0.0, 0.0, 0.0]}))
+        topics = (('odom', 'nav_msgs/msg/Odometry'),
+                  ('goal_pose', 'geometry_msgs/msg/PoseStamped'),
+                  ('cmd_accel', 'geometry_msgs/msg/AccelStamped'),
+                  ('effort_controller/commands', 'std_msgs/msg/Float64MultiArray'),
+                  ('adhesion_margin', 'std_msgs/msg/Float64'),
+                  ('surface_description', 'std_msgs/msg/String'))
+        conns = {name: writer.add_connection(f'/{name}', msgtype, typestore=TS)
+                 for name, msgtype in topics}
+
+        def put(name, stamp, msg):
+            writer.write(conns[name], int(stamp), TS.serialize_cdr(msg, conns[name].msgtype))
+
+        if surface_in_topic:
+            put('surface_description', START_NS, TS.types['std_msgs/msg/String'](
+                data=json.dumps({'kind': 'sphere', 'radius': R, 'center': [0.0, 0.0, 0.0]})))
+        goal = TS.types['geometry_msgs/msg/PoseStamped'](
+            header=_header(START_NS), pose=_pose(math.pi / 2))
+        put('goal_pose', START_NS, goal)
+        accel = TS.types['geometry_msgs/msg/AccelStamped']
+        for k, (u1, u2) in enumerate(((1.0, 0.0), (-1.0, 0.0), (0.0, 0.0))):
+            stamp = int(stamps[0]) + k * 500_000_000
+            put('cmd_accel', stamp, accel(header=_header(stamp, 'base_link'),
+                                          accel=TS.types['geometry_msgs/msg/Accel'](
+                                              linear=_vector3(), angular=_vector3(y=u1, z=u2))))
+        for k, (theta, stamp) in enumerate(zip(thetas, stamps)):
+            radial = R + OFFSET if k == off_surface else R
+            msg = odometry(
+                header=_header(int(stamp)), child_frame_id='base_link',
+                pose=pose_cov(pose=_pose(theta, radial), covariance=np.zeros(36)),
+                twist=twist(twist=TS.types['geometry_msgs/msg/Twist'](
+                    linear=_vector3(x=0.1), angular=_vector3(z=0.0)), covariance=np.zeros(36)))
+            put('odom', stamp, msg)
+            scale = math.sin(math.pi * k / (len(thetas) - 1))
+            put('effort_controller/commands', stamp, TS.types['std_msgs/msg/Float64MultiArray'](
+                layout=TS.types['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0),
+                data=np.array([PEAK_TORQUE[0] * scale, PEAK_TORQUE[1] * scale])))
+            put('adhesion_margin', stamp, TS.types['std_msgs/msg/Float64'](
+                data=MIN_MARGIN + (theta - 0.7) ** 2))
+    final = np.array([R * math.sin(thetas[-1]), 0.0, R * math.cos(thetas[-1])])
+    return {
+        'position_error_m': float(np.linalg.norm(final - np.array([R, 0.0, 0.0]))),
+        'chord': 2 * R * math.sin(SHORTFALL / 2),
+        'heading_error_rad': SHORTFALL,
+        'max_distance_m': OFFSET,
+        'peak_torques': [PEAK_TORQUE[0] * math.sin(math.pi * 100 / 200),
+                         abs(PEAK_TORQUE[1])],
+        'min_margin': MIN_MARGIN + min((t - 0.7) ** 2 for t in thetas),
+        'odom_count': len(thetas),
+        'largest_gap_s': (ODOM_PERIOD_NS + GAP_NS) / 1e9,
+        'odom_rate_hz': (len(thetas) - 1) / ((stamps[-1] - stamps[0]) / 1e9),
+    }
+
+
+@pytest.mark.parametrize('storage,surface_in_topic', [
+    (StoragePlugin.MCAP, True), (StoragePlugin.SQLITE3, False)], ids=['mcap', 'sqlite3'])
+def test_analysis_of_independent_bag(tmp_path, capsys, storage, surface_in_topic):
+    bag = tmp_path / 'run'
+    expected = write_synthetic_bag(bag, storage, surface_in_topic)
+    assert main(['analyze', str(bag), '--out', str(tmp_path / 'out'), '--json']) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['storage'] == storage.name.lower()
+    assert metrics['bag_version'] == 9
+    assert metrics['surface'] == {'kind': 'sphere', 'radius': R, 'center': [0.0, 0.0, 0.0]}
+    assert metrics['position_error_m'] == pytest.approx(expected['chord'], rel=1e-9)
+    assert metrics['position_error_m'] == pytest.approx(expected['position_error_m'], rel=1e-9)
+    assert metrics['heading_error_rad'] == pytest.approx(expected['heading_error_rad'], rel=1e-6)
+    assert metrics['residuals']['max_distance_m'] == pytest.approx(OFFSET, rel=1e-9)
+    assert metrics['residuals']['max_heading_normal'] < TIGHT
+    assert metrics['residuals']['max_heading_norm'] < TIGHT
+    assert metrics['residuals']['max_frame_normal_angle_rad'] < 1e-7
+    assert list(metrics['peak_torques'].values()) == pytest.approx(expected['peak_torques'])
+    assert metrics['min_adhesion_margin'] == pytest.approx(expected['min_margin'])
+    odom = metrics['topics']['/odom']
+    assert odom['count'] == expected['odom_count']
+    assert odom['largest_gap_s'] == pytest.approx(expected['largest_gap_s'], abs=1e-9)
+    assert odom['rate_hz'] == pytest.approx(expected['odom_rate_hz'], rel=1e-9)
+    assert metrics['final']['time_s'] == pytest.approx(
+        (200 * ODOM_PERIOD_NS + GAP_NS) / 1e9, abs=1e-9)
+    pngs = sorted(p.name for p in (tmp_path / 'out').glob('*.png'))
+    assert {'position.png', 'frame.png', 'inputs_rates.png', 'path3d.png', 'torques.png',
+            'adhesion.png'} <= set(pngs)
+    assert json.loads((tmp_path / 'out' / 'metrics.json').read_text()) == metrics
+
+
+def _analyze_error(capsys, path):
+    code = main(['analyze', str(path), '--json'])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+@pytest.mark.parametrize('storage', [StoragePlugin.MCAP, StoragePlugin.SQLITE3],
+                         ids=['mcap', 'sqlite3'])
+def test_truncated_bag_is_a_clean_error(tmp_path, capsys, storage):
+    bag = tmp_path / 'run'
+    write_synthetic_bag(bag, storage, True)
+    storage_file = next(p for p in bag.iterdir() if p.suffix in ('.mcap', '.db3'))
+    data = storage_file.read_bytes()
+    storage_file.write_bytes(data[:len(data) // 2])
+    code, out, err = _analyze_error(capsys, bag)
+    assert code == 2
+    assert out == ''
+    assert len(err.strip().splitlines()) == 1, err
+    assert 'Traceback' not in err and str(bag) in err
+
+
+def test_missing_unclosed_and_foreign_bags(tmp_path, capsys):
+    code, _, err = _analyze_error(capsys, tmp_path / 'nothing')
+    assert code == 2 and 'no such bag' in err
+    unclosed = tmp_path / 'unclosed'
+    unclosed.mkdir()
+    (unclosed / 'unclosed_0.mcap').write_bytes(b'\x89MCAP0\r\n')
+    code, _, err = _analyze_error(capsys, unclosed)
+    assert code == 2 and 'not closed' in err and len(err.strip().splitlines()) == 1
+    foreign = tmp_path / 'notes.txt'
+    foreign.write_text('hello')
+    code, _, err = _analyze_error(capsys, foreign)
+    assert code == 2 and 'not a rosbag2 bag' in err
+    ros1 = tmp_path / 'old.bag'
+    ros1.write_bytes(b'#ROSBAG V2.0\n')
+    code, _, err = _analyze_error(capsys, ros1)
+    assert code == 2 and 'ROS 1' in err
+    no_odom = tmp_path / 'no_odom'
+    with Writer(no_odom, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection('/chatter', 'std_msgs/msg/String', typestore=TS)
+        message = TS.types['std_msgs/msg/String'](data='x')
+        writer.write(conn, 1, TS.serialize_cdr(message, 'std_msgs/msg/String'))
+    code, _, err = _analyze_error(capsys, no_odom)
+    assert code == 2 and 'no nav_msgs/Odometry' in err
+
+
+#: Messages and rate of the recorder round trip.
+ROUND_TRIP_MESSAGES = 2000
+ROUND_TRIP_RATE = 1000.0
+#: Generous waits [s] on a busy machine.
+DISCOVERY_TIMEOUT = 30.0
+
+
+@pytest.mark.ros
+def test_record_then_analyze_round_trip(tmp_path, start_executable, capsys):
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import String
+
+    bag = tmp_path / 'recorded'
+    recorder = start_executable('rolling-disk', 'record', '-o', str(bag), '--params-file',
+                                str(Path(__file__).parent.parent / 'config' / 'sphere.yaml'))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('round_trip_publisher', context=context)
+    try:
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        surface_pub = node.create_publisher(String, 'surface_description', latched)
+        surface_pub.publish(String(data=json.dumps({'kind': 'sphere', 'radius': 3.0})))
+        odom_pub = node.create_publisher(Odometry, 'odom', 10)
+        goal_pub = node.create_publisher(PoseStamped, 'goal_pose', 10)
+        deadline = time.monotonic() + DISCOVERY_TIMEOUT
+        while (odom_pub.get_subscription_count() < 1 or goal_pub.get_subscription_count() < 1
+               or surface_pub.get_subscription_count() < 1):
+            assert time.monotonic() < deadline and recorder.poll() is None, recorder.describe()
+            time.sleep(0.05)
+        goal = PoseStamped()
+        goal.header.frame_id = 'odom'
+        goal.pose.position.z = 3.0
+        goal.pose.orientation.w = 1.0
+        goal_pub.publish(goal)
+        msg = Odometry()
+        msg.header.frame_id = 'odom'
+        msg.pose.pose.orientation.w = 1.0
+        start = time.perf_counter()
+        for i in range(ROUND_TRIP_MESSAGES):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 100 + i // 1000, (i % 1000) * 10**6
+            msg.pose.pose.position.x = float(i) * 1e-3
+            msg.pose.pose.position.z = 3.0
+            odom_pub.publish(msg)
+            target = start + (i + 1) / ROUND_TRIP_RATE
+            while time.perf_counter() < target:
+                pass
+        # Reliable delivery: once every sample is acknowledged, the recorder has it queued.
+        assert odom_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=DISCOVERY_TIMEOUT))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert recorder.stop(timeout=30.0) == 0, recorder.describe()
+
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        xs = [reader.deserialize(raw, c.msgtype).pose.pose.position.x
+              for c, _, raw in reader.messages([c for c in reader.connections
+                                                if c.topic == '/odom'])]
+    assert counts['/odom'] == ROUND_TRIP_MESSAGES
+    assert counts['/goal_pose'] == 1 and counts['/surface_description'] == 1
+    assert np.allclose(sorted(xs), np.arange(ROUND_TRIP_MESSAGES) * 1e-3, rtol=0, atol=1e-15)
+    metadata = (bag / 'metadata.yaml').read_text()
+    assert 'version: 9' in metadata and 'storage_identifier: mcap' in metadata
+    assert 'RIHS01_' in metadata and 'reliability: reliable' in metadata
+    assert 'rolling_disk_ros.surface' in metadata
+
+    capsys.readouterr()
+    assert main(['analyze', str(bag), '--json', '--out', str(tmp_path / 'figs')]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['topics']['/odom']['count'] == ROUND_TRIP_MESSAGES
+    assert metrics['surface']['radius'] == 3.0  # the latched topic wins over the metadata
+    last = (ROUND_TRIP_MESSAGES - 1) * 1e-3
+    assert metrics['position_error_m'] == pytest.approx(last, rel=1e-12)
+    assert metrics['residuals']['max_distance_m'] == pytest.approx(
+        math.hypot(last, 3.0) - 3.0, rel=1e-9)
