@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from rolling_disk_ros.core.actuation import (
-    actuate, hold, hold_without_state, MagnetModel, plan_load, RobotParameters,
+    actuate, actuate_ahead, hold, hold_without_state, MagnetModel, plan_load, RobotParameters,
     shortest_feasible_phase_time, worst_case_holding_force)
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InfeasiblePlanError, InvalidParameterError
@@ -360,3 +360,15 @@ def test_auto_phase_time_says_when_no_time_can_work():
     weak_motor = paper_robot((0.0, -G, 0.0), max_wheel_torque=3.0)
     with pytest.raises(InfeasiblePlanError, match='max_wheel_torque'):
         shortest_feasible_phase_time(weak_motor, PLANE, *FLAT)
+
+
+def test_actuate_ahead_raises_the_magnet_for_upcoming_commands_only():
+    state = DiskState(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0, 0.0)
+    now = actuate_ahead(robot(), WALL, state, (0.0, 0.0), [(40.0, 0.0), (-10.0, 1.0)])
+    # The strongest upcoming command climbs at r u1 = 2 m/s^2: SF m (2 + g) / mu.
+    close(now.magnet_force, SF * M * (R * 40.0 + G) / MU)
+    close(now.contact_force, now.magnet_force)
+    close(now.wheel_torque, M * R * G)      # at rest, u1 = 0: gravity alone
+    assert now.steer_torque == 0.0
+    alone = actuate_ahead(robot(), WALL, state, (0.0, 0.0))
+    close(alone.magnet_force, SF * M * G / MU)

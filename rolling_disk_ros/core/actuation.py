@@ -222,7 +222,8 @@ class Actuation:
     holding_force : float
         F_hold [N]: what holds the robot at rest at this orientation, with SF.
     magnet_force : float
-        The setpoint [N]: max(F_req, F_hold, 0) capped at ``max_magnet_force``.
+        The setpoint [N]: max(F_req, F_hold, 0) (and the setpoints of any upcoming commands,
+        :func:`actuate_ahead`) capped at ``max_magnet_force``.
     magnet_current : float
         Coil current for ``magnet_force`` [A].
     contact_force : float
@@ -437,14 +438,15 @@ def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: floa
 
 
 def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
-             steering_rate: float, u1: float, u2: float) -> Actuation:
+             steering_rate: float, u1: float, u2: float,
+             magnet_floor: float = 0.0) -> Actuation:
     r = robot.disk_radius
     f_max = robot.max_magnet_force
     n, v, kappa = contact.normal, contact.speed, contact.normal_curvature
     a_t = r * u1 * contact.heading + contact.turn_acceleration
     required = required_magnet_force(robot, n, a_t, v, kappa)
     hold = holding_force(robot, n)
-    need = max(required, hold, 0.0)
+    need = max(required, hold, magnet_floor, 0.0)
     magnet = min(need, f_max)
     contact_force = contact_normal_force(robot, n, v, kappa, magnet)
     wheel_demand = rolling_torque(robot, contact.heading, u1, rolling_rate, contact_force)
@@ -469,6 +471,35 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
         acceleration_scale=scale, wheel_torque=wheel_sent, steer_torque=steer_sent,
         margin=margin, adhesion_limited=limited,
         torque_saturated=wheel_sent != wheel or steer_sent != steer)
+
+
+def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
+                  command: Tuple[float, float],
+                  upcoming: Sequence[Tuple[float, float]] = ()) -> Actuation:
+    """
+    Compute the actuation for ``command``, the magnet raised to cover ``upcoming`` ones too.
+
+    The magnet cannot follow a step in the requirement at once (coil L/R time constant), and
+    the state a setpoint is computed from is already a little old. So the command bridge sets
+    the magnet to the largest setpoint of every command in force between the state's stamp
+    and a short lookahead; the torques are those of ``command`` alone.
+
+    Parameters
+    ----------
+    robot, surface, state
+        As for :func:`actuate`.
+    command : (float, float)
+        (u1, u2) in force now [rad/s^2].
+    upcoming : sequence of (float, float)
+        Other commands whose requirement the magnet must already cover.
+
+    """
+    contact = _contact(surface, robot, state.position, state.heading, state.rolling_rate,
+                       state.steering_rate)
+    rates = (state.rolling_rate, state.steering_rate)
+    floor = max((_actuate(robot, contact, *rates, *u).magnet_force for u in upcoming),
+                default=0.0)
+    return _actuate(robot, contact, *rates, *command, floor)
 
 
 def hold(robot: RobotParameters, surface: Surface, state: DiskState) -> Actuation:

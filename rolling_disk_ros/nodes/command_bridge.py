@@ -1,14 +1,399 @@
-"""Placeholder for the command bridge, which arrives with issue 4."""
+"""
+The command bridge node: from timed (u1, u2) commands to motor torques and a magnet setpoint.
 
+Subscribes ``cmd_accel`` (geometry_msgs/AccelStamped: u1 = accel.angular.y, u2 =
+accel.angular.z, each from its header.stamp), ``odom`` (nav_msgs/Odometry: the state) and
+``e_stop`` (std_msgs/Bool, reliable + transient local). Publishes at ``publish_rate``, always:
+``<controller_name>/commands`` (std_msgs/Float64MultiArray, [wheel torque, steering torque]
+in N m, in ``joints`` order, for ros2_control's JointGroupEffortController),
+``magnet/current`` (std_msgs/Float64, A), ``magnet/force`` (geometry_msgs/WrenchStamped in
+base_link, force.z = -F: the pull towards the surface; stamped with the odometry it was
+computed from) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, on every change of
+status and every ``diagnostic_period``). The physics is :mod:`rolling_disk_ros.core.actuation`;
+docs/command_bridge.md has the full contract and the fail-safe behaviour.
+"""
+
+import bisect
+import math
 import sys
-from typing import List, Optional
+from typing import List, Optional, Sequence, Tuple
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rolling_disk_ros.core.actuation import Actuation, actuate_ahead, hold, \
+    hold_without_state, MagnetModel, RobotParameters
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.planner import project_pose
+from rolling_disk_ros.core.schedule import Command, NS_PER_S
+from rolling_disk_ros.ros import qos
+from rolling_disk_ros.ros.conversions import command_from_accel, ns_to_time, \
+    state_from_odometry, time_to_ns
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
+    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.runner import run_node
+from std_msgs.msg import Bool, Float64, Float64MultiArray
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+PARAMETERS = (
+    DISK_RADIUS,
+    NodeParameter('mass', 2.0, 'robot mass m', 'kg', 1e-3, 1e4, read_only=True),
+    NodeParameter('wheel_inertia', 0.0,
+                  'wheel inertia I_a about its axle (0.0: solid disk m r^2 / 2)', 'kg m^2',
+                  0.0, 1e3, read_only=True),
+    NodeParameter('steer_inertia', 0.0,
+                  'inertia I_s about the surface normal (0.0: solid disk m r^2 / 4)', 'kg m^2',
+                  0.0, 1e3, read_only=True),
+    NodeParameter('friction_coefficient', 0.5, 'static friction coefficient mu of the tread',
+                  '', 1e-3, 10.0, read_only=True),
+    NodeParameter('rolling_resistance_arm', 0.002,
+                  'rolling-resistance lever arm f of the contact force', 'm', 0.0, 1.0,
+                  read_only=True),
+    NodeParameter('contact_patch_radius', 0.005,
+                  'contact patch radius for the pivot-scrub torque (2/3) mu F_c a', 'm', 0.0,
+                  1.0, read_only=True),
+    NodeParameter('friction_smoothing_rate', 0.01,
+                  'rate w_e of the smooth sign tanh(w / w_e) of both resistances', 'rad/s',
+                  1e-6, 1e3, read_only=True),
+    NodeParameter('gravity', (0.0, 0.0, -9.81), 'gravity vector in the odom frame', 'm/s^2',
+                  read_only=True),
+    NodeParameter('max_wheel_torque', 6.0, 'wheel torque limit', 'N m', 1e-6, 1e4,
+                  read_only=True),
+    NodeParameter('max_steer_torque', 2.0, 'steering torque limit', 'N m', 1e-6, 1e4,
+                  read_only=True),
+    NodeParameter('max_magnet_force', 60.0, 'largest magnet pull', 'N', 1e-6, 1e6,
+                  read_only=True),
+    NodeParameter('magnet_gain', 20.0,
+                  'magnet model F = F_sat tanh(k I^2 / F_sat): gain k', 'N/A^2', 1e-9, 1e9,
+                  read_only=True),
+    NodeParameter('magnet_saturation_force', 100.0,
+                  'magnet model: saturation force F_sat (> max_magnet_force)', 'N', 1e-6, 1e7,
+                  read_only=True),
+    NodeParameter('safety_factor', 1.25, 'safety factor SF on the required magnet force', '',
+                  1.0, 100.0, read_only=True),
+    NodeParameter('cmd_timeout', 0.5,
+                  'zero torque when no command is pending and none arrived for this long; '
+                  'commands older than this on arrival are dropped', 's', 1e-3, 3600.0,
+                  read_only=True),
+    NodeParameter('state_timeout', 0.5,
+                  'odometry older than this is lost: zero torque, worst-case magnet force', 's',
+                  1e-3, 3600.0, read_only=True),
+    NodeParameter('magnet_lookahead', 0.05,
+                  'the magnet already covers every command due within this time (coil rise '
+                  'time)', 's', 0.0, 10.0, read_only=True),
+    NodeParameter('surface_tolerance', 0.05,
+                  'odometry farther than this from the surface is refused', 'm', 0.0, 1e3,
+                  read_only=True),
+    NodeParameter('joints', ('roll_joint', 'steer_joint'),
+                  'the effort controller joints: [rolling joint, steering joint]',
+                  read_only=True),
+    NodeParameter('controller_name', 'effort_controller',
+                  'ros2_control controller; torques go to <controller_name>/commands',
+                  read_only=True),
+    NodeParameter('publish_rate', 100.0, 'rate of torques and magnet setpoint', 'Hz', 1.0,
+                  1e4, read_only=True),
+    NodeParameter('diagnostic_period', 1.0,
+                  '/diagnostics period (also published on every change of status)', 's', 0.01,
+                  3600.0, read_only=True),
+    ODOM_FRAME_ID,
+    BASE_FRAME_ID,
+)
+
+
+def robot_parameters(p: dict) -> RobotParameters:
+    """Build the robot model from declared parameter values (raises InvalidParameterError)."""
+    return RobotParameters(
+        mass=p['mass'], disk_radius=p['disk_radius'],
+        friction_coefficient=p['friction_coefficient'], gravity=p['gravity'],
+        max_wheel_torque=p['max_wheel_torque'], max_steer_torque=p['max_steer_torque'],
+        max_magnet_force=p['max_magnet_force'],
+        magnet=MagnetModel(p['magnet_gain'], p['magnet_saturation_force']),
+        safety_factor=p['safety_factor'], wheel_inertia=p['wheel_inertia'] or None,
+        steer_inertia=p['steer_inertia'] or None,
+        rolling_resistance_arm=p['rolling_resistance_arm'],
+        contact_patch_radius=p['contact_patch_radius'],
+        friction_smoothing_rate=p['friction_smoothing_rate'])
+
+
+class CommandQueue:
+    """
+    Timed commands (stamp [ns], u1, u2), each in force from its stamp until the next one.
+
+    A command stamped t replaces every command stamped t or later (the simulator's rule,
+    :mod:`rolling_disk_ros.core.schedule`); one stamped before ``now`` applies from ``now``.
+    Commands superseded before a time can be forgotten with :meth:`forget`.
+    """
+
+    def __init__(self) -> None:
+        self._commands: List[Command] = []
+
+    def push(self, stamp_ns: int, u1: float, u2: float, now_ns: int) -> None:
+        """Queue (u1, u2) from max(stamp, now)."""
+        effective = max(stamp_ns, now_ns)
+        del self._commands[bisect.bisect_left(self._commands, (effective,)):]
+        self._commands.append((effective, u1, u2))
+
+    def clear(self) -> None:
+        """Forget every command: nothing is in force."""
+        self._commands.clear()
+
+    def in_force(self, t_ns: int) -> Tuple[float, float]:
+        """(u1, u2) in force at ``t_ns``; zero before the first command."""
+        i = bisect.bisect_right(self._commands, (t_ns, math.inf, math.inf)) - 1
+        return (0.0, 0.0) if i < 0 else self._commands[i][1:]
+
+    def between(self, start_ns: int, end_ns: int) -> List[Tuple[float, float]]:
+        """Every (u1, u2) in force at some time of [start_ns, end_ns]."""
+        later = [c[1:] for c in self._commands if start_ns < c[0] <= end_ns]
+        return [self.in_force(start_ns)] + later
+
+    def forget(self, before_ns: int) -> None:
+        """Drop the commands that stopped being in force before ``before_ns``."""
+        i = bisect.bisect_right(self._commands, (before_ns, math.inf, math.inf)) - 1
+        if i > 0:
+            del self._commands[:i]
+
+
+class CommandBridgeNode(Node):
+    """Turns (u1, u2) into torques and a magnet setpoint, saturating, reporting, failing safe."""
+
+    def __init__(self) -> None:
+        super().__init__('command_bridge')
+        self._surface = declare_surface(self)
+        p = declare_parameters(self, PARAMETERS)
+        self._robot = robot_parameters(p)
+        self._joints = tuple(p['joints'])
+        if len(self._joints) != 2 or len(set(self._joints)) != 2 or not all(self._joints):
+            raise InvalidParameterError('joints', list(self._joints),
+                                        'two distinct names: [rolling joint, steering joint]')
+        controller = str(p['controller_name']).strip('/')
+        if not controller:
+            raise InvalidParameterError('controller_name', p['controller_name'],
+                                        'a non-empty controller name')
+        self._cmd_timeout_ns = round(float(p['cmd_timeout']) * NS_PER_S)
+        self._state_timeout_ns = round(float(p['state_timeout']) * NS_PER_S)
+        self._lookahead_ns = round(float(p['magnet_lookahead']) * NS_PER_S)
+        self._surface_tolerance = float(p['surface_tolerance'])
+        self._diagnostic_period_ns = round(float(p['diagnostic_period']) * NS_PER_S)
+        self._odom_frame = str(p['odom_frame_id'])
+        self._base_frame = str(p['base_frame_id'])
+
+        self._queue = CommandQueue()
+        self._deadline_ns: Optional[int] = None      # commands are fresh until then
+        self._state: Optional[DiskState] = None
+        self._state_stamp_ns = 0
+        self._state_arrival_ns = 0
+        self._e_stop = False
+        self._rejected = 0
+        self._last_status: Optional[Tuple[int, Tuple[str, ...]]] = None
+        self._last_diagnostic_ns: Optional[int] = None
+        self._warned_zero_stamp = False
+
+        self._torque_pub = self.create_publisher(Float64MultiArray, f'{controller}/commands',
+                                                 qos.STREAM)
+        self._current_pub = self.create_publisher(Float64, 'magnet/current', qos.STREAM)
+        self._force_pub = self.create_publisher(WrenchStamped, 'magnet/force', qos.STREAM)
+        self._diagnostic_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
+                                                     qos.STREAM)
+        self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
+        self.create_subscription(Odometry, 'odom', self._on_odometry, qos.STREAM)
+        self.create_subscription(Bool, 'e_stop', self._on_e_stop, qos.LATCHED)
+        self.create_timer(1.0 / float(p['publish_rate']), self._on_tick)
+        robot = self._robot
+        self.get_logger().info(
+            f'{self._surface.describe()}; m {robot.mass:g} kg, r {robot.disk_radius:g} m, mu '
+            f'{robot.friction_coefficient:g}, gravity {robot.gravity.tolist()} m/s^2, limits '
+            f'{robot.max_wheel_torque:g} / {robot.max_steer_torque:g} N m, magnet '
+            f'{robot.max_magnet_force:g} N; torques on {self._torque_pub.topic_name} as '
+            f'{list(self._joints)}')
+
+    # -- inputs ----------------------------------------------------------------------------
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _reject(self, reason: str) -> None:
+        self._rejected += 1
+        self.get_logger().error(f'cmd_accel dropped: {reason}', throttle_duration_sec=1.0)
+
+    def _on_command(self, msg: AccelStamped) -> None:
+        if msg.header.frame_id not in ('', self._base_frame):
+            self._reject(f'frame {msg.header.frame_id!r}, commands are in {self._base_frame!r}')
+            return
+        try:
+            stamp_ns, u1, u2 = command_from_accel(msg)
+        except ValueError as error:
+            self._reject(str(error))
+            return
+        now_ns = self._now_ns()
+        if self._e_stop:
+            self._reject('e-stop engaged (publish false on e_stop to release)')
+            return
+        if stamp_ns == 0:
+            stamp_ns = now_ns
+            if not self._warned_zero_stamp:
+                self.get_logger().warning('cmd_accel with a zero stamp: applied on arrival '
+                                          '(shown once)')
+                self._warned_zero_stamp = True
+        if stamp_ns < now_ns - self._cmd_timeout_ns:
+            self._reject(f'stamped {(now_ns - stamp_ns) / NS_PER_S:.3f} s in the past, more '
+                         'than cmd_timeout (a sim time / wall time mix-up?)')
+            return
+        self._queue.push(stamp_ns, u1, u2, now_ns)
+        fresh_until = max(stamp_ns, now_ns) + self._cmd_timeout_ns
+        self._deadline_ns = fresh_until if self._deadline_ns is None \
+            else max(self._deadline_ns, fresh_until)
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        if msg.header.frame_id not in ('', self._odom_frame):
+            self.get_logger().error(f'odom in frame {msg.header.frame_id!r} ignored: poses are '
+                                    f'in {self._odom_frame!r}', throttle_duration_sec=1.0)
+            return
+        try:
+            state = state_from_odometry(msg, self._robot.disk_radius)
+            x, gamma = project_pose(self._surface, state.position, state.heading, 'odometry',
+                                    self._surface_tolerance)
+        except (ValueError, PlanningError) as error:
+            self.get_logger().error(f'odom ignored: {error}', throttle_duration_sec=1.0)
+            return
+        self._state = DiskState(x, gamma, state.rolling_rate, state.steering_rate)
+        self._state_stamp_ns = time_to_ns(msg.header.stamp)
+        self._state_arrival_ns = self._now_ns()
+
+    def _on_e_stop(self, msg: Bool) -> None:
+        engaged = bool(msg.data)
+        if engaged and not self._e_stop:
+            self.get_logger().error('e-stop engaged: zero torque, magnet holding, commands '
+                                    'dropped until released')
+            self._queue.clear()
+            self._deadline_ns = None
+        elif self._e_stop and not engaged:
+            self.get_logger().warning('e-stop released: torques resume with the next command')
+        self._e_stop = engaged
+        self._on_tick()
+
+    # -- outputs ---------------------------------------------------------------------------
+
+    def _on_tick(self) -> None:
+        now_ns = self._now_ns()
+        state_age_ns = now_ns - self._state_arrival_ns
+        have_state = self._state is not None and state_age_ns <= self._state_timeout_ns
+        running = not self._e_stop and self._deadline_ns is not None \
+            and now_ns <= self._deadline_ns
+        command = self._queue.in_force(now_ns) if running else (0.0, 0.0)
+        if not have_state:
+            out = hold_without_state(self._robot)
+            stamp_ns = now_ns
+        elif running:
+            start = min(max(self._state_stamp_ns, now_ns - self._state_timeout_ns), now_ns)
+            upcoming = self._queue.between(start, now_ns + self._lookahead_ns)
+            out = actuate_ahead(self._robot, self._surface, self._state, command, upcoming)
+            stamp_ns = self._state_stamp_ns
+        else:
+            out = hold(self._robot, self._surface, self._state)
+            stamp_ns = self._state_stamp_ns
+        if running:
+            self._queue.forget(now_ns - self._state_timeout_ns)
+        self._publish(out, stamp_ns)
+        self._report(out, now_ns, running, have_state, command)
+
+    def _publish(self, out: Actuation, stamp_ns: int) -> None:
+        values = (out.wheel_torque, out.steer_torque, out.magnet_force, out.magnet_current)
+        if not all(math.isfinite(v) for v in values):
+            # Cannot happen with validated inputs; never let a NaN reach a motor.
+            self.get_logger().error(f'non-finite output {values} replaced by zero torque and '
+                                    'the full magnet force', throttle_duration_sec=1.0)
+            force = self._robot.max_magnet_force
+            values = (0.0, 0.0, force, self._robot.magnet.current(force))
+        wheel, steer, force, current = values
+        self._torque_pub.publish(Float64MultiArray(data=[float(wheel), float(steer)]))
+        self._current_pub.publish(Float64(data=float(current)))
+        wrench = WrenchStamped()
+        wrench.header.stamp = ns_to_time(max(stamp_ns, 0))
+        wrench.header.frame_id = self._base_frame
+        wrench.wrench.force.z = -float(force)
+        self._force_pub.publish(wrench)
+
+    def _report(self, out: Actuation, now_ns: int, running: bool, have_state: bool,
+                command: Sequence[float]) -> None:
+        level, conditions, message = self._status(out, now_ns, running, have_state)
+        changed = (level, conditions) != self._last_status
+        due = self._last_diagnostic_ns is None or \
+            now_ns - self._last_diagnostic_ns >= self._diagnostic_period_ns or \
+            now_ns < self._last_diagnostic_ns
+        if changed and self._last_status is not None:
+            log = {OK: self.get_logger().info, WARN: self.get_logger().warning}.get(
+                level, self.get_logger().error)
+            log(message)
+        if not (changed or due):
+            return
+        self._last_status = (level, conditions)
+        self._last_diagnostic_ns = now_ns
+        since = 'never' if self._deadline_ns is None \
+            else f'{(now_ns - (self._deadline_ns - self._cmd_timeout_ns)) / NS_PER_S:.6g}'
+        state_age = 'never' if self._state is None \
+            else f'{(now_ns - self._state_arrival_ns) / NS_PER_S:.6g}'
+        values = {
+            'wheel_torque': out.wheel_torque, 'steer_torque': out.steer_torque,
+            'wheel_torque_demand': out.wheel_torque_demand,
+            'steer_torque_demand': out.steer_torque_demand,
+            'magnet_force': out.magnet_force, 'magnet_current': out.magnet_current,
+            'required_magnet_force': out.required_magnet_force,
+            'holding_force': out.holding_force, 'contact_force': out.contact_force,
+            'margin': out.margin, 'acceleration_scale': out.acceleration_scale,
+            'u1': command[0], 'u2': command[1],
+        }
+        status = DiagnosticStatus(level=bytes([level]), name=f'{self.get_name()}: actuation',
+                                  message=message, hardware_id=self._torque_pub.topic_name)
+        status.values = [KeyValue(key=k, value=f'{v:.9g}') for k, v in values.items()]
+        status.values += [KeyValue(key='time_since_command', value=since),
+                          KeyValue(key='time_since_state', value=state_age),
+                          KeyValue(key='e_stop', value=str(self._e_stop).lower()),
+                          KeyValue(key='rejected_commands', value=str(self._rejected))]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = ns_to_time(max(now_ns, 0))
+        self._diagnostic_pub.publish(array)
+
+    def _status(self, out: Actuation, now_ns: int, running: bool,
+                have_state: bool) -> Tuple[int, Tuple[str, ...], str]:
+        """Level, condition tags and message: every active condition, the worst first."""
+        robot = self._robot
+        found = []
+        if self._e_stop:
+            found.append((ERROR, 'e_stop', 'e-stop engaged: zero torque, magnet holding'))
+        if not have_state:
+            lost = 'no odometry yet' if self._state is None else \
+                f'no odometry for more than {self._state_timeout_ns / NS_PER_S:g} s'
+            found.append((STALE, 'state', f'{lost}: zero torque, magnet at the worst-case holding force '
+                                 f'{out.required_magnet_force:.4g} N'))
+        if out.adhesion_limited:
+            found.append((ERROR, 'adhesion', f'infeasible: {out.required_magnet_force:.4g} N of magnet '
+                                 f'force needed, max_magnet_force is '
+                                 f'{robot.max_magnet_force:.4g} N; accelerations scaled by '
+                                 f'{out.acceleration_scale:.3g}'))
+        if out.torque_saturated:
+            found.append((WARN, 'torque', f'torque saturated: demand {out.wheel_torque_demand:.4g} / '
+                                f'{out.steer_torque_demand:.4g} N m, limits '
+                                f'{robot.max_wheel_torque:.4g} / {robot.max_steer_torque:.4g}'))
+        if not running and not self._e_stop:
+            if self._deadline_ns is None:
+                found.append((OK, 'idle', 'idle: no command yet, zero torque, magnet holding'))
+            else:
+                found.append((WARN, 'watchdog', f'watchdog: no command for more than '
+                                    f'{self._cmd_timeout_ns / NS_PER_S:g} s, zero torque, '
+                                    'magnet holding'))
+        if not found:
+            return OK, ('ok',), 'ok'
+        found.sort(key=lambda f: -f[0])
+        return found[0][0], tuple(f[1] for f in found), '; '.join(f[2] for f in found)
 
 
 def main(args: Optional[List[str]] = None) -> int:
-    """Say that the bridge is not there yet and return 1."""
-    print('command_bridge: not implemented yet; the command bridge arrives with issue 4',
-          file=sys.stderr)
-    return 1
+    """Run the command bridge node (``ros2 run rolling_disk_ros command_bridge``)."""
+    return run_node(CommandBridgeNode, 'command_bridge', args)
 
 
 if __name__ == '__main__':
