@@ -42,6 +42,8 @@ DEFAULT_JOINTS = ('roll_joint', 'steer_joint')
 #: Words in a topic or diagnostic key marking a magnet quantity or the adhesion margin.
 MAGNET_WORD = 'magnet'
 MARGIN_WORD = 'margin'
+#: Units of the scalar magnet and margin series, by the last part of their topic or key.
+UNITS = {'current': 'A', 'force': 'N', 'margin': '1'}
 
 
 @dataclass
@@ -160,8 +162,7 @@ def _diagnostic_values(message) -> List[Tuple[str, float]]:
     values = []
     for status in message.status:
         for item in status.values:
-            key = item.key.lower()
-            if MAGNET_WORD in key or MARGIN_WORD in key:
+            if MARGIN_WORD in item.key.lower():
                 try:
                     number = float(item.value.split()[0])
                 except (ValueError, IndexError):
@@ -171,11 +172,20 @@ def _diagnostic_values(message) -> List[Tuple[str, float]]:
     return values
 
 
-def _scalar(message) -> Optional[float]:
+def _scalar(message) -> Optional[Tuple[int, float]]:
+    """(stamp [ns] or 0, value) of a std_msgs/Float* or of a magnet WrenchStamped (F = -f.z)."""
+    wrench = getattr(message, 'wrench', None)
+    if wrench is not None:
+        return _stamp_ns(message.header), -float(wrench.force.z)
     data = getattr(message, 'data', None)
     if isinstance(data, (float, int)) and not isinstance(data, bool):
-        return float(data)
+        return 0, float(data)
     return None
+
+
+def _unit(label: str) -> str:
+    last = label.lower().replace(':', '/').rsplit('/', 1)[-1].strip()
+    return next((unit for word, unit in UNITS.items() if word in last), '')
 
 
 def _resolve_surface(bag: Bag, from_topic: Optional[str],
@@ -220,7 +230,8 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     by_name = {name: key for key, name in names.items()}
     extra = {name for name, info in bag.topics.items()
              if name.startswith(ns + '/') and (MAGNET_WORD in name or MARGIN_WORD in name)
-             and info.msgtype.startswith('std_msgs/msg/Float')}
+             and (info.msgtype.startswith('std_msgs/msg/Float')
+                  or info.msgtype == 'geometry_msgs/msg/WrenchStamped')}
     diagnostics = {name for name, info in bag.topics.items()
                    if info.msgtype == 'diagnostic_msgs/msg/DiagnosticArray'}
     receive: Dict[str, List[int]] = {}
@@ -228,7 +239,7 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     joints: List[Tuple[int, int, object]] = []
     commands: List[Tuple[int, int, object]] = []
     torques: List[Tuple[int, List[float]]] = []
-    scalars: Dict[str, List[Tuple[int, float]]] = {}
+    scalars: Dict[str, List[Tuple[int, int, float]]] = {}
     goal = None
     plan = None
     surface_text = None
@@ -256,9 +267,11 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
             surface_text = message.data
         elif topic in diagnostics:
             for label, value in _diagnostic_values(message):
-                scalars.setdefault(label, []).append((stamp, value))
-        elif topic in extra and _scalar(message) is not None:
-            scalars.setdefault(topic, []).append((stamp, _scalar(message)))
+                scalars.setdefault(label, []).append((_stamp_ns(message.header), stamp, value))
+        elif topic in extra:
+            sample = _scalar(message)
+            if sample is not None:
+                scalars.setdefault(topic, []).append((sample[0], stamp, sample[1]))
     if not odom:
         raise BagError(f'{bag.path}: no messages on {names["odom"]}')
     odom.sort(key=lambda item: (item[0] or item[1], item[1]))
@@ -304,8 +317,9 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
         run.torque_names = tuple(DEFAULT_JOINTS[i] if i < len(DEFAULT_JOINTS) else f'joint {i}'
                                  for i in range(width))
     for label, samples in sorted(scalars.items()):
-        series = Series(np.array([seconds(0, r) for r, _ in samples]),
-                        np.array([v for _, v in samples]))
+        samples.sort(key=lambda item: to_clock(item[0], item[1]))
+        series = Series(np.array([seconds(s, r) for s, r, _ in samples]),
+                        np.array([v for _, _, v in samples]), _unit(label))
         (run.margins if MARGIN_WORD in label.lower() else run.magnet)[label] = series
     run.surface, run.surface_source = _resolve_surface(bag, surface_text, surface)
     radius = bag.custom_data.get(DISK_RADIUS_KEY)

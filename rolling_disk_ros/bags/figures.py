@@ -11,7 +11,7 @@ matplotlib runs with the Agg backend: no display is needed.
 """
 
 from pathlib import Path
-from typing import List
+from typing import Dict, List
 
 import matplotlib
 
@@ -30,6 +30,9 @@ MESH_POINTS = 40
 #: Extra room around the path when drawing a plane [fraction of the path's extent].
 PLANE_MARGIN = 0.15
 COMPONENTS = ('1', '2', '3')
+#: Axis labels of the adhesion figure by unit.
+ADHESION_LABELS = {'N': 'magnet force [N]', 'A': 'coil current [A]',
+                   '1': 'adhesion margin [1]', '': 'value'}
 
 
 def _save(fig, path: Path) -> Path:
@@ -164,16 +167,18 @@ def plot_torques(run: RunData, path: Path) -> Path:
 
 
 def plot_adhesion(run: RunData, path: Path) -> Path:
-    """Plot magnet quantities and adhesion margins against time."""
-    rows = [series for series in (run.magnet, run.margins) if series]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(7, 3.2 * len(rows)), sharex=True,
+    """Plot magnet force, coil current and adhesion margin against time, one axis per unit."""
+    groups: Dict[str, Dict[str, object]] = {}
+    for label, series in {**run.magnet, **run.margins}.items():
+        groups.setdefault(series.unit, {})[label] = series
+    fig, axes = plt.subplots(len(groups), 1, figsize=(7, 3.2 * len(groups)), sharex=True,
                              squeeze=False)
-    for ax, group, title in zip(axes[:, 0], rows, ('magnet', 'adhesion margin')):
+    for ax, (unit, group) in zip(axes[:, 0], sorted(groups.items())):
         for label, series in group.items():
             ax.plot(series.times, series.values, label=label)
-        ax.set_ylabel(f'{title} (unit as published)')
+        ax.set_ylabel(ADHESION_LABELS.get(unit, f'value [{unit}]'))
         _time_axis(ax)
-    axes[0, 0].set_title('Magnet and adhesion')
+    axes[0, 0].set_title('Magnet and adhesion (margin: unused fraction of the tightest limit)')
     return _save(fig, path)
 
 

@@ -26,9 +26,9 @@ from rosbags.typesys import get_typestore, Stores
 
 #: Topics the package's nodes publish (relative to the namespace unless absolute): the default.
 DEFAULT_TOPICS = (
-    'odom', 'pose', 'joint_states', 'cmd_accel', 'plan', 'goal_pose', 'goal_status',
-    'effort_controller/commands', 'magnet/current', 'magnet/force', 'adhesion_margin',
-    'surface_description', 'cmd_schedule', '/diagnostics', '/clock',
+    'odom', 'pose', 'joint_states', 'cmd_accel', 'plan', 'plan_trajectory', 'goal_pose',
+    'goal_status', 'goal_result', 'initialpose', 'effort_controller/commands',
+    'magnet/current', 'magnet/force', 'e_stop', 'surface_description', '/diagnostics', '/clock',
 )
 #: Messages the middleware buffers per topic while the executor is busy (10 s at 1 kHz).
 QUEUE_DEPTH = 10000
