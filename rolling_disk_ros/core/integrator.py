@@ -18,7 +18,7 @@ DESIGN.md section 2, given exactly by :meth:`Surface.geodesic_flow` where it exi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Iterable, List, Optional, Tuple
 
@@ -203,21 +203,29 @@ def simulate(surface: Surface, radius: float, state: DiskState, segments: Iterab
     samples = [(0.0, state, (0.0, 0.0))]
     t = 0.0
 
-    def advance(current: DiskState, t_now: float, u1: float, u2: float,
-                until: float) -> Tuple[DiskState, float]:
+    def advance(current: DiskState, t_now: float, u1: float, u2: float, until: float,
+                duration: float) -> Tuple[DiskState, float]:
+        # The rates are linear in the time since the segment's start: take them from there (and
+        # w0 + u * duration at its end, as one integrate_segment call gives), not summed over
+        # the sample steps or from until - t_now, whose round-off would leave a rate that the
+        # profile brings back to zero at 1e-16 instead of 0 and so skip the closed forms.
+        w_r0, w_s0, t0 = current.rolling_rate, current.steering_rate, t_now
         while t_now < until:
             step = until - t_now if sample_time is None else min(sample_time, until - t_now)
             current = integrate_segment(surface, radius, current, u1, u2, step, closed_forms,
                                         residuals)
             t_now = until if until - t_now - step <= 1e-12 else t_now + step
+            elapsed = duration if t_now == until else t_now - t0
+            current = replace(current, rolling_rate=w_r0 + u1 * elapsed,
+                              steering_rate=w_s0 + u2 * elapsed)
             samples.append((t_now, current, (u1, u2)))
         return current, t_now
 
     for segment in segments:
         if segment.start > t:
-            state, t = advance(state, t, 0.0, 0.0, segment.start)
+            state, t = advance(state, t, 0.0, 0.0, segment.start, segment.start - t)
         samples[-1] = (samples[-1][0], samples[-1][1], (segment.u1, segment.u2))
-        state, t = advance(state, t, segment.u1, segment.u2, segment.end)
+        state, t = advance(state, t, segment.u1, segment.u2, segment.end, segment.duration)
     samples[-1] = (samples[-1][0], samples[-1][1], (0.0, 0.0))
     return Trajectory(
         times=np.array([s[0] for s in samples]),

@@ -101,7 +101,10 @@ def steering_angle(gamma_from: np.ndarray, gamma_to: np.ndarray, n: np.ndarray) 
 
 
 def _finite_vector(name: str, value: np.ndarray) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanningError(f'{name} must be three finite numbers, got {value!r}') from None
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise PlanningError(f'{name} must be three finite numbers, got '
                             f'{np.asarray(value).tolist()}')
