@@ -14,10 +14,11 @@ caller can report it). Times are integer nanoseconds, as in ROS stamps.
 from __future__ import annotations
 
 import bisect
-from typing import List, Tuple
+from typing import List, Sequence, Tuple
 
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.integrator import integrate_segment
+from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.surfaces import Surface
 
 #: Nanoseconds per second.
@@ -112,3 +113,42 @@ class CommandSchedule:
         self._state = integrate_segment(self._surface, self._radius, self._state,
                                         self._command[0], self._command[1], duration)
         self._time_ns = time_ns
+
+
+def plan_commands(segments: Sequence[Segment], start_ns: int) -> List[Command]:
+    """Return timed commands carrying out ``segments`` from ``start_ns``, then a zero one.
+
+    Segment times are relative to the plan start [s]; each becomes
+    ``(start_ns + round(start * 1e9), u1, u2)``, gaps get a zero command, and a final zero
+    command at the plan's end leaves the disk at rest.
+    """
+    commands: List[Command] = []
+    end = None
+    for segment in segments:
+        if end is not None and segment.start > end:
+            commands.append((start_ns + round(end * NS_PER_S), 0.0, 0.0))
+        commands.append((start_ns + round(segment.start * NS_PER_S), segment.u1, segment.u2))
+        end = segment.end
+    if end is not None:
+        commands.append((start_ns + round(end * NS_PER_S), 0.0, 0.0))
+    return commands
+
+
+def predict(surface: Surface, radius: float, state: DiskState, time_ns: int,
+            commands: Sequence[Command], until_ns: int) -> DiskState:
+    """State at ``until_ns`` from ``state`` at ``time_ns`` under a list of timed commands.
+
+    The input in force at ``time_ns`` is the last command stamped at or before it (zero if
+    none); later ones switch in at their times.
+    """
+    ordered = sorted(commands)
+    current = (0.0, 0.0)
+    for stamp, u1, u2 in ordered:
+        if stamp <= time_ns:
+            current = (u1, u2)
+    schedule = CommandSchedule(surface, radius, state, time_ns, current)
+    for stamp, u1, u2 in ordered:
+        if stamp > time_ns:
+            schedule.push(stamp, u1, u2)
+    schedule.advance(until_ns)
+    return schedule.state

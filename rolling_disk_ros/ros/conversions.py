@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from typing import Sequence, Tuple
 
+from action_msgs.msg import GoalStatus, GoalStatusArray
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import AccelStamped, Pose, PoseStamped
 from nav_msgs.msg import Odometry, Path
@@ -221,4 +222,42 @@ def joint_trajectory_from_plan(plan: Plan, start_ns: int, frame_id: str) -> Join
             angles = [angles[i] + rates[i] * d + 0.5 * u[i] * d * d for i in range(2)]
             rates = [rates[i] + u[i] * d for i in range(2)]
             t = segment.end
+    return msg
+
+
+def goal_status_array(goals: Sequence[Tuple[bytes, int, int]]) -> GoalStatusArray:
+    """Return an ``action_msgs/GoalStatusArray`` of (uuid bytes (16), goal stamp [ns], status)."""
+    msg = GoalStatusArray()
+    for uuid, goal_stamp_ns, status in goals:
+        entry = GoalStatus(status=int(status))
+        entry.goal_info.goal_id.uuid = list(uuid)
+        entry.goal_info.stamp = ns_to_time(goal_stamp_ns)
+        msg.status_list.append(entry)
+    return msg
+
+
+def goal_pose(position: Sequence[float], heading: Sequence[float], frame_id: str,
+              stamp_ns: int) -> PoseStamped:
+    """Return a goal ``geometry_msgs/PoseStamped`` whose orientation's x axis is ``heading``.
+
+    Only the x axis carries meaning for the planner; z is the part of the odom z axis (or, for
+    a heading along it, of the y axis) orthogonal to the heading.
+
+    Raises
+    ------
+    ValueError
+        A zero or non-finite heading.
+
+    """
+    h = np.asarray(heading, dtype=float)
+    norm = float(np.linalg.norm(h))
+    if not (math.isfinite(norm) and norm > 0.0):
+        raise ValueError(f'heading {h.tolist()} must be a finite non-zero vector')
+    h = h / norm
+    reference = np.array([0.0, 0.0, 1.0]) if abs(h[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    z = reference - float(reference @ h) * h
+    msg = PoseStamped()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.pose = pose_from_core(np.asarray(position, dtype=float), h, z / np.linalg.norm(z))
     return msg

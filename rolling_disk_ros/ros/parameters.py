@@ -164,11 +164,18 @@ def declare_parameters(node: Node, specs: Iterable[NodeParameter]) -> Dict[str, 
 
 
 def surface_parameter_specs(kind: str) -> Tuple[NodeParameter, ...]:
-    """Return the node parameters ``surface.<name>`` of a surface kind (all read-only)."""
+    """Return the node parameters ``surface.<name>`` of a surface kind (all read-only).
+
+    A scalar spec becomes a double, a vector a double[3], a text a string.
+    """
     specs = []
     for spec in surface_parameters(kind):
-        default = tuple(float(v) for v in spec.default) if spec.is_vector \
-            else float(spec.default)  # type: ignore[arg-type]
+        if spec.is_string:
+            default: object = str(spec.default)
+        elif spec.is_vector:
+            default = tuple(float(v) for v in spec.default)  # type: ignore[union-attr]
+        else:
+            default = float(spec.default)  # type: ignore[arg-type]
         description = spec.description + (' (> 0)' if spec.positive else '')
         specs.append(NodeParameter(SURFACE_PREFIX + spec.name, default, description,
                                    spec.unit if spec.unit != '1' else '', read_only=True))

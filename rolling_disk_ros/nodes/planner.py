@@ -1,0 +1,366 @@
+"""The planner node: rest-to-rest maneuvers to goal poses, sent as timed commands.
+
+Subscribes ``goal_pose`` (geometry_msgs/PoseStamped, goal heading = the pose's x axis) and
+``odom``. For each goal it plans with :func:`rolling_disk_ros.core.planner.plan_maneuver`
+from the state on ``odom`` and publishes the whole schedule ahead on ``cmd_accel`` (one
+AccelStamped per input switch, stamped with its switch time, then a zero command), the planned
+motion on ``plan`` (nav_msgs/Path) and ``plan_trajectory`` (trajectory_msgs/JointTrajectory),
+and the goal's progress on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result``
+(std_msgs/String, JSON). docs/planner.md has the full contract.
+"""
+
+from dataclasses import dataclass, field
+import json
+import math
+import sys
+import time
+from typing import Dict, List, Optional, Tuple
+import uuid
+
+from action_msgs.msg import GoalStatus, GoalStatusArray
+from geometry_msgs.msg import AccelStamped, PoseStamped
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rolling_disk_ros.core.braking import braking_accelerations, braking_time
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.errors import PlanningError
+from rolling_disk_ros.core.goals import goal_errors, GoalErrors
+from rolling_disk_ros.core.integrator import simulate
+from rolling_disk_ros.core.planner import Plan, plan_maneuver, project_pose
+from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, predict
+from rolling_disk_ros.ros import qos
+from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
+    joint_trajectory_from_plan, path_from_trajectory, pose_to_core, state_from_odometry, \
+    time_to_ns
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
+    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.runner import run_node
+from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
+
+#: How many goals goal_status lists (the most recent ones).
+STATUS_HISTORY = 10
+#: Brakings tried before a disk that does not come to rest aborts the goal.
+MAX_BRAKINGS = 3
+#: Period of the steady-clock watchdog (odometry timeout, goals waiting for odometry) [s].
+WATCHDOG_PERIOD = 0.05
+
+STATUS_NAMES = {GoalStatus.STATUS_EXECUTING: 'EXECUTING', GoalStatus.STATUS_SUCCEEDED:
+                'SUCCEEDED', GoalStatus.STATUS_ABORTED: 'ABORTED',
+                GoalStatus.STATUS_CANCELED: 'CANCELED'}
+
+PARAMETERS = (
+    DISK_RADIUS,
+    NodeParameter('phase_time', 2.0, 'length T of each of the three phases', 's', 1e-3,
+                  3600.0),
+    NodeParameter('goal_position_tolerance', 1e-3,
+                  'largest position error on odom for SUCCEEDED', 'm', 0.0, 1e3),
+    NodeParameter('goal_heading_tolerance', 1.745e-3,
+                  'largest heading error on odom for SUCCEEDED', 'rad', 0.0, math.pi),
+    NodeParameter('rest_rate_tolerance', 1e-6,
+                  'largest |w_r|, |w_s| that counts as at rest (to start, and to succeed)',
+                  'rad/s', 0.0, 1e3),
+    NodeParameter('surface_tolerance', 0.01,
+                  'largest distance of a goal from the surface that is projected, not rejected',
+                  'm', 0.0, 1e3),
+    NodeParameter('odom_timeout', 1.0,
+                  'abort when odom stops for this long (steady clock, so it also fires when '
+                  '/clock stops with the simulator)', 's', 1e-3, 3600.0),
+    NodeParameter('settle_time', 0.1,
+                  'margin after the last phase before the end state is checked', 's', 0.0,
+                  60.0),
+    NodeParameter('command_lead_time', 0.2,
+                  'the first command takes effect this long after the goal (transport margin)',
+                  's', 0.0, 60.0),
+    NodeParameter('brake_deceleration', 20.0,
+                  'largest |u1| and |u2| when braking to rest for a preempting goal',
+                  'rad/s^2', 1e-3, 1e6),
+    NodeParameter('path_sample_time', 0.05, 'time between the poses of plan', 's', 1e-3,
+                  60.0),
+    ODOM_FRAME_ID,
+    BASE_FRAME_ID,
+)
+
+
+@dataclass(eq=False)
+class Goal:
+    """One goal and where it is in its life: waiting for rest, executing, finished."""
+
+    uuid: bytes
+    stamp_ns: int
+    position: np.ndarray
+    heading: np.ndarray
+    received_wall: float
+    status: int = GoalStatus.STATUS_EXECUTING
+    plan: Optional[Plan] = None
+    start_ns: int = 0
+    end_ns: int = 0
+    commands: List[Command] = field(default_factory=list)
+    rest_after_ns: int = 0
+    brakings: int = 0
+
+    @property
+    def id_hex(self) -> str:
+        """The goal id as 32 hex digits."""
+        return self.uuid.hex()
+
+
+class PlannerNode(Node):
+    """Plans rest-to-rest maneuvers and watches them happen on odom."""
+
+    def __init__(self) -> None:
+        super().__init__('planner')
+        self._surface = declare_surface(self)
+        p = declare_parameters(self, PARAMETERS)
+        self._radius = float(p['disk_radius'])
+        self._phase_time = float(p['phase_time'])
+        self._position_tolerance = float(p['goal_position_tolerance'])
+        self._heading_tolerance = float(p['goal_heading_tolerance'])
+        self._rest_tolerance = float(p['rest_rate_tolerance'])
+        self._surface_tolerance = float(p['surface_tolerance'])
+        self._odom_timeout = float(p['odom_timeout'])
+        self._settle_ns = round(float(p['settle_time']) * NS_PER_S)
+        self._lead_ns = round(float(p['command_lead_time']) * NS_PER_S)
+        self._brake_deceleration = float(p['brake_deceleration'])
+        self._path_sample_time = float(p['path_sample_time'])
+        self._odom_frame = str(p['odom_frame_id'])
+        self._base_frame = str(p['base_frame_id'])
+
+        self._odom: Optional[Tuple[DiskState, int]] = None
+        self._odom_wall: Optional[float] = None
+        self._active: Optional[Goal] = None
+        # The schedule last sent (it may still run after its goal ended).
+        self._sent: List[Command] = []
+        self._history: Dict[bytes, Goal] = {}
+
+        self._cmd_pub = self.create_publisher(AccelStamped, 'cmd_accel', qos.COMMANDS)
+        self._path_pub = self.create_publisher(Path, 'plan', qos.LATCHED)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, 'plan_trajectory',
+                                                     qos.LATCHED)
+        self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status', qos.LATCHED)
+        self._result_pub = self.create_publisher(String, 'goal_result', qos.RESULTS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos.STREAM)
+        self.create_timer(WATCHDOG_PERIOD, self._on_watchdog,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f'{self._surface.describe()}, disk radius {self._radius:g} m, phase time '
+            f'{self._phase_time:g} s; waiting for goals on goal_pose')
+
+    # -- inputs ----------------------------------------------------------------------------
+
+    def _on_odom(self, msg: Odometry) -> None:
+        try:
+            state = state_from_odometry(msg, self._radius)
+        except ValueError as error:
+            self.get_logger().error(f'odom ignored: {error}', throttle_duration_sec=1.0)
+            return
+        stamp_ns = time_to_ns(msg.header.stamp)
+        if self._odom is not None and stamp_ns < self._odom[1]:
+            self.get_logger().warning('odom time went backwards: the simulator restarted')
+            if self._active is not None and self._active.plan is not None:
+                self._finish(self._active, GoalStatus.STATUS_ABORTED,
+                             'odometry time went backwards during the maneuver (the '
+                             'simulator restarted)')
+        self._odom = (state, stamp_ns)
+        self._odom_wall = time.monotonic()
+        self._update()
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        stamp_ns = time_to_ns(msg.header.stamp) or self.get_clock().now().nanoseconds
+        goal = Goal(uuid.uuid4().bytes, stamp_ns, np.zeros(3), np.zeros(3), time.monotonic())
+        frame = msg.header.frame_id
+        if frame == '':
+            self.get_logger().warning(f'goal_pose has an empty frame_id: taken as '
+                                      f'{self._odom_frame!r}')
+        elif frame != self._odom_frame:
+            self._reject(goal, f'unknown frame {frame!r}: goals must be in '
+                               f'{self._odom_frame!r}')
+            return
+        try:
+            position, heading = pose_to_core(msg.pose)
+            goal.position, goal.heading = project_pose(
+                self._surface, position, heading, 'goal', self._surface_tolerance)
+        except (ValueError, PlanningError) as error:
+            self._reject(goal, str(error))
+            return
+        previous = self._active
+        if previous is not None:
+            self._finish(previous, GoalStatus.STATUS_CANCELED,
+                         f'preempted by goal {goal.id_hex}')
+            goal.rest_after_ns = previous.rest_after_ns
+            goal.brakings = 0
+        self._active = goal
+        self._history[goal.uuid] = goal
+        self.get_logger().info(
+            f'goal {goal.id_hex}: {goal.position.round(6).tolist()} heading '
+            f'{goal.heading.round(6).tolist()}')
+        if previous is not None and previous.plan is not None:
+            self._brake(goal)
+        self._publish_status()
+        self._update()
+
+    # -- goal life -------------------------------------------------------------------------
+
+    def _update(self) -> None:
+        """Start the active goal once the disk is at rest; check it after its last phase."""
+        goal = self._active
+        if goal is None or self._odom is None:
+            return
+        state, stamp_ns = self._odom
+        if goal.plan is None:
+            if stamp_ns < goal.rest_after_ns:
+                return
+            if max(abs(state.rolling_rate), abs(state.steering_rate)) <= self._rest_tolerance:
+                self._start(goal, state, stamp_ns)
+            elif goal.brakings >= MAX_BRAKINGS:
+                self._finish(goal, GoalStatus.STATUS_ABORTED,
+                             f'the disk does not come to rest after {goal.brakings} brakings '
+                             f'(rates {state.rolling_rate:.3g}, {state.steering_rate:.3g} '
+                             'rad/s)')
+            else:
+                self._brake(goal)
+        elif stamp_ns >= goal.end_ns + self._settle_ns:
+            errors = goal_errors(state, goal.position, goal.heading)
+            if errors.within(self._position_tolerance, self._heading_tolerance,
+                             self._rest_tolerance):
+                self._finish(goal, GoalStatus.STATUS_SUCCEEDED, 'reached the goal', errors,
+                             state)
+            else:
+                self._finish(goal, GoalStatus.STATUS_ABORTED,
+                             'ended outside the goal tolerances '
+                             f'({self._position_tolerance:g} m, {self._heading_tolerance:g} '
+                             f'rad, {self._rest_tolerance:g} rad/s)', errors, state)
+
+    def _command_base_ns(self) -> int:
+        """Earliest sensible stamp for a new command: now (or the latest odom) + lead."""
+        odom_ns = self._odom[1] if self._odom is not None else 0
+        return max(self.get_clock().now().nanoseconds, odom_ns) + self._lead_ns
+
+    def _brake(self, goal: Goal) -> None:
+        """Bring the disk to rest: cancel the schedule sent from t_b on, decelerate to zero."""
+        if self._odom is None:
+            return
+        state, stamp_ns = self._odom
+        brake_ns = self._command_base_ns()
+        predicted = predict(self._surface, self._radius, state, stamp_ns, self._sent, brake_ns)
+        goal.brakings += 1
+        duration = braking_time(predicted.rolling_rate, predicted.steering_rate,
+                                self._brake_deceleration, self._brake_deceleration)
+        if duration == 0.0:
+            commands = [(brake_ns, 0.0, 0.0)]
+        else:
+            duration_ns = max(1, math.ceil(duration * NS_PER_S))
+            u1, u2 = braking_accelerations(predicted.rolling_rate, predicted.steering_rate,
+                                           duration_ns / NS_PER_S)
+            commands = [(brake_ns, u1, u2), (brake_ns + duration_ns, 0.0, 0.0)]
+        self._send(commands)
+        goal.rest_after_ns = commands[-1][0]
+        self.get_logger().info(
+            f'braking from {predicted.rolling_rate:.6g}, {predicted.steering_rate:.6g} rad/s '
+            f'in {duration:.3g} s before goal {goal.id_hex}')
+
+    def _start(self, goal: Goal, state: DiskState, stamp_ns: int) -> None:
+        try:
+            plan = plan_maneuver(self._surface, self._radius, state.position, state.heading,
+                                 goal.position, goal.heading, self._phase_time,
+                                 self._surface_tolerance)
+        except (ValueError, PlanningError) as error:
+            self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {error}')
+            return
+        goal.plan = plan
+        goal.start_ns = self._command_base_ns()
+        goal.end_ns = goal.start_ns + round(plan.duration * NS_PER_S)
+        goal.commands = plan_commands(plan.segments, goal.start_ns)
+        self._send(goal.commands)
+        trajectory = simulate(self._surface, self._radius, plan.start, plan.segments,
+                              sample_time=self._path_sample_time)
+        self._path_pub.publish(path_from_trajectory(self._surface, trajectory, goal.start_ns,
+                                                    self._odom_frame))
+        self._trajectory_pub.publish(joint_trajectory_from_plan(plan, goal.start_ns,
+                                                                self._base_frame))
+        phases = ', '.join(f'{p.kind} {p.angle:.6g} rad' for p in plan.phases) or 'none'
+        self.get_logger().info(f'goal {goal.id_hex}: {len(plan.phases)} phases ({phases}), '
+                               f'{plan.duration:g} s from t = {goal.start_ns / NS_PER_S:.3f} s')
+        self._publish_result(goal, 'executing', extra={
+            'plan_start': goal.start_ns / NS_PER_S, 'plan_duration': plan.duration,
+            'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
+                        'angle': p.angle, 'peak_rate': p.peak_rate} for p in plan.phases]})
+        self._update()
+
+    def _send(self, commands: List[Command]) -> None:
+        """Publish timed commands in time order; the first replaces what was sent from then."""
+        first = commands[0][0]
+        self._sent = [c for c in self._sent if c[0] < first] + list(commands)
+        for stamp_ns, u1, u2 in commands:
+            self._cmd_pub.publish(accel_command(u1, u2, stamp_ns, self._base_frame))
+
+    def _on_watchdog(self) -> None:
+        goal = self._active
+        if goal is None:
+            return
+        since = self._odom_wall if self._odom_wall is not None else goal.received_wall
+        since = max(since, goal.received_wall)
+        if time.monotonic() - since > self._odom_timeout:
+            what = 'during the maneuver' if goal.plan is not None else 'before the start'
+            self._finish(goal, GoalStatus.STATUS_ABORTED,
+                         f'no odometry on odom for {self._odom_timeout:g} s {what} '
+                         '(simulator or robot stopped?)')
+
+    # -- outputs ---------------------------------------------------------------------------
+
+    def _reject(self, goal: Goal, reason: str) -> None:
+        self._history[goal.uuid] = goal
+        self._finish(goal, GoalStatus.STATUS_ABORTED, f'rejected: {reason}')
+
+    def _finish(self, goal: Goal, status: int, reason: str,
+                errors: Optional[GoalErrors] = None, state: Optional[DiskState] = None) -> None:
+        goal.status = status
+        if self._active is goal:
+            self._active = None
+        detail = ''
+        if errors is not None:
+            detail = (f': position error {errors.position:.3e} m, heading error '
+                      f'{errors.heading:.3e} rad ({math.degrees(errors.heading):.3e} deg), '
+                      f'rates {errors.rolling_rate:.1e}, {errors.steering_rate:.1e} rad/s')
+        text = f'goal {goal.id_hex} {STATUS_NAMES[status]}: {reason}{detail}'
+        if status == GoalStatus.STATUS_SUCCEEDED:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
+        extra: Dict[str, object] = {}
+        if errors is not None and state is not None:
+            extra = {'position_error': errors.position, 'heading_error': errors.heading,
+                     'heading_error_deg': math.degrees(errors.heading),
+                     'rolling_rate': state.rolling_rate, 'steering_rate': state.steering_rate,
+                     'final_position': state.position.tolist(),
+                     'final_heading': state.heading.tolist()}
+        self._publish_result(goal, reason, extra)
+        self._publish_status()
+
+    def _publish_result(self, goal: Goal, reason: str,
+                        extra: Optional[Dict[str, object]] = None) -> None:
+        result: Dict[str, object] = {
+            'goal_id': goal.id_hex,
+            'goal_stamp': {'sec': goal.stamp_ns // NS_PER_S, 'nanosec': goal.stamp_ns % NS_PER_S},
+            'status': STATUS_NAMES[goal.status], 'reason': reason,
+            'goal_position': goal.position.tolist(), 'goal_heading': goal.heading.tolist()}
+        result.update(extra or {})
+        self._result_pub.publish(String(data=json.dumps(result)))
+
+    def _publish_status(self) -> None:
+        recent = list(self._history.values())[-STATUS_HISTORY:]
+        self._history = {g.uuid: g for g in recent}
+        self._status_pub.publish(goal_status_array(
+            [(g.uuid, g.stamp_ns, g.status) for g in recent]))
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run the planner node (``ros2 run rolling_disk_ros planner``)."""
+    return run_node(PlannerNode, 'planner', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,271 @@
+"""The simulator node: the rolling disk on its surface, driven by timed acceleration commands.
+
+Subscribes ``cmd_accel`` (geometry_msgs/AccelStamped: u1 = accel.angular.y, u2 =
+accel.angular.z, each from its header.stamp) and ``initialpose``
+(geometry_msgs/PoseWithCovarianceStamped: reset onto the surface at rest). Publishes ``odom``
+(nav_msgs/Odometry, true body twist in base_link), ``pose`` (geometry_msgs/PoseStamped),
+``joint_states`` (sensor_msgs/JointState) and, with ``publish_clock``, ``/clock``.
+The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; docs/simulator.md
+has the full contract.
+"""
+
+import math
+import sys
+import time
+from typing import List, Optional
+
+from geometry_msgs.msg import AccelStamped, PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rolling_disk_ros.core.braking import braking_accelerations, braking_time
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.planner import project_pose
+from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
+from rolling_disk_ros.ros import qos
+from rolling_disk_ros.ros.conversions import command_from_accel, joint_state_from_state, \
+    ns_to_time, odometry_from_state, pose_stamped_from_state, pose_to_core
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
+    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.runner import run_node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+#: Rates below this [rad/s] with a zero input count as at rest (no timeout braking needed).
+REST_RATE = 1e-9
+#: In flat-out mode (real_time_factor 0) one timer tick integrates for at most this [s] of
+#: wall time before returning to the executor (to take in commands).
+FLAT_OUT_BUDGET = 0.005
+#: Paced mode gives up catching up (and re-anchors its wall clock) when behind by this [s] of
+#: wall time; the real-time factor achieved is then below the one asked for.
+MAX_LAG = 0.1
+
+PARAMETERS = (
+    DISK_RADIUS,
+    NodeParameter('initial_position', (0.0, 0.0, 0.0), 'start contact point, in odom', 'm'),
+    NodeParameter('initial_heading', (1.0, 0.0, 0.0),
+                  'start heading (projected onto the tangent plane)', nonzero=True),
+    NodeParameter('surface_tolerance', 0.01,
+                  'largest distance of initial_position or an initialpose from the surface '
+                  'that is projected onto it', 'm', 0.0, 1e3, read_only=True),
+    NodeParameter('update_rate', 1000.0,
+                  'physics rate: how often the state and /clock advance (the integration is '
+                  'exact between command switches whatever this is)', 'Hz', 1.0, 1e4,
+                  read_only=True),
+    NodeParameter('publish_rate', 100.0, 'rate of odom, pose and joint_states', 'Hz',
+                  0.1, 1e4, read_only=True),
+    NodeParameter('cmd_timeout', 0.5,
+                  'with no command pending and none received for this long, brake to rest '
+                  '(0 disables)', 's', 0.0, 3600.0),
+    NodeParameter('brake_deceleration', 20.0,
+                  'largest |u1| and |u2| when braking after cmd_timeout', 'rad/s^2', 1e-3, 1e6),
+    NodeParameter('publish_clock', False,
+                  'own the time: advance sim time in physics steps and publish /clock (then '
+                  'run the other nodes with use_sim_time:=true)', read_only=True),
+    NodeParameter('real_time_factor', 1.0,
+                  'sim seconds per wall second with publish_clock (0: as fast as possible)', '',
+                  0.0, 1e3, read_only=True),
+    ODOM_FRAME_ID,
+    BASE_FRAME_ID,
+    NodeParameter('joint_names', ('roll_joint', 'steer_joint'),
+                  'names of the rolling and steering joints in joint_states', read_only=True),
+)
+
+
+class SimulatorNode(Node):
+    """Integrates the disk exactly under timed commands and publishes its state."""
+
+    def __init__(self) -> None:
+        super().__init__('simulator')
+        self._surface = declare_surface(self)
+        p = declare_parameters(self, PARAMETERS)
+        self._radius = float(p['disk_radius'])
+        self._odom_frame = str(p['odom_frame_id'])
+        self._base_frame = str(p['base_frame_id'])
+        self._joint_names = tuple(p['joint_names'])
+        if len(self._joint_names) != 2:
+            raise InvalidParameterError('joint_names', list(self._joint_names),
+                                        'two names: [rolling joint, steering joint]')
+        self._surface_tolerance = float(p['surface_tolerance'])
+        self._cmd_timeout_ns = round(float(p['cmd_timeout']) * NS_PER_S)
+        self._brake_deceleration = float(p['brake_deceleration'])
+        self._publish_clock = bool(p['publish_clock'])
+        self._real_time_factor = float(p['real_time_factor'])
+        if self._publish_clock and self.get_parameter('use_sim_time').value:
+            raise InvalidParameterError('use_sim_time', True,
+                                        'false while publish_clock is true: the simulator '
+                                        'owns /clock and must not follow it')
+        try:
+            x0, gamma0 = project_pose(self._surface, p['initial_position'],
+                                      p['initial_heading'], 'initial', self._surface_tolerance)
+        except PlanningError as error:
+            raise InvalidParameterError('initial_position/initial_heading',
+                                        [list(p['initial_position']),
+                                         list(p['initial_heading'])], str(error)) from None
+        self._step_ns = max(1, round(NS_PER_S / float(p['update_rate'])))
+        self._publish_period_ns = max(1, round(NS_PER_S / float(p['publish_rate'])))
+        start_ns = 0 if self._publish_clock else self.get_clock().now().nanoseconds
+        self._schedule = CommandSchedule(self._surface, self._radius, DiskState(x0, gamma0),
+                                         start_ns)
+        self._next_publish_ns = start_ns
+        # Timeout bookkeeping: the latest of each received command's arrival and stamp.
+        self._last_command_ns: Optional[int] = None
+        self._timeout_handled = True
+
+        self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM)
+        self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM)
+        self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM)
+        self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK) \
+            if self._publish_clock else None
+        self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
+        self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_initial_pose,
+                                 qos.STREAM)
+        if self._publish_clock:
+            self._wall_origin = time.monotonic()
+            self._sim_origin_ns = start_ns
+            self._publish_time(start_ns)
+            period = 1e-4 if self._real_time_factor == 0.0 else self._step_ns / NS_PER_S
+            self.create_timer(period, self._on_sim_tick)
+            timing = 'as fast as possible' if self._real_time_factor == 0.0 \
+                else f'{self._real_time_factor:g} x real time'
+            timing = f'sim time on /clock, {timing}'
+        else:
+            self.create_timer(self._step_ns / NS_PER_S, self._on_real_tick)
+            timing = 'real time'
+        self.get_logger().info(
+            f'{self._surface.describe()}, disk radius {self._radius:g} m, start '
+            f'{x0.round(6).tolist()} heading {gamma0.round(6).tolist()}, {timing}')
+
+    # -- time ------------------------------------------------------------------------------
+
+    def _on_real_tick(self) -> None:
+        self._advance(self.get_clock().now().nanoseconds)
+
+    def _on_sim_tick(self) -> None:
+        now = time.monotonic()
+        sim_ns = self._schedule.time_ns
+        if self._real_time_factor == 0.0:
+            deadline = now + FLAT_OUT_BUDGET
+            while time.monotonic() < deadline:
+                sim_ns += self._step_ns
+                self._advance(sim_ns)
+        else:
+            target = self._sim_origin_ns + round(
+                (now - self._wall_origin) * self._real_time_factor * NS_PER_S)
+            steps = (target - sim_ns) // self._step_ns
+            if steps <= 0:
+                return
+            if steps * self._step_ns > MAX_LAG * self._real_time_factor * NS_PER_S:
+                # Too far behind: do one step and re-anchor instead of racing to catch up.
+                steps = 1
+                self._wall_origin = now
+                self._sim_origin_ns = sim_ns + self._step_ns
+            sim_ns += steps * self._step_ns
+            self._advance(sim_ns)
+        self._publish_time(sim_ns)
+
+    def _publish_time(self, stamp_ns: int) -> None:
+        self._clock_pub.publish(Clock(clock=ns_to_time(stamp_ns)))
+
+    def _advance(self, now_ns: int) -> None:
+        """Integrate to ``now_ns``, publishing the state at every publish time on the way."""
+        while self._next_publish_ns <= now_ns:
+            self._integrate_to(self._next_publish_ns)
+            if self._clock_pub is not None:
+                self._publish_time(self._next_publish_ns)
+            self._publish_state()
+            self._next_publish_ns += self._publish_period_ns
+            if now_ns - self._next_publish_ns > 10 * self._publish_period_ns:
+                self._next_publish_ns = now_ns  # paused or starved: skip, do not flood
+        self._integrate_to(now_ns)
+
+    def _integrate_to(self, t_ns: int) -> None:
+        """Advance the schedule, braking to rest at the command timeout if it falls before."""
+        if not self._timeout_handled and self._cmd_timeout_ns > 0:
+            deadline = self._last_command_ns + self._cmd_timeout_ns
+            if deadline <= t_ns:
+                self._schedule.advance(deadline)
+                self._timeout_handled = True
+                self._brake()
+        self._schedule.advance(t_ns)
+
+    def _brake(self) -> None:
+        state = self._schedule.state
+        moving = max(abs(state.rolling_rate), abs(state.steering_rate)) > REST_RATE
+        if not moving and self._schedule.command == (0.0, 0.0):
+            return
+        duration = braking_time(state.rolling_rate, state.steering_rate,
+                                self._brake_deceleration, self._brake_deceleration)
+        duration_ns = max(1, math.ceil(duration * NS_PER_S))
+        u1, u2 = braking_accelerations(state.rolling_rate, state.steering_rate,
+                                       duration_ns / NS_PER_S)
+        now = self._schedule.time_ns
+        self._schedule.push(now, u1, u2)
+        self._schedule.push(now + duration_ns, 0.0, 0.0)
+        self.get_logger().warning(
+            f'no command for {self._cmd_timeout_ns / NS_PER_S:g} s: braking to rest in '
+            f'{duration_ns / NS_PER_S:.3g} s')
+
+    # -- inputs ----------------------------------------------------------------------------
+
+    def _on_command(self, msg: AccelStamped) -> None:
+        if msg.header.frame_id not in ('', self._base_frame):
+            self.get_logger().error(
+                f'cmd_accel in frame {msg.header.frame_id!r} ignored: commands are in '
+                f'{self._base_frame!r}', throttle_duration_sec=1.0)
+            return
+        try:
+            stamp_ns, u1, u2 = command_from_accel(msg)
+        except ValueError as error:
+            self.get_logger().error(f'cmd_accel ignored: {error}; keeping the current input',
+                                    throttle_duration_sec=1.0)
+            return
+        now_ns = self._schedule.time_ns
+        if stamp_ns == 0:
+            stamp_ns = now_ns
+        late_ns = self._schedule.push(stamp_ns, u1, u2)
+        if late_ns > 0:
+            self.get_logger().warning(
+                f'cmd_accel stamped {late_ns / NS_PER_S:.6f} s in the past: applied from its '
+                'arrival', throttle_duration_sec=1.0)
+        self._last_command_ns = max(now_ns, stamp_ns)
+        self._timeout_handled = False
+
+    def _on_initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        if msg.header.frame_id not in ('', self._odom_frame):
+            self.get_logger().error(f'initialpose in frame {msg.header.frame_id!r} ignored: '
+                                    f'poses are in {self._odom_frame!r}')
+            return
+        try:
+            position, heading = pose_to_core(msg.pose.pose)
+            x, gamma = project_pose(self._surface, position, heading, 'initial pose',
+                                    self._surface_tolerance)
+        except (ValueError, PlanningError) as error:
+            self.get_logger().error(f'initialpose ignored: {error}')
+            return
+        old = self._schedule.state
+        self._schedule.reset(DiskState(x, gamma, 0.0, 0.0, old.roll_angle, old.steer_angle))
+        self._timeout_handled = True
+        self.get_logger().info(f'reset to {x.round(6).tolist()} heading '
+                               f'{gamma.round(6).tolist()}, at rest')
+        self._publish_state()
+
+    # -- outputs ---------------------------------------------------------------------------
+
+    def _publish_state(self) -> None:
+        state = self._schedule.state
+        stamp_ns = self._schedule.time_ns
+        self._odom_pub.publish(odometry_from_state(self._surface, self._radius, state, stamp_ns,
+                                                   self._odom_frame, self._base_frame))
+        self._pose_pub.publish(pose_stamped_from_state(self._surface, state, stamp_ns,
+                                                       self._odom_frame))
+        self._joint_pub.publish(joint_state_from_state(state, stamp_ns, self._joint_names))
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run the simulator node (``ros2 run rolling_disk_ros simulator``)."""
+    return run_node(SimulatorNode, 'simulator', args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
