@@ -126,11 +126,12 @@ def test_goal_behind_the_robot(surface):
     n0 = surface.normal(x0)
     gamma0 = tangent_unit([1.0, 0.2, 0.0], n0)
     if surface is SPHERE:
-        xf = surface.geodesic_flow(x0, gamma0, -1.5)[0]
+        # 1.5 m back along the great circle through x0 along gamma0 (radius 2).
+        a = -1.5 / 2.0
+        xf = SPHERE.center + 2.0 * (math.cos(a) * n0 + math.sin(a) * gamma0)
+        gammaf = math.cos(a) * gamma0 - math.sin(a) * n0
     else:
-        xf = x0 - 1.5 * gamma0
-    gammaf = surface.geodesic_flow(x0, gamma0, xf @ gamma0 - x0 @ gamma0)[1] \
-        if surface is PLANE else surface.geodesic_flow(x0, gamma0, -1.5)[1]
+        xf, gammaf = x0 - 1.5 * gamma0, gamma0
     plan = plan_maneuver(surface, 0.2, x0, gamma0, xf, gammaf)
     assert [p.kind for p in plan.phases] == ['steer', 'roll', 'steer']
     assert abs(plan.phases[0].angle) == pytest.approx(math.pi, abs=1e-9)
@@ -168,6 +169,35 @@ def test_antipodal_goal_follows_the_current_heading(heading, goal_heading):
         assert kinds == ['roll']
     check_reaches_goal(SPHERE, 0.25, plan, xf, gammaf)
     check_reaches_goal(SPHERE, 0.25, plan, xf, gammaf, closed_forms=False)
+
+
+@pytest.mark.parametrize('gap', [1e-3, 1e-9, 1e-12, 1e-13, 1e-15, 0.0])
+@pytest.mark.parametrize('near', ['antipode', 'start'])
+def test_goals_near_the_antipode_or_the_start(near, gap):
+    # Central angles pi - gap and gap, across the planner's parallel tolerance: the plan may
+    # change shape (phase 1 or 2 left out) but must still reach the goal.
+    x0 = sphere_point([0.0, 0.0, 1.0])
+    angle = math.pi - gap if near == 'antipode' else gap
+    nf = np.array([math.sin(angle) * math.cos(0.7), math.sin(angle) * math.sin(0.7),
+                   math.cos(angle)])
+    xf = SPHERE.center + 2.0 * nf
+    gammaf = tangent_unit([0.3, 1.0, 0.2], nf)
+    plan = plan_maneuver(SPHERE, 0.2, x0, [1.0, 0.5, 0.0], xf, gammaf)
+    check_reaches_goal(SPHERE, 0.2, plan, xf, gammaf)
+    check_reaches_goal(SPHERE, 0.2, plan, xf, gammaf, closed_forms=False)
+
+
+def test_start_off_the_surface_within_tolerance_is_projected():
+    x0 = sphere_point([1.0, 1.0, 1.0])
+    plan = plan_maneuver(SPHERE, 0.2, x0 + 0.008 * unit([1.0, 1.0, 1.0]), [1.0, 0.0, 0.0],
+                         sphere_point([0.0, -1.0, 0.0]), [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(plan.start.position, x0, atol=1e-14)
+    np.testing.assert_allclose(plan.start.heading, tangent_unit([1.0, 0.0, 0.0],
+                                                                unit([1.0, 1.0, 1.0])),
+                               atol=1e-15)
+    assert plan.start.rolling_rate == 0.0 and plan.start.steering_rate == 0.0
+    check_reaches_goal(SPHERE, 0.2, plan, sphere_point([0.0, -1.0, 0.0]),
+                       np.array([0.0, 0.0, 1.0]))
 
 
 def test_exactly_90_degrees_central_angle_on_an_off_centre_sphere():
