@@ -1,0 +1,80 @@
+"""The timed command queue (core.schedule): exact switches, replacement rule, late commands."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.profiles import Segment
+from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S, plan_commands, predict
+from rolling_disk_ros.core.surfaces import make_surface
+
+PLANE = make_surface('plane', {})
+RADIUS = 0.2
+START = DiskState(np.zeros(3), np.array([1.0, 0.0, 0.0]))
+S = NS_PER_S
+
+
+def _steer_schedule():
+    schedule = CommandSchedule(PLANE, RADIUS, START, 0)
+    schedule.push(1 * S, 0.0, 2.0)
+    schedule.push(2 * S, 0.0, -2.0)
+    schedule.push(3 * S, 0.0, 0.0)
+    return schedule
+
+
+@pytest.mark.parametrize('ticks', [1, 7, 1000])
+def test_switches_are_exact_whatever_the_ticks(ticks):
+    # Steer +2 rad/s^2 for 1 s, -2 for 1 s: the heading turns by exactly 2 rad (triangle
+    # of height 2 rad/s over 2 s), whatever the advance() steps, which rarely hit a switch.
+    schedule = _steer_schedule()
+    for k in range(1, ticks + 1):
+        schedule.advance(round(4 * S * k / ticks))
+    state = schedule.state
+    np.testing.assert_allclose(state.heading, [math.cos(2.0), math.sin(2.0), 0.0], atol=1e-12)
+    assert state.steering_rate == pytest.approx(0.0, abs=1e-12)
+    assert schedule.pending == ()
+
+
+def test_a_command_replaces_every_pending_one_from_its_stamp():
+    schedule = _steer_schedule()
+    schedule.push(int(1.5 * S), 0.0, 0.0)
+    assert schedule.pending == ((1 * S, 0.0, 2.0), (int(1.5 * S), 0.0, 0.0))
+    schedule.advance(4 * S)
+    # Only half a second of +2 rad/s^2: rate 1 rad/s kept, angle 0.25 + 1 * 2.5.
+    assert schedule.state.steering_rate == pytest.approx(1.0)
+    assert schedule.state.steer_angle == pytest.approx(0.25 + 2.5)
+
+
+def test_late_command_applies_now_and_reports_lateness():
+    schedule = CommandSchedule(PLANE, RADIUS, START, 0)
+    schedule.advance(2 * S)
+    assert schedule.push(int(1.5 * S), 1.0, 0.0) == int(0.5 * S)
+    assert schedule.command == (1.0, 0.0)
+    schedule.advance(3 * S)
+    # From t = 2 s, not 1.5 s: x = r * (1/2) u1 t^2 with t = 1 s.
+    np.testing.assert_allclose(schedule.state.position, [0.5 * RADIUS, 0.0, 0.0], atol=1e-15)
+
+
+def test_reset_clears_everything():
+    schedule = _steer_schedule()
+    schedule.advance(int(1.5 * S))
+    moved = DiskState(np.array([1.0, 2.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    schedule.reset(moved)
+    schedule.advance(5 * S)
+    np.testing.assert_allclose(schedule.state.heading, [0.0, 1.0, 0.0])
+    assert schedule.command == (0.0, 0.0) and schedule.pending == ()
+
+
+def test_plan_commands_and_predict():
+    segments = (Segment(0.0, 1.0, 0.0, 2.0), Segment(1.0, 1.0, 0.0, -2.0),
+                Segment(3.0, 0.5, 4.0, 0.0))
+    commands = plan_commands(segments, 10 * S)
+    assert commands == [(10 * S, 0.0, 2.0), (11 * S, 0.0, -2.0), (12 * S, 0.0, 0.0),
+                        (13 * S, 4.0, 0.0), (int(13.5 * S), 0.0, 0.0)]
+    # Predicting from the middle of the first segment with the state there.
+    middle = DiskState(np.zeros(3), np.array([math.cos(0.25), math.sin(0.25), 0.0]), 0.0, 1.0)
+    end = predict(PLANE, RADIUS, middle, int(10.5 * S), commands, 12 * S)
+    np.testing.assert_allclose(end.heading, [math.cos(2.0), math.sin(2.0), 0.0], atol=1e-12)
+    assert end.steering_rate == pytest.approx(0.0, abs=1e-12)
