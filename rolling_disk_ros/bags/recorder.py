@@ -13,6 +13,7 @@ always writes the summary and ``metadata.yaml``, so a stopped recording is a val
 """
 
 import importlib
+import json
 from pathlib import Path
 import time
 from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Set
@@ -23,6 +24,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
                                 QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
+from std_msgs.msg import String
 
 #: Topics the package's nodes publish (relative to the namespace unless absolute): the default.
 DEFAULT_TOPICS = (
@@ -38,6 +40,8 @@ NS_PER_S = 1_000_000_000
 BAG_VERSION = 9
 #: The recorder's node name.
 NODE_NAME = 'rolling_disk_recorder'
+#: Private latched topic: JSON {topic: publishers matched by the recorder's subscription}.
+MATCHED_TOPIC = '~/matched'
 
 
 def _qos_time(duration) -> QosTime:
@@ -120,13 +124,34 @@ class Recorder(Node):
         self.counts: Dict[str, int] = {}
         self.last_message_time = time.monotonic()
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._matched_pub = self.create_publisher(String, MATCHED_TOPIC, QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._matched: Dict[str, int] = {}
 
     @property
     def recorded_topics(self) -> List[str]:
         """Return the topics subscribed so far, sorted."""
         return sorted(self._raw_subscriptions)
 
+    def report_matches(self) -> Dict[str, int]:
+        """
+        Publish on :data:`MATCHED_TOPIC` how many publishers each subscription has matched.
+
+        Matching is what delivers messages; a topic can be in the graph before its publishers
+        have matched the recorder (discovery under load), so a launcher that must not lose the
+        first messages waits on this rather than on the graph.
+        """
+        matched = {name: sub.get_publisher_count()
+                   for name, sub in self._raw_subscriptions.items()}
+        if matched != self._matched:
+            self._matched = matched
+            self._matched_pub.publish(String(data=json.dumps(matched, sort_keys=True)))
+        return matched
+
     def _wants(self, name: str) -> bool:
+        if name == self._matched_pub.topic_name:
+            return False
         if self._record_all:
             return not any(part.startswith('_') for part in name.split('/'))
         return name in self._wanted

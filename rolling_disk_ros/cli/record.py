@@ -118,6 +118,7 @@ def record(output, topics, record_all, duration, storage, use_sim_time, custom_d
                 break
             if now >= next_discovery:
                 recorder.discover()
+                recorder.report_matches()
                 next_discovery = now + DISCOVERY_PERIOD
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         drain_end = time.monotonic() + DRAIN_MAX

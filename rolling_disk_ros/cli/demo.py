@@ -1,0 +1,502 @@
+r"""
+``rolling-disk demo``: the paper's maneuver through the live ROS 2 graph, with bag and figures.
+
+Examples::
+
+    rolling-disk demo                                # sphere example, real time, into demo_sphere/
+    rolling-disk demo --example flat --fast --out /tmp/flat
+
+Starts the simulator, planner, command bridge and recorder as background processes (their logs
+in ``DIR/logs``), configured by the example's parameter file; sends the example's goal; shows
+the phase progress; waits for the outcome on ``goal_status``; stops the recorder cleanly;
+analyzes the bag (``DIR/bag``) into figures and ``metrics.json`` in ``DIR``; prints a summary.
+Exit 0 only if the goal was reached; 1 if it was not; 2 for bad arguments.
+
+Every process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (the demo talks only to
+itself) and, unless ``ROS_DOMAIN_ID`` is set, a domain of its own. ``--fast`` runs under sim
+time: the simulator publishes ``/clock`` at ``--rate`` times real time and every other process
+uses it.
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+from typing import Dict, List, Optional
+
+from action_msgs.msg import GoalStatusArray
+from geometry_msgs.msg import AccelStamped, PoseStamped
+from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS, MATCHED_TOPIC, \
+    NODE_NAME as RECORDER_NODE
+from rolling_disk_ros.cli.simulate import finite_float
+from rolling_disk_ros.config_files import config_path, example_names, read_parameters
+from rolling_disk_ros.ros import qos
+from rolling_disk_ros.ros.conversions import goal_pose
+from std_msgs.msg import String
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+#: Sim seconds per wall second with --fast.
+FAST_RATE = 5.0
+#: Wall seconds to wait for the graph to come up (processes start, discover each other).
+STARTUP_TIMEOUT = 60.0
+#: Wall seconds allowed beyond the plan's duration (scaled to wall time) for the outcome.
+OUTCOME_MARGIN = 60.0
+#: Sim seconds recorded after the outcome, so the bag ends with the disk at rest.
+TAIL_TIME = 0.3
+#: Wall seconds a process gets to exit after SIGINT before it is killed.
+STOP_TIMEOUT = 20.0
+#: Topics whose recorder subscription the demo waits for before sending the goal.
+RECORDED_BEFORE_GOAL = ('odom', 'cmd_accel', 'goal_pose', 'goal_status', 'joint_states')
+#: Environment variables that would send discovery elsewhere than this machine.
+UNSAFE_VARIABLES = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
+                    'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+#: GoalStatus codes (action_msgs/GoalStatus).
+STATUS_SUCCEEDED, STATUS_CANCELED, STATUS_ABORTED = 4, 5, 6
+TERMINAL = {STATUS_SUCCEEDED: 'SUCCEEDED', STATUS_CANCELED: 'CANCELED',
+            STATUS_ABORTED: 'ABORTED'}
+
+
+class DemoError(RuntimeError):
+    """The demo cannot go on (a node died, the graph did not come up); one-line message."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the options of ``demo``."""
+    parser.add_argument('--example', default='sphere',
+                        help='paper example: config/<EXAMPLE>.yaml (flat, sphere; default '
+                        'sphere)')
+    parser.add_argument('--out', help='output directory (default: demo_<EXAMPLE>)')
+    parser.add_argument('--fast', action='store_true',
+                        help='run under sim time, faster than real time')
+    parser.add_argument('--rate', type=finite_float, default=FAST_RATE,
+                        help='sim seconds per wall second with --fast (default %(default)s)')
+    parser.add_argument('--no-bridge', action='store_true', help='do not start the bridge')
+
+
+def demo_environment() -> Dict[str, str]:
+    """Return the environment for the demo's processes: localhost discovery, own domain."""
+    env = dict(os.environ)
+    for name in UNSAFE_VARIABLES:
+        env.pop(name, None)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    env['PYTHONUNBUFFERED'] = '1'
+    package_root = str(Path(__file__).resolve().parent.parent.parent)
+    env['PYTHONPATH'] = os.pathsep.join(
+        [package_root] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
+    return env
+
+
+class Process:
+    """A background process of the demo, its output in a log file."""
+
+    def __init__(self, name: str, argv: List[str], env: Dict[str, str], log_dir: Path):
+        self.name = name
+        self.log_path = log_dir / f'{name}.log'
+        with open(self.log_path, 'wb') as log:
+            self.popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,
+                                          stderr=subprocess.STDOUT, env=env,
+                                          start_new_session=True)
+
+    def running(self) -> bool:
+        """Whether it has not exited yet."""
+        return self.popen.poll() is None
+
+    def last_line(self) -> str:
+        """Return the last line of its log (why it stopped, usually)."""
+        lines = self.log_path.read_text(errors='replace').strip().splitlines()
+        return lines[-1] if lines else '(no output)'
+
+    def stop(self, timeout: float = STOP_TIMEOUT) -> Optional[int]:
+        """SIGINT, wait, then SIGKILL its process group; return the exit code."""
+        if self.running():
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.popen.pid, signal.SIGKILL)
+                self.popen.wait()
+        return self.popen.returncode
+
+
+def _node_argv(name: str, ros_args: List[str]) -> List[str]:
+    return [sys.executable, '-m', 'rolling_disk_ros.cli.main', 'node', name, '--ros-args',
+            *ros_args]
+
+
+def _bridge_importable() -> Optional[str]:
+    """None if the bridge module imports and has a main(), else why not."""
+    try:
+        import importlib
+        module = importlib.import_module('rolling_disk_ros.nodes.command_bridge')
+    except Exception as exc:  # noqa: B902 - any failure means: run without the bridge
+        return f'{type(exc).__name__}: {exc}'
+    return None if hasattr(module, 'main') else f'no main() in {module.__name__}'
+
+
+def _unique_bag_path(out: Path) -> Path:
+    bag = out / 'bag'
+    index = 1
+    while bag.exists():
+        bag = out / f'bag_{index}'
+        index += 1
+    return bag
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo; return 0 if the goal was reached."""
+    try:
+        config = config_path(args.example)
+    except FileNotFoundError:
+        print(f'rolling-disk demo: unknown example {args.example!r} (available: '
+              f'{", ".join(example_names())})', file=sys.stderr)
+        return EXIT_USAGE
+    parameters = read_parameters(config)
+    if 'example.goal_position' not in parameters:
+        print(f'rolling-disk demo: {config} has no example.goal_position', file=sys.stderr)
+        return EXIT_USAGE
+    if args.fast and not args.rate > 0.0:
+        print(f'rolling-disk demo: --rate must be > 0, got {args.rate}', file=sys.stderr)
+        return EXIT_USAGE
+    out = Path(args.out or f'demo_{args.example}')
+    logs = out / 'logs'
+    logs.mkdir(parents=True, exist_ok=True)
+    env = demo_environment()
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
+    for name in UNSAFE_VARIABLES:
+        os.environ.pop(name, None)
+    return Demo(args, config, parameters, out, env).run()
+
+
+class Demo:
+    """The demo's processes, its own node, and the steps from start-up to the summary."""
+
+    def __init__(self, args: argparse.Namespace, config: Path, parameters: Dict[str, object],
+                 out: Path, env: Dict[str, str]) -> None:
+        self.args = args
+        self.config = config
+        self.parameters = parameters
+        self.out = out
+        self.env = env
+        self.bag = _unique_bag_path(out)
+        self.processes: Dict[str, Process] = {}
+        self.bridge_note = ''
+
+    def _start_processes(self) -> None:
+        common = ['--params-file', str(self.config)]
+        sim_time = ['-p', 'use_sim_time:=true'] if self.args.fast else []
+        clock = ['-p', 'publish_clock:=true', '-p',
+                 f'real_time_factor:={float(self.args.rate)!r}'] if self.args.fast else []
+        logs = self.out / 'logs'
+        record = [sys.executable, '-m', 'rolling_disk_ros.cli.main', 'record', '-o',
+                  str(self.bag), '--params-file', str(self.config)]
+        # /clock is not recorded: with --fast the recorder stamps every message in sim time.
+        record += [t for t in DEFAULT_TOPICS if t != '/clock']
+        if self.args.fast:
+            record.append('--use-sim-time')
+        self.processes['recorder'] = Process('recorder', record, self.env, logs)
+        self.processes['simulator'] = Process(
+            'simulator', _node_argv('simulator', common + clock), self.env, logs)
+        self.processes['planner'] = Process(
+            'planner', _node_argv('planner', common + sim_time), self.env, logs)
+        if self.args.no_bridge:
+            self.bridge_note = 'bridge not started (--no-bridge)'
+        else:
+            why = _bridge_importable()
+            if why is None:
+                self.processes['bridge'] = Process(
+                    'bridge', _node_argv('command_bridge', common + sim_time), self.env, logs)
+            else:
+                self.bridge_note = f'running without the command bridge: {why}'
+                _say(self.bridge_note)
+
+    def _check_alive(self) -> None:
+        for name, process in list(self.processes.items()):
+            if process.running():
+                continue
+            if name == 'bridge':
+                self.bridge_note = (f'the command bridge exited ({process.last_line()}); '
+                                    'running without it')
+                _say(self.bridge_note)
+                del self.processes[name]
+                continue
+            raise DemoError(f'{name} exited with code {process.popen.returncode}: '
+                            f'{process.last_line()} (log: {process.log_path})')
+
+    def run(self) -> int:
+        """Start everything, run the goal, stop everything, analyze; return the exit code."""
+        _say(f'demo: example {self.args.example} ({self.config}), '
+             f'{"sim time at %g x real time" % self.args.rate if self.args.fast else "real time"}'
+             f', ROS_DOMAIN_ID={self.env["ROS_DOMAIN_ID"]}, discovery on localhost')
+        outcome = None
+        interrupted = False
+        self._start_processes()
+        rclpy.init(args=['rolling-disk-demo'])
+        try:
+            node = DemoNode(self.args.fast)
+            try:
+                outcome = self._drive(node)
+            finally:
+                node.destroy_node()
+        except DemoError as exc:
+            print(f'rolling-disk demo: {exc}', file=sys.stderr)
+        except KeyboardInterrupt:
+            interrupted = True
+            print('rolling-disk demo: interrupted; stopping', file=sys.stderr)
+        finally:
+            rclpy.try_shutdown()
+            self._stop_all()
+        if interrupted:
+            return EXIT_FAILED
+        return self._report(outcome)
+
+    def _drive(self, node) -> Optional[dict]:
+        """Wait for the graph, send the goal, follow it; return the outcome (None: none)."""
+        deadline = time.monotonic() + STARTUP_TIMEOUT
+        _say('demo: waiting for simulator, planner and recorder ...')
+        while not node.ready(RECORDED_BEFORE_GOAL, 'bridge' in self.processes):
+            self._check_alive()
+            if time.monotonic() > deadline:
+                raise DemoError(f'the graph did not come up in {STARTUP_TIMEOUT:g} s: '
+                                f'{node.missing(RECORDED_BEFORE_GOAL)} (logs in '
+                                f'{self.out / "logs"})')
+            node.spin_once(0.05)
+        goal_position = [float(v) for v in self.parameters['example.goal_position']]
+        goal_heading = [float(v) for v in self.parameters['example.goal_heading']]
+        phases = self._planned_phases(goal_position, goal_heading)
+        node.send_goal(goal_position, goal_heading)
+        _say(f'demo: goal {goal_position} heading {goal_heading} sent; plan: '
+             + ', '.join(f'{p.kind} {p.angle:+.4f} rad' for p in phases))
+        total = phases[-1].start + phases[-1].duration if phases else 0.0
+        wall_budget = total / (self.args.rate if self.args.fast else 1.0) + OUTCOME_MARGIN
+        deadline = time.monotonic() + wall_budget
+        progress = PhaseProgress(phases, total)
+        while node.outcome is None:
+            self._check_alive()
+            if time.monotonic() > deadline:
+                raise DemoError(f'no outcome on goal_status within {wall_budget:.0f} s')
+            node.spin_once(0.05)
+            if node.plan_start_ns is not None:
+                progress.show(node.now_ns() - node.plan_start_ns)
+        progress.finish()
+        tail_end = node.now_ns() + round(TAIL_TIME * 1e9)
+        tail_deadline = time.monotonic() + STOP_TIMEOUT
+        while node.now_ns() < tail_end and time.monotonic() < tail_deadline:
+            node.spin_once(0.05)
+        return node.outcome
+
+    def _planned_phases(self, goal_position, goal_heading):
+        """Return the phases of the example's plan, planned here with the core (for progress)."""
+        from rolling_disk_ros.bags.surface_json import surface_from_parameters
+        from rolling_disk_ros.core.planner import plan_maneuver
+        p = self.parameters
+        plan = plan_maneuver(surface_from_parameters(p), float(p['disk_radius']),
+                             p['initial_position'], p['initial_heading'], goal_position,
+                             goal_heading, float(p['phase_time']))
+        return plan.phases
+
+    def _stop_all(self) -> None:
+        recorder = self.processes.pop('recorder', None)
+        if recorder is not None:
+            code = recorder.stop()
+            if code not in (0, None):
+                _say(f'demo: recorder exited with code {code}: {recorder.last_line()}')
+        for process in self.processes.values():
+            process.stop()
+
+    def _report(self, outcome: Optional[dict]) -> int:
+        """Analyze the bag, print the summary; return the exit code."""
+        from rolling_disk_ros.bags.analysis import compute_metrics, load_run
+        from rolling_disk_ros.bags.figures import write_figures
+        from rolling_disk_ros.bags.reader import BagError, open_bag
+        try:
+            with open_bag(self.bag) as bag:
+                run_data = load_run(bag)
+                metrics = compute_metrics(run_data)
+                metrics.update({'bag': str(self.bag), 'storage': bag.storage,
+                                'bag_version': bag.version})
+        except BagError as exc:
+            print(f'rolling-disk demo: {exc}', file=sys.stderr)
+            return EXIT_FAILED
+        figures = write_figures(run_data, self.out)
+        metrics['figures'] = [str(p) for p in figures]
+        metrics['outcome'] = outcome
+        (self.out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n',
+                                               encoding='utf-8')
+        status = outcome['status'] if outcome else 'no outcome'
+        _say(f'demo: goal {status}' + (f': {outcome["reason"]}' if outcome and
+                                       outcome.get('reason') else ''))
+        _say(f'  final position error {_mm(metrics["position_error_m"])}, heading error '
+             f'{_deg(metrics["heading_error_deg"])} (last odometry in the bag vs the goal)')
+        residuals = metrics['residuals']
+        if residuals is not None:
+            _say(f'  largest distance from the surface {residuals["max_distance_m"]:.2e} m, '
+                 f'|gamma.n| {residuals["max_heading_normal"]:.2e}')
+        torques = ', '.join(f'{k} {v:.3g} N m' for k, v in metrics['peak_torques'].items()
+                            if v is not None)
+        _say(f'  peak torques: {torques or "n/a"}' + (f' ({self.bridge_note})'
+                                                      if self.bridge_note else ''))
+        margin = metrics['min_adhesion_margin']
+        _say(f'  smallest adhesion margin: {"n/a" if margin is None else f"{margin:.3g}"}')
+        messages = sum(info['count'] for info in metrics['topics'].values())
+        _say(f'  bag: {self.bag} ({metrics["storage"]}, metadata version '
+             f'{metrics["bag_version"]}, {messages} messages, '
+             f'{metrics["odometry_samples"]} odometry)')
+        _say(f'  figures: {", ".join(p.name for p in figures)} in {self.out}; metrics.json')
+        return EXIT_OK if outcome and outcome['status'] == 'SUCCEEDED' else EXIT_FAILED
+
+
+def _mm(value: Optional[float]) -> str:
+    return 'n/a' if value is None else f'{value * 1e3:.3g} mm'
+
+
+def _deg(value: Optional[float]) -> str:
+    return 'n/a' if value is None else f'{value:.3g} deg'
+
+
+class DemoNode(Node):
+    """The demo's own node: watches the graph, sends the goal, follows its status."""
+
+    def __init__(self, sim_time: bool) -> None:
+        super().__init__('rolling_disk_demo', parameter_overrides=[
+            Parameter('use_sim_time', value=sim_time)])
+        self.odom_count = 0
+        self.outcome: Optional[dict] = None
+        self.plan_start_ns: Optional[int] = None
+        self._goal_stamp: Optional[Dict[str, int]] = None
+        self._results: Dict[str, dict] = {}
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
+        self.create_subscription(GoalStatusArray, 'goal_status', self._on_status, qos.LATCHED)
+        self.create_subscription(String, 'goal_result', self._on_result, qos.RESULTS)
+        self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
+        self._goal_pub = self.create_publisher(PoseStamped, 'goal_pose', qos.STREAM)
+        self._recorder_matched: Dict[str, int] = {}
+        self.create_subscription(String, f'/{RECORDER_NODE}/{MATCHED_TOPIC[2:]}',
+                                 self._on_matched, qos.LATCHED)
+
+    def _on_matched(self, msg: String) -> None:
+        try:
+            self._recorder_matched = dict(json.loads(msg.data))
+        except (TypeError, ValueError):
+            pass
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.odom_count += 1
+
+    def _on_command(self, msg: AccelStamped) -> None:
+        if self._goal_stamp is None:
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self.plan_start_ns is None or stamp < self.plan_start_ns:
+            self.plan_start_ns = stamp
+
+    def _on_result(self, msg: String) -> None:
+        try:
+            result = json.loads(msg.data)
+        except ValueError:
+            return
+        if self._goal_stamp is not None and result.get('goal_stamp') == self._goal_stamp:
+            self._results[result.get('status', '')] = result
+            if self.outcome is not None and self.outcome['status'] in self._results:
+                self.outcome.update(self._results[self.outcome['status']])
+
+    def _on_status(self, msg: GoalStatusArray) -> None:
+        if self._goal_stamp is None or self.outcome is not None:
+            return
+        for status in msg.status_list:
+            stamp = {'sec': status.goal_info.stamp.sec,
+                     'nanosec': status.goal_info.stamp.nanosec}
+            if stamp == self._goal_stamp and status.status in TERMINAL:
+                name = TERMINAL[status.status]
+                self.outcome = {'status': name, 'reason': ''}
+                self.outcome.update(self._results.get(name, {}))
+
+    def _recorded(self, topic: str) -> bool:
+        """Whether the recorder's subscription has matched every publisher of the topic."""
+        name = self.resolve_topic_name(topic)
+        publishers = self.count_publishers(name)
+        return publishers > 0 and self._recorder_matched.get(name, 0) >= publishers
+
+    def missing(self, topics, bridge: bool = False) -> str:
+        """Say what the graph still lacks before the goal can go out ('' when ready)."""
+        lacking = []
+        if self.odom_count == 0:
+            lacking.append('no odometry from the simulator')
+        if not any(info.node_name == 'planner' for info in
+                   self.get_subscriptions_info_by_topic(self._goal_pub.topic_name)) \
+                or self._goal_pub.get_subscription_count() < 2:
+            lacking.append('planner and recorder not both matched on goal_pose')
+        unrecorded = [t for t in topics if not self._recorded(t)]
+        if unrecorded:
+            lacking.append(f'recorder not yet on {", ".join(unrecorded)}')
+        if bridge and self.count_publishers(self.resolve_topic_name(
+                'effort_controller/commands')) == 0:
+            lacking.append('bridge not publishing torques')
+        return '; '.join(lacking)
+
+    def ready(self, topics, bridge: bool) -> bool:
+        """Whether simulator, planner, recorder (and bridge) are up."""
+        return not self.missing(topics, bridge)
+
+    def send_goal(self, position, heading) -> None:
+        """Publish the goal, stamped with the wall time that identifies it in the results."""
+        stamp_ns = Clock(clock_type=ClockType.SYSTEM_TIME).now().nanoseconds
+        self._goal_stamp = {'sec': stamp_ns // 1_000_000_000,
+                            'nanosec': stamp_ns % 1_000_000_000}
+        self._goal_pub.publish(goal_pose(position, heading, 'odom', stamp_ns))
+
+    def now_ns(self) -> int:
+        """Return the node's time (sim time with --fast) [ns]."""
+        return self.get_clock().now().nanoseconds
+
+    def spin_once(self, timeout: float) -> None:
+        """Handle callbacks for up to ``timeout`` s."""
+        rclpy.spin_once(self, timeout_sec=timeout)
+
+
+class PhaseProgress:
+    """Shows which phase runs: a bar on a terminal, one line per phase otherwise."""
+
+    WIDTH = 30
+
+    def __init__(self, phases, total: float) -> None:
+        self.phases = phases
+        self.total = total
+        self.current = -1
+        self.tty = sys.stdout.isatty()
+
+    def show(self, elapsed_ns: int) -> None:
+        """Update the display for the time since the plan's start [ns]."""
+        t = max(0.0, elapsed_ns / 1e9)
+        index = next((i for i, p in enumerate(self.phases) if t < p.start + p.duration),
+                     len(self.phases) - 1)
+        phase = self.phases[index]
+        label = (f'phase {index + 1}/{len(self.phases)} {phase.kind} '
+                 f'{phase.angle:+.4f} rad')
+        if self.tty:
+            filled = int(self.WIDTH * min(t / self.total, 1.0)) if self.total else self.WIDTH
+            print(f'\r  [{"#" * filled}{"." * (self.WIDTH - filled)}] t = {t:6.2f} s  '
+                  f'{label}   ', end='', flush=True)
+        elif index != self.current:
+            _say(f'  t = {t:.2f} s: {label}')
+        self.current = index
+
+    def finish(self) -> None:
+        """End the bar's line."""
+        if self.tty and self.current >= 0:
+            print(flush=True)

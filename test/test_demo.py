@@ -1,0 +1,80 @@
+"""
+``rolling-disk demo --example sphere --fast`` end to end: exit code, bag, figures, metrics.
+
+The bag is read back with rosbags' AnyReader (not the package's reader), the goal is taken from
+the paper (DESIGN.md section 3), and the final errors are recomputed here from the last
+odometry message: position distance, and the angle between the pose's x axis (from the
+quaternion, by the standard formula written out here) and the goal heading.
+"""
+
+import json
+import math
+from pathlib import Path
+
+from conftest import ROS_TEST_ENV  # noqa: F401 - conftest sets the network env first
+import numpy as np
+import pytest
+from rolling_disk_ros.cli.main import main
+from rosbags.highlevel import AnyReader
+import yaml
+
+#: The paper's sphere example goal (section V-C).
+GOAL_POSITION = np.array([math.sqrt(2.0), -math.sqrt(2.0), 0.0])
+GOAL_HEADING = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
+#: Done-when of issue 5: last odometry within 1 mm of the goal.
+POSITION_TOLERANCE = 1e-3
+#: 0.1 degree, as the planner's acceptance.
+HEADING_TOLERANCE = math.radians(0.1)
+#: Wall-clock limit for the whole demo [s] (start-up on a busy machine dominates).
+DEMO_TIMEOUT = 240.0
+
+
+def _x_axis(q):
+    """First column of the rotation matrix of the unit quaternion (x, y, z, w)."""
+    x, y, z, w = q / np.linalg.norm(q)
+    return np.array([1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)])
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_demo_sphere_fast(tmp_path, start_executable, capsys):
+    out = tmp_path / 'demo'
+    demo = start_executable('rolling-disk', 'demo', '--example', 'sphere', '--fast',
+                            '--out', str(out))
+    try:
+        code = demo.popen.wait(DEMO_TIMEOUT)
+    except Exception:  # noqa: B902 - TimeoutExpired: report with the demo's output
+        pytest.fail(f'demo did not finish in {DEMO_TIMEOUT} s\n{demo.describe()}\n'
+                    f'{demo.stdout()}')
+    assert code == 0, f'{demo.describe()}\n{demo.stdout()}'
+    assert 'SUCCEEDED' in demo.stdout()
+
+    bag = out / 'bag'
+    metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert metadata['version'] == 9 and metadata['storage_identifier'] == 'mcap'
+    assert all(name.endswith('.mcap') for name in metadata['relative_file_paths'])
+    with AnyReader([bag]) as reader:
+        odom = [c for c in reader.connections if c.topic == '/odom']
+        last = max((reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(odom)),
+                   key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+    p, q = last.pose.pose.position, last.pose.pose.orientation
+    position = np.array([p.x, p.y, p.z])
+    heading = _x_axis(np.array([q.x, q.y, q.z, q.w]))
+    position_error = float(np.linalg.norm(position - GOAL_POSITION))
+    heading_error = math.atan2(float(np.linalg.norm(np.cross(heading, GOAL_HEADING))),
+                               float(heading @ GOAL_HEADING))
+    assert position_error < POSITION_TOLERANCE
+    assert heading_error < HEADING_TOLERANCE
+    assert len(list(out.glob('*.png'))) >= 3
+    assert {'position.png', 'frame.png', 'inputs_rates.png'} <= {p.name for p in out.glob('*.png')}
+
+    capsys.readouterr()
+    assert main(['analyze', str(bag), '--json', '--out', str(tmp_path / 'again')]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['position_error_m'] == pytest.approx(position_error, rel=1e-9, abs=1e-15)
+    assert metrics['heading_error_rad'] == pytest.approx(heading_error, rel=1e-6, abs=1e-12)
+    assert metrics['surface'] == {'kind': 'sphere', 'radius': 2.0, 'center': [0.0, 0.0, 0.0]}
+    assert metrics['residuals']['max_distance_m'] < 1e-9
+    assert json.loads((out / 'metrics.json').read_text())['position_error_m'] == \
+        pytest.approx(position_error, rel=1e-9, abs=1e-15)
+    assert Path(metrics['bag']) == bag
