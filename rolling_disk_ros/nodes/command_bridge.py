@@ -278,6 +278,14 @@ class CommandBridgeNode(Node):
     # -- outputs ---------------------------------------------------------------------------
 
     def _on_tick(self) -> None:
+        try:
+            self._tick()
+        except Exception as error:  # noqa: B902 - a dead bridge would leave the last torque on
+            self.get_logger().error(f'output failed ({error!r}): zero torque, full magnet',
+                                    throttle_duration_sec=1.0)
+            self._publish(None, self._now_ns())
+
+    def _tick(self) -> None:
         now_ns = self._now_ns()
         state_age_ns = now_ns - self._state_arrival_ns
         have_state = self._state is not None and state_age_ns <= self._state_timeout_ns
@@ -297,15 +305,19 @@ class CommandBridgeNode(Node):
             stamp_ns = self._state_stamp_ns
         if running:
             self._queue.forget(now_ns - self._state_timeout_ns)
+        if not all(math.isfinite(v) for v in (out.wheel_torque, out.steer_torque,
+                                              out.magnet_force, out.magnet_current)):
+            # Cannot happen with validated inputs; never let a NaN reach a motor.
+            self.get_logger().error(f'non-finite output {out} replaced by zero torque and the '
+                                    'full magnet force', throttle_duration_sec=1.0)
         self._publish(out, stamp_ns)
         self._report(out, now_ns, running, have_state, command)
 
-    def _publish(self, out: Actuation, stamp_ns: int) -> None:
-        values = (out.wheel_torque, out.steer_torque, out.magnet_force, out.magnet_current)
+    def _publish(self, out: Optional[Actuation], stamp_ns: int) -> None:
+        """Publish torques and magnet setpoint; None (or anything non-finite): the safe ones."""
+        values = (math.nan,) if out is None else \
+            (out.wheel_torque, out.steer_torque, out.magnet_force, out.magnet_current)
         if not all(math.isfinite(v) for v in values):
-            # Cannot happen with validated inputs; never let a NaN reach a motor.
-            self.get_logger().error(f'non-finite output {values} replaced by zero torque and '
-                                    'the full magnet force', throttle_duration_sec=1.0)
             force = self._robot.max_magnet_force
             values = (0.0, 0.0, force, self._robot.magnet.current(force))
         wheel, steer, force, current = values
@@ -325,9 +337,13 @@ class CommandBridgeNode(Node):
             now_ns - self._last_diagnostic_ns >= self._diagnostic_period_ns or \
             now_ns < self._last_diagnostic_ns
         if changed and self._last_status is not None:
-            log = {OK: self.get_logger().info, WARN: self.get_logger().warning}.get(
-                level, self.get_logger().error)
-            log(message)
+            # rclpy wants one severity per call site.
+            if level == OK:
+                self.get_logger().info(message)
+            elif level == WARN:
+                self.get_logger().warning(message)
+            else:
+                self.get_logger().error(message)
         if not (changed or due):
             return
         self._last_status = (level, conditions)
