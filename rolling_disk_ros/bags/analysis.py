@@ -9,7 +9,8 @@ of :mod:`rolling_disk_ros.ros.conversions`: odometry pose = contact point and bo
 ``cmd_accel`` accel.angular.y = u1, accel.angular.z = u2, stamped with the time each applies.
 
 Times: a message with a non-zero header stamp is placed at its stamp, others at their receive
-time shifted onto the stamp clock by the median (receive - stamp) offset of the odometry.
+time mapped onto the stamp clock by a line fitted to the odometry's (receive, stamp) pairs
+(slope 1 in real time, the real-time factor when the nodes ran on sim time).
 Time zero is the first command's stamp (the start of the maneuver), else the first odometry.
 """
 
@@ -275,11 +276,10 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     if not odom:
         raise BagError(f'{bag.path}: no messages on {names["odom"]}')
     odom.sort(key=lambda item: (item[0] or item[1], item[1]))
-    stamped = [(s, r) for s, r, _ in odom if s]
-    offset = float(np.median([r - s for s, r in stamped])) if stamped else 0.0
+    to_stamp_clock = _receive_to_stamp_clock(odom)
 
     def to_clock(stamp_ns: int, receive_ns: int) -> float:
-        return stamp_ns if stamp_ns else receive_ns - offset
+        return stamp_ns if stamp_ns else to_stamp_clock(receive_ns)
 
     commands.sort(key=lambda item: to_clock(item[0], item[1]))
     origin = (to_clock(*commands[0][:2]) if commands else to_clock(*odom[0][:2]))
@@ -326,6 +326,26 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     run.disk_radius = float(radius) if radius else None
     run.topics = _topic_statistics(receive, bag)
     return run
+
+
+def _receive_to_stamp_clock(odom: Sequence[Tuple[int, int, object]]
+                            ) -> Callable[[int], float]:
+    """
+    Map receive times onto the stamp clock: a line fitted to the odometry's (receive, stamp).
+
+    The slope is 1 when recorder and nodes share a clock, the real-time factor when the nodes
+    run on sim time and the recorder on the system clock; fewer than two distinct stamps give
+    the identity shifted by the median offset.
+    """
+    pairs = np.array([(r, s) for s, r, _ in odom if s], dtype=np.int64).reshape(-1, 2)
+    if len(pairs) >= 2 and np.ptp(pairs[:, 0]) > 0 and np.ptp(pairs[:, 1]) > 0:
+        receive0, stamp0 = pairs[0]
+        slope, intercept = np.polyfit((pairs[:, 0] - receive0) / NS_PER_S,
+                                      (pairs[:, 1] - stamp0) / NS_PER_S, 1)
+        return lambda receive_ns: stamp0 + NS_PER_S * (
+            intercept + slope * (receive_ns - receive0) / NS_PER_S)
+    offset = float(np.median(pairs[:, 0] - pairs[:, 1])) if len(pairs) else 0.0
+    return lambda receive_ns: receive_ns - offset
 
 
 def _add_joint_rates(run: RunData, joints: Sequence[Tuple[int, int, object]],

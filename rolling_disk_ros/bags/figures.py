@@ -27,6 +27,8 @@ from rolling_disk_ros.core.surfaces import Surface  # noqa: E402
 DPI = 110
 #: Points per axis of the surface mesh drawn under the path.
 MESH_POINTS = 40
+#: Time shown before the first command [s].
+PRE_ROLL = 0.5
 #: Extra room around the path when drawing a plane [fraction of the path's extent].
 PLANE_MARGIN = 0.15
 COMPONENTS = ('1', '2', '3')
@@ -42,7 +44,13 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def _time_axis(ax) -> None:
+def _time_axis(ax, run: RunData) -> None:
+    """Label the time axis; show the maneuver, not the rest long before it."""
+    left = run.odom_times[0]
+    if run.inputs is not None:
+        left = max(left, -PRE_ROLL)
+    if run.odom_times[-1] > left:
+        ax.set_xlim(left, run.odom_times[-1])
     ax.set_xlabel('time t [s]')
     ax.grid(True, alpha=0.3)
     ax.legend(loc='best', fontsize='small')
@@ -58,7 +66,7 @@ def plot_position(run: RunData, path: Path) -> Path:
             ax.axhline(run.goal[0][i], color=f'C{i}', linestyle=':', linewidth=0.8)
     ax.set_ylabel('position [m]')
     ax.set_title('Contact point x(t) (dotted: goal)')
-    _time_axis(ax)
+    _time_axis(ax, run)
     return _save(fig, path)
 
 
@@ -73,7 +81,7 @@ def plot_frame(run: RunData, path: Path) -> Path:
     top.grid(True, alpha=0.3)
     top.legend(loc='best', fontsize='small')
     bottom.set_ylabel(r'axle $\sigma$ [1]')
-    _time_axis(bottom)
+    _time_axis(bottom, run)
     return _save(fig, path)
 
 
@@ -103,7 +111,7 @@ def plot_inputs_rates(run: RunData, path: Path) -> Path:
     else:
         bottom.plot(run.odom_times, run.steering_rates, label=r'$\omega_s$')
     bottom.set_ylabel('rate [rad/s]')
-    _time_axis(bottom)
+    _time_axis(bottom, run)
     return _save(fig, path)
 
 
@@ -162,7 +170,7 @@ def plot_torques(run: RunData, path: Path) -> Path:
         ax.plot(run.torques.times, run.torques.values[:, i], label=name)
     ax.set_ylabel('torque [N m]')
     ax.set_title('Joint torques (effort_controller/commands)')
-    _time_axis(ax)
+    _time_axis(ax, run)
     return _save(fig, path)
 
 
@@ -177,7 +185,7 @@ def plot_adhesion(run: RunData, path: Path) -> Path:
         for label, series in group.items():
             ax.plot(series.times, series.values, label=label)
         ax.set_ylabel(ADHESION_LABELS.get(unit, f'value [{unit}]'))
-        _time_axis(ax)
+        _time_axis(ax, run)
     axes[0, 0].set_title('Magnet and adhesion (margin: unused fraction of the tightest limit)')
     return _save(fig, path)
 

@@ -123,6 +123,8 @@ class Recorder(Node):
         self._skipped: Set[str] = set()
         self.counts: Dict[str, int] = {}
         self.last_message_time = time.monotonic()
+        #: Send time [ns, system clock] of the last message written.
+        self.latest_source_ns = 0
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self._matched_pub = self.create_publisher(String, MATCHED_TOPIC, QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -201,6 +203,7 @@ class Recorder(Node):
             writer.write(connection, stamp, data)
             counts[name] += 1
             self.last_message_time = time.monotonic()
+            self.latest_source_ns = info['source_timestamp']
 
         self._raw_subscriptions[name] = self.create_subscription(
             cls, name, on_message, subscription_qos(offered), raw=True)

@@ -205,10 +205,10 @@ class Demo:
         logs = self.out / 'logs'
         record = [sys.executable, '-m', 'rolling_disk_ros.cli.main', 'record', '-o',
                   str(self.bag), '--params-file', str(self.config)]
-        # /clock is not recorded: with --fast the recorder stamps every message in sim time.
+        # Neither /clock nor sim time for the recorder: following /clock costs a callback per
+        # tick, and the receive time the middleware stamps does not lag behind a busy executor.
+        # The analysis maps those times onto the messages' sim-time stamps.
         record += [t for t in DEFAULT_TOPICS if t != '/clock']
-        if self.args.fast:
-            record.append('--use-sim-time')
         self.processes['recorder'] = Process('recorder', record, self.env, logs)
         self.processes['simulator'] = Process(
             'simulator', _node_argv('simulator', common + clock), self.env, logs)

@@ -26,10 +26,10 @@ from rolling_disk_ros.core.surfaces import surface_kinds
 DISCOVERY_PERIOD = 0.25
 #: Longest wait of one executor turn [s]; bounds the reaction to a stop request.
 SPIN_TIMEOUT = 0.05
-#: On stop, keep taking buffered messages until none came for this long [s] ...
-DRAIN_QUIET = 0.1
+#: On stop, keep taking queued messages until none came for this long [s] ...
+DRAIN_QUIET = 0.2
 #: ... but no longer than this [s].
-DRAIN_MAX = 3.0
+DRAIN_MAX = 10.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -121,11 +121,14 @@ def record(output, topics, record_all, duration, storage, use_sim_time, custom_d
                 recorder.report_matches()
                 next_discovery = now + DISCOVERY_PERIOD
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        # Take what was published before the stop and is still queued: until the messages
+        # taken were sent after the stop, or none came for DRAIN_QUIET, or DRAIN_MAX passed.
+        stop_ns = time.time_ns()
         drain_end = time.monotonic() + DRAIN_MAX
         while time.monotonic() < drain_end:
-            before = sum(recorder.counts.values())
-            executor.spin_once(timeout_sec=DRAIN_QUIET)
-            if sum(recorder.counts.values()) == before:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+            if (recorder.latest_source_ns >= stop_ns
+                    or time.monotonic() - recorder.last_message_time > DRAIN_QUIET):
                 break
     finally:
         if recorder is not None:
