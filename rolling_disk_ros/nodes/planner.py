@@ -44,6 +44,10 @@ from trajectory_msgs.msg import JointTrajectory
 STATUS_HISTORY = 10
 #: Brakings tried before a disk that does not come to rest aborts the goal.
 MAX_BRAKINGS = 3
+#: Window over which the real-time factor of odom is measured [s, wall clock].
+RATE_WINDOW = 0.3
+#: The real-time factor estimate is clamped to [1, this].
+MAX_REAL_TIME_FACTOR = 1e3
 #: Period of the steady-clock watchdog (odometry timeout, goals waiting for odometry) [s].
 WATCHDOG_PERIOD = 0.05
 
@@ -71,9 +75,10 @@ PARAMETERS = (
     NodeParameter('settle_time', 0.1,
                   'margin after the last phase before the end state is checked', 's', 0.0,
                   60.0),
-    NodeParameter('command_lead_time', 0.2,
-                  'the first command takes effect this long after the goal (transport margin)',
-                  's', 0.0, 60.0),
+    NodeParameter('command_lead_time', 0.3,
+                  'wall-clock margin from publishing commands to the first taking effect; '
+                  'under sim time it is scaled by the real-time factor seen on odom', 's', 0.0,
+                  60.0),
     NodeParameter('brake_deceleration', 20.0,
                   'largest |u1| and |u2| when braking to rest for a preempting goal',
                   'rad/s^2', 1e-3, 1e6),
@@ -130,6 +135,11 @@ class PlannerNode(Node):
 
         self._odom: Optional[Tuple[DiskState, int]] = None
         self._odom_wall: Optional[float] = None
+        # Real-time factor seen on odom: (wall time, stamp) of a reference message, estimate
+        # (None until measured; in real time it is 1 by definition).
+        self._rate_reference: Optional[Tuple[float, int]] = None
+        self._real_time_factor: Optional[float] = \
+            None if self.get_parameter('use_sim_time').value else 1.0
         self._active: Optional[Goal] = None
         # The schedule last sent (it may still run after its goal ended).
         self._sent: List[Command] = []
@@ -166,7 +176,19 @@ class PlannerNode(Node):
                              'simulator restarted)')
         self._odom = (state, stamp_ns)
         self._odom_wall = time.monotonic()
+        self._estimate_real_time_factor(self._odom_wall, stamp_ns)
         self._update()
+
+    def _estimate_real_time_factor(self, wall: float, stamp_ns: int) -> None:
+        """Track odom seconds per wall second over windows of RATE_WINDOW s (at least 1)."""
+        reference = self._rate_reference
+        if reference is None or stamp_ns < reference[1]:
+            self._rate_reference = (wall, stamp_ns)
+        elif wall - reference[0] >= RATE_WINDOW:
+            if self.get_parameter('use_sim_time').value:
+                rate = (stamp_ns - reference[1]) / NS_PER_S / (wall - reference[0])
+                self._real_time_factor = min(max(rate, 1.0), MAX_REAL_TIME_FACTOR)
+            self._rate_reference = (wall, stamp_ns)
 
     def _on_goal(self, msg: PoseStamped) -> None:
         stamp_ns = time_to_ns(msg.header.stamp) or self.get_clock().now().nanoseconds
@@ -211,8 +233,8 @@ class PlannerNode(Node):
             return
         state, stamp_ns = self._odom
         if goal.plan is None:
-            if stamp_ns < goal.rest_after_ns:
-                return
+            if stamp_ns < goal.rest_after_ns or self._real_time_factor is None:
+                return  # braking, or sim time whose pace is not measured yet
             if max(abs(state.rolling_rate), abs(state.steering_rate)) <= self._rest_tolerance:
                 self._start(goal, state, stamp_ns)
             elif goal.brakings >= MAX_BRAKINGS:
@@ -235,9 +257,10 @@ class PlannerNode(Node):
                              f'rad, {self._rest_tolerance:g} rad/s)', errors, state)
 
     def _command_base_ns(self) -> int:
-        """Earliest sensible stamp for a new command: now (or the latest odom) + lead."""
+        """Stamp for a new schedule: now (or the latest odom) + the lead, in odom time."""
         odom_ns = self._odom[1] if self._odom is not None else 0
-        return max(self.get_clock().now().nanoseconds, odom_ns) + self._lead_ns
+        return max(self.get_clock().now().nanoseconds, odom_ns) + round(
+            self._lead_ns * (self._real_time_factor or 1.0))
 
     def _brake(self, goal: Goal) -> None:
         """Bring the disk to rest: cancel the schedule sent from t_b on, decelerate to zero."""

@@ -24,7 +24,7 @@ from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import command_from_accel, joint_state_from_state, \
-    ns_to_time, odometry_from_state, pose_stamped_from_state, pose_to_core
+    ns_to_time, odometry_from_state, pose_to_core
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
     declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
 from rolling_disk_ros.ros.runner import run_node
@@ -36,6 +36,9 @@ REST_RATE = 1e-9
 #: In flat-out mode (real_time_factor 0) one timer tick integrates for at most this [s] of
 #: wall time before returning to the executor (to take in commands).
 FLAT_OUT_BUDGET = 0.005
+#: With publish_clock, the paced simulator wakes up this often [s, wall clock]; each wake-up
+#: advances sim time by whole physics steps to where the real-time factor puts it.
+SIM_TICK = 0.002
 #: Paced mode gives up catching up (and re-anchors its wall clock) when behind by this [s] of
 #: wall time; the real-time factor achieved is then below the one asked for.
 MAX_LAG = 0.1
@@ -124,7 +127,7 @@ class SimulatorNode(Node):
             self._wall_origin = time.monotonic()
             self._sim_origin_ns = start_ns
             self._publish_time(start_ns)
-            period = 1e-4 if self._real_time_factor == 0.0 else self._step_ns / NS_PER_S
+            period = 1e-4 if self._real_time_factor == 0.0 else SIM_TICK
             self.create_timer(period, self._on_sim_tick)
             timing = 'as fast as possible' if self._real_time_factor == 0.0 \
                 else f'{self._real_time_factor:g} x real time'
@@ -171,12 +174,8 @@ class SimulatorNode(Node):
         """Integrate to ``now_ns``, publishing the state at every publish time on the way."""
         while self._next_publish_ns <= now_ns:
             self._integrate_to(self._next_publish_ns)
-            if self._clock_pub is not None:
-                self._publish_time(self._next_publish_ns)
             self._publish_state()
             self._next_publish_ns += self._publish_period_ns
-            if now_ns - self._next_publish_ns > 10 * self._publish_period_ns:
-                self._next_publish_ns = now_ns  # paused or starved: skip, do not flood
         self._integrate_to(now_ns)
 
     def _integrate_to(self, t_ns: int) -> None:
@@ -255,10 +254,10 @@ class SimulatorNode(Node):
     def _publish_state(self) -> None:
         state = self._schedule.state
         stamp_ns = self._schedule.time_ns
-        self._odom_pub.publish(odometry_from_state(self._surface, self._radius, state, stamp_ns,
-                                                   self._odom_frame, self._base_frame))
-        self._pose_pub.publish(pose_stamped_from_state(self._surface, state, stamp_ns,
-                                                       self._odom_frame))
+        odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
+                                   self._odom_frame, self._base_frame)
+        self._odom_pub.publish(odom)
+        self._pose_pub.publish(PoseStamped(header=odom.header, pose=odom.pose.pose))
         self._joint_pub.publish(joint_state_from_state(state, stamp_ns, self._joint_names))
 
 

@@ -12,6 +12,7 @@ import sys
 from typing import Callable, List, Optional
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -34,6 +35,10 @@ def run_node(factory: Callable[[], Node], program: str,
         return EXIT_BAD_PARAMETER
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # Ctrl-C shuts the context down under a running callback, whose next publish fails.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

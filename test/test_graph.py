@@ -1,0 +1,259 @@
+"""
+The live graph end to end: simulator and planner as separate processes, measured on odom.
+
+The test's own node (graph_probe.Probe) sends goals and measures the outcome on ``odom``.
+Expected values are the paper's (DESIGN.md section 3, computed here from the closed forms),
+never taken from the planner: the goal pose itself, the peak rolling rate
+w_r* = 2 * (path length / r) / T and the heading at the end of the rolling phase.
+"""
+
+import math
+import os
+import subprocess
+import sys
+
+from graph_probe import heading_error, NS, Probe, stamp_ns
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: Acceptance (issue 3): within 1 mm and 0.1 degree of the goal on odom, at rest.
+POSITION_TOLERANCE = 1e-3
+HEADING_TOLERANCE = math.radians(0.1)
+REST_TOLERANCE = 1e-6
+#: Sim-time runs ask for this real-time factor and must reach at least MIN_REAL_TIME_FACTOR.
+REAL_TIME_FACTOR = 10.0
+MIN_REAL_TIME_FACTOR = 5.0
+T = 2.0
+R = 0.2
+#: Braking deceleration of the preemption test [rad/s^2].
+BRAKE = 20.0
+SQRT2 = math.sqrt(2.0)
+
+EXAMPLES = {
+    # start (0,0,0) heading +y; path length sqrt(125); at the end of phase 2 gamma = (1,2,0)/sqrt5.
+    'flat': {'goal': (5.0, 10.0, 0.0), 'heading': (1.0, 0.0, 0.0), 'normal': (0.0, 0.0, 1.0),
+             'roll_angle': math.sqrt(125.0) / R,
+             'phase2_heading': np.array([1.0, 2.0, 0.0]) / math.sqrt(5.0)},
+    # sphere R = 2 from the north pole: a quarter great circle, roll angle R (pi/2) / r = 5 pi.
+    'sphere': {'goal': (SQRT2, -SQRT2, 0.0), 'heading': (1.0 / SQRT2, 1.0 / SQRT2, 0.0),
+               'normal': (SQRT2 / 2.0, -SQRT2 / 2.0, 0.0), 'roll_angle': 5.0 * math.pi,
+               'phase2_heading': np.array([0.0, 0.0, -1.0])},
+}
+
+
+def config(name):
+    """Return the path of config/<name>.yaml in this source tree."""
+    return os.path.join(REPO_ROOT, 'config', f'{name}.yaml')
+
+
+def start_graph(start_executable, example, timing, *extra, namespace=None,
+                rate=REAL_TIME_FACTOR):
+    """Start simulator and planner for an example; return (simulator, planner)."""
+    sim_args = ['--ros-args', '--params-file', config(example), *extra]
+    planner_args = ['--ros-args', '--params-file', config(example), *extra]
+    if namespace:
+        sim_args += ['-r', f'__ns:={namespace}']
+        planner_args += ['-r', f'__ns:={namespace}']
+    if timing == 'sim':
+        sim_args += ['-p', 'publish_clock:=true', '-p', f'real_time_factor:={rate}']
+        planner_args += ['-p', 'use_sim_time:=true']
+    return start_executable('simulator', *sim_args), start_executable('planner', *planner_args)
+
+
+@pytest.fixture
+def probe():
+    """Return a Probe in the root namespace; close it afterwards."""
+    p = Probe()
+    yield p
+    p.close()
+
+
+def assert_at_goal(sample, goal, heading):
+    """Check an odom sample against a goal pose: 1 mm, 0.1 degree, at rest."""
+    position_error = float(np.linalg.norm(sample.position - np.asarray(goal)))
+    angle = heading_error(sample.heading, heading)
+    assert position_error <= POSITION_TOLERANCE, (position_error, sample.position)
+    assert angle <= HEADING_TOLERANCE, (angle, sample.heading)
+    assert sample.at_rest(REST_TOLERANCE), (sample.rolling_rate, sample.steering_rate)
+    return position_error, angle
+
+
+def final_state(probe, goal_stamp):
+    """Wait for the goal to succeed; return the first odom at rest after its plan's end."""
+    result = probe.result(goal_stamp)
+    assert result['status'] == 'SUCCEEDED', result
+    executing = probe.result(goal_stamp, ('EXECUTING',))
+    end_ns = round((executing['plan_start'] + executing['plan_duration']) * NS)
+    return probe.final_rest(end_ns)
+
+
+def run_example(probe, example):
+    """Send the example's goal, wait for SUCCEEDED; return (result, plan start ns)."""
+    spec = EXAMPLES[example]
+    probe.wait_odom(what='odometry from the simulator')
+    goal_stamp = probe.send_goal(spec['goal'], spec['heading'], normal=spec['normal'])
+    probe.result(goal_stamp, ('EXECUTING',))
+    probe.spin_until(lambda: probe.trajectories, 'plan_trajectory')
+    start_ns = stamp_ns(probe.trajectories[-1].header.stamp)
+    result = probe.result(goal_stamp)
+    assert result['status'] == 'SUCCEEDED', result
+    return result, start_ns
+
+
+@pytest.mark.parametrize('timing', [pytest.param('real', marks=pytest.mark.slow), 'sim'])
+@pytest.mark.parametrize('example', ['flat', 'sphere'])
+def test_paper_maneuver(start_executable, probe, example, timing):
+    spec = EXAMPLES[example]
+    probe.watch(*start_graph(start_executable, example, timing))
+    result, start_ns = run_example(probe, example)
+    end_ns = start_ns + round(3 * T * NS)
+    final = probe.final_rest(end_ns)
+    assert_at_goal(final, spec['goal'], spec['heading'])
+    during = [s for s in probe.odom if start_ns <= s.stamp_ns <= end_ns]
+    # Peak rolling rate of the bang-bang profile, w* = 2 angle / T (sampled every 10 ms, so
+    # within u1 * 5 ms of the peak).
+    peak = max(abs(s.rolling_rate) for s in during)
+    assert peak == pytest.approx(2.0 * spec['roll_angle'] / T, rel=0.01)
+    # Heading at the end of the rolling phase (t = 2T), nearest sample.
+    switch = min(during, key=lambda s: abs(s.stamp_ns - (start_ns + round(2 * T * NS))))
+    assert heading_error(switch.heading, spec['phase2_heading']) < 1e-3
+    assert np.linalg.norm(switch.position - np.asarray(spec['goal'])) < 1e-3
+    # Odometry is in odom, twist in base_link; the pose's z axis is the surface normal.
+    assert (final.frame_id, final.child_frame_id) == ('odom', 'base_link')
+    np.testing.assert_allclose(final.normal, spec['normal'], atol=1e-9)
+    if timing == 'sim':
+        # Sim seconds per wall second: slope of the stamps against the receipt times.
+        factor = np.polyfit([s.wall for s in during], [s.stamp_ns / NS for s in during], 1)[0]
+        print(f'{example}: real-time factor measured on odom {factor:.2f}')
+        assert factor >= MIN_REAL_TIME_FACTOR
+
+
+def test_preemption_brakes_then_plans_the_new_goal(start_executable, probe):
+    # At 3 x real time the planner's command lead (0.3 s of wall time) is 0.9 s of sim time,
+    # so the braking starts well inside the rolling phase.
+    probe.watch(*start_graph(start_executable, 'flat', 'sim', '-p',
+                             f'brake_deceleration:={BRAKE}', rate=3.0))
+    probe.wait_odom()
+    first = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
+    # Preempt in the middle of the rolling phase.
+    probe.spin_until(lambda: probe.odom[-1].rolling_rate > 20.0, 'rolling')
+    preempted_at = len(probe.odom)
+    second = probe.send_goal((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    cancelled = probe.result(first)
+    assert cancelled['status'] == 'CANCELED' and 'preempted' in cancelled['reason'], cancelled
+    assert_at_goal(final_state(probe, second), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    result = probe.result(second)
+    # Between the two, the disk came to rest on the line of the first path, (1, 2, 0)/sqrt5
+    # (past the first goal, maybe: stopping from 50 rad/s at 20 rad/s^2 takes r w^2 / 2a =
+    # 12.5 m), decelerating uniformly at the braking bound just before.
+    after = probe.odom[preempted_at:]
+    rest_index = next(i for i, s in enumerate(after) if s.at_rest(REST_TOLERANCE))
+    rest = after[rest_index]
+    assert np.linalg.norm(np.cross(rest.position, [1.0, 2.0, 0.0])) < 1e-6
+    assert float(rest.position @ np.array([1.0, 2.0, 0.0])) > 1.0
+    braking = after[rest_index - 6:rest_index - 1]
+    slope = np.polyfit([s.stamp_ns / NS for s in braking], [s.rolling_rate for s in braking], 1)
+    assert slope[0] == pytest.approx(-BRAKE, rel=1e-6)
+    # The latched status lists both goals: canceled (5) and succeeded (4).
+
+    def statuses():
+        return {bytes(s.goal_info.goal_id.uuid).hex(): s.status
+                for s in (probe.statuses[-1].status_list if probe.statuses else [])}
+
+    probe.spin_until(lambda: statuses().get(result['goal_id']) == 4, 'status SUCCEEDED')
+    assert statuses()[cancelled['goal_id']] == 5
+
+
+def test_invalid_goals_are_rejected_and_the_planner_keeps_serving(start_executable, probe):
+    probe.watch(*start_graph(start_executable, 'flat', 'sim'))
+    probe.wait_odom()
+    along_normal = (0.0, -math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4))  # x axis = +z
+    cases = [
+        ({'position': (1.0, 0.0, 0.0), 'heading': (1.0, 0.0, 0.0), 'frame': 'map'},
+         'unknown frame'),
+        ({'position': (math.nan, 0.0, 0.0), 'heading': (1.0, 0.0, 0.0)}, 'non-finite'),
+        ({'position': (1.0, 0.0, 0.5), 'heading': (1.0, 0.0, 0.0)}, 'off the plane'),
+        ({'position': (1.0, 0.0, 0.0), 'orientation': along_normal}, 'along the surface normal'),
+        ({'position': (1.0, 0.0, 0.0), 'orientation': (0.0, 0.0, 0.0, 0.0)}, 'zero'),
+    ]
+    for goal, reason in cases:
+        result = probe.result(probe.send_goal(**goal))
+        assert result['status'] == 'ABORTED', result
+        assert result['reason'].startswith('rejected') and reason in result['reason'], result
+    # The disk never moved, and an empty frame_id is taken as odom.
+    assert probe.odom[-1].at_rest(0.0)
+    final = final_state(probe, probe.send_goal((1.0, 0.0, 0.0), (1.0, 0.0, 0.0), frame=''))
+    assert_at_goal(final, (1.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+
+
+@pytest.mark.slow
+def test_simulator_restart_mid_plan_aborts_the_goal(start_executable, probe):
+    simulator, planner = start_graph(start_executable, 'flat', 'real')
+    probe.watch(planner)
+    probe.wait_odom()
+    goal = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
+    probe.spin_until(lambda: probe.odom[-1].rolling_rate > 10.0, 'rolling')
+    simulator.stop()
+    result = probe.result(goal)
+    assert result['status'] == 'ABORTED' and 'no odometry' in result['reason'], result
+    # A new simulator starts over at the initial pose; the planner serves the next goal.
+    probe.watch(start_executable('simulator', '--ros-args', '--params-file', config('flat')))
+    probe.odom.clear()
+    probe.wait_odom()
+    result = probe.result(probe.send_goal((0.0, 0.5, 0.0), (0.0, 1.0, 0.0)))
+    assert result['status'] == 'SUCCEEDED', result
+
+
+@pytest.mark.slow
+def test_two_robots_in_two_namespaces(start_executable):
+    goals = {'/robot1': ((5.0, 10.0, 0.0), (1.0, 0.0, 0.0)),
+             '/robot2': ((-1.0, 2.0, 0.0), (0.0, -1.0, 0.0))}
+    probes = {}
+    try:
+        for namespace in goals:
+            probes[namespace] = Probe(namespace=namespace, name='probe_' + namespace[1:])
+            probes[namespace].watch(*start_graph(start_executable, 'flat', 'real',
+                                                 '-p', 'phase_time:=1.0', namespace=namespace))
+        stamps = {}
+        for namespace, (position, heading) in goals.items():
+            probes[namespace].wait_odom()
+            stamps[namespace] = probes[namespace].send_goal(position, heading)
+        for namespace, (position, heading) in goals.items():
+            assert_at_goal(final_state(probes[namespace], stamps[namespace]), position, heading)
+    finally:
+        for p in probes.values():
+            p.close()
+
+
+def run_cli(ros_env, *args, timeout=120.0):
+    """Run ``rolling-disk ARGS`` as a subprocess; return (exit code, stdout + stderr)."""
+    proc = subprocess.run([sys.executable, '-m', 'rolling_disk_ros.cli.main', *args],
+                          env=ros_env, capture_output=True, text=True, timeout=timeout)
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+def test_goal_command_line(start_executable, ros_env):
+    # The nodes started the way users do without colcon: rolling-disk node NAME --ros-args.
+    flat = ['--ros-args', '--params-file', config('flat')]
+    simulator = start_executable('rolling-disk', 'node', 'simulator', *flat, '-p',
+                                 'publish_clock:=true', '-p', 'real_time_factor:=10.0')
+    planner = start_executable('rolling-disk', 'node', 'planner', *flat, '-p',
+                               'use_sim_time:=true')
+    code, out = run_cli(ros_env, 'goal', '5', '10', '0', '--heading', '1', '0', '0', '--wait',
+                        '--timeout', '60')
+    assert code == 0, out + simulator.describe() + planner.describe()
+    assert 'SUCCEEDED' in out and 'position error' in out, out
+    code, out = run_cli(ros_env, 'goal', '5', '10', '3', '--wait', '--timeout', '60')
+    assert code == 1 and 'rejected' in out and 'off the plane' in out, out
+    code, out = run_cli(ros_env, 'goal', '5', '9', '0', '--yaw', '90', '--wait', '--timeout',
+                        '60')
+    assert code == 0 and 'SUCCEEDED' in out, out
+    code, out = run_cli(ros_env, 'goal', '5', '9')
+    assert code == 2, out
+    code, out = run_cli(ros_env, 'goal', '1', '2', '0', '--timeout', '1', '--ros-args', '-r',
+                        '__ns:=/nobody')
+    assert code == 3 and 'no subscriber on /nobody/goal_pose' in out, out
+    assert simulator.poll() is None and planner.poll() is None
