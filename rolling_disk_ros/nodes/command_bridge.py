@@ -22,8 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rolling_disk_ros.core.actuation import Actuation, actuate_ahead, hold, \
-    hold_without_state, MagnetModel, RobotParameters
+from rolling_disk_ros.core.actuation import Actuation, actuate_ahead, hold, hold_without_state
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.planner import project_pose
@@ -33,6 +32,7 @@ from rolling_disk_ros.ros.conversions import command_from_accel, ns_to_time, \
     state_from_odometry, time_to_ns
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
     declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import Bool, Float64, Float64MultiArray
 
@@ -40,40 +40,7 @@ OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
 PARAMETERS = (
     DISK_RADIUS,
-    NodeParameter('mass', 2.0, 'robot mass m', 'kg', 1e-3, 1e4, read_only=True),
-    NodeParameter('wheel_inertia', 0.0,
-                  'wheel inertia I_a about its axle (0.0: solid disk m r^2 / 2)', 'kg m^2',
-                  0.0, 1e3, read_only=True),
-    NodeParameter('steer_inertia', 0.0,
-                  'inertia I_s about the surface normal (0.0: solid disk m r^2 / 4)', 'kg m^2',
-                  0.0, 1e3, read_only=True),
-    NodeParameter('friction_coefficient', 0.5, 'static friction coefficient mu of the tread',
-                  '', 1e-3, 10.0, read_only=True),
-    NodeParameter('rolling_resistance_arm', 0.002,
-                  'rolling-resistance lever arm f of the contact force', 'm', 0.0, 1.0,
-                  read_only=True),
-    NodeParameter('contact_patch_radius', 0.005,
-                  'contact patch radius for the pivot-scrub torque (2/3) mu F_c a', 'm', 0.0,
-                  1.0, read_only=True),
-    NodeParameter('friction_smoothing_rate', 0.01,
-                  'rate w_e of the smooth sign tanh(w / w_e) of both resistances', 'rad/s',
-                  1e-6, 1e3, read_only=True),
-    NodeParameter('gravity', (0.0, 0.0, -9.81), 'gravity vector in the odom frame', 'm/s^2',
-                  read_only=True),
-    NodeParameter('max_wheel_torque', 6.0, 'wheel torque limit', 'N m', 1e-6, 1e4,
-                  read_only=True),
-    NodeParameter('max_steer_torque', 2.0, 'steering torque limit', 'N m', 1e-6, 1e4,
-                  read_only=True),
-    NodeParameter('max_magnet_force', 60.0, 'largest magnet pull', 'N', 1e-6, 1e6,
-                  read_only=True),
-    NodeParameter('magnet_gain', 20.0,
-                  'magnet model F = F_sat tanh(k I^2 / F_sat): gain k', 'N/A^2', 1e-9, 1e9,
-                  read_only=True),
-    NodeParameter('magnet_saturation_force', 100.0,
-                  'magnet model: saturation force F_sat (> max_magnet_force)', 'N', 1e-6, 1e7,
-                  read_only=True),
-    NodeParameter('safety_factor', 1.25, 'safety factor SF on the required magnet force', '',
-                  1.0, 100.0, read_only=True),
+    *ROBOT_PARAMETERS,
     NodeParameter('cmd_timeout', 0.5,
                   'zero torque when no command is pending and none arrived for this long; '
                   'commands older than this on arrival are dropped', 's', 1e-3, 3600.0,
@@ -101,21 +68,6 @@ PARAMETERS = (
     ODOM_FRAME_ID,
     BASE_FRAME_ID,
 )
-
-
-def robot_parameters(p: dict) -> RobotParameters:
-    """Build the robot model from declared parameter values (raises InvalidParameterError)."""
-    return RobotParameters(
-        mass=p['mass'], disk_radius=p['disk_radius'],
-        friction_coefficient=p['friction_coefficient'], gravity=p['gravity'],
-        max_wheel_torque=p['max_wheel_torque'], max_steer_torque=p['max_steer_torque'],
-        max_magnet_force=p['max_magnet_force'],
-        magnet=MagnetModel(p['magnet_gain'], p['magnet_saturation_force']),
-        safety_factor=p['safety_factor'], wheel_inertia=p['wheel_inertia'] or None,
-        steer_inertia=p['steer_inertia'] or None,
-        rolling_resistance_arm=p['rolling_resistance_arm'],
-        contact_patch_radius=p['contact_patch_radius'],
-        friction_smoothing_rate=p['friction_smoothing_rate'])
 
 
 class CommandQueue:
@@ -164,7 +116,7 @@ class CommandBridgeNode(Node):
         super().__init__('command_bridge')
         self._surface = declare_surface(self)
         p = declare_parameters(self, PARAMETERS)
-        self._robot = robot_parameters(p)
+        self._robot = robot_parameters(p, float(p['disk_radius']))
         self._joints = tuple(p['joints'])
         if len(self._joints) != 2 or len(set(self._joints)) != 2 or not all(self._joints):
             raise InvalidParameterError('joints', list(self._joints),
