@@ -273,3 +273,24 @@ def test_record_then_analyze_round_trip(tmp_path, start_executable, capsys):
     assert metrics['position_error_m'] == pytest.approx(last, rel=1e-12)
     assert metrics['residuals']['max_distance_m'] == pytest.approx(
         math.hypot(last, 3.0) - 3.0, rel=1e-9)
+
+
+@pytest.mark.ros
+def test_record_stops_on_sigterm_and_after_duration(tmp_path, start_executable):
+    import signal
+    timed = start_executable('rolling-disk', 'record', '-o', str(tmp_path / 'timed'),
+                             'odom', '--duration', '1.0')
+    stopped = start_executable('rolling-disk', 'record', '-o', str(tmp_path / 'stopped'),
+                               '--all')
+    deadline = time.monotonic() + DISCOVERY_TIMEOUT
+    while not (tmp_path / 'stopped').is_dir():
+        assert time.monotonic() < deadline and stopped.poll() is None, stopped.describe()
+        time.sleep(0.05)
+    stopped.popen.send_signal(signal.SIGTERM)
+    assert stopped.popen.wait(DISCOVERY_TIMEOUT) == 0, stopped.describe()
+    assert timed.popen.wait(DISCOVERY_TIMEOUT) == 0, timed.describe()
+    for name in ('timed', 'stopped'):
+        with AnyReader([tmp_path / name]) as reader:
+            assert reader.message_count >= 0
+        metadata = (tmp_path / name / 'metadata.yaml').read_text()
+        assert 'version: 9' in metadata and 'storage_identifier: mcap' in metadata
