@@ -1,0 +1,154 @@
+"""
+The planner node alone over real topics: its schedule, plan messages and every failure path.
+
+The test's node plays the simulator (odometry of a disk that never moves, unless told) and
+the user. Expected commands come from the paper's formulas computed here: phase angles
+-atan(1/2), sqrt(125) / r and -atan2(2, 1) for the flat example, each phase a bang-bang
+u = +-4 angle / T^2 over two halves of T / 2.
+"""
+
+import math
+import subprocess
+import sys
+import time
+
+from graph_probe import NS, Probe, quaternion_with_axes, set_stamp, stamp_ns
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+R = 0.2
+T = 0.5
+TOPICS = ('cmd_accel', 'goal_result', 'goal_status', 'plan', 'plan_trajectory')
+
+
+class FakeSimulator:
+    """Publishes odometry at 100 Hz from the probe: a fixed pose, given rates, wall stamps."""
+
+    def __init__(self, probe, position, heading, rolling_rate=0.0):
+        self.probe = probe
+        self.msg = Odometry()
+        self.msg.header.frame_id = 'odom'
+        self.msg.child_frame_id = 'base_link'
+        p = self.msg.pose.pose.position
+        p.x, p.y, p.z = position
+        o = self.msg.pose.pose.orientation
+        o.x, o.y, o.z, o.w = (float(c) for c in quaternion_with_axes(heading, [0.0, 0.0, 1.0]))
+        self.msg.twist.twist.linear.x = R * rolling_rate
+        self.timer = probe.node.create_timer(0.01, self.publish)
+
+    def publish(self):
+        set_stamp(self.msg.header, time.time_ns())
+        self.probe.odom_pub.publish(self.msg)
+
+    def stop(self):
+        self.timer.cancel()
+
+
+@pytest.fixture
+def probe():
+    """Return a Probe following the planner's outputs."""
+    p = Probe(topics=TOPICS)
+    yield p
+    p.close()
+
+
+def start_planner(start_executable, probe, *params):
+    """Start the planner (flat example, T = 0.5 s) with extra ``-p`` params."""
+    args = ['--ros-args', '-p', 'disk_radius:=0.2', '-p', f'phase_time:={T}']
+    for param in params:
+        args += ['-p', param]
+    planner = start_executable('planner', *args)
+    probe.watch(planner)
+    return planner
+
+
+def test_schedule_and_plan_of_the_flat_example(start_executable, probe):
+    planner = start_planner(start_executable, probe)
+    FakeSimulator(probe, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    sent_ns = time.time_ns()
+    goal = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
+    probe.spin_until(lambda: len(probe.commands) >= 7, 'the whole schedule')
+    stamps = [stamp_ns(c.header.stamp) for c in probe.commands]
+    # One command per half phase, T / 2 apart, the first after the lead time; then zero.
+    assert np.diff(stamps).tolist() == [round(T / 2 * NS)] * 6
+    assert stamps[0] > sent_ns + 0.1 * NS
+    assert {c.header.frame_id for c in probe.commands} == {'base_link'}
+    angles = [-math.atan(0.5), math.sqrt(125.0) / R, -math.atan2(2.0, 1.0)]
+    expected = []
+    for channel, angle in zip(('steer', 'roll', 'steer'), angles):
+        u = 4.0 * angle / T ** 2
+        for sign in (1.0, -1.0):
+            expected.append((sign * u, 0.0) if channel == 'roll' else (0.0, sign * u))
+    expected.append((0.0, 0.0))
+    got = [(c.accel.angular.y, c.accel.angular.z) for c in probe.commands]
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    # plan: a path from the start to the goal; plan_trajectory: the same switches.
+    probe.spin_until(lambda: probe.paths and probe.trajectories, 'plan and plan_trajectory')
+    poses = probe.paths[-1].poses
+    assert probe.paths[-1].header.frame_id == 'odom'
+    assert (poses[0].pose.position.x, poses[0].pose.position.y) == (0.0, 0.0)
+    assert (poses[-1].pose.position.x, poses[-1].pose.position.y) == \
+        pytest.approx((5.0, 10.0), abs=1e-9)
+    trajectory = probe.trajectories[-1]
+    assert stamp_ns(trajectory.header.stamp) == stamps[0]
+    assert [stamp_ns(p.time_from_start) for p in trajectory.points] == \
+        [s - stamps[0] for s in stamps]
+    # The fake disk never moves: after the last phase the planner reports the miss.
+    result = probe.result(goal)
+    assert result['status'] == 'ABORTED' and 'outside the goal tolerances' in result['reason']
+    assert result['position_error'] == pytest.approx(math.sqrt(125.0), rel=1e-12)
+    assert result['heading_error'] == pytest.approx(math.pi / 2, rel=1e-12)
+    assert planner.poll() is None
+
+
+def test_odometry_loss_mid_maneuver_aborts(start_executable, probe):
+    start_planner(start_executable, probe, 'odom_timeout:=0.3', f'phase_time:={10 * T}')
+    simulator = FakeSimulator(probe, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    goal = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
+    probe.result(goal, ('EXECUTING',))
+    simulator.stop()
+    stopped = time.monotonic()
+    result = probe.result(goal)
+    assert result['status'] == 'ABORTED', result
+    assert 'no odometry' in result['reason'] and 'during the maneuver' in result['reason']
+    assert time.monotonic() - stopped < 5 * T  # the timeout, not the end of the plan
+
+
+def test_goal_without_odometry_aborts(start_executable, probe):
+    start_planner(start_executable, probe, 'odom_timeout:=0.3')
+    result = probe.result(probe.send_goal((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
+    assert result['status'] == 'ABORTED' and 'before the start' in result['reason'], result
+
+
+def test_a_disk_that_does_not_stop_aborts_after_braking(start_executable, probe):
+    start_planner(start_executable, probe, 'brake_deceleration:=20.0')
+    FakeSimulator(probe, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), rolling_rate=0.5)
+    result = probe.result(probe.send_goal((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
+    assert result['status'] == 'ABORTED' and 'does not come to rest' in result['reason']
+    # Each braking: u1 = -0.5 rad/s / (0.5 / 20 s) = -20 rad/s^2, then zero 25 ms later.
+    brakes = [c for c in probe.commands if c.accel.angular.y != 0.0]
+    assert len(brakes) == 3
+    assert {c.accel.angular.y for c in brakes} == {-20.0}
+    stamps = [stamp_ns(c.header.stamp) for c in probe.commands]
+    assert stamps[1] - stamps[0] == 25_000_000
+
+
+@pytest.mark.parametrize('params, named', [
+    (['phase_time:=0.0'], 'phase_time'),
+    (['goal_position_tolerance:=-1.0'], 'goal_position_tolerance'),
+    (['goal_heading_tolerance:=4.0'], 'goal_heading_tolerance'),
+    (['odom_timeout:=1'], '1.0, not 1'),
+    (['surface.kind:=sphere', 'surface.normal:=[0.0, 0.0, 1.0]'], 'surface.normal'),
+])
+def test_bad_parameters_stop_the_node_with_one_line(ros_env, params, named):
+    args = [sys.executable, '-m', 'rolling_disk_ros.nodes.planner', '--ros-args']
+    for param in params:
+        args += ['-p', param]
+    proc = subprocess.run(args, env=ros_env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('planner: invalid '), proc.stderr
+    assert named in lines[0] and 'allowed' in lines[0], proc.stderr
