@@ -75,7 +75,7 @@ class Bag:
             if storage:
                 raise BagError(
                     f'{path}: no metadata.yaml next to {storage[0]}; the recording was not '
-                    'closed (recorder killed?); `mcap recover` or `ros2 bag reindex` may rescue it')
+                    'closed (recorder killed?); `mcap recover` or `ros2 bag reindex` may help')
             raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
         if path.is_file() and path.suffix not in STORAGE_SUFFIXES:
             hint = ' (a ROS 1 bag: convert it with rosbags-convert)' * (path.suffix == '.bag')

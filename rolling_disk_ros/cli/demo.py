@@ -41,7 +41,8 @@ from rolling_disk_ros.cli.simulate import finite_float
 from rolling_disk_ros.config_files import config_path, example_names, read_parameters
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import goal_pose
-from std_msgs.msg import String
+from std_msgs.msg import Float64MultiArray, String
+import yaml
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -56,8 +57,12 @@ OUTCOME_MARGIN = 60.0
 TAIL_TIME = 0.3
 #: Wall seconds a process gets to exit after SIGINT before it is killed.
 STOP_TIMEOUT = 20.0
-#: Topics whose recorder subscription the demo waits for before sending the goal.
+#: Topics whose publishers the recorder must have matched before the goal is sent.
 RECORDED_BEFORE_GOAL = ('odom', 'cmd_accel', 'goal_pose', 'goal_status', 'joint_states')
+#: The same for the bridge's topics, when it runs.
+BRIDGE_TOPICS = ('effort_controller/commands', 'magnet/current', 'magnet/force')
+#: Wall seconds to wait for the bridge's first torque once everything else is ready.
+BRIDGE_WAIT = 15.0
 #: Environment variables that would send discovery elsewhere than this machine.
 UNSAFE_VARIABLES = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
                     'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
@@ -199,9 +204,17 @@ class Demo:
 
     def _start_processes(self) -> None:
         common = ['--params-file', str(self.config)]
-        sim_time = ['-p', 'use_sim_time:=true'] if self.args.fast else []
-        clock = ['-p', 'publish_clock:=true', '-p',
-                 f'real_time_factor:={float(self.args.rate)!r}'] if self.args.fast else []
+        if self.args.fast:
+            # A node-specific section of the config (/**/simulator) beats a -p override, so
+            # the time settings go in a second file, in sections of the same rank.
+            overlay = self.out / 'logs' / 'sim_time.yaml'
+            overlay.write_text(yaml.safe_dump({
+                '/**/simulator': {'ros__parameters': {
+                    'publish_clock': True, 'real_time_factor': float(self.args.rate)}},
+                '/**/planner': {'ros__parameters': {'use_sim_time': True}},
+                '/**/command_bridge': {'ros__parameters': {'use_sim_time': True}}}),
+                encoding='utf-8')
+            common += ['--params-file', str(overlay)]
         logs = self.out / 'logs'
         record = [sys.executable, '-m', 'rolling_disk_ros.cli.main', 'record', '-o',
                   str(self.bag), '--params-file', str(self.config)]
@@ -211,16 +224,16 @@ class Demo:
         record += [t for t in DEFAULT_TOPICS if t != '/clock']
         self.processes['recorder'] = Process('recorder', record, self.env, logs)
         self.processes['simulator'] = Process(
-            'simulator', _node_argv('simulator', common + clock), self.env, logs)
+            'simulator', _node_argv('simulator', common), self.env, logs)
         self.processes['planner'] = Process(
-            'planner', _node_argv('planner', common + sim_time), self.env, logs)
+            'planner', _node_argv('planner', common), self.env, logs)
         if self.args.no_bridge:
             self.bridge_note = 'bridge not started (--no-bridge)'
         else:
             why = _bridge_importable()
             if why is None:
                 self.processes['bridge'] = Process(
-                    'bridge', _node_argv('command_bridge', common + sim_time), self.env, logs)
+                    'bridge', _node_argv('command_bridge', common), self.env, logs)
             else:
                 self.bridge_note = f'running without the command bridge: {why}'
                 _say(self.bridge_note)
@@ -269,12 +282,25 @@ class Demo:
         """Wait for the graph, send the goal, follow it; return the outcome (None: none)."""
         deadline = time.monotonic() + STARTUP_TIMEOUT
         _say('demo: waiting for simulator, planner and recorder ...')
-        while not node.ready(RECORDED_BEFORE_GOAL, 'bridge' in self.processes):
+        bridge_deadline = None
+        while True:
             self._check_alive()
+            bridge = 'bridge' in self.processes and not self.bridge_note
+            missing = node.missing(RECORDED_BEFORE_GOAL + (BRIDGE_TOPICS if bridge else ()))
+            if not missing and bridge and node.torque_count == 0:
+                # Its timers run on /clock: silent means it has no time (or no state) yet.
+                bridge_deadline = bridge_deadline or time.monotonic() + BRIDGE_WAIT
+                if time.monotonic() > bridge_deadline:
+                    self.bridge_note = (f'the command bridge published no torque in '
+                                        f'{BRIDGE_WAIT:g} s; going on without its output')
+                    _say(f'demo: {self.bridge_note}')
+                    break
+                missing = 'no torque from the bridge yet'
+            if not missing:
+                break
             if time.monotonic() > deadline:
                 raise DemoError(f'the graph did not come up in {STARTUP_TIMEOUT:g} s: '
-                                f'{node.missing(RECORDED_BEFORE_GOAL)} (logs in '
-                                f'{self.out / "logs"})')
+                                f'{missing} (logs in {self.out / "logs"})')
             node.spin_once(0.05)
         goal_position = [float(v) for v in self.parameters['example.goal_position']]
         goal_heading = [float(v) for v in self.parameters['example.goal_heading']]
@@ -376,6 +402,7 @@ class DemoNode(Node):
         super().__init__('rolling_disk_demo', parameter_overrides=[
             Parameter('use_sim_time', value=sim_time)])
         self.odom_count = 0
+        self.torque_count = 0
         self.outcome: Optional[dict] = None
         self.plan_start_ns: Optional[int] = None
         self._goal_stamp: Optional[Dict[str, int]] = None
@@ -384,6 +411,8 @@ class DemoNode(Node):
         self.create_subscription(GoalStatusArray, 'goal_status', self._on_status, qos.LATCHED)
         self.create_subscription(String, 'goal_result', self._on_result, qos.RESULTS)
         self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
+        self.create_subscription(Float64MultiArray, 'effort_controller/commands',
+                                 self._on_torque, qos.STREAM)
         self._goal_pub = self.create_publisher(PoseStamped, 'goal_pose', qos.STREAM)
         self._recorder_matched: Dict[str, int] = {}
         self.create_subscription(String, f'/{RECORDER_NODE}/{MATCHED_TOPIC[2:]}',
@@ -397,6 +426,9 @@ class DemoNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         self.odom_count += 1
+
+    def _on_torque(self, msg: Float64MultiArray) -> None:
+        self.torque_count += 1
 
     def _on_command(self, msg: AccelStamped) -> None:
         if self._goal_stamp is None:
@@ -432,7 +464,7 @@ class DemoNode(Node):
         publishers = self.count_publishers(name)
         return publishers > 0 and self._recorder_matched.get(name, 0) >= publishers
 
-    def missing(self, topics, bridge: bool = False) -> str:
+    def missing(self, topics) -> str:
         """Say what the graph still lacks before the goal can go out ('' when ready)."""
         lacking = []
         if self.odom_count == 0:
@@ -444,14 +476,7 @@ class DemoNode(Node):
         unrecorded = [t for t in topics if not self._recorded(t)]
         if unrecorded:
             lacking.append(f'recorder not yet on {", ".join(unrecorded)}')
-        if bridge and self.count_publishers(self.resolve_topic_name(
-                'effort_controller/commands')) == 0:
-            lacking.append('bridge not publishing torques')
         return '; '.join(lacking)
-
-    def ready(self, topics, bridge: bool) -> bool:
-        """Whether simulator, planner, recorder (and bridge) are up."""
-        return not self.missing(topics, bridge)
 
     def send_goal(self, position, heading) -> None:
         """Publish the goal, stamped with the wall time that identifies it in the results."""
