@@ -16,23 +16,6 @@
     example:
       goal_position: [1.4142135623730951, -1.4142135623730951, 0.0]
       goal_heading: [0.7071067811865476, 0.7071067811865476, 0.0]
-# Node-specific defaults (the values the nodes also use without this file; docs/simulator.md
-# and docs/planner.md explain each). `/**/name` matches the node in any namespace.
-/**/simulator:
-  ros__parameters:
-    update_rate: 1000.0
-    publish_rate: 100.0
-    cmd_timeout: 0.5
-    brake_deceleration: 20.0
-    publish_clock: false
-    real_time_factor: 1.0
-/**/planner:
-  ros__parameters:
-    goal_position_tolerance: 0.001
-    goal_heading_tolerance: 0.001745
-    rest_rate_tolerance: 1.0e-06
-    surface_tolerance: 0.01
-    odom_timeout: 1.0
-    settle_time: 0.1
-    command_lead_time: 0.3
-    brake_deceleration: 20.0
+# Node-specific parameters take their defaults (docs/simulator.md, docs/planner.md). They are
+# deliberately not listed here in `/**/simulator` or `/**/planner` sections: rcl gives such
+# sections precedence over `-p name:=value` on the command line, which would then be ignored.
