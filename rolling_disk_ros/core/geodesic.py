@@ -44,20 +44,35 @@ FAN_LENGTHS = (2.0, 4.0, 8.0, 16.0)
 #: Largest turn of the tangent plane |N| h in one step of the fan [rad].
 FAN_STEP_ANGLE = 0.3
 #: Largest turn |N| h in one step of the shooting integration [rad].
-SHOOT_STEP_ANGLE = 0.1
+SHOOT_STEP_ANGLE = 0.15
 #: Fewest steps of a shot (flat surfaces have N = 0).
 MIN_STEPS = 16
-#: Closest approaches within this many rays and ...
-CLUSTER_RAYS = 3
-#: ... this fraction of their length belong to one geodesic; the closest one is refined.
-CLUSTER_LENGTH = 0.1
+#: Candidates whose length minus miss distance exceeds the shortest geodesic found by more
+#: than this fraction are not refined.
+PRUNE_FRACTION = 0.05
+#: Two closest approaches of neighbouring rays bracket a geodesic if their lengths differ by
+#: less than this fraction.
+BRACKET_LENGTH = 0.25
+#: Rays marched inside a bracket per narrowing round, and the number of rounds.
+BISECTION_RAYS = 8
+BISECTION_ROUNDS = 3
+#: Brackets followed at a time inside one initial bracket.
+MAX_BRANCHES = 4
+#: A narrowed bracket is a candidate if it misses xf by less than this fraction of its length.
+BISECTION_MISS = 0.05
+#: Candidates closer than this in angle [rad] and in relative length are one.
+DUPLICATE_ANGLE = 1e-3
 #: Candidates refined at most, shortest first.
 MAX_CANDIDATES = 16
 #: Gauss-Newton iterations per candidate.
-NEWTON_MAX_ITERATIONS = 40
+NEWTON_MAX_ITERATIONS = 25
 #: Step halvings in the Gauss-Newton line search.
 LINE_SEARCH_HALVINGS = 12
-#: Gauss-Newton stops when |x(s) - xf| is below this times (1 + |xf|) [m].
+#: Gauss-Newton on the coarse grid stops when |x(s) - xf| is below this times (1 + |xf|) [m].
+COARSE_TOLERANCE = 1e-7
+#: Geodesics longer on the coarse grid than this fraction above the best are dropped.
+COARSE_MARGIN = 1e-6
+#: Gauss-Newton on the fine grid stops when |x(s) - xf| is below this times (1 + |xf|) [m].
 NEWTON_TOLERANCE = 1e-12
 #: A verified geodesic ends within this times (1 + |xf|) of xf with twice the steps [m].
 VERIFY_TOLERANCE = 1e-10
@@ -84,11 +99,12 @@ class _ShotFailed(Exception):
 
 @dataclass(frozen=True)
 class _Candidate:
-    """A first guess: direction angle [rad], length [m] and the largest |N| seen [1/m]."""
+    """A first guess: direction angle [rad], length [m], largest |N| seen [1/m], miss [m]."""
 
     theta: float
     length: float
     curvature: float
+    distance: float
 
 
 def _acceleration(surface: Surface, y: np.ndarray,
@@ -101,7 +117,7 @@ def _acceleration(surface: Surface, y: np.ndarray,
     g = surface.gradient(x)
     h = surface.hessians(x)
     gg = np.einsum('ki,ki->k', g, g)
-    if not np.all(np.isfinite(gg)) or np.any(gg < GRADIENT_TOLERANCE ** 2):
+    if not gg.min() >= GRADIENT_TOLERANCE ** 2:
         raise _ShotFailed
     q = np.einsum('ki,kij,kj->k', v, h, v)
     rate = np.concatenate((v, -(q / gg)[:, None] * g), axis=1)
@@ -163,60 +179,162 @@ def _shoot(surface: Surface, x0: np.ndarray, directions: np.ndarray, length: flo
     return y, curvature, samples
 
 
-def _steps_for(length: float, curvature: float) -> int:
-    return max(MIN_STEPS, int(math.ceil(length * curvature / SHOOT_STEP_ANGLE)))
+def _steps_for(length: float, curvature: float, step_angle: float) -> int:
+    return max(MIN_STEPS, int(math.ceil(length * curvature / step_angle)))
 
 
-def _fan(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
-         max_length: float) -> List[_Candidate]:
-    """First guesses from a fan of FAN_RAYS geodesics of length ``max_length`` from x0."""
-    theta = np.linspace(0.0, 2.0 * math.pi, FAN_RAYS, endpoint=False)
-    y = np.concatenate((np.tile(x0, (FAN_RAYS, 1)), _directions(e1, e2, theta)), axis=1)
-    travelled = np.zeros(FAN_RAYS)
-    alive = np.ones(FAN_RAYS, dtype=bool)
-    curvature = np.zeros(FAN_RAYS)
+@dataclass(frozen=True, eq=False)
+class _Fan:
+    """Geodesics marched from x0: per step (rows) and ray (columns).
+
+    ``points`` and ``velocities`` have shape (steps, rays, 3); ``lengths`` (arc length after
+    the step), ``steps`` (its length, 0 once a ray has ended) and ``curvature`` (largest |N|
+    so far) have shape (steps, rays).
+    """
+
+    theta: np.ndarray
+    points: np.ndarray
+    velocities: np.ndarray
+    lengths: np.ndarray
+    steps: np.ndarray
+    curvature: np.ndarray
+
+
+def _march(surface: Surface, x0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+           theta: np.ndarray, max_length: np.ndarray) -> Optional[_Fan]:
+    """March geodesics in directions ``theta`` to ``max_length`` (each) with coarse steps."""
+    rays = len(theta)
+    y = np.concatenate((np.tile(x0, (rays, 1)), _directions(e1, e2, theta)), axis=1)
+    travelled = np.zeros(rays)
+    curvature = np.zeros(rays)
+    max_length = np.broadcast_to(max_length, (rays,))
     h_max = max_length / MIN_STEPS
     history = []
-    while np.any(alive & (travelled < max_length)):
+    while np.any(travelled < max_length):
         try:
             rate, kappa = _acceleration(surface, y, curvature=True)
-        except _ShotFailed:
-            break
-        curvature = np.maximum(curvature, kappa)
-        h = np.minimum(h_max, FAN_STEP_ANGLE / np.maximum(kappa, 1e-300))
-        h = np.where(alive, np.minimum(h, max_length - travelled), 0.0)
-        try:
-            y_new = _step(surface, y, h[:, None], rate)
+            curvature = np.maximum(curvature, kappa)
+            h = np.minimum(h_max, FAN_STEP_ANGLE / np.maximum(kappa, 1e-300))
+            h = np.maximum(np.minimum(h, max_length - travelled), 0.0)
+            y = _step(surface, y, h[:, None], rate)
         except _ShotFailed:
             break
         travelled = travelled + h
-        alive &= travelled < max_length
-        y = y_new
-        history.append((y[:, :3].copy(), travelled.copy(), h.copy(), curvature.copy()))
+        history.append((y.copy(), travelled.copy(), h, curvature.copy()))
     if not history:
+        return None
+    states = np.array([state for state, _, _, _ in history])
+    return _Fan(theta, states[:, :, :3], states[:, :, 3:],
+                np.array([s for _, s, _, _ in history]), np.array([h for _, _, h, _ in history]),
+                np.array([c for _, _, _, c in history]))
+
+
+def _approaches(surface: Surface, fan: _Fan,
+                xf: np.ndarray) -> List[List[Tuple[float, float, float, float]]]:
+    """Closest approaches of each ray to xf: lists of (length, miss, signed side, |N|).
+
+    The side is (xf - x) . (n x v): positive when xf lies to the left of the ray.
+    """
+    distance = np.linalg.norm(fan.points - xf, axis=2)
+    rays = distance.shape[1]
+    before = np.vstack((np.full((1, rays), np.inf), distance[:-1]))
+    after = np.vstack((distance[1:], np.full((1, rays), np.inf)))
+    rows, cols = np.nonzero((distance <= before) & (distance < after) & (fan.steps > 0.0))
+    result: List[List[Tuple[float, float, float, float]]] = [[] for _ in range(rays)]
+    if len(rows) == 0:
+        return result
+    points = fan.points[rows, cols]
+    left = np.cross(surface.normal(points), fan.velocities[rows, cols])
+    side = np.einsum('ki,ki->k', xf - points, left)
+    for i, j, sign in zip(rows, cols, side):
+        result[j].append((float(fan.lengths[i, j]), float(distance[i, j]), float(sign),
+                          float(fan.curvature[i, j])))
+    return result
+
+
+def _brackets(theta: np.ndarray, approaches: List[List[Tuple[float, float, float, float]]],
+              cyclic: bool) -> List[Tuple[float, float, Tuple[float, ...], Tuple[float, ...]]]:
+    """Pairs of neighbouring rays passing xf on opposite sides at similar lengths."""
+    pairs = []
+    count = len(theta)
+    for j in range(count if cyclic else count - 1):
+        k = (j + 1) % count
+        upper = theta[k] + (2.0 * math.pi if k < j else 0.0)
+        for a in approaches[j]:
+            matches = [b for b in approaches[k]
+                       if abs(a[0] - b[0]) <= BRACKET_LENGTH * max(a[0], b[0]) and
+                       a[2] * b[2] <= 0.0]
+            if matches:
+                b = min(matches, key=lambda m: abs(a[0] - m[0]))
+                pairs.append((float(theta[j]), float(upper), a, b))
+    return pairs
+
+
+def _narrow(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+            brackets: List[Tuple[float, float, Tuple[float, ...], Tuple[float, ...]]]
+            ) -> List[_Candidate]:
+    """Narrow brackets by marching BISECTION_RAYS rays inside each, BISECTION_ROUNDS times.
+
+    All brackets are marched as one batch, each only a little past its own closest approaches.
+    Every sign change found is followed (the MAX_BRANCHES closest per initial bracket), since
+    one bracket can hold several geodesics; ends that still miss xf by more than BISECTION_MISS
+    times their length (a fold of the wavefront, not a geodesic to xf) are dropped.
+    """
+    width = BISECTION_RAYS + 2
+    current = [(origin,) + bracket for origin, bracket in enumerate(brackets)]
+    for _ in range(BISECTION_ROUNDS):
+        if not current:
+            return []
+        theta = np.concatenate([np.linspace(low, high, width) for _, low, high, _, _ in current])
+        reach = np.repeat([(1.0 + BRACKET_LENGTH) * max(a[0], b[0])
+                           for _, _, _, a, b in current], width)
+        fan = _march(surface, x0, e1, e2, theta, reach)
+        if fan is None:
+            return []
+        approaches = _approaches(surface, fan, xf)
+        narrower = []
+        for q, (origin, _, _, a, b) in enumerate(current):
+            target = 0.5 * (a[0] + b[0])
+            nearest = [min(found, key=lambda m: abs(m[0] - target)) if found else None
+                       for found in approaches[q * width:(q + 1) * width]]
+            angles = theta[q * width:(q + 1) * width]
+            narrower.extend(
+                (origin, angles[j], angles[j + 1], nearest[j], nearest[j + 1])
+                for j in range(width - 1)
+                if nearest[j] is not None and nearest[j + 1] is not None
+                and abs(nearest[j][0] - nearest[j + 1][0])
+                <= BRACKET_LENGTH * max(nearest[j][0], nearest[j + 1][0])
+                and nearest[j][2] * nearest[j + 1][2] <= 0.0)
+        narrower.sort(key=lambda q: min(q[3][1], q[4][1]))
+        current = [q for i, q in enumerate(narrower)
+                   if sum(1 for p in narrower[:i] if p[0] == q[0]) < MAX_BRANCHES]
+    candidates = []
+    for _, low, high, a, b in current:
+        angle, best = (low, a) if a[1] <= b[1] else (high, b)
+        if best[1] <= BISECTION_MISS * best[0]:
+            candidates.append(_Candidate(float(angle), best[0], best[3], best[1]))
+    return candidates
+
+
+def _candidates(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
+                e2: np.ndarray, max_length: float) -> List[_Candidate]:
+    """First guesses from a fan of FAN_RAYS geodesics of length ``max_length`` from x0.
+
+    Every pair of neighbouring rays that pass xf on opposite sides at similar lengths brackets
+    a geodesic to xf; the bracket is narrowed by :func:`_bisect`. Sorted by length less miss.
+    """
+    theta = np.linspace(0.0, 2.0 * math.pi, FAN_RAYS, endpoint=False)
+    fan = _march(surface, x0, e1, e2, theta, max_length)
+    if fan is None:
         return []
-    points = np.array([p for p, _, _, _ in history])          # (steps, rays, 3)
-    lengths = np.array([s for _, s, _, _ in history])         # (steps, rays)
-    steps = np.array([h for _, _, h, _ in history])
-    kappas = np.array([c for _, _, _, c in history])
-    distance = np.linalg.norm(points - xf, axis=2)
-    spacing = np.maximum(np.linalg.norm(points - np.roll(points, 1, axis=1), axis=2),
-                         np.linalg.norm(points - np.roll(points, -1, axis=1), axis=2))
-    before = np.vstack((np.full((1, FAN_RAYS), np.inf), distance[:-1]))
-    after = np.vstack((distance[1:], np.full((1, FAN_RAYS), np.inf)))
-    minimum = (distance <= before) & (distance <= after)
-    near = distance <= spacing + steps
-    rows, rays = np.nonzero(minimum & near)
-    order = np.argsort(distance[rows, rays])
-    kept: List[Tuple[int, int]] = []
-    for i, j in zip(rows[order], rays[order]):
-        if not any(min((j - b) % FAN_RAYS, (b - j) % FAN_RAYS) <= CLUSTER_RAYS
-                   and abs(lengths[i, j] - lengths[a, b]) <= CLUSTER_LENGTH * lengths[a, b]
-                   for a, b in kept):
-            kept.append((i, j))
-    candidates = [_Candidate(float(theta[j]), float(lengths[i, j]), float(kappas[i, j]))
-                  for i, j in kept]
-    return sorted(candidates, key=lambda c: c.length)
+    candidates = []
+    brackets = _brackets(theta, _approaches(surface, fan, xf), cyclic=True)
+    for candidate in _narrow(surface, x0, xf, e1, e2, brackets):
+        if not any(abs(candidate.theta - c.theta) < DUPLICATE_ANGLE and
+                   abs(candidate.length - c.length) < DUPLICATE_ANGLE * candidate.length
+                   for c in candidates):
+            candidates.append(candidate)
+    return sorted(candidates, key=lambda c: c.length - c.distance)
 
 
 def _residual(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
@@ -225,13 +343,17 @@ def _residual(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
     return y[0, :3] - xf
 
 
-def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
-            guess: _Candidate) -> Optional[Tuple[float, float, int]]:
-    """Gauss-Newton from a first guess; (theta, length, steps) of a verified geodesic or None."""
-    tolerance = NEWTON_TOLERANCE * (1.0 + float(np.linalg.norm(xf)))
-    theta, length, curvature = guess.theta, guess.length, guess.curvature
+def _gauss_newton(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
+                  e2: np.ndarray, theta: float, length: float, curvature: float,
+                  step_angle: float, tolerance: float) -> Optional[Tuple[float, float, int]]:
+    """Gauss-Newton on (theta, length) until |x(length) - xf| <= tolerance, or None.
+
+    Steps turn the tangent plane by at most ``step_angle``; the grid is refined (and the
+    iteration repeated) while the curvature met along the converged geodesic asks for more.
+    Returns (theta, length, steps).
+    """
     for _ in range(3):
-        steps = _steps_for(length, curvature)
+        steps = _steps_for(length, curvature, step_angle)
         accepted = None
         fraction = 1.0
         for _ in range(NEWTON_MAX_ITERATIONS):
@@ -260,12 +382,35 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
             theta, length = theta + fraction * delta[0], length + fraction * delta[1]
         else:
             return None
-        if _steps_for(length, curvature) <= steps:
-            break
-    else:
+        if _steps_for(length, curvature, step_angle) <= steps:
+            return theta, length, steps
+    return None
+
+
+def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+            guess: _Candidate, best: float) -> Optional[Tuple[float, float, int]]:
+    """Shoot from a first guess; (theta, length, steps) of a verified geodesic or None.
+
+    Gauss-Newton runs on the fan's coarse grid to :data:`COARSE_TOLERANCE`, then on the fine
+    grid to :data:`NEWTON_TOLERANCE`; the result is verified on a grid twice as fine. A
+    geodesic already longer than ``best`` [m] on the coarse grid is dropped there.
+    """
+    scale = 1.0 + float(np.linalg.norm(xf))
+    coarse = _gauss_newton(surface, x0, xf, e1, e2, guess.theta, guess.length,
+                           guess.curvature, FAN_STEP_ANGLE, COARSE_TOLERANCE * scale)
+    if coarse is None:
         return None
+    theta, length, steps = coarse
+    if length > best * (1.0 + COARSE_MARGIN):
+        return None
+    fine = _gauss_newton(surface, x0, xf, e1, e2, theta, length,
+                         steps * FAN_STEP_ANGLE / length, SHOOT_STEP_ANGLE,
+                         NEWTON_TOLERANCE * scale)
+    if fine is None:
+        return None
+    theta, length, steps = fine
     check = _residual(surface, x0, xf, e1, e2, theta, length, 2 * steps)
-    if float(np.linalg.norm(check)) > VERIFY_TOLERANCE * (1.0 + float(np.linalg.norm(xf))):
+    if float(np.linalg.norm(check)) > VERIFY_TOLERANCE * scale:
         return None
     return math.remainder(theta, 2.0 * math.pi), length, steps
 
@@ -317,14 +462,10 @@ def shortest_geodesic(surface: Surface, x0: np.ndarray, xf: np.ndarray, heading:
     found: List[Tuple[float, float, int]] = []
     for factor in FAN_LENGTHS:
         best = math.inf
-        spacing = 2.0 * math.pi / FAN_RAYS
-        for guess in _fan(surface, x0, xf, e1, e2, factor * chord)[:MAX_CANDIDATES]:
-            if guess.length > best * (1.0 + 1e-3) + factor * chord / FAN_RAYS:
+        for guess in _candidates(surface, x0, xf, e1, e2, factor * chord)[:MAX_CANDIDATES]:
+            if guess.length - guess.distance > best * (1.0 + PRUNE_FRACTION):
                 break
-            if any(abs(math.remainder(guess.theta - f[0], 2.0 * math.pi)) < 1.5 * spacing
-                   and abs(guess.length - f[1]) < 0.05 * f[1] for f in found):
-                continue
-            result = _refine(surface, x0, xf, e1, e2, guess)
+            result = _refine(surface, x0, xf, e1, e2, guess, best)
             if result is not None:
                 found.append(result)
                 best = min(best, result[1])
