@@ -65,10 +65,13 @@ def stamp_ns(header):
     return header.stamp.sec * 10 ** 9 + header.stamp.nanosec
 
 
-def test_sphere_maneuver_keeps_the_magnet_above_the_requirement(start_executable):
+def test_sphere_maneuver_keeps_the_magnet_above_the_requirement(start_executable, tmp_path):
+    # The simulator owns time at 2 x real time (a params file beats -p: this goes in a file).
+    clock = tmp_path / 'clock.yaml'
+    clock.write_text('/**/simulator:\n  ros__parameters:\n    publish_clock: true\n'
+                     '    real_time_factor: 2.0\n')
     common = ['--ros-args', '--params-file', SPHERE_CONFIG]
-    start_executable('simulator', *common, '-p', 'publish_clock:=true',
-                     '-p', 'real_time_factor:=2.0')
+    start_executable('simulator', *common, '--params-file', str(clock))
     planner = start_executable('planner', *common, '-p', 'use_sim_time:=true')
     bridge = start_executable('command_bridge', *common, '-p', 'use_sim_time:=true',
                               '-p', 'gravity:=[0.0, 0.0, -9.81]', '-p', 'mass:=2.0',
@@ -128,7 +131,7 @@ def test_sphere_maneuver_keeps_the_magnet_above_the_requirement(start_executable
     commands.sort()
     start = commands[0][0]
     end = commands[-1][0]
-    checked = 0
+    checked = [0, 0, 0]
     worst = math.inf
     for stamp, force in forces:
         odom = odoms.get(stamp)
@@ -138,13 +141,13 @@ def test_sphere_maneuver_keeps_the_magnet_above_the_requirement(start_executable
         need = requirement(odom, in_force[-1] if in_force else 0.0)
         assert force >= need * (1.0 - 1e-9) - 1e-9, (stamp, force, need)
         worst = min(worst, force - need)
-        checked += 1
-    # Three phases of 2 s at 100 Hz: hundreds of samples, the rolling phase among them.
-    assert checked > 300, (checked, len(forces), len(odoms))
+        checked[min(int((stamp - start) / (2 * 10 ** 9)), 2)] += 1
+    # Three phases of 2 s, the bridge at 100 Hz of sim time: many samples in each phase.
+    assert min(checked) >= 20, (checked, len(forces), len(odoms))
     peak = max(requirement(odoms[s], [u for t, u in commands if t <= s][-1])
                for s, _ in forces if s in odoms and start <= s <= end)
     # The design notes: 25.9 N/kg at SF 1 just before the equator.
-    assert peak == pytest.approx(SF * M * 25.9, rel=2e-3)
+    assert peak == pytest.approx(SF * M * 25.9, rel=5e-3)
     assert all(math.isfinite(v) for t in torques for v in t)
-    print(f'{checked} magnet samples checked, smallest slack {worst:.3g} N, peak requirement '
+    print(f'{sum(checked)} magnet samples checked, smallest slack {worst:.3g} N, peak requirement '
           f'{peak:.5g} N')

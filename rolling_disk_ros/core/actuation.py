@@ -50,7 +50,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
-from typing import Callable, Optional, Sequence, Tuple
+from typing import Callable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -267,12 +267,26 @@ class Actuation:
         return self.margin >= 0.0
 
 
-def smooth_sign(rate: float, smoothing_rate: float) -> float:
+#: A scalar, or an array of many samples (every model function below takes either).
+Values = Union[float, np.ndarray]
+
+
+def smooth_sign(rate: Values, smoothing_rate: float) -> Values:
     """tanh(rate / smoothing_rate): the sign of ``rate``, continuous through zero."""
-    return math.tanh(rate / smoothing_rate)
+    return np.tanh(rate / smoothing_rate)
 
 
-def holding_force(robot: RobotParameters, normal: np.ndarray) -> float:
+def _dot(vectors: np.ndarray, g: np.ndarray) -> Values:
+    return vectors @ g
+
+
+def _tangential_gravity(g: np.ndarray, normal: np.ndarray) -> Tuple[Values, np.ndarray]:
+    """(g . n, g_t = g - (g . n) n) for normals of shape (..., 3)."""
+    g_n = _dot(normal, g)
+    return g_n, g - np.multiply.outer(g_n, np.ones(3)) * normal
+
+
+def holding_force(robot: RobotParameters, normal: np.ndarray) -> Values:
     """
     F_hold = SF m [|g_t| / mu + g . n]_+ [N]: the pull that holds the robot at rest.
 
@@ -280,14 +294,14 @@ def holding_force(robot: RobotParameters, normal: np.ndarray) -> float:
     ----------
     robot : RobotParameters
         The robot.
-    normal : ndarray, shape (3,)
+    normal : ndarray, shape (..., 3)
         Unit surface normal n (away from the surface) in the odom frame.
 
     """
-    g = robot.gravity
-    g_n = float(g @ normal)
-    g_t = float(np.linalg.norm(g - g_n * normal))
-    return max(0.0, robot.safety_factor * robot.mass * (g_t / robot.friction_coefficient + g_n))
+    g_n, g_t = _tangential_gravity(robot.gravity, normal)
+    g_t_norm = np.linalg.norm(g_t, axis=-1)
+    return np.maximum(0.0, robot.safety_factor * robot.mass
+                      * (g_t_norm / robot.friction_coefficient + g_n))
 
 
 def worst_case_holding_force(robot: RobotParameters) -> float:
@@ -305,8 +319,8 @@ def worst_case_holding_force(robot: RobotParameters) -> float:
 
 
 def required_magnet_force(robot: RobotParameters, normal: np.ndarray,
-                          tangential_acceleration: np.ndarray, speed: float,
-                          normal_curvature: float) -> float:
+                          tangential_acceleration: np.ndarray, speed: Values,
+                          normal_curvature: Values) -> Values:
     """
     F_req = SF m (|a_t - g_t| / mu + g . n + v^2 kappa_n) [N], unclamped (may be < 0).
 
@@ -314,46 +328,52 @@ def required_magnet_force(robot: RobotParameters, normal: np.ndarray,
     ----------
     robot : RobotParameters
         The robot.
-    normal : ndarray, shape (3,)
+    normal : ndarray, shape (..., 3)
         Unit normal n.
-    tangential_acceleration : ndarray, shape (3,)
+    tangential_acceleration : ndarray, shape (..., 3)
         a_t = r u1 gamma + v w_s sigma [m/s^2].
-    speed : float
+    speed : float or ndarray, shape (...)
         v = r w_r [m/s].
-    normal_curvature : float
+    normal_curvature : float or ndarray, shape (...)
         kappa_n = gamma^T N gamma [1/m] (positive on the outside of a sphere).
 
     """
-    g = robot.gravity
-    g_n = float(g @ normal)
-    traction = float(np.linalg.norm(tangential_acceleration - (g - g_n * normal)))
+    g_n, g_t = _tangential_gravity(robot.gravity, normal)
+    traction = np.linalg.norm(tangential_acceleration - g_t, axis=-1)
     return robot.safety_factor * robot.mass * (traction / robot.friction_coefficient + g_n
                                                + speed * speed * normal_curvature)
 
 
-def contact_normal_force(robot: RobotParameters, normal: np.ndarray, speed: float,
-                         normal_curvature: float, magnet_force: float) -> float:
+def contact_normal_force(robot: RobotParameters, normal: np.ndarray, speed: Values,
+                         normal_curvature: Values, magnet_force: Values) -> Values:
     """F_c = F_mag - m (g . n) - m v^2 kappa_n [N] (negative means lift-off)."""
-    return magnet_force - robot.mass * (float(robot.gravity @ normal)
+    return magnet_force - robot.mass * (_dot(normal, robot.gravity)
                                         + speed * speed * normal_curvature)
 
 
-def rolling_torque(robot: RobotParameters, heading: np.ndarray, u1: float, rolling_rate: float,
-                   contact_force: float) -> float:
+def rolling_torque(robot: RobotParameters, heading: np.ndarray, u1: Values,
+                   rolling_rate: Values, contact_force: Values) -> Values:
     """tau_roll = (I_a + m r^2) u1 - m r (g . gamma) + f_rr [F_c]_+ sgn_e(w_r) [N m]."""
     m, r = robot.mass, robot.disk_radius
-    return ((robot.wheel_inertia + m * r * r) * u1 - m * r * float(robot.gravity @ heading)
-            + robot.rolling_resistance_arm * max(contact_force, 0.0)
+    return ((robot.wheel_inertia + m * r * r) * u1 - m * r * _dot(heading, robot.gravity)
+            + robot.rolling_resistance_arm * np.maximum(contact_force, 0.0)
             * smooth_sign(rolling_rate, robot.friction_smoothing_rate))
 
 
-def steering_torque(robot: RobotParameters, u2: float, steering_rate: float,
-                    contact_force: float) -> float:
+def steering_torque(robot: RobotParameters, u2: Values, steering_rate: Values,
+                    contact_force: Values) -> Values:
     """tau_steer = I_s u2 + (2/3) mu [F_c]_+ a_patch sgn_e(w_s) [N m]."""
-    scrub = (2.0 / 3.0) * robot.friction_coefficient * max(contact_force, 0.0) \
+    scrub = (2.0 / 3.0) * robot.friction_coefficient * np.maximum(contact_force, 0.0) \
         * robot.contact_patch_radius
     return robot.steer_inertia * u2 + scrub * smooth_sign(steering_rate,
                                                           robot.friction_smoothing_rate)
+
+
+def _margin(robot: RobotParameters, magnet_need: Values, wheel: Values,
+            steer: Values) -> Values:
+    return np.minimum(1.0 - magnet_need / robot.max_magnet_force,
+                      np.minimum(1.0 - np.abs(wheel) / robot.max_wheel_torque,
+                                 1.0 - np.abs(steer) / robot.max_steer_torque))
 
 
 @dataclass(frozen=True)
@@ -376,12 +396,6 @@ def _contact(surface: Surface, robot: RobotParameters, position: np.ndarray,
     speed = robot.disk_radius * rolling_rate
     return _Contact(n, gamma, sigma, float(gamma @ shape @ gamma), speed,
                     speed * steering_rate * sigma)
-
-
-def _margin(robot: RobotParameters, magnet_need: float, wheel: float, steer: float) -> float:
-    return min(1.0 - magnet_need / robot.max_magnet_force,
-               1.0 - abs(wheel) / robot.max_wheel_torque,
-               1.0 - abs(steer) / robot.max_steer_torque)
 
 
 def _adhesion_scale(robot: RobotParameters, contact: _Contact, u1: float) -> float:
@@ -444,20 +458,22 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     f_max = robot.max_magnet_force
     n, v, kappa = contact.normal, contact.speed, contact.normal_curvature
     a_t = r * u1 * contact.heading + contact.turn_acceleration
-    required = required_magnet_force(robot, n, a_t, v, kappa)
-    hold = holding_force(robot, n)
+    required = float(required_magnet_force(robot, n, a_t, v, kappa))
+    hold = float(holding_force(robot, n))
     need = max(required, hold, magnet_floor, 0.0)
     magnet = min(need, f_max)
-    contact_force = contact_normal_force(robot, n, v, kappa, magnet)
-    wheel_demand = rolling_torque(robot, contact.heading, u1, rolling_rate, contact_force)
-    steer_demand = steering_torque(robot, u2, steering_rate, contact_force)
-    margin = _margin(robot, need, wheel_demand, steer_demand)
+    contact_force = float(contact_normal_force(robot, n, v, kappa, magnet))
+    wheel_demand = float(rolling_torque(robot, contact.heading, u1, rolling_rate,
+                                        contact_force))
+    steer_demand = float(steering_torque(robot, u2, steering_rate, contact_force))
+    margin = float(_margin(robot, need, wheel_demand, steer_demand))
     limited = required > f_max
     scale = _adhesion_scale(robot, contact, u1) if limited else 1.0
     if limited:
         a_t = r * scale * u1 * contact.heading + contact.turn_acceleration
-        wheel = rolling_torque(robot, contact.heading, scale * u1, rolling_rate, contact_force)
-        steer = steering_torque(robot, scale * u2, steering_rate, contact_force)
+        wheel = float(rolling_torque(robot, contact.heading, scale * u1, rolling_rate,
+                                     contact_force))
+        steer = float(steering_torque(robot, scale * u2, steering_rate, contact_force))
     else:
         wheel, steer = wheel_demand, steer_demand
     wheel_sent = min(max(wheel, -robot.max_wheel_torque), robot.max_wheel_torque)
@@ -578,43 +594,68 @@ def _sample(surface: Surface, robot: RobotParameters, plan: Plan,
     return simulate(surface, robot.disk_radius, plan.start, plan.segments, sample_time=step)
 
 
-def _load(robot: RobotParameters, contacts: Sequence[_Contact], trajectory: Trajectory,
-          speedup: float, phase_time: float) -> PlanLoad:
+@dataclass(frozen=True, eq=False)
+class _Samples:
+    """A sampled plan as arrays, each sample twice: with the input before and after it."""
+
+    times: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+    headings: np.ndarray
+    curvatures: np.ndarray
+    rates: np.ndarray
+    inputs: np.ndarray
+    turn: np.ndarray
+
+
+def _samples(surface: Surface, robot: RobotParameters, trajectory: Trajectory) -> _Samples:
+    normals, curvatures = [], []
+    for x, gamma in zip(trajectory.positions, trajectory.headings):
+        n, shape = surface.normal_and_shape_operator(x)
+        normals.append(n)
+        curvatures.append(float(gamma @ shape @ gamma))
+    normals = np.array(normals)
+    before = np.vstack((trajectory.inputs[:1], trajectory.inputs[:-1]))
+    # v w_s sigma at speed-up 1 (it scales with the square of the speed-up).
+    turn = (robot.disk_radius * trajectory.rates[:, 0] * trajectory.rates[:, 1])[:, None] \
+        * np.cross(normals, trajectory.headings)
+
+    def twice(a: np.ndarray) -> np.ndarray:
+        return np.concatenate((a, a))
+
+    return _Samples(twice(trajectory.times), twice(trajectory.positions), twice(normals),
+                    twice(trajectory.headings), twice(np.array(curvatures)),
+                    twice(trajectory.rates), np.concatenate((before, trajectory.inputs)),
+                    twice(turn))
+
+
+def _load(robot: RobotParameters, samples: _Samples, speedup: float,
+          phase_time: float) -> PlanLoad:
     """
     Evaluate the sampled plan run ``speedup`` times faster (rates x k, inputs x k^2).
 
     At every sample both the input before and after it are evaluated, so that the switch
-    instants of the bang-bang profile, where the loads jump, are covered exactly.
+    instants of the bang-bang profile, where the loads jump, are covered exactly. These are the
+    model functions :func:`actuate` uses, on arrays: the demand, before scaling or clamping.
     """
     k2 = speedup * speedup
-    peaks = [0.0, 0.0, 0.0]
-    worst = (math.inf, 0.0, (0.0, 0.0, 0.0))
-    count = 0
-    for i, contact in enumerate(contacts):
-        w_r, w_s = speedup * trajectory.rates[i]
-        moved = _Contact(contact.normal, contact.heading, contact.sigma,
-                         contact.normal_curvature, speedup * contact.speed,
-                         k2 * contact.turn_acceleration)
-        inputs = {tuple(trajectory.inputs[i])}
-        if i > 0:
-            inputs.add(tuple(trajectory.inputs[i - 1]))
-        for u1, u2 in inputs:
-            out = _actuate(robot, moved, w_r, w_s, k2 * u1, k2 * u2)
-            peaks[0] = max(peaks[0], abs(out.wheel_torque_demand))
-            peaks[1] = max(peaks[1], abs(out.steer_torque_demand))
-            peaks[2] = max(peaks[2], out.required_magnet_force, out.holding_force)
-            if out.margin < worst[0]:
-                worst = (out.margin, float(trajectory.times[i]) / speedup if speedup else 0.0,
-                         tuple(float(c) for c in trajectory.positions[i]))
-            count += 1
-    return PlanLoad(float(phase_time), float(peaks[0]), float(peaks[1]), float(peaks[2]),
-                    float(worst[0]), float(worst[1]), worst[2], count)
-
-
-def _contacts(surface: Surface, robot: RobotParameters,
-              trajectory: Trajectory) -> Tuple[_Contact, ...]:
-    return tuple(_contact(surface, robot, x, gamma, w_r, w_s) for x, gamma, (w_r, w_s)
-                 in zip(trajectory.positions, trajectory.headings, trajectory.rates))
+    w_r, w_s = speedup * samples.rates[:, 0], speedup * samples.rates[:, 1]
+    u1, u2 = k2 * samples.inputs[:, 0], k2 * samples.inputs[:, 1]
+    speed = robot.disk_radius * w_r
+    n, kappa = samples.normals, samples.curvatures
+    a_t = (robot.disk_radius * u1)[:, None] * samples.headings + k2 * samples.turn
+    required = required_magnet_force(robot, n, a_t, speed, kappa)
+    need = np.maximum(np.maximum(required, holding_force(robot, n)), 0.0)
+    contact = contact_normal_force(robot, n, speed, kappa,
+                                   np.minimum(need, robot.max_magnet_force))
+    wheel = rolling_torque(robot, samples.headings, u1, w_r, contact)
+    steer = steering_torque(robot, u2, w_s, contact)
+    margin = _margin(robot, need, wheel, steer)
+    i = int(np.argmin(margin))
+    return PlanLoad(float(phase_time), float(np.max(np.abs(wheel))),
+                    float(np.max(np.abs(steer))), float(np.max(need)), float(margin[i]),
+                    float(samples.times[i]) / speedup if speedup else 0.0,
+                    tuple(float(c) for c in samples.positions[i]), int(margin.size))
 
 
 def plan_load(robot: RobotParameters, surface: Surface, plan: Plan,
@@ -629,7 +670,7 @@ def plan_load(robot: RobotParameters, surface: Surface, plan: Plan,
     """
     trajectory = _sample(surface, robot, plan, samples_per_phase)
     phase_time = plan.phases[0].duration if plan.phases else 0.0
-    return _load(robot, _contacts(surface, robot, trajectory), trajectory, 1.0, phase_time)
+    return _load(robot, _samples(surface, robot, trajectory), 1.0, phase_time)
 
 
 def shortest_feasible_phase_time(
@@ -702,17 +743,15 @@ def shortest_feasible_phase_time(
     plan = make(t0)
     if not plan.phases:
         return t0, plan, plan_load(robot, surface, plan, samples_per_phase)
-    trajectory = _sample(surface, robot, plan, samples_per_phase)
-    contacts = _contacts(surface, robot, trajectory)
+    samples = _samples(surface, robot, _sample(surface, robot, plan, samples_per_phase))
 
     def load(phase_time: float) -> PlanLoad:
-        return _load(robot, contacts, trajectory, t0 / phase_time if phase_time else 0.0,
-                     phase_time)
+        return _load(robot, samples, t0 / phase_time if phase_time else 0.0, phase_time)
 
     def ok(phase_time: float) -> bool:
         return load(phase_time).min_margin >= margin
 
-    static = _load(robot, contacts, trajectory, 0.0, 0.0)
+    static = _load(robot, samples, 0.0, 0.0)
     if static.min_margin < margin:
         raise InfeasiblePlanError(_static_reason(robot, static, margin))
     hi = t0

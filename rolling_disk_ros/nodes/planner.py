@@ -23,6 +23,7 @@ from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rolling_disk_ros.core.actuation import shortest_feasible_phase_time
 from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import PlanningError
@@ -34,8 +35,9 @@ from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
     joint_trajectory_from_plan, path_from_trajectory, pose_to_core, state_from_odometry, \
     time_to_ns
-from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
-    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameter, \
+    declare_parameters, declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.robot import declare_phase_time, declare_robot, PHASE_TIME_MARGIN
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -57,8 +59,6 @@ STATUS_NAMES = {GoalStatus.STATUS_EXECUTING: 'EXECUTING', GoalStatus.STATUS_SUCC
 
 PARAMETERS = (
     DISK_RADIUS,
-    NodeParameter('phase_time', 2.0, 'length T of each of the three phases', 's', 1e-3,
-                  3600.0),
     NodeParameter('goal_position_tolerance', 1e-3,
                   'largest position error on odom for SUCCEEDED', 'm', 0.0, 1e3),
     NodeParameter('goal_heading_tolerance', 1.745e-3,
@@ -120,7 +120,12 @@ class PlannerNode(Node):
         self._surface = declare_surface(self)
         p = declare_parameters(self, PARAMETERS)
         self._radius = float(p['disk_radius'])
-        self._phase_time = float(p['phase_time'])
+        # None: phase_time auto, the shortest T the robot's limits allow (docs/command_bridge.md).
+        self._phase_time = declare_phase_time(self)
+        self._robot = None if self._phase_time is not None \
+            else declare_robot(self, self._radius)
+        self._phase_time_margin = None if self._robot is None \
+            else float(declare_parameter(self, PHASE_TIME_MARGIN))
         self._position_tolerance = float(p['goal_position_tolerance'])
         self._heading_tolerance = float(p['goal_heading_tolerance'])
         self._rest_tolerance = float(p['rest_rate_tolerance'])
@@ -157,7 +162,9 @@ class PlannerNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'{self._surface.describe()}, disk radius {self._radius:g} m, phase time '
-            f'{self._phase_time:g} s; waiting for goals on goal_pose')
+            + (f'{self._phase_time:g} s' if self._phase_time is not None else
+               f'auto (margin {self._phase_time_margin:g})')
+            + '; waiting for goals on goal_pose')
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -287,9 +294,19 @@ class PlannerNode(Node):
 
     def _start(self, goal: Goal, state: DiskState, stamp_ns: int) -> None:
         try:
-            plan = plan_maneuver(self._surface, self._radius, state.position, state.heading,
-                                 goal.position, goal.heading, self._phase_time,
-                                 self._surface_tolerance)
+            if self._robot is None:
+                plan = plan_maneuver(self._surface, self._radius, state.position,
+                                     state.heading, goal.position, goal.heading,
+                                     self._phase_time, self._surface_tolerance)
+            else:
+                phase_time, plan, load = shortest_feasible_phase_time(
+                    self._robot, self._surface, state.position, state.heading, goal.position,
+                    goal.heading, self._phase_time_margin,
+                    surface_tolerance=self._surface_tolerance)
+                self.get_logger().info(
+                    f'phase_time auto: T = {phase_time:.6g} s (margin {load.min_margin:.3g}, '
+                    f'peak torques {load.peak_wheel_torque:.4g} / '
+                    f'{load.peak_steer_torque:.4g} N m, magnet {load.peak_magnet_force:.4g} N)')
         except (ValueError, PlanningError) as error:
             self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {error}')
             return
