@@ -52,8 +52,8 @@ def _vector3(x=0.0, y=0.0, z=0.0):
     return TS.types['geometry_msgs/msg/Vector3'](x=x, y=y, z=z)
 
 
-def write_synthetic_bag(path, storage, surface_in_topic):
-    """Write the known run; return the expected metrics, computed here."""
+def write_synthetic_bag(path, storage, surface_in_topic, namespaces=('',)):
+    """Write the known run (once per namespace); return the expected metrics, computed here."""
     odometry = TS.types['nav_msgs/msg/Odometry']
     twist = TS.types['geometry_msgs/msg/TwistWithCovariance']
     pose_cov = TS.types['geometry_msgs/msg/PoseWithCovariance']
@@ -71,11 +71,13 @@ def write_synthetic_bag(path, storage, surface_in_topic):
                   ('effort_controller/commands', 'std_msgs/msg/Float64MultiArray'),
                   ('adhesion_margin', 'std_msgs/msg/Float64'),
                   ('surface_description', 'std_msgs/msg/String'))
-        conns = {name: writer.add_connection(f'/{name}', msgtype, typestore=TS)
-                 for name, msgtype in topics}
+        conns = {(ns, name): writer.add_connection(f'{ns}/{name}', msgtype, typestore=TS)
+                 for ns in namespaces for name, msgtype in topics}
 
         def put(name, stamp, msg):
-            writer.write(conns[name], int(stamp), TS.serialize_cdr(msg, conns[name].msgtype))
+            for ns in namespaces:
+                conn = conns[ns, name]
+                writer.write(conn, int(stamp), TS.serialize_cdr(msg, conn.msgtype))
 
         if surface_in_topic:
             put('surface_description', START_NS, TS.types['std_msgs/msg/String'](
@@ -294,3 +296,16 @@ def test_record_stops_on_sigterm_and_after_duration(tmp_path, start_executable):
             assert reader.message_count >= 0
         metadata = (tmp_path / name / 'metadata.yaml').read_text()
         assert 'version: 9' in metadata and 'storage_identifier: mcap' in metadata
+
+
+def test_several_robots_need_a_namespace(tmp_path, capsys):
+    bag = tmp_path / 'two'
+    expected = write_synthetic_bag(bag, StoragePlugin.MCAP, True, ('/robot1', '/robot2'))
+    code, _, err = _analyze_error(capsys, bag)
+    assert code == 2 and '/robot1/odom' in err and '--namespace' in err
+    assert main(['analyze', str(bag), '--json', '--namespace', 'robot2', '--out',
+                 str(tmp_path / 'out')]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['namespace'] == '/robot2'
+    assert metrics['position_error_m'] == pytest.approx(expected['chord'], rel=1e-9)
+    assert metrics['residuals']['max_distance_m'] == pytest.approx(OFFSET, rel=1e-9)
