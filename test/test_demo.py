@@ -26,7 +26,7 @@ POSITION_TOLERANCE = 1e-3
 #: 0.1 degree, as the planner's acceptance.
 HEADING_TOLERANCE = math.radians(0.1)
 #: Wall-clock limit for the whole demo [s] (start-up on a busy machine dominates).
-DEMO_TIMEOUT = 240.0
+DEMO_TIMEOUT = 360.0
 
 
 def _x_axis(q):

@@ -50,7 +50,7 @@ EXIT_USAGE = 2
 #: Sim seconds per wall second with --fast.
 FAST_RATE = 5.0
 #: Wall seconds to wait for the graph to come up (processes start, discover each other).
-STARTUP_TIMEOUT = 60.0
+STARTUP_TIMEOUT = 120.0
 #: Wall seconds allowed beyond the plan's duration (scaled to wall time) for the outcome.
 OUTCOME_MARGIN = 60.0
 #: Sim seconds recorded after the outcome, so the bag ends with the disk at rest.
