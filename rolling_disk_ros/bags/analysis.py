@@ -309,6 +309,7 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     if plan is not None and plan.poses:
         run.plan_points = np.array([_vector(p.pose.position) for p in plan.poses])
     if torques:
+        torques.sort(key=lambda item: item[0])
         width = max(len(values) for _, values in torques)
         run.torques = Series(
             np.array([seconds(0, r) for r, _ in torques]),
