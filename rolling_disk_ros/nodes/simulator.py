@@ -148,23 +148,27 @@ class SimulatorNode(Node):
         now = time.monotonic()
         sim_ns = self._schedule.time_ns
         if self._real_time_factor == 0.0:
+            # Whole physics steps up to the next publish time per round: the state is exact
+            # whatever the stride, and each round publishes (odom and /clock) once.
+            stride = max(1, self._publish_period_ns // self._step_ns) * self._step_ns
             deadline = now + FLAT_OUT_BUDGET
             while time.monotonic() < deadline:
-                sim_ns += self._step_ns
+                sim_ns += stride
                 self._advance(sim_ns)
-        else:
-            target = self._sim_origin_ns + round(
-                (now - self._wall_origin) * self._real_time_factor * NS_PER_S)
-            steps = (target - sim_ns) // self._step_ns
-            if steps <= 0:
-                return
-            if steps * self._step_ns > MAX_LAG * self._real_time_factor * NS_PER_S:
-                # Too far behind: do one step and re-anchor instead of racing to catch up.
-                steps = 1
-                self._wall_origin = now
-                self._sim_origin_ns = sim_ns + self._step_ns
-            sim_ns += steps * self._step_ns
-            self._advance(sim_ns)
+                self._publish_time(sim_ns)
+            return
+        target = self._sim_origin_ns + round(
+            (now - self._wall_origin) * self._real_time_factor * NS_PER_S)
+        steps = (target - sim_ns) // self._step_ns
+        if steps <= 0:
+            return
+        if steps * self._step_ns > MAX_LAG * self._real_time_factor * NS_PER_S:
+            # Too far behind: do one step and re-anchor instead of racing to catch up.
+            steps = 1
+            self._wall_origin = now
+            self._sim_origin_ns = sim_ns + self._step_ns
+        sim_ns += steps * self._step_ns
+        self._advance(sim_ns)
         self._publish_time(sim_ns)
 
     def _publish_time(self, stamp_ns: int) -> None:
