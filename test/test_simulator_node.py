@@ -10,6 +10,7 @@ body twist (0, r w_r / R, w_s).
 import math
 import subprocess
 import sys
+import time
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from graph_probe import NS, Probe, quaternion_with_axes
@@ -19,8 +20,17 @@ import pytest
 pytestmark = pytest.mark.ros
 
 R = 0.2
-#: Lead of the test's commands over the latest odom stamp [s] (real time: transport margin).
-LEAD = 0.3
+#: Lead of the test's commands over the current time [s]: transport margin on busy machines.
+LEAD = 0.5
+
+
+def now_ns():
+    """Return the current time [ns]: in real time, the simulator's clock is the system clock.
+
+    (The latest odom received could be late on a busy machine, so commands stamped from it
+    might arrive after their time.)
+    """
+    return time.time_ns()
 
 
 @pytest.fixture
@@ -71,7 +81,7 @@ def _bang_bang(probe, at_ns, u1, u2, half):
 def test_timed_commands_switch_exactly(start_executable, probe):
     start(start_executable, probe)
     # Steer: +2 then -2 rad/s^2, 0.5 s each: turns by 2 * 0.5^2 = 0.5 rad.
-    t = probe.odom[-1].stamp_ns + round(LEAD * NS)
+    t = now_ns() + round(LEAD * NS)
     end = _bang_bang(probe, t, 0.0, 2.0, 0.5)
     # Roll: +4 then -4 rad/s^2, 0.5 s each: 4 * 0.25 = 1 rad of wheel, 0.2 m of travel.
     end = _bang_bang(probe, end + round(0.1 * NS), 4.0, 0.0, 0.5)
@@ -87,7 +97,7 @@ def test_timed_commands_switch_exactly(start_executable, probe):
 
 def test_a_command_replaces_the_pending_ones_from_its_stamp(start_executable, probe):
     simulator = start(start_executable, probe)
-    t = probe.odom[-1].stamp_ns + round(LEAD * NS)
+    t = now_ns() + round(LEAD * NS)
     probe.send_command(0.0, 1.0, t + round(0.2 * NS))
     probe.send_command(0.0, 0.0, t)  # stamped earlier: cancels the one above
     probe.final_rest(t + NS)
@@ -147,7 +157,7 @@ def test_initialpose_resets_onto_the_surface(start_executable, probe):
 def test_twist_on_a_sphere(start_executable, probe):
     start(start_executable, probe, 'surface.kind:=sphere', 'surface.radius:=2.0',
           'initial_position:=[0.0, 0.0, 2.0]', 'cmd_timeout:=0.0')
-    t = probe.odom[-1].stamp_ns + round(LEAD * NS)
+    t = now_ns() + round(LEAD * NS)
     probe.send_command(5.0, 0.0, t)
     probe.send_command(0.0, 0.0, t + round(0.2 * NS))  # then coast at w_r = 1 rad/s
     probe.spin_until(lambda: probe.odom[-1].stamp_ns > t + round(0.5 * NS), 'coasting')

@@ -17,7 +17,7 @@ from typing import Tuple
 
 import numpy as np
 
-from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.dynamics import cross3, DiskState
 from rolling_disk_ros.core.surfaces import Surface
 
 
@@ -44,7 +44,7 @@ def body_twist(surface: Surface, radius: float,
     """
     n, shape = surface.normal_and_shape_operator(state.position)
     gamma = state.heading
-    sigma = np.cross(n, gamma)
+    sigma = cross3(n, gamma)
     v = radius * state.rolling_rate
     shape_gamma = shape @ gamma
     angular = np.array([-v * float(sigma @ shape_gamma), v * float(gamma @ shape_gamma),
