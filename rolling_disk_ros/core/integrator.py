@@ -19,6 +19,7 @@ DESIGN.md section 2, given exactly by :meth:`Surface.geodesic_flow` where it exi
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+import functools
 import math
 from typing import Iterable, List, Optional, Tuple
 
@@ -27,7 +28,6 @@ from rolling_disk_ros.core.dynamics import (cross3, DiskState, max_invariant_res
                                             project_state)
 from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.surfaces import Surface
-from scipy.integrate import DOP853
 
 #: Segments whose body frame turns by less than this [rad] take one classical RK4 step (the
 #: simulator's 1 ms ticks); the error of such a step is below 1e-13.
@@ -41,7 +41,18 @@ MAX_STEP = 0.25
 _RK4 = (np.array([[0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0],
                   [0.0, 0.0, 1.0, 0.0]]),
         np.array([1.0, 2.0, 2.0, 1.0]) / 6.0, np.array([0.0, 0.5, 0.5, 1.0]))
-_DOP853 = (DOP853.A[:DOP853.n_stages, :DOP853.n_stages], DOP853.B, DOP853.C[:DOP853.n_stages])
+
+
+@functools.lru_cache(maxsize=None)
+def _dop853() -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the (A, b, c) tableau of Dormand and Prince's 8th-order method, from SciPy.
+
+    Imported on first use: scipy.integrate takes about a second to import, and the closed
+    forms and the single RK4 steps of the simulator's ticks never need it.
+    """
+    from scipy.integrate import DOP853
+    n = DOP853.n_stages
+    return DOP853.A[:n, :n], DOP853.B, DOP853.C[:n]
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,7 +119,7 @@ def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np
     if rate_at(x) * duration <= SINGLE_STEP_ANGLE:
         (a, b, c), angle = _RK4, SINGLE_STEP_ANGLE
     else:
-        (a, b, c), angle = _DOP853, STEP_ANGLE
+        (a, b, c), angle = _dop853(), STEP_ANGLE
     y = np.concatenate((x, gamma))
     k = np.empty((len(b), 6))
     tau = 0.0
