@@ -54,7 +54,7 @@ from typing import Callable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.dynamics import cross3, DiskState
 from rolling_disk_ros.core.errors import InfeasiblePlanError, InvalidParameterError
 from rolling_disk_ros.core.integrator import simulate, Trajectory
 from rolling_disk_ros.core.planner import Plan, plan_maneuver, SURFACE_TOLERANCE
@@ -392,7 +392,7 @@ def _contact(surface: Surface, robot: RobotParameters, position: np.ndarray,
              heading: np.ndarray, rolling_rate: float, steering_rate: float) -> _Contact:
     n, shape = surface.normal_and_shape_operator(np.asarray(position, dtype=float))
     gamma = np.asarray(heading, dtype=float)
-    sigma = np.cross(n, gamma)
+    sigma = cross3(n, gamma)
     speed = robot.disk_radius * rolling_rate
     return _Contact(n, gamma, sigma, float(gamma @ shape @ gamma), speed,
                     speed * steering_rate * sigma)
@@ -513,7 +513,8 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     contact = _contact(surface, robot, state.position, state.heading, state.rolling_rate,
                        state.steering_rate)
     rates = (state.rolling_rate, state.steering_rate)
-    floor = max((_actuate(robot, contact, *rates, *u).magnet_force for u in upcoming),
+    others = {tuple(u) for u in upcoming} - {tuple(command)}
+    floor = max((_actuate(robot, contact, *rates, *u).magnet_force for u in others),
                 default=0.0)
     return _actuate(robot, contact, *rates, *command, floor)
 
