@@ -1,4 +1,5 @@
-"""The test's own node for the simulator, planner and graph tests.
+"""
+The test's own node for the simulator, planner and graph tests.
 
 It runs in a private rclpy Context (so it never touches the global one other tests use),
 records what the package's nodes publish and publishes what a user, RViz or a planner would.
@@ -90,7 +91,8 @@ class OdomSample:
 
 
 class Probe:
-    """A node in its own context, optionally in a namespace, subscribed to ``topics``.
+    """
+    A node in its own context, optionally in a namespace, subscribed to ``topics``.
 
     Subscribe only to what a test uses: under sim time at 10 x real time the simulator
     publishes about 1000 messages per second on each of odom, pose and joint_states.

@@ -25,7 +25,8 @@ LEAD = 0.5
 
 
 def now_ns():
-    """Return the current time [ns]: in real time, the simulator's clock is the system clock.
+    """
+    Return the current time [ns]: in real time, the simulator's clock is the system clock.
 
     (The latest odom received could be late on a busy machine, so commands stamped from it
     might arrive after their time.)

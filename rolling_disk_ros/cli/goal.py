@@ -1,4 +1,5 @@
-"""``rolling-disk goal X Y Z [--heading HX HY HZ | --yaw DEG] [--frame F] [--wait]``.
+"""
+``rolling-disk goal X Y Z [--heading HX HY HZ | --yaw DEG] [--frame F] [--wait]``.
 
 Publishes one goal pose on ``goal_pose`` (a relative name: ``--ros-args -r __ns:=/robot1``
 sends it to that robot's planner) once a subscriber is there. The goal heading is the pose's

@@ -1,4 +1,5 @@
-"""``rolling-disk node NAME [--ros-args ...]``: start a node, as ``ros2 run`` does.
+"""
+``rolling-disk node NAME [--ros-args ...]``: start a node, as ``ros2 run`` does.
 
 ``rolling-disk node simulator --ros-args --params-file config/flat.yaml`` runs the same
 ``main()`` with the same arguments as ``ros2 run rolling_disk_ros simulator --ros-args

@@ -1,4 +1,5 @@
-"""Bringing the disk to rest: constant decelerations that take both rates to zero together.
+"""
+Bringing the disk to rest: constant decelerations that take both rates to zero together.
 
 Used by the planner when a new goal preempts a running one and by the simulator when commands
 stop arriving. Both channels decelerate uniformly over the same time D, so the disk stops
@@ -16,7 +17,8 @@ from rolling_disk_ros.core.errors import InvalidParameterError
 
 def braking_time(rolling_rate: float, steering_rate: float, max_rolling_deceleration: float,
                  max_steering_deceleration: float) -> float:
-    """Shortest time [s] bringing both rates to zero within the deceleration bounds.
+    """
+    Shortest time [s] bringing both rates to zero within the deceleration bounds.
 
     Parameters
     ----------

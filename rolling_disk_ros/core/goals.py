@@ -12,7 +12,8 @@ from rolling_disk_ros.core.dynamics import DiskState
 
 @dataclass(frozen=True)
 class GoalErrors:
-    """Errors of a state with respect to a goal pose.
+    """
+    Errors of a state with respect to a goal pose.
 
     Attributes
     ----------

@@ -1,4 +1,5 @@
-"""The disk's body twist: angular and linear velocity of ``base_link`` in ``base_link``.
+"""
+The disk's body twist: angular and linear velocity of ``base_link`` in ``base_link``.
 
 The body frame (gamma, sigma, n), sigma = n x gamma, moves with the contact point. With
 v = r w_r the forward speed, kappa_n = gamma^T N gamma the normal curvature along gamma and
@@ -23,7 +24,8 @@ from rolling_disk_ros.core.surfaces import Surface
 
 def body_twist(surface: Surface, radius: float,
                state: DiskState) -> Tuple[np.ndarray, np.ndarray]:
-    """Angular and linear velocity of the body frame, in body coordinates.
+    """
+    Angular and linear velocity of the body frame, in body coordinates.
 
     Parameters
     ----------

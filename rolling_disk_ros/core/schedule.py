@@ -1,4 +1,5 @@
-"""Timed commands: a time-ordered queue of (u1, u2) switches integrated exactly.
+"""
+Timed commands: a time-ordered queue of (u1, u2) switches integrated exactly.
 
 A command says from when it applies. The schedule keeps the commands still to come and
 integrates (4)-(7) exactly up to each switch time with :func:`integrate_segment`, never across
@@ -28,7 +29,8 @@ Command = Tuple[int, float, float]
 
 
 class CommandSchedule:
-    """The disk's state under a queue of timed acceleration commands.
+    """
+    The disk's state under a queue of timed acceleration commands.
 
     Parameters
     ----------
@@ -56,7 +58,7 @@ class CommandSchedule:
 
     @property
     def state(self) -> DiskState:
-        """The state at :attr:`time_ns`."""
+        """Return the state at :attr:`time_ns`."""
         return self._state
 
     @property
@@ -75,7 +77,8 @@ class CommandSchedule:
         return tuple(self._pending)
 
     def push(self, time_ns: int, u1: float, u2: float) -> int:
-        """Queue (u1, u2) from ``time_ns``, replacing every pending command from then on.
+        """
+        Queue (u1, u2) from ``time_ns``, replacing every pending command from then on.
 
         Returns
         -------
@@ -116,7 +119,8 @@ class CommandSchedule:
 
 
 def plan_commands(segments: Sequence[Segment], start_ns: int) -> List[Command]:
-    """Return timed commands carrying out ``segments`` from ``start_ns``, then a zero one.
+    """
+    Return timed commands carrying out ``segments`` from ``start_ns``, then a zero one.
 
     Segment times are relative to the plan start [s]; each becomes
     ``(start_ns + round(start * 1e9), u1, u2)``, gaps get a zero command, and a final zero
@@ -136,7 +140,8 @@ def plan_commands(segments: Sequence[Segment], start_ns: int) -> List[Command]:
 
 def predict(surface: Surface, radius: float, state: DiskState, time_ns: int,
             commands: Sequence[Command], until_ns: int) -> DiskState:
-    """State at ``until_ns`` from ``state`` at ``time_ns`` under a list of timed commands.
+    """
+    State at ``until_ns`` from ``state`` at ``time_ns`` under a list of timed commands.
 
     The input in force at ``time_ns`` is the last command stamped at or before it (zero if
     none); later ones switch in at their times.

@@ -1,4 +1,5 @@
-"""The planner node: rest-to-rest maneuvers to goal poses, sent as timed commands.
+"""
+The planner node: rest-to-rest maneuvers to goal poses, sent as timed commands.
 
 Subscribes ``goal_pose`` (geometry_msgs/PoseStamped, goal heading = the pose's x axis) and
 ``odom``. For each goal it plans with :func:`rolling_disk_ros.core.planner.plan_maneuver`
@@ -108,7 +109,7 @@ class Goal:
 
     @property
     def id_hex(self) -> str:
-        """The goal id as 32 hex digits."""
+        """Return the goal id as 32 hex digits."""
         return self.uuid.hex()
 
 

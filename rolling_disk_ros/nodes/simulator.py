@@ -1,4 +1,5 @@
-"""The simulator node: the rolling disk on its surface, driven by timed acceleration commands.
+"""
+The simulator node: the rolling disk on its surface, driven by timed acceleration commands.
 
 Subscribes ``cmd_accel`` (geometry_msgs/AccelStamped: u1 = accel.angular.y, u2 =
 accel.angular.z, each from its header.stamp) and ``initialpose``

@@ -1,4 +1,5 @@
-"""The one module converting ROS messages to core types and back.
+"""
+The one module converting ROS messages to core types and back.
 
 Conventions (DESIGN.md section 4, documented in docs/simulator.md and docs/planner.md):
 
@@ -61,7 +62,8 @@ def _vector(v) -> np.ndarray:
 
 
 def pose_to_core(pose: Pose) -> Tuple[np.ndarray, np.ndarray]:
-    """Position [m] and heading (the orientation's x axis, unit) of a ``geometry_msgs/Pose``.
+    """
+    Position [m] and heading (the orientation's x axis, unit) of a ``geometry_msgs/Pose``.
 
     Raises
     ------
@@ -89,7 +91,8 @@ def pose_from_core(position: np.ndarray, heading: np.ndarray, normal: np.ndarray
 
 
 def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
-    """Return the disk state in a ``nav_msgs/Odometry`` (joint angles are not in it: zero).
+    """
+    Return the disk state in a ``nav_msgs/Odometry`` (joint angles are not in it: zero).
 
     Parameters
     ----------
@@ -161,7 +164,8 @@ def accel_command(u1: float, u2: float, stamp_ns: int, frame_id: str) -> AccelSt
 
 
 def command_from_accel(msg: AccelStamped) -> Tuple[int, float, float]:
-    """(stamp [ns], u1, u2 [rad/s^2]) of a command; the other components are not used.
+    """
+    (stamp [ns], u1, u2 [rad/s^2]) of a command; the other components are not used.
 
     Raises
     ------
@@ -191,7 +195,8 @@ def path_from_trajectory(surface: Surface, trajectory: Trajectory, start_ns: int
 
 
 def joint_trajectory_from_plan(plan: Plan, start_ns: int, frame_id: str) -> JointTrajectory:
-    """Return the plan as a ``trajectory_msgs/JointTrajectory`` (virtual joints roll, steer).
+    """
+    Return the plan as a ``trajectory_msgs/JointTrajectory`` (virtual joints roll, steer).
 
     One point per input switch (and one at the end): ``time_from_start`` = the switch time,
     positions = rolling and steering angles moved since the start [rad], velocities = rates
@@ -238,7 +243,8 @@ def goal_status_array(goals: Sequence[Tuple[bytes, int, int]]) -> GoalStatusArra
 
 def goal_pose(position: Sequence[float], heading: Sequence[float], frame_id: str,
               stamp_ns: int) -> PoseStamped:
-    """Return a goal ``geometry_msgs/PoseStamped`` whose orientation's x axis is ``heading``.
+    """
+    Return a goal ``geometry_msgs/PoseStamped`` whose orientation's x axis is ``heading``.
 
     Only the x axis carries meaning for the planner; z is the part of the odom z axis (or, for
     a heading along it, of the y axis) orthogonal to the heading.

@@ -1,4 +1,5 @@
-"""Declaring and validating node parameters, including the surface every node shares.
+"""
+Declaring and validating node parameters, including the surface every node shares.
 
 Each parameter is declared with a ``ParameterDescriptor`` (description with its unit, range,
 read-only flag) so that ``ros2 param describe`` and rqt show it. Bad values stop the node at
@@ -33,7 +34,8 @@ SURFACE_PREFIX = 'surface.'
 
 @dataclass(frozen=True)
 class NodeParameter:
-    """A node parameter: name, default (its type), description, unit and allowed values.
+    """
+    A node parameter: name, default (its type), description, unit and allowed values.
 
     Attributes
     ----------
@@ -83,7 +85,8 @@ class NodeParameter:
 
 
 def _override(node: Node, name: str) -> object:
-    """Return the value given for ``name`` on the command line or in a params file, or None.
+    """
+    Return the value given for ``name`` on the command line or in a params file, or None.
 
     rclpy keeps these in ``Node._parameter_overrides`` and has no public accessor for them.
     """
@@ -135,7 +138,8 @@ def _check(spec: NodeParameter, value: object) -> object:
 
 
 def declare_parameter(node: Node, spec: NodeParameter) -> object:
-    """Declare one parameter on ``node`` and return its validated value.
+    """
+    Declare one parameter on ``node`` and return its validated value.
 
     Raises
     ------
@@ -164,7 +168,8 @@ def declare_parameters(node: Node, specs: Iterable[NodeParameter]) -> Dict[str, 
 
 
 def surface_parameter_specs(kind: str) -> Tuple[NodeParameter, ...]:
-    """Return the node parameters ``surface.<name>`` of a surface kind (all read-only).
+    """
+    Return the node parameters ``surface.<name>`` of a surface kind (all read-only).
 
     A scalar spec becomes a double, a vector a double[3], a text a string.
     """
@@ -183,7 +188,8 @@ def surface_parameter_specs(kind: str) -> Tuple[NodeParameter, ...]:
 
 
 def declare_surface(node: Node) -> Surface:
-    """Declare ``surface.kind`` and that kind's ``surface.*`` parameters; build the surface.
+    """
+    Declare ``surface.kind`` and that kind's ``surface.*`` parameters; build the surface.
 
     Raises
     ------

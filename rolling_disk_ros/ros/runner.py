@@ -1,4 +1,5 @@
-"""Running a node from ``main()``: spin, shut down cleanly, turn bad parameters into one line.
+"""
+Running a node from ``main()``: spin, shut down cleanly, turn bad parameters into one line.
 
 ``run_node(SimulatorNode, args)`` is what every node's ``main`` does: initialise rclpy with the
 command-line arguments (``--ros-args ...``), build the node, spin until Ctrl-C or an external
