@@ -61,6 +61,9 @@ STOP_TIMEOUT = 20.0
 RECORDED_BEFORE_GOAL = ('odom', 'cmd_accel', 'goal_pose', 'goal_status', 'joint_states')
 #: The same for the bridge's topics, when it runs.
 BRIDGE_TOPICS = ('effort_controller/commands', 'magnet/current', 'magnet/force')
+#: The planner's odom_timeout in the demo [s, wall clock]: its default (1 s) aborts the goal
+#: when a loaded machine stalls the simulator that long.
+PLANNER_ODOM_TIMEOUT = 10.0
 #: Wall seconds to wait for the bridge's first torque once everything else is ready.
 BRIDGE_WAIT = 15.0
 #: Environment variables that would send discovery elsewhere than this machine.
@@ -203,18 +206,20 @@ class Demo:
         self.bridge_note = ''
 
     def _start_processes(self) -> None:
-        common = ['--params-file', str(self.config)]
+        # The demo's own settings go in a second parameter file, in node sections: a
+        # node-specific section of the config (/**/simulator) would beat a -p override.
+        overlay = {'/**/simulator': {}, '/**/planner': {'odom_timeout': PLANNER_ODOM_TIMEOUT},
+                   '/**/command_bridge': {}}
         if self.args.fast:
-            # A node-specific section of the config (/**/simulator) beats a -p override, so
-            # the time settings go in a second file, in sections of the same rank.
-            overlay = self.out / 'logs' / 'sim_time.yaml'
-            overlay.write_text(yaml.safe_dump({
-                '/**/simulator': {'ros__parameters': {
-                    'publish_clock': True, 'real_time_factor': float(self.args.rate)}},
-                '/**/planner': {'ros__parameters': {'use_sim_time': True}},
-                '/**/command_bridge': {'ros__parameters': {'use_sim_time': True}}}),
-                encoding='utf-8')
-            common += ['--params-file', str(overlay)]
+            overlay['/**/simulator'].update(publish_clock=True,
+                                            real_time_factor=float(self.args.rate))
+            overlay['/**/planner']['use_sim_time'] = True
+            overlay['/**/command_bridge']['use_sim_time'] = True
+        overlay_path = self.out / 'logs' / 'demo_parameters.yaml'
+        overlay_path.write_text(yaml.safe_dump(
+            {node: {'ros__parameters': values} for node, values in overlay.items() if values}),
+            encoding='utf-8')
+        common = ['--params-file', str(self.config), '--params-file', str(overlay_path)]
         logs = self.out / 'logs'
         record = [sys.executable, '-m', 'rolling_disk_ros.cli.main', 'record', '-o',
                   str(self.bag), '--params-file', str(self.config)]
