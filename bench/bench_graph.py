@@ -71,22 +71,30 @@ except KeyboardInterrupt:
 """
 
 
+#: Every process started, so that main() stops them whatever happens.
+STARTED = []
+
+
 def start(*args):
     """Start a Python process with the package on the path; return it."""
     env = dict(os.environ, PYTHONPATH=REPO + os.pathsep + os.environ.get('PYTHONPATH', ''))
-    return subprocess.Popen([sys.executable, *args], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    process = subprocess.Popen([sys.executable, *args], env=env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL, start_new_session=True)
+    STARTED.append(process)
+    return process
 
 
 def stop(*processes):
     """Ctrl-C the processes and wait for them."""
     for process in processes:
-        process.send_signal(signal.SIGINT)
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
     for process in processes:
         try:
             process.wait(10)
         except subprocess.TimeoutExpired:
             process.kill()
+            process.wait()
 
 
 def spin_until(node, condition, timeout=60.0):
@@ -241,4 +249,7 @@ def main():
 
 
 if __name__ == '__main__':
-    main()
+    try:
+        main()
+    finally:
+        stop(*STARTED)

@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 
 from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 from rolling_disk_ros.ros.conversions import accel_command, command_from_accel, goal_pose, \
     goal_status_array, joint_state_from_state, joint_trajectory_from_plan, ns_to_time, \
-    odometry_from_state, path_from_trajectory, state_from_odometry, time_to_ns
+    odometry_from_state, path_from_samples, state_from_odometry, time_to_ns
 
 R = 0.2
 NS = 1_000_000_000
@@ -104,9 +103,10 @@ def test_plan_messages_of_the_flat_example():
     assert list(last.accelerations) == [0.0, 0.0]
     # Phase 1 turns by -atan(1/2): u2 = 4 angle / T^2 = -atan(1/2) rad/s^2 first (T = 2 s).
     assert trajectory.points[0].accelerations[1] == pytest.approx(-math.atan(0.5), rel=1e-12)
-    samples = simulate(plane, R, plan.start, plan.segments, sample_time=0.5)
-    path = path_from_trajectory(plane, samples, start, 'odom')
-    assert path.header.frame_id == 'odom' and len(path.poses) == len(samples.times)
+    points = np.array([[0.0, 0.0, 0.0], [5.0, 10.0, 0.0]])
+    headings = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    path = path_from_samples(plane, points, headings, np.array([0.0, 6.0]), start, 'odom')
+    assert path.header.frame_id == 'odom' and len(path.poses) == 2
     end = path.poses[-1]
     assert time_to_ns(end.header.stamp) == start + 6 * NS
     assert (end.pose.position.x, end.pose.position.y) == pytest.approx((5.0, 10.0), abs=1e-9)

@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.profiles import Segment
-from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S, plan_commands, predict
+from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S, plan_commands, \
+    plan_path, predict
 from rolling_disk_ros.core.surfaces import make_surface
 
 PLANE = make_surface('plane', {})
@@ -78,3 +80,18 @@ def test_plan_commands_and_predict():
     end = predict(PLANE, RADIUS, middle, int(10.5 * S), commands, 12 * S)
     np.testing.assert_allclose(end.heading, [math.cos(2.0), math.sin(2.0), 0.0], atol=1e-12)
     assert end.steering_rate == pytest.approx(0.0, abs=1e-12)
+
+
+def test_plan_path_times_follow_the_bang_bang_roll():
+    # Flat example from (0,0,0) heading +x straight to (4, 0, 0): one roll phase of T = 2 s.
+    # Distance after t of a triangle velocity profile peaking at 2 L / T: 2 L (t / T)^2 in the
+    # first half, so the path's midpoint (s = L / 2) is passed at t = T / 2 exactly.
+    plan = plan_maneuver(PLANE, RADIUS, np.zeros(3), np.array([1.0, 0.0, 0.0]),
+                         np.array([4.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), 2.0)
+    points, headings, times = plan_path(plan)
+    assert times[0] == 0.0 and times[-1] == pytest.approx(2.0)
+    assert np.all(np.diff(times) >= 0.0)
+    for x, t in zip(points[:, 0], times):
+        expected = 8.0 * (t / 2.0) ** 2 if t <= 1.0 else 4.0 - 8.0 * ((2.0 - t) / 2.0) ** 2
+        assert x == pytest.approx(expected, abs=1e-12)
+    np.testing.assert_allclose(headings, np.tile([1.0, 0.0, 0.0], (len(times), 1)), atol=1e-15)

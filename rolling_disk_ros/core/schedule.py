@@ -17,9 +17,12 @@ from __future__ import annotations
 import bisect
 from typing import List, Sequence, Tuple
 
+import numpy as np
+
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.integrator import integrate_segment
-from rolling_disk_ros.core.profiles import Segment
+from rolling_disk_ros.core.planner import Plan
+from rolling_disk_ros.core.profiles import ROLL, Segment
 from rolling_disk_ros.core.surfaces import Surface
 
 #: Nanoseconds per second.
@@ -157,3 +160,36 @@ def predict(surface: Surface, radius: float, state: DiskState, time_ns: int,
             schedule.push(stamp, u1, u2)
     schedule.advance(until_ns)
     return schedule.state
+
+
+def plan_path(plan: Plan) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return the contact path of a plan with the time the disk passes each point.
+
+    The points are the start pose, the samples of the rolling phase's geodesic
+    (``plan.path``) and the goal pose. In the rolling phase (bang-bang over T, length L) the
+    arc length is s = 2 L (tau / T)^2 for the first half and L - 2 L ((T - tau) / T)^2 for the
+    second, inverted here for tau; no integration is needed.
+
+    Returns
+    -------
+    points, headings : ndarray, shape (k, 3)
+        Contact points [m] and unit headings.
+    times : ndarray, shape (k,)
+        Time since the plan's start [s], non-decreasing.
+
+    """
+    points = [plan.start.position]
+    headings = [plan.start.heading]
+    times = [0.0]
+    roll = next((p for p in plan.phases if p.kind == ROLL), None)
+    if roll is not None:
+        s = np.linspace(0.0, 1.0, len(plan.path.points))
+        tau = np.where(s <= 0.5, np.sqrt(s / 2.0), 1.0 - np.sqrt(np.maximum(1.0 - s, 0.0) / 2.0))
+        points.extend(plan.path.points)
+        headings.extend(plan.path.tangents)
+        times.extend(roll.start + roll.duration * tau)
+    points.append(plan.goal_position)
+    headings.append(plan.goal_heading)
+    times.append(plan.duration)
+    return np.array(points), np.array(headings), np.array(times)

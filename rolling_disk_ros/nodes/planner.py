@@ -29,12 +29,12 @@ from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
-from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.planner import Plan, plan_maneuver, project_pose
-from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, predict
+from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \
+    predict
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
-    joint_trajectory_from_plan, path_from_trajectory, pose_to_core, state_from_odometry, \
+    joint_trajectory_from_plan, path_from_samples, pose_to_core, state_from_odometry, \
     time_to_ns
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameter, \
     declare_parameters, declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
@@ -83,8 +83,6 @@ PARAMETERS = (
     NodeParameter('brake_deceleration', 20.0,
                   'largest |u1| and |u2| when braking to rest for a preempting goal',
                   'rad/s^2', 1e-3, 1e6),
-    NodeParameter('path_sample_time', 0.05, 'time between the poses of plan', 's', 1e-3,
-                  60.0),
     ODOM_FRAME_ID,
     BASE_FRAME_ID,
 )
@@ -135,12 +133,13 @@ class PlannerNode(Node):
         self._settle_ns = round(float(p['settle_time']) * NS_PER_S)
         self._lead_ns = round(float(p['command_lead_time']) * NS_PER_S)
         self._brake_deceleration = float(p['brake_deceleration'])
-        self._path_sample_time = float(p['path_sample_time'])
         self._odom_frame = str(p['odom_frame_id'])
         self._base_frame = str(p['base_frame_id'])
 
         self._odom: Optional[Tuple[DiskState, int]] = None
         self._odom_wall: Optional[float] = None
+        # Steady-clock time at which the last long computation (planning) ended.
+        self._busy_until = 0.0
         # Real-time factor seen on odom: (wall time, stamp) of a reference message, estimate
         # (None until measured; in real time it is 1 by definition).
         self._rate_reference: Optional[Tuple[float, int]] = None
@@ -265,10 +264,21 @@ class PlannerNode(Node):
                              f'rad, {self._rest_tolerance:g} rad/s)', errors, state)
 
     def _command_base_ns(self) -> int:
-        """Stamp for a new schedule: now (or the latest odom) + the lead, in odom time."""
-        odom_ns = self._odom[1] if self._odom is not None else 0
-        return max(self.get_clock().now().nanoseconds, odom_ns) + round(
-            self._lead_ns * (self._real_time_factor or 1.0))
+        """
+        Return the stamp for a new schedule: the current time plus the lead, in odom time.
+
+        The current time is the later of the node clock and the latest odom stamp carried
+        forward by the wall time since it arrived (times the real-time factor): after a long
+        computation (a numerical geodesic) the node clock is stale under sim time, as /clock
+        messages waited in the queue meanwhile.
+        """
+        factor = self._real_time_factor or 1.0
+        now_ns = self.get_clock().now().nanoseconds
+        if self._odom is not None and self._odom_wall is not None:
+            carried = self._odom[1] + round((time.monotonic() - self._odom_wall) * factor
+                                            * NS_PER_S)
+            now_ns = max(now_ns, carried)
+        return now_ns + round(self._lead_ns * factor)
 
     def _brake(self, goal: Goal) -> None:
         """Bring the disk to rest: cancel the schedule sent from t_b on, decelerate to zero."""
@@ -311,15 +321,14 @@ class PlannerNode(Node):
         except (ValueError, PlanningError) as error:
             self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {error}')
             return
+        self._busy_until = time.monotonic()
         goal.plan = plan
         goal.start_ns = self._command_base_ns()
         goal.end_ns = goal.start_ns + round(plan.duration * NS_PER_S)
         goal.commands = plan_commands(plan.segments, goal.start_ns)
         self._send(goal.commands)
-        trajectory = simulate(self._surface, self._radius, plan.start, plan.segments,
-                              sample_time=self._path_sample_time)
-        self._path_pub.publish(path_from_trajectory(self._surface, trajectory, goal.start_ns,
-                                                    self._odom_frame))
+        self._path_pub.publish(path_from_samples(self._surface, *plan_path(plan),
+                                                 goal.start_ns, self._odom_frame))
         self._trajectory_pub.publish(joint_trajectory_from_plan(plan, goal.start_ns,
                                                                 self._base_frame))
         phases = ', '.join(f'{p.kind} {p.angle:.6g} rad' for p in plan.phases) or 'none'
@@ -342,8 +351,8 @@ class PlannerNode(Node):
         goal = self._active
         if goal is None:
             return
-        since = self._odom_wall if self._odom_wall is not None else goal.received_wall
-        since = max(since, goal.received_wall)
+        # Odometry that queued up while this node was busy planning is not lost.
+        since = max(self._odom_wall or 0.0, goal.received_wall, self._busy_until)
         if time.monotonic() - since > self._odom_timeout:
             what = 'during the maneuver' if goal.plan is not None else 'before the start'
             self._finish(goal, GoalStatus.STATUS_ABORTED,

@@ -28,7 +28,6 @@ from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.frames import heading_from_quaternion, pose_quaternion
-from rolling_disk_ros.core.integrator import Trajectory
 from rolling_disk_ros.core.kinematics import body_twist
 from rolling_disk_ros.core.planner import Plan
 from rolling_disk_ros.core.schedule import NS_PER_S
@@ -179,13 +178,13 @@ def command_from_accel(msg: AccelStamped) -> Tuple[int, float, float]:
     return time_to_ns(msg.header.stamp), u1, u2
 
 
-def path_from_trajectory(surface: Surface, trajectory: Trajectory, start_ns: int,
-                         frame_id: str) -> Path:
-    """Return a ``nav_msgs/Path`` of sampled states, each pose stamped start + its time."""
+def path_from_samples(surface: Surface, points: np.ndarray, headings: np.ndarray,
+                      times: np.ndarray, start_ns: int, frame_id: str) -> Path:
+    """Return a ``nav_msgs/Path`` of poses (k, 3) and headings (k, 3), stamped start + times."""
     msg = Path()
     msg.header.stamp = ns_to_time(start_ns)
     msg.header.frame_id = frame_id
-    for t, x, gamma in zip(trajectory.times, trajectory.positions, trajectory.headings):
+    for t, x, gamma in zip(times, points, headings):
         pose = PoseStamped()
         pose.header.stamp = ns_to_time(start_ns + round(float(t) * NS_PER_S))
         pose.header.frame_id = frame_id
