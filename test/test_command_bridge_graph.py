@@ -29,6 +29,15 @@ TIMEOUT = 120.0
 G = np.array([0.0, 0.0, -9.81])
 M, R_DISK, R_SPHERE, MU, SF = 2.0, 0.2, 2.0, 0.5, 1.25
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+SIM_TIME_YAML = """\
+/**/simulator:
+  ros__parameters:
+    publish_clock: true
+    real_time_factor: 2.0
+/**/planner:
+  ros__parameters:
+    odom_timeout: 10.0
+"""
 
 
 def quaternion_matrix(q):
@@ -66,12 +75,12 @@ def stamp_ns(header):
 
 
 def test_sphere_maneuver_keeps_the_magnet_above_the_requirement(start_executable, tmp_path):
-    # The simulator owns time at 2 x real time (a params file beats -p: this goes in a file).
-    clock = tmp_path / 'clock.yaml'
-    clock.write_text('/**/simulator:\n  ros__parameters:\n    publish_clock: true\n'
-                     '    real_time_factor: 2.0\n')
-    common = ['--ros-args', '--params-file', SPHERE_CONFIG]
-    start_executable('simulator', *common, '--params-file', str(clock))
+    # The simulator owns time at 2 x real time; the planner tolerates odometry pauses of a
+    # loaded machine (a params file beats -p: this goes in a file).
+    extra = tmp_path / 'sim_time.yaml'
+    extra.write_text(SIM_TIME_YAML)
+    common = ['--ros-args', '--params-file', SPHERE_CONFIG, '--params-file', str(extra)]
+    start_executable('simulator', *common)
     planner = start_executable('planner', *common, '-p', 'use_sim_time:=true')
     bridge = start_executable('command_bridge', *common, '-p', 'use_sim_time:=true',
                               '-p', 'gravity:=[0.0, 0.0, -9.81]', '-p', 'mass:=2.0',

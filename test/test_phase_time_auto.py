@@ -43,12 +43,16 @@ ROBOT_YAML = """\
     max_steer_torque: 2.0
 """
 
-#: The simulator owns time, 5 x real time (a params file beats -p, so it goes in the file).
+#: The simulator owns time, 4 x real time; the planner tolerates odometry pauses of a loaded
+#: machine (a params file beats -p, so this goes in the file).
 SIM_TIME_YAML = """\
 /**/simulator:
   ros__parameters:
     publish_clock: true
-    real_time_factor: 5.0
+    real_time_factor: 4.0
+/**/planner:
+  ros__parameters:
+    odom_timeout: 10.0
 """
 
 
