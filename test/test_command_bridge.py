@@ -321,7 +321,7 @@ def test_e_stop_is_latched_zeroes_torque_and_needs_a_new_command(probe, start_ex
 def test_bad_commands_are_dropped_and_lost_state_means_worst_case(probe, start_executable):
     proc = start_executable('command_bridge', *bridge_args(
         'gravity:=[0.0, -9.81, 0.0]', 'max_magnet_force:=80.0',
-        'magnet_saturation_force:=120.0', 'cmd_timeout:=5.0', 'state_timeout:=0.3'))
+        'magnet_saturation_force:=120.0', 'cmd_timeout:=5.0', 'state_timeout:=1.0'))
     worst = SF * M * G * math.sqrt(1.0 + 1.0 / MU ** 2)
     # No odometry yet: the worst orientation, an overhang 26.6 degrees past vertical.
     status = probe.status(proc, lambda s: 'no odometry' in s.message, 'the STALE status')
