@@ -226,7 +226,7 @@ class PlannerNode(Node):
         self.get_logger().info(
             f'goal {goal.id_hex}: {goal.position.round(6).tolist()} heading '
             f'{goal.heading.round(6).tolist()}')
-        if previous is not None and previous.plan is not None:
+        if previous is not None and previous.commands:
             self._brake(goal)
         self._publish_status()
         self._update()
@@ -243,7 +243,7 @@ class PlannerNode(Node):
             if stamp_ns < goal.rest_after_ns or self._real_time_factor is None:
                 return  # braking, or sim time whose pace is not measured yet
             if max(abs(state.rolling_rate), abs(state.steering_rate)) <= self._rest_tolerance:
-                self._start(goal, state, stamp_ns)
+                self._plan(goal, state)
             elif goal.brakings >= MAX_BRAKINGS:
                 self._finish(goal, GoalStatus.STATUS_ABORTED,
                              f'the disk does not come to rest after {goal.brakings} brakings '
@@ -251,6 +251,8 @@ class PlannerNode(Node):
                              'rad/s)')
             else:
                 self._brake(goal)
+        elif goal.start_ns == 0:
+            self._execute(goal)
         elif stamp_ns >= goal.end_ns + self._settle_ns:
             errors = goal_errors(state, goal.position, goal.heading)
             if errors.within(self._position_tolerance, self._heading_tolerance,
@@ -264,21 +266,10 @@ class PlannerNode(Node):
                              f'rad, {self._rest_tolerance:g} rad/s)', errors, state)
 
     def _command_base_ns(self) -> int:
-        """
-        Return the stamp for a new schedule: the current time plus the lead, in odom time.
-
-        The current time is the later of the node clock and the latest odom stamp carried
-        forward by the wall time since it arrived (times the real-time factor): after a long
-        computation (a numerical geodesic) the node clock is stale under sim time, as /clock
-        messages waited in the queue meanwhile.
-        """
-        factor = self._real_time_factor or 1.0
-        now_ns = self.get_clock().now().nanoseconds
-        if self._odom is not None and self._odom_wall is not None:
-            carried = self._odom[1] + round((time.monotonic() - self._odom_wall) * factor
-                                            * NS_PER_S)
-            now_ns = max(now_ns, carried)
-        return now_ns + round(self._lead_ns * factor)
+        """Return the stamp for new commands: now (or the latest odom) + the lead."""
+        odom_ns = self._odom[1] if self._odom is not None else 0
+        return max(self.get_clock().now().nanoseconds, odom_ns) + round(
+            self._lead_ns * (self._real_time_factor or 1.0))
 
     def _brake(self, goal: Goal) -> None:
         """Bring the disk to rest: cancel the schedule sent from t_b on, decelerate to zero."""
@@ -303,7 +294,14 @@ class PlannerNode(Node):
             f'braking from {predicted.rolling_rate:.6g}, {predicted.steering_rate:.6g} rad/s '
             f'in {duration:.3g} s before goal {goal.id_hex}')
 
-    def _start(self, goal: Goal, state: DiskState, stamp_ns: int) -> None:
+    def _plan(self, goal: Goal, state: DiskState) -> None:
+        """
+        Plan the goal from ``state`` (at rest); :meth:`_execute` sends it at the next odom.
+
+        Planning can take long (a numerical geodesic); meanwhile odom and /clock wait in their
+        queues, so this node's time is stale until the next message: the schedule is stamped
+        from then, not from now.
+        """
         try:
             if self._robot is None:
                 plan = plan_maneuver(self._surface, self._radius, state.position,
@@ -323,10 +321,15 @@ class PlannerNode(Node):
             return
         self._busy_until = time.monotonic()
         goal.plan = plan
+
+    def _execute(self, goal: Goal) -> None:
+        """Send the planned schedule, the plan messages and EXECUTING."""
+        plan = goal.plan
         goal.start_ns = self._command_base_ns()
         goal.end_ns = goal.start_ns + round(plan.duration * NS_PER_S)
         goal.commands = plan_commands(plan.segments, goal.start_ns)
-        self._send(goal.commands)
+        if goal.commands:
+            self._send(goal.commands)
         self._path_pub.publish(path_from_samples(self._surface, *plan_path(plan),
                                                  goal.start_ns, self._odom_frame))
         self._trajectory_pub.publish(joint_trajectory_from_plan(plan, goal.start_ns,
@@ -338,7 +341,6 @@ class PlannerNode(Node):
             'plan_start': goal.start_ns / NS_PER_S, 'plan_duration': plan.duration,
             'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
                         'angle': p.angle, 'peak_rate': p.peak_rate} for p in plan.phases]})
-        self._update()
 
     def _send(self, commands: List[Command]) -> None:
         """Publish timed commands in time order; the first replaces what was sent from then."""
