@@ -52,13 +52,19 @@ def _vector3(x=0.0, y=0.0, z=0.0):
     return TS.types['geometry_msgs/msg/Vector3'](x=x, y=y, z=z)
 
 
-def write_synthetic_bag(path, storage, surface_in_topic, namespaces=('',)):
-    """Write the known run (once per namespace); return the expected metrics, computed here."""
+def write_synthetic_bag(path, storage, surface_in_topic, namespaces=('',), sim_rate=None):
+    """
+    Write the known run (once per namespace); return the expected metrics, computed here.
+
+    With ``sim_rate`` the header stamps are sim time from 0 (the first odometry at exactly 0)
+    and the receive times run on the system clock, ``sim_rate`` times slower.
+    """
     odometry = TS.types['nav_msgs/msg/Odometry']
     twist = TS.types['geometry_msgs/msg/TwistWithCovariance']
     pose_cov = TS.types['geometry_msgs/msg/PoseWithCovariance']
     thetas = np.linspace(0.0, math.pi / 2 - SHORTFALL, 201)
-    stamps = START_NS + ODOM_PERIOD_NS * np.arange(len(thetas))
+    origin = 0 if sim_rate else START_NS
+    stamps = origin + ODOM_PERIOD_NS * np.arange(len(thetas))
     stamps[100:] += GAP_NS  # one gap of 70 ms between samples 99 and 100
     off_surface = 50
     with Writer(path, version=9, storage_plugin=storage) as writer:
@@ -77,14 +83,15 @@ def write_synthetic_bag(path, storage, surface_in_topic, namespaces=('',)):
         def put(name, stamp, msg):
             for ns in namespaces:
                 conn = conns[ns, name]
-                writer.write(conn, int(stamp), TS.serialize_cdr(msg, conn.msgtype))
+                receive = int(stamp) if sim_rate is None else START_NS + int(stamp) // sim_rate
+                writer.write(conn, receive, TS.serialize_cdr(msg, conn.msgtype))
 
         if surface_in_topic:
-            put('surface_description', START_NS, TS.types['std_msgs/msg/String'](
+            put('surface_description', origin, TS.types['std_msgs/msg/String'](
                 data=json.dumps({'kind': 'sphere', 'radius': R, 'center': [0.0, 0.0, 0.0]})))
         goal = TS.types['geometry_msgs/msg/PoseStamped'](
-            header=_header(START_NS), pose=_pose(math.pi / 2))
-        put('goal_pose', START_NS, goal)
+            header=_header(origin), pose=_pose(math.pi / 2))
+        put('goal_pose', origin, goal)
         accel = TS.types['geometry_msgs/msg/AccelStamped']
         for k, (u1, u2) in enumerate(((1.0, 0.0), (-1.0, 0.0), (0.0, 0.0))):
             stamp = int(stamps[0]) + k * 500_000_000
@@ -116,7 +123,8 @@ def write_synthetic_bag(path, storage, surface_in_topic, namespaces=('',)):
         'min_margin': MIN_MARGIN + min((t - 0.7) ** 2 for t in thetas),
         'odom_count': len(thetas),
         'largest_gap_s': (ODOM_PERIOD_NS + GAP_NS) / 1e9,
-        'odom_rate_hz': (len(thetas) - 1) / ((stamps[-1] - stamps[0]) / 1e9),
+        'odom_rate_hz': (len(thetas) - 1) / ((stamps[-1] - stamps[0]) / 1e9) * (sim_rate or 1),
+        'receive_gap_s': (ODOM_PERIOD_NS + GAP_NS) / 1e9 / (sim_rate or 1),
     }
 
 
@@ -309,3 +317,24 @@ def test_several_robots_need_a_namespace(tmp_path, capsys):
     assert metrics['namespace'] == '/robot2'
     assert metrics['position_error_m'] == pytest.approx(expected['chord'], rel=1e-9)
     assert metrics['residuals']['max_distance_m'] == pytest.approx(OFFSET, rel=1e-9)
+
+
+def test_sim_time_bag_recorded_on_the_system_clock(tmp_path, capsys):
+    """Sim-time stamps from 0, receive times 5 times slower: the demo's --fast bags."""
+    from rolling_disk_ros.bags.analysis import load_run
+    from rolling_disk_ros.bags.reader import open_bag
+
+    bag = tmp_path / 'fast'
+    expected = write_synthetic_bag(bag, StoragePlugin.MCAP, True, sim_rate=5)
+    assert main(['analyze', str(bag), '--json', '--out', str(tmp_path / 'out')]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics['position_error_m'] == pytest.approx(expected['chord'], rel=1e-9)
+    assert metrics['final']['time_s'] == pytest.approx(
+        (200 * ODOM_PERIOD_NS + GAP_NS) / 1e9, abs=1e-9)
+    assert metrics['topics']['/odom']['largest_gap_s'] == pytest.approx(
+        expected['receive_gap_s'], abs=1e-9)
+    assert metrics['topics']['/odom']['rate_hz'] == pytest.approx(expected['odom_rate_hz'])
+    with open_bag(bag) as reader:
+        run = load_run(reader)
+    # Unstamped torques, placed by their receive times, land on the odometry's sim times.
+    assert np.allclose(run.torques.times, run.odom_times, rtol=0, atol=1e-6)

@@ -119,8 +119,18 @@ def _vector(v) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=float)
 
 
-def _stamp_ns(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+def _stamp_ns(header) -> Optional[int]:
+    """Header stamp [ns]; None for a zero stamp (unstamped, or 'on arrival' for commands)."""
+    stamp = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return stamp or None
+
+
+def _stream_stamps(items: List[Tuple[Optional[int], int, object]]
+                   ) -> List[Tuple[Optional[int], int, object]]:
+    """Stamps of a stream (odom, joint_states): a zero stamp is sim time 0 if others are set."""
+    if any(s is not None for s, _, _ in items):
+        return [(0 if s is None else s, r, m) for s, r, m in items]
+    return items
 
 
 def find_namespace(bag: Bag, namespace: Optional[str] = None) -> str:
@@ -173,14 +183,14 @@ def _diagnostic_values(message) -> List[Tuple[str, float]]:
     return values
 
 
-def _scalar(message) -> Optional[Tuple[int, float]]:
-    """(stamp [ns] or 0, value) of a std_msgs/Float* or of a magnet WrenchStamped (F = -f.z)."""
+def _scalar(message) -> Optional[Tuple[Optional[int], float]]:
+    """(stamp [ns] or None, value) of a std_msgs/Float* or of a magnet WrenchStamped (F = -f.z)."""
     wrench = getattr(message, 'wrench', None)
     if wrench is not None:
         return _stamp_ns(message.header), -float(wrench.force.z)
     data = getattr(message, 'data', None)
     if isinstance(data, (float, int)) and not isinstance(data, bool):
-        return 0, float(data)
+        return None, float(data)
     return None
 
 
@@ -236,11 +246,11 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     diagnostics = {name for name, info in bag.topics.items()
                    if info.msgtype == 'diagnostic_msgs/msg/DiagnosticArray'}
     receive: Dict[str, List[int]] = {}
-    odom: List[Tuple[int, int, object]] = []
-    joints: List[Tuple[int, int, object]] = []
-    commands: List[Tuple[int, int, object]] = []
+    odom: List[Tuple[Optional[int], int, object]] = []
+    joints: List[Tuple[Optional[int], int, object]] = []
+    commands: List[Tuple[Optional[int], int, object]] = []
     torques: List[Tuple[int, List[float]]] = []
-    scalars: Dict[str, List[Tuple[int, int, float]]] = {}
+    scalars: Dict[str, List[Tuple[Optional[int], int, float]]] = {}
     goal = None
     plan = None
     surface_text = None
@@ -275,16 +285,19 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
                 scalars.setdefault(topic, []).append((sample[0], stamp, sample[1]))
     if not odom:
         raise BagError(f'{bag.path}: no messages on {names["odom"]}')
-    odom.sort(key=lambda item: (item[0] or item[1], item[1]))
+    odom = _stream_stamps(odom)
+    joints = _stream_stamps(joints)
     to_stamp_clock = _receive_to_stamp_clock(odom)
 
-    def to_clock(stamp_ns: int, receive_ns: int) -> float:
-        return stamp_ns if stamp_ns else to_stamp_clock(receive_ns)
+    def to_clock(stamp_ns: Optional[int], receive_ns: int) -> float:
+        return stamp_ns if stamp_ns is not None else to_stamp_clock(receive_ns)
+
+    odom.sort(key=lambda item: (to_clock(item[0], item[1]), item[1]))
 
     commands.sort(key=lambda item: to_clock(item[0], item[1]))
     origin = (to_clock(*commands[0][:2]) if commands else to_clock(*odom[0][:2]))
 
-    def seconds(stamp_ns: int, receive_ns: int) -> float:
+    def seconds(stamp_ns: Optional[int], receive_ns: int) -> float:
         return (to_clock(stamp_ns, receive_ns) - origin) / NS_PER_S
 
     frames = np.array([matrix_from_quaternion(np.array(
@@ -312,7 +325,7 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
         torques.sort(key=lambda item: item[0])
         width = max(len(values) for _, values in torques)
         run.torques = Series(
-            np.array([seconds(0, r) for r, _ in torques]),
+            np.array([seconds(None, r) for r, _ in torques]),
             np.array([values + [math.nan] * (width - len(values)) for _, values in torques]),
             'N m')
         run.torque_names = tuple(DEFAULT_JOINTS[i] if i < len(DEFAULT_JOINTS) else f'joint {i}'
@@ -329,7 +342,7 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     return run
 
 
-def _receive_to_stamp_clock(odom: Sequence[Tuple[int, int, object]]
+def _receive_to_stamp_clock(odom: Sequence[Tuple[Optional[int], int, object]]
                             ) -> Callable[[int], float]:
     """
     Map receive times onto the stamp clock: a line fitted to the odometry's (receive, stamp).
@@ -338,7 +351,8 @@ def _receive_to_stamp_clock(odom: Sequence[Tuple[int, int, object]]
     run on sim time and the recorder on the system clock; fewer than two distinct stamps give
     the identity shifted by the median offset.
     """
-    pairs = np.array([(r, s) for s, r, _ in odom if s], dtype=np.int64).reshape(-1, 2)
+    pairs = np.array([(r, s) for s, r, _ in odom if s is not None],
+                     dtype=np.int64).reshape(-1, 2)
     if len(pairs) >= 2 and np.ptp(pairs[:, 0]) > 0 and np.ptp(pairs[:, 1]) > 0:
         receive0, stamp0 = pairs[0]
         slope, intercept = np.polyfit((pairs[:, 0] - receive0) / NS_PER_S,
@@ -349,8 +363,8 @@ def _receive_to_stamp_clock(odom: Sequence[Tuple[int, int, object]]
     return lambda receive_ns: receive_ns - offset
 
 
-def _add_joint_rates(run: RunData, joints: Sequence[Tuple[int, int, object]],
-                     seconds: Callable[[int, int], float]) -> None:
+def _add_joint_rates(run: RunData, joints: Sequence[Tuple[Optional[int], int, object]],
+                     seconds: Callable[[Optional[int], int], float]) -> None:
     """Take w_r and w_s from joint_states: joints named ``*roll*`` and ``*steer*``."""
     if not joints:
         return
