@@ -22,7 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rolling_disk_ros.core.actuation import Actuation, actuate_ahead, hold, hold_without_state
+from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, hold, hold_without_state
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.planner import project_pose
@@ -335,24 +335,27 @@ class CommandBridgeNode(Node):
         if not have_state:
             lost = 'no odometry yet' if self._state is None else \
                 f'no odometry for more than {self._state_timeout_ns / NS_PER_S:g} s'
-            found.append((STALE, 'state', f'{lost}: zero torque, magnet at the worst-case holding force '
-                                 f'{out.required_magnet_force:.4g} N'))
+            found.append((STALE, 'state',
+                          f'{lost}: zero torque, magnet at the worst-case holding force '
+                          f'{out.required_magnet_force:.4g} N'))
         if out.adhesion_limited:
-            found.append((ERROR, 'adhesion', f'infeasible: {out.required_magnet_force:.4g} N of magnet '
-                                 f'force needed, max_magnet_force is '
-                                 f'{robot.max_magnet_force:.4g} N; accelerations scaled by '
-                                 f'{out.acceleration_scale:.3g}'))
+            found.append((ERROR, 'adhesion',
+                          f'infeasible: {out.required_magnet_force:.4g} N of magnet force '
+                          f'needed, max_magnet_force is {robot.max_magnet_force:.4g} N; '
+                          f'accelerations scaled by {out.acceleration_scale:.3g}'))
         if out.torque_saturated:
-            found.append((WARN, 'torque', f'torque saturated: demand {out.wheel_torque_demand:.4g} / '
-                                f'{out.steer_torque_demand:.4g} N m, limits '
-                                f'{robot.max_wheel_torque:.4g} / {robot.max_steer_torque:.4g}'))
+            found.append((WARN, 'torque',
+                          f'torque saturated: demand {out.wheel_torque_demand:.4g} / '
+                          f'{out.steer_torque_demand:.4g} N m, limits '
+                          f'{robot.max_wheel_torque:.4g} / {robot.max_steer_torque:.4g}'))
         if not running and not self._e_stop:
             if self._deadline_ns is None:
                 found.append((OK, 'idle', 'idle: no command yet, zero torque, magnet holding'))
             else:
-                found.append((WARN, 'watchdog', f'watchdog: no command for more than '
-                                    f'{self._cmd_timeout_ns / NS_PER_S:g} s, zero torque, '
-                                    'magnet holding'))
+                found.append((WARN, 'watchdog',
+                              f'watchdog: no command for more than '
+                              f'{self._cmd_timeout_ns / NS_PER_S:g} s, zero torque, magnet '
+                              'holding'))
         if not found:
             return OK, ('ok',), 'ok'
         found.sort(key=lambda f: -f[0])
