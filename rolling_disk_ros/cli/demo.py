@@ -10,7 +10,8 @@ Starts the simulator, planner, command bridge and recorder as background process
 in ``DIR/logs``), configured by the example's parameter file; sends the example's goal; shows
 the phase progress; waits for the outcome on ``goal_status``; stops the recorder cleanly;
 analyzes the bag (``DIR/bag``) into figures and ``metrics.json`` in ``DIR``; prints a summary.
-Exit 0 only if the goal was reached; 1 if it was not; 2 for bad arguments.
+Exit 0 only if the goal was reached (status SUCCEEDED, and the bag's last odometry within
+1 mm of the goal); 1 if not; 2 for bad arguments.
 
 Every process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (the demo talks only to
 itself) and, unless ``ROS_DOMAIN_ID`` is set, a domain of its own. ``--fast`` runs under sim
@@ -61,6 +62,8 @@ STOP_TIMEOUT = 20.0
 RECORDED_BEFORE_GOAL = ('odom', 'cmd_accel', 'goal_pose', 'goal_status', 'joint_states')
 #: The same for the bridge's topics, when it runs.
 BRIDGE_TOPICS = ('effort_controller/commands', 'magnet/current', 'magnet/force')
+#: The bag's last odometry must be this close to the goal [m] for exit code 0.
+BAG_GOAL_TOLERANCE = 1e-3
 #: The planner's odom_timeout in the demo [s, wall clock]: its default (1 s) aborts the goal
 #: when a loaded machine stalls the simulator that long.
 PLANNER_ODOM_TIMEOUT = 10.0
@@ -389,7 +392,14 @@ class Demo:
              f'{metrics["bag_version"]}, {messages} messages, '
              f'{metrics["odometry_samples"]} odometry)')
         _say(f'  figures: {", ".join(p.name for p in figures)} in {self.out}; metrics.json')
-        return EXIT_OK if outcome and outcome['status'] == 'SUCCEEDED' else EXIT_FAILED
+        if not (outcome and outcome['status'] == 'SUCCEEDED'):
+            return EXIT_FAILED
+        error = metrics['position_error_m']
+        if error is None or error > BAG_GOAL_TOLERANCE:
+            _say(f'demo: the bag disagrees: its last odometry is {_mm(error)} from the goal '
+                 f'(more than {_mm(BAG_GOAL_TOLERANCE)}); the recording missed the end')
+            return EXIT_FAILED
+        return EXIT_OK
 
 
 def _mm(value: Optional[float]) -> str:
