@@ -1,4 +1,5 @@
-"""Numerical shortest geodesics between two points of any implicit surface.
+"""
+Numerical shortest geodesics between two points of any implicit surface.
 
 At unit speed a geodesic of M = {phi = 0} solves the implicit-surface geodesic equation
 (reference notes, section 2.1; Simbody's GeodesicOnImplicitSurface)
@@ -45,21 +46,24 @@ FAN_LENGTHS = (2.0, 4.0, 8.0, 16.0)
 FAN_STEP_ANGLE = 0.3
 #: Largest turn |N| h in one step of the shooting integration [rad].
 SHOOT_STEP_ANGLE = 0.15
+#: Most steps of a fan ray; rays needing shorter steps end there.
+MAX_FAN_STEPS = 4000
 #: Fewest steps of a shot (flat surfaces have N = 0).
 MIN_STEPS = 16
 #: Candidates whose length minus miss distance exceeds the shortest geodesic found by more
 #: than this fraction are not refined.
 PRUNE_FRACTION = 0.05
-#: Two closest approaches of neighbouring rays bracket a geodesic if their lengths differ by
-#: less than this fraction.
+#: Cells near xf are split until narrower than this over the largest |N| met [rad] ...
+CELL_SIZE = 0.3
+#: ... in at most this many levels of at most SPLIT_RAYS new rays each (the cells nearest
+#: x0 first), the fan keeping at most MAX_RAYS rays.
+FAN_LEVELS = 12
+SPLIT_RAYS = 64
+MAX_RAYS = 1024
+#: Closest approaches of neighbouring rays at lengths within this fraction are compared.
 BRACKET_LENGTH = 0.25
-#: Rays marched inside a bracket per narrowing round, and the number of rounds.
-BISECTION_RAYS = 8
-BISECTION_ROUNDS = 3
-#: Brackets followed at a time inside one initial bracket.
-MAX_BRANCHES = 4
-#: A narrowed bracket is a candidate if it misses xf by less than this fraction of its length.
-BISECTION_MISS = 0.05
+#: Barycentric slack of the point-in-cell test.
+CELL_MARGIN = 1e-9
 #: Candidates closer than this in angle [rad] and in relative length are one.
 DUPLICATE_ANGLE = 1e-3
 #: Candidates refined at most, shortest first.
@@ -107,18 +111,24 @@ class _Candidate:
     distance: float
 
 
-def _acceleration(surface: Surface, y: np.ndarray,
-                  curvature: bool = False) -> Tuple[np.ndarray, Optional[np.ndarray]]:
-    """Right-hand side (x', v') of the geodesic equation for y of shape (k, 6).
+def _acceleration(surface: Surface, y: np.ndarray, curvature: bool = False,
+                  strict: bool = True) -> Tuple[np.ndarray, Optional[np.ndarray]]:
+    """
+    Right-hand side (x', v') of the geodesic equation for y of shape (k, 6).
 
-    With ``curvature``, also |N|_F at the points, shape (k,) [1/m], else None.
+    With ``curvature``, also |N|_F at the points, shape (k,) [1/m], else None. A degenerate
+    point (|grad phi| below GRADIENT_TOLERANCE) raises _ShotFailed if ``strict``, else gives
+    NaN for that ray.
     """
     x, v = y[:, :3], y[:, 3:]
     g = surface.gradient(x)
     h = surface.hessians(x)
     gg = np.einsum('ki,ki->k', g, g)
-    if not gg.min() >= GRADIENT_TOLERANCE ** 2:
-        raise _ShotFailed
+    regular = gg >= GRADIENT_TOLERANCE ** 2
+    if not np.all(regular):
+        if strict:
+            raise _ShotFailed
+        gg = np.where(regular, gg, np.nan)
     q = np.einsum('ki,kij,kj->k', v, h, v)
     rate = np.concatenate((v, -(q / gg)[:, None] * g), axis=1)
     if not curvature:
@@ -128,8 +138,12 @@ def _acceleration(surface: Surface, y: np.ndarray,
     return rate, np.sqrt(np.einsum('kij,kij->k', tangential, tangential) / gg)
 
 
-def _project(surface: Surface, y: np.ndarray) -> np.ndarray:
-    """Project positions onto M and velocities onto unit tangents, y of shape (k, 6)."""
+def _project(surface: Surface, y: np.ndarray, strict: bool = True) -> np.ndarray:
+    """
+    Project positions onto M and velocities onto unit tangents, y of shape (k, 6).
+
+    Non-finite results raise _ShotFailed if ``strict``, else stay NaN in their rows.
+    """
     x, v = y[:, :3], y[:, 3:]
     for _ in range(PROJECTION_ITERATIONS):
         g = surface.gradient(x)
@@ -138,20 +152,20 @@ def _project(surface: Surface, y: np.ndarray) -> np.ndarray:
     v = v - np.einsum('ki,ki->k', v, n)[:, None] * n
     v = v / np.linalg.norm(v, axis=1, keepdims=True)
     y = np.concatenate((x, v), axis=1)
-    if not np.all(np.isfinite(y)):
+    if strict and not np.all(np.isfinite(y)):
         raise _ShotFailed
     return y
 
 
-def _step(surface: Surface, y: np.ndarray, h: np.ndarray,
-          first: np.ndarray) -> np.ndarray:
+def _step(surface: Surface, y: np.ndarray, h: np.ndarray, first: np.ndarray,
+          strict: bool = True) -> np.ndarray:
     """One projected DOP853 step of lengths h (shape (k, 1)); ``first`` is the rhs at y."""
     k = np.empty((_STAGES, y.size))
     k[0] = first.ravel()
     for i in range(1, _STAGES):
         increment = (_A[i, :i] @ k[:i]).reshape(y.shape)
-        k[i] = _acceleration(surface, y + h * increment)[0].ravel()
-    return _project(surface, y + h * (_B @ k).reshape(y.shape))
+        k[i] = _acceleration(surface, y + h * increment, strict=strict)[0].ravel()
+    return _project(surface, y + h * (_B @ k).reshape(y.shape), strict)
 
 
 def _directions(e1: np.ndarray, e2: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -161,7 +175,8 @@ def _directions(e1: np.ndarray, e2: np.ndarray, theta: np.ndarray) -> np.ndarray
 
 def _shoot(surface: Surface, x0: np.ndarray, directions: np.ndarray, length: float, steps: int,
            every: int = 0) -> Tuple[np.ndarray, float, List[np.ndarray]]:
-    """Integrate geodesics from x0 over ``length`` [m] in ``steps`` equal steps.
+    """
+    Integrate geodesics from x0 over ``length`` [m] in ``steps`` equal steps.
 
     Returns the end states (k, 6), the largest |N| met [1/m], and the states after every
     ``every`` steps (including the start) if ``every`` > 0.
@@ -183,158 +198,180 @@ def _steps_for(length: float, curvature: float, step_angle: float) -> int:
     return max(MIN_STEPS, int(math.ceil(length * curvature / step_angle)))
 
 
-@dataclass(frozen=True, eq=False)
-class _Fan:
-    """Geodesics marched from x0: per step (rows) and ray (columns).
-
-    ``points`` and ``velocities`` have shape (steps, rays, 3); ``lengths`` (arc length after
-    the step), ``steps`` (its length, 0 once a ray has ended) and ``curvature`` (largest |N|
-    so far) have shape (steps, rays).
-    """
-
-    theta: np.ndarray
-    points: np.ndarray
-    velocities: np.ndarray
-    lengths: np.ndarray
-    steps: np.ndarray
-    curvature: np.ndarray
-
-
 def _march(surface: Surface, x0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
-           theta: np.ndarray, max_length: np.ndarray) -> Optional[_Fan]:
-    """March geodesics in directions ``theta`` to ``max_length`` (each) with coarse steps."""
+           theta: np.ndarray, max_length: float,
+           grid: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    March geodesics in directions ``theta`` (shape (k,)) on one arc-length grid.
+
+    Without ``grid`` the steps are the smallest FAN_STEP_ANGLE / |N| over the rays (at most
+    max_length / MIN_STEPS) up to ``max_length``; with it, the grid's steps. A ray ends (NaN
+    from then on) at a degenerate point or where it would need steps shorter than
+    max_length / MAX_FAN_STEPS (near a singularity such as a cone's apex). Returns the grid
+    (shape (m + 1,), from 0), the points (m + 1, k, 3) and the largest |N| so far (m + 1, k).
+    """
     rays = len(theta)
     y = np.concatenate((np.tile(x0, (rays, 1)), _directions(e1, e2, theta)), axis=1)
-    travelled = np.zeros(rays)
-    curvature = np.zeros(rays)
-    max_length = np.broadcast_to(max_length, (rays,))
-    h_max = max_length / MIN_STEPS
-    history = []
-    while np.any(travelled < max_length):
-        try:
-            rate, kappa = _acceleration(surface, y, curvature=True)
-            curvature = np.maximum(curvature, kappa)
-            h = np.minimum(h_max, FAN_STEP_ANGLE / np.maximum(kappa, 1e-300))
-            h = np.maximum(np.minimum(h, max_length - travelled), 0.0)
-            y = _step(surface, y, h[:, None], rate)
-        except _ShotFailed:
-            break
-        travelled = travelled + h
-        history.append((y.copy(), travelled.copy(), h, curvature.copy()))
-    if not history:
-        return None
-    states = np.array([state for state, _, _, _ in history])
-    return _Fan(theta, states[:, :, :3], states[:, :, 3:],
-                np.array([s for _, s, _, _ in history]), np.array([h for _, _, h, _ in history]),
-                np.array([c for _, _, _, c in history]))
+    lengths = [0.0]
+    points = [y[:, :3]]
+    curvature = [np.zeros(rays)]
+    floor = max_length / MAX_FAN_STEPS
+    with np.errstate(invalid='ignore', divide='ignore'):
+        while (lengths[-1] < max_length) if grid is None else (len(lengths) < len(grid)):
+            rate, kappa = _acceleration(surface, y, curvature=True, strict=False)
+            reach = FAN_STEP_ANGLE / kappa
+            y[~(reach >= floor)] = np.nan
+            if grid is None:
+                if not np.any(reach >= floor):
+                    break
+                h = min(max_length / MIN_STEPS, float(np.nanmin(np.where(reach >= floor, reach,
+                                                                         np.nan))),
+                        max_length - lengths[-1])
+            else:
+                h = float(grid[len(lengths)] - grid[len(lengths) - 1])
+            y = _step(surface, y, np.full((rays, 1), h), rate, strict=False)
+            lengths.append(lengths[-1] + h)
+            points.append(y[:, :3])
+            curvature.append(np.fmax(curvature[-1], kappa))
+    rows = len(grid) if grid is not None else len(lengths)
+    points_out = np.full((rows, rays, 3), np.nan)
+    curvature_out = np.full((rows, rays), np.nan)
+    points_out[:len(points)] = points
+    curvature_out[:len(curvature)] = curvature
+    return (np.array(lengths) if grid is None else grid), points_out, curvature_out
 
 
-def _approaches(surface: Surface, fan: _Fan,
-                xf: np.ndarray) -> List[List[Tuple[float, float, float, float]]]:
-    """Closest approaches of each ray to xf: lists of (length, miss, signed side, |N|).
-
-    The side is (xf - x) . (n x v): positive when xf lies to the left of the ray.
+def _containing(points: np.ndarray, xf: np.ndarray, t1: np.ndarray, t2: np.ndarray,
+                margin: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
-    distance = np.linalg.norm(fan.points - xf, axis=2)
-    rays = distance.shape[1]
-    before = np.vstack((np.full((1, rays), np.inf), distance[:-1]))
-    after = np.vstack((distance[1:], np.full((1, rays), np.inf)))
-    rows, cols = np.nonzero((distance <= before) & (distance < after) & (fan.steps > 0.0))
-    result: List[List[Tuple[float, float, float, float]]] = [[] for _ in range(rays)]
-    if len(rows) == 0:
-        return result
-    points = fan.points[rows, cols]
-    left = np.cross(surface.normal(points), fan.velocities[rows, cols])
-    side = np.einsum('ki,ki->k', xf - points, left)
-    for i, j, sign in zip(rows, cols, side):
-        result[j].append((float(fan.lengths[i, j]), float(distance[i, j]), float(sign),
-                          float(fan.curvature[i, j])))
-    return result
+    Cells of the fan that contain xf, seen in the tangent plane (t1, t2) at xf.
 
-
-def _brackets(theta: np.ndarray, approaches: List[List[Tuple[float, float, float, float]]],
-              cyclic: bool) -> List[Tuple[float, float, Tuple[float, ...], Tuple[float, ...]]]:
-    """Pairs of neighbouring rays passing xf on opposite sides at similar lengths."""
-    pairs = []
-    count = len(theta)
-    for j in range(count if cyclic else count - 1):
-        k = (j + 1) % count
-        upper = theta[k] + (2.0 * math.pi if k < j else 0.0)
-        for a in approaches[j]:
-            matches = [b for b in approaches[k]
-                       if abs(a[0] - b[0]) <= BRACKET_LENGTH * max(a[0], b[0]) and
-                       a[2] * b[2] <= 0.0]
-            if matches:
-                b = min(matches, key=lambda m: abs(a[0] - m[0]))
-                pairs.append((float(theta[j]), float(upper), a, b))
-    return pairs
-
-
-def _narrow(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
-            brackets: List[Tuple[float, float, Tuple[float, ...], Tuple[float, ...]]]
-            ) -> List[_Candidate]:
-    """Narrow brackets by marching BISECTION_RAYS rays inside each, BISECTION_ROUNDS times.
-
-    All brackets are marched as one batch, each only a little past its own closest approaches.
-    Every sign change found is followed (the MAX_BRANCHES closest per initial bracket), since
-    one bracket can hold several geodesics; ends that still miss xf by more than BISECTION_MISS
-    times their length (a fold of the wavefront, not a geodesic to xf) are dropped.
+    Rays are the columns of ``points`` (m + 1, k, 3) in cyclic order; cell (i, j) spans rows
+    i, i + 1 and rays j, j + 1 (mod k) and contains xf if one of its triangles (a, b, c) and
+    (a, c, d) does with barycentric coordinates >= -``margin``, and xf is within the cell's
+    diameter of a corner. Returns the rows, the columns, the cell diameters [m] and the
+    interpolation weights (shape (n, 4), on the corners a, b, c, d).
     """
-    width = BISECTION_RAYS + 2
-    current = [(origin,) + bracket for origin, bracket in enumerate(brackets)]
-    for _ in range(BISECTION_ROUNDS):
-        if not current:
-            return []
-        theta = np.concatenate([np.linspace(low, high, width) for _, low, high, _, _ in current])
-        reach = np.repeat([(1.0 + BRACKET_LENGTH) * max(a[0], b[0])
-                           for _, _, _, a, b in current], width)
-        fan = _march(surface, x0, e1, e2, theta, reach)
-        if fan is None:
-            return []
-        approaches = _approaches(surface, fan, xf)
-        narrower = []
-        for q, (origin, _, _, a, b) in enumerate(current):
-            target = 0.5 * (a[0] + b[0])
-            nearest = [min(found, key=lambda m: abs(m[0] - target)) if found else None
-                       for found in approaches[q * width:(q + 1) * width]]
-            angles = theta[q * width:(q + 1) * width]
-            narrower.extend(
-                (origin, angles[j], angles[j + 1], nearest[j], nearest[j + 1])
-                for j in range(width - 1)
-                if nearest[j] is not None and nearest[j + 1] is not None
-                and abs(nearest[j][0] - nearest[j + 1][0])
-                <= BRACKET_LENGTH * max(nearest[j][0], nearest[j + 1][0])
-                and nearest[j][2] * nearest[j + 1][2] <= 0.0)
-        narrower.sort(key=lambda q: min(q[3][1], q[4][1]))
-        current = [q for i, q in enumerate(narrower)
-                   if sum(1 for p in narrower[:i] if p[0] == q[0]) < MAX_BRANCHES]
-    candidates = []
-    for _, low, high, a, b in current:
-        angle, best = (low, a) if a[1] <= b[1] else (high, b)
-        if best[1] <= BISECTION_MISS * best[0]:
-            candidates.append(_Candidate(float(angle), best[0], best[3], best[1]))
-    return candidates
+    a, d = points[:-1], points[1:]
+    b, c = np.roll(a, -1, axis=1), np.roll(d, -1, axis=1)
+    corners = np.stack((a, b, c, d))
+    diameter = np.maximum(np.linalg.norm(a - c, axis=-1), np.linalg.norm(b - d, axis=-1))
+    miss = np.min(np.linalg.norm(corners - xf, axis=-1), axis=0)
+    with np.errstate(invalid='ignore'):
+        near = miss <= diameter
+    rows, cols = np.nonzero(near)
+    flat = corners[:, rows, cols] - xf
+    plane = np.stack((flat @ t1, flat @ t2), axis=-1)
+    weights = np.zeros((len(rows), 4))
+    inside = np.zeros(len(rows), dtype=bool)
+    for second, third in ((1, 2), (2, 3)):
+        e, f, g = plane[0], plane[second], plane[third]
+        u_vec, v_vec = f - e, g - e
+        det = u_vec[:, 0] * v_vec[:, 1] - u_vec[:, 1] * v_vec[:, 0]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            u = (-e[:, 0] * v_vec[:, 1] + e[:, 1] * v_vec[:, 0]) / det
+            v = (-u_vec[:, 0] * e[:, 1] + u_vec[:, 1] * e[:, 0]) / det
+        hit = (~inside & (np.abs(det) > 0.0) & (u >= -margin) & (v >= -margin)
+               & (u + v <= 1.0 + margin))
+        weights[hit, 0] = 1.0 - u[hit] - v[hit]
+        weights[hit, second] = u[hit]
+        weights[hit, third] = v[hit]
+        inside |= hit
+    return rows[inside], cols[inside], diameter[rows[inside], cols[inside]], weights[inside]
+
+
+def _to_split(surface: Surface, grid: np.ndarray, points: np.ndarray, xf: np.ndarray,
+              size: float) -> np.ndarray:
+    """
+    Rays j whose cells to ray j + 1 must be split, those nearest x0 first.
+
+    A cell is split if it is wider than ``size`` near xf (xf within the cell's diameter of a
+    corner: a cell containing xf always is), or if rays j and j + 1 pass xf on opposite sides
+    at their closest approaches at similar lengths (within BRACKET_LENGTH): then the wavefront
+    between them sweeps over xf, possibly in a spike narrower than the cell. Returns at most
+    SPLIT_RAYS indices, ordered by the arc length of the first such cell.
+    """
+    a, d = points[:-1], points[1:]
+    b, c = np.roll(a, -1, axis=1), np.roll(d, -1, axis=1)
+    diameter = np.maximum(np.linalg.norm(a - c, axis=-1), np.linalg.norm(b - d, axis=-1))
+    distance = np.linalg.norm(points - xf, axis=-1)
+    miss = np.min([distance[:-1], distance[1:], np.roll(distance[:-1], -1, axis=1),
+                   np.roll(distance[1:], -1, axis=1)], axis=0)
+    rays = points.shape[1]
+    first = np.full(rays, np.inf)
+    with np.errstate(invalid='ignore'):
+        wide = (miss <= diameter) & (diameter > size)
+    first[np.any(wide, axis=0)] = grid[np.argmax(wide, axis=0)[np.any(wide, axis=0)]]
+    with np.errstate(invalid='ignore'):
+        minimum = (distance[1:-1] <= distance[:-2]) & (distance[1:-1] < distance[2:])
+    rows, cols = np.nonzero(minimum)
+    rows = rows + 1
+    if len(rows):
+        at = points[rows, cols]
+        left = np.cross(surface.normal(at), points[rows + 1, cols] - points[rows - 1, cols])
+        side = np.einsum('ki,ki->k', xf - at, left)
+        by_ray: List[List[Tuple[float, float]]] = [[] for _ in range(rays)]
+        for i, j, sign in zip(rows, cols, side):
+            by_ray[j].append((float(grid[i]), float(sign)))
+        for j in range(rays):
+            for length, sign in by_ray[j]:
+                if any(abs(length - other) <= BRACKET_LENGTH * max(length, other) and
+                       sign * other_sign <= 0.0 for other, other_sign in by_ray[(j + 1) % rays]):
+                    first[j] = min(first[j], length)
+    order = np.argsort(first, kind='stable')
+    return order[np.isfinite(first[order])][:SPLIT_RAYS]
+
+
+def _tangent_basis(surface: Surface, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    n = surface.normal(x)
+    t1 = np.cross(n, np.eye(3)[int(np.argmin(np.abs(n)))])
+    t1 /= np.linalg.norm(t1)
+    return t1, np.cross(n, t1)
 
 
 def _candidates(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
                 e2: np.ndarray, max_length: float) -> List[_Candidate]:
-    """First guesses from a fan of FAN_RAYS geodesics of length ``max_length`` from x0.
+    """
+    First guesses from an adaptive fan of geodesics of length ``max_length`` from x0.
 
-    Every pair of neighbouring rays that pass xf on opposite sides at similar lengths brackets
-    a geodesic to xf; the bracket is narrowed by :func:`_bisect`. Sorted by length less miss.
+    FAN_RAYS rays on one arc-length grid form cells (the image of (theta, s) under the
+    exponential map). Cells near xf wider than CELL_SIZE / |N|max, or whose rays pass xf on
+    opposite sides (see :func:`_to_split`), are split by a ray through the middle of their
+    angle, level after level (at most FAN_LEVELS levels and MAX_RAYS rays), so that the cells
+    around xf are small where the geodesics spread. Every cell that contains xf gives
+    (theta, s) interpolated at xf. Sorted by length.
     """
     theta = np.linspace(0.0, 2.0 * math.pi, FAN_RAYS, endpoint=False)
-    fan = _march(surface, x0, e1, e2, theta, max_length)
-    if fan is None:
-        return []
-    candidates = []
-    brackets = _brackets(theta, _approaches(surface, fan, xf), cyclic=True)
-    for candidate in _narrow(surface, x0, xf, e1, e2, brackets):
-        if not any(abs(candidate.theta - c.theta) < DUPLICATE_ANGLE and
-                   abs(candidate.length - c.length) < DUPLICATE_ANGLE * candidate.length
-                   for c in candidates):
-            candidates.append(candidate)
-    return sorted(candidates, key=lambda c: c.length - c.distance)
+    grid, points, curvature = _march(surface, x0, e1, e2, theta, max_length)
+    size = CELL_SIZE / max(float(np.nanmax(curvature)), 1.0 / max_length)
+    t1, t2 = _tangent_basis(surface, xf)
+    for _ in range(FAN_LEVELS):
+        wide = np.sort(_to_split(surface, grid, points, xf, size))
+        if len(wide) == 0 or len(theta) + len(wide) > MAX_RAYS:
+            break
+        following = np.roll(theta, -1)
+        following = np.where(following <= theta, following + 2.0 * math.pi, following)
+        middle = 0.5 * (theta[wide] + following[wide])
+        _, new_points, new_curvature = _march(surface, x0, e1, e2, middle, max_length, grid)
+        theta = np.concatenate((theta, np.mod(middle, 2.0 * math.pi)))
+        order = np.argsort(theta)
+        theta = theta[order]
+        points = np.concatenate((points, new_points), axis=1)[:, order]
+        curvature = np.concatenate((curvature, new_curvature), axis=1)[:, order]
+    rows, cols, _, weights = _containing(points, xf, t1, t2, CELL_MARGIN)
+    following = np.roll(theta, -1)
+    following = np.where(following <= theta, following + 2.0 * math.pi, following)
+    angles = weights @ np.array([1.0, 0.0, 0.0, 1.0]) * theta[cols] + \
+        weights @ np.array([0.0, 1.0, 1.0, 0.0]) * following[cols]
+    lengths = weights @ np.array([1.0, 1.0, 0.0, 0.0]) * grid[rows] + \
+        weights @ np.array([0.0, 0.0, 1.0, 1.0]) * grid[rows + 1]
+    candidates: List[_Candidate] = []
+    for i, j, angle, length in zip(rows, cols, angles, lengths):
+        if not any(abs(angle - c.theta) < DUPLICATE_ANGLE and
+                   abs(length - c.length) < DUPLICATE_ANGLE * length for c in candidates):
+            kappa = np.nanmax(curvature[i + 1, [j, (j + 1) % len(theta)]])
+            candidates.append(_Candidate(float(angle), float(length), float(kappa), 0.0))
+    return sorted(candidates, key=lambda c: c.length)
 
 
 def _residual(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
@@ -346,7 +383,8 @@ def _residual(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
 def _gauss_newton(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
                   e2: np.ndarray, theta: float, length: float, curvature: float,
                   step_angle: float, tolerance: float) -> Optional[Tuple[float, float, int]]:
-    """Gauss-Newton on (theta, length) until |x(length) - xf| <= tolerance, or None.
+    """
+    Gauss-Newton on (theta, length) until |x(length) - xf| <= tolerance, or None.
 
     Steps turn the tangent plane by at most ``step_angle``; the grid is refined (and the
     iteration repeated) while the curvature met along the converged geodesic asks for more.
@@ -389,7 +427,8 @@ def _gauss_newton(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarr
 
 def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
             guess: _Candidate, best: float) -> Optional[Tuple[float, float, int]]:
-    """Shoot from a first guess; (theta, length, steps) of a verified geodesic or None.
+    """
+    Shoot from a first guess; (theta, length, steps) of a verified geodesic or None.
 
     Gauss-Newton runs on the fan's coarse grid to :data:`COARSE_TOLERANCE`, then on the fine
     grid to :data:`NEWTON_TOLERANCE`; the result is verified on a grid twice as fine. A
@@ -417,7 +456,8 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
 
 def shortest_geodesic(surface: Surface, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
                       samples: int = 65) -> Geodesic:
-    """Shortest geodesic from x0 to xf on ``surface`` found numerically.
+    """
+    Shortest geodesic from x0 to xf on ``surface`` found numerically.
 
     Parameters
     ----------
@@ -463,7 +503,7 @@ def shortest_geodesic(surface: Surface, x0: np.ndarray, xf: np.ndarray, heading:
     for factor in FAN_LENGTHS:
         best = math.inf
         for guess in _candidates(surface, x0, xf, e1, e2, factor * chord)[:MAX_CANDIDATES]:
-            if guess.length - guess.distance > best * (1.0 + PRUNE_FRACTION):
+            if guess.length > best * (1.0 + PRUNE_FRACTION):
                 break
             result = _refine(surface, x0, xf, e1, e2, guess, best)
             if result is not None:

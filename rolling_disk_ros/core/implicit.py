@@ -1,4 +1,5 @@
-"""A user's own surface phi(x, y, z) = 0, given as a text expression.
+"""
+A user's own surface phi(x, y, z) = 0, given as a text expression.
 
 The text is checked before anything evaluates it: its tokens must be numbers, the names x, y, z,
 the constants and functions of :data:`FUNCTIONS` and :data:`CONSTANTS`, and the operators
@@ -49,7 +50,8 @@ def _reject(text: object, why: str) -> InvalidParameterError:
 
 
 def check_expression(text: object) -> str:
-    """Return ``text`` stripped if it is a safe arithmetic expression in x, y, z.
+    """
+    Return ``text`` stripped if it is a safe arithmetic expression in x, y, z.
 
     Raises
     ------
@@ -133,7 +135,8 @@ def _components(function: Callable, x: np.ndarray, count: int) -> np.ndarray:
 
 @register_surface
 class Implicit(Surface):
-    """The surface phi(x, y, z) = 0 for an expression ``phi`` (see :func:`check_expression`).
+    """
+    The surface phi(x, y, z) = 0 for an expression ``phi`` (see :func:`check_expression`).
 
     Derivatives are exact (symbolic). Geodesics come from the numerical solver. Points where
     the gradient vanishes (within :data:`GRADIENT_TOLERANCE`) are refused by :meth:`project`,

@@ -1,4 +1,5 @@
-"""Axis-aligned quadrics: cylinder, ellipsoid, hyperboloid of one sheet and cone.
+"""
+Axis-aligned quadrics: cylinder, ellipsoid, hyperboloid of one sheet and cone.
 
 Each is phi(x) = sum_i w_i d_i^2 - k with d = x - center, so grad phi = 2 w * d and the
 Hessian is the constant diag(2 w). The cylinder and the cone are developable: unrolled onto
@@ -82,7 +83,8 @@ class _CentredQuadric(Surface):
 
 @register_surface
 class Cylinder(_CentredQuadric):
-    """The circular cylinder of radius a about the z axis through ``center``.
+    """
+    The circular cylinder of radius a about the z axis through ``center``.
 
     phi = (x - c_x)^2 + (y - c_y)^2 - a^2 (reference notes, section 0.2). Geodesics are the
     helices x(s) = (a cos(theta0 + s sin(beta) / a), a sin(...), z0 + s cos(beta)), beta the
@@ -141,7 +143,8 @@ class Cylinder(_CentredQuadric):
 
     def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
                           samples: int = 65) -> Geodesic:
-        """Return the shorter helix, a straight line of the unrolled cylinder.
+        """
+        Return the shorter helix, a straight line of the unrolled cylinder.
 
         The azimuth change is taken in (-pi, pi]; at exactly pi (two mirror helices of one
         length) the one turning the way ``heading`` points is taken.
@@ -189,7 +192,8 @@ class Ellipsoid(_CentredQuadric):
 
 @register_surface
 class Hyperboloid(_CentredQuadric):
-    """The hyperboloid of one sheet x^2/a^2 + y^2/b^2 - z^2/c^2 = 1 (offsets from ``center``).
+    """
+    The hyperboloid of one sheet x^2/a^2 + y^2/b^2 - z^2/c^2 = 1 (offsets from ``center``).
 
     Its two families of rulings are straight lines, hence geodesics (and the shortest paths
     between their points).
@@ -215,7 +219,8 @@ class Hyperboloid(_CentredQuadric):
 
 @register_surface
 class Cone(_CentredQuadric):
-    """The double circular cone of half-angle alpha, apex at ``center``, axis along z.
+    """
+    The double circular cone of half-angle alpha, apex at ``center``, axis along z.
 
     phi = (x - c_x)^2 + (y - c_y)^2 - tan(alpha)^2 (z - c_z)^2. The apex (where grad phi = 0)
     is not part of the usable surface: points within :data:`APEX_TOLERANCE` of it are rejected
@@ -296,7 +301,8 @@ class Cone(_CentredQuadric):
 
     def _line(self, start: np.ndarray, end: np.ndarray, direction: np.ndarray,
               fraction: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Sample the unrolled segment start -> end: R, developed angle, tangent components.
+        """
+        Sample the unrolled segment start -> end: R, developed angle, tangent components.
 
         ``direction`` is the unit heading carried along the segment (its direction or the
         opposite when rolling backwards). ``start`` lies on the positive developed x axis, so
@@ -330,7 +336,8 @@ class Cone(_CentredQuadric):
 
     def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
                           samples: int = 65) -> Geodesic:
-        """Return the straight segment of the unrolled cone with the smallest developed angle.
+        """
+        Return the straight segment of the unrolled cone with the smallest developed angle.
 
         The developed angle between the points is (thetaf - theta0) sin(alpha) with the azimuth
         change in (-pi, pi], so less than pi and the segment is the shortest path; at exactly

@@ -1,4 +1,5 @@
-"""Smooth surfaces M = {x in R^3 : phi(x) = 0} on which the disk rolls.
+"""
+Smooth surfaces M = {x in R^3 : phi(x) = 0} on which the disk rolls.
 
 Every surface gives phi, its gradient and Hessian, the unit normal ``n = grad phi / |grad phi|``
 and ``N = dn/dx = (I - n n^T) H / |grad phi|`` (paper, section II), a projection onto M and the
@@ -36,7 +37,8 @@ ParameterValue = Union[float, Tuple[float, float, float], str]
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """One named surface parameter: a positive or free scalar, a 3-vector, or a text.
+    """
+    One named surface parameter: a positive or free scalar, a 3-vector, or a text.
 
     The type follows the default: a float, a 3-tuple of floats, or a str (e.g. the expression of
     an implicit surface; node parameters of type string).
@@ -61,7 +63,8 @@ class ParameterSpec:
 
 @dataclass(frozen=True)
 class Geodesic:
-    """A geodesic arc from x0 to xf on a surface.
+    """
+    A geodesic arc from x0 to xf on a surface.
 
     Attributes
     ----------
@@ -111,7 +114,8 @@ class Surface(abc.ABC):
         """Return the Hessian of phi at one point ``x`` of shape (3,), shape (3, 3)."""
 
     def hessians(self, x: np.ndarray) -> np.ndarray:
-        """Hessians at points of shape (..., 3), shape (..., 3, 3); loops over :meth:`hessian`.
+        """
+        Hessians at points of shape (..., 3), shape (..., 3, 3); loops over :meth:`hessian`.
 
         Kinds override it with a vectorised formula; the numerical geodesic solver uses it.
         """
@@ -153,7 +157,8 @@ class Surface(abc.ABC):
         return np.abs(self.phi(x)) / np.linalg.norm(self.gradient(x), axis=-1)
 
     def project(self, x: np.ndarray) -> np.ndarray:
-        """Closest-point projection of one point onto M by Newton steps along grad phi.
+        """
+        Closest-point projection of one point onto M by Newton steps along grad phi.
 
         Raises
         ------
@@ -176,7 +181,8 @@ class Surface(abc.ABC):
 
     def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
                           samples: int = 65) -> Geodesic:
-        """Shortest geodesic from x0 to xf (both on M); ``heading`` breaks ties.
+        """
+        Shortest geodesic from x0 to xf (both on M); ``heading`` breaks ties.
 
         The base class has no closed form: it runs the numerical solver
         :func:`rolling_disk_ros.core.geodesic.shortest_geodesic` (PlanningError if it finds
@@ -187,7 +193,8 @@ class Surface(abc.ABC):
 
     def geodesic_flow(self, x: np.ndarray, gamma: np.ndarray,
                       s: float) -> Optional[Tuple[np.ndarray, np.ndarray]]:
-        """Exact point and tangent after arc length ``s`` along the geodesic (x, gamma).
+        """
+        Exact point and tangent after arc length ``s`` along the geodesic (x, gamma).
 
         Returns None where no closed form exists; the integrator then integrates (4)-(5).
         """
@@ -245,7 +252,8 @@ def _coerce(spec: ParameterSpec, value: object) -> ParameterValue:
 
 
 def make_surface(kind: str, params: Optional[Mapping[str, object]] = None) -> Surface:
-    """Build a surface of a registered kind from named parameters.
+    """
+    Build a surface of a registered kind from named parameters.
 
     Parameters
     ----------
@@ -390,7 +398,8 @@ class Sphere(Surface):
 
     def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
                           samples: int = 65) -> Geodesic:
-        """Great-circle arc; for antipodal points, the great circle along ``heading``.
+        """
+        Great-circle arc; for antipodal points, the great circle along ``heading``.
 
         With n0, nf the unit normals, sigma1 = unit(n0 x nf), the arc starts along
         gamma1 = sigma1 x n0, ends along gamma2 = sigma1 x nf and has length R atan2(|n0 x nf|,

@@ -1,4 +1,5 @@
-"""The torus of revolution about the z axis (pipe bends).
+"""
+The torus of revolution about the z axis (pipe bends).
 
 phi = (rho - R)^2 + dz^2 - r^2 with d = x - center and rho = |d_xy|, so |grad phi| = 2 r on
 the surface. phi is smooth away from the z axis, which lies R - r > 0 from the surface. The
