@@ -12,7 +12,7 @@ import os
 import subprocess
 import sys
 
-from graph_probe import heading_error, NS, Probe, stamp_ns
+from graph_probe import GRAPH_TOPICS, heading_error, NS, Probe, stamp_ns
 import numpy as np
 import pytest
 
@@ -26,6 +26,8 @@ REST_TOLERANCE = 1e-6
 #: Sim-time runs ask for this real-time factor and must reach at least MIN_REAL_TIME_FACTOR.
 REAL_TIME_FACTOR = 10.0
 MIN_REAL_TIME_FACTOR = 5.0
+#: The simulator's publish_rate in the sim-time runs [Hz of sim time].
+SIM_PUBLISH_RATE = 100.0
 T = 2.0
 R = 0.2
 #: Braking deceleration of the preemption test [rad/s^2].
@@ -58,15 +60,18 @@ def start_graph(start_executable, example, timing, *extra, namespace=None,
         sim_args += ['-r', f'__ns:={namespace}']
         planner_args += ['-r', f'__ns:={namespace}']
     if timing == 'sim':
-        sim_args += ['-p', 'publish_clock:=true', '-p', f'real_time_factor:={rate}']
+        # The default rate, explicitly: at 10 x it means 1000 odom messages per wall second,
+        # which the simulator, the planner and this test all keep up with.
+        sim_args += ['-p', 'publish_clock:=true', '-p', f'real_time_factor:={rate}', '-p',
+                     f'publish_rate:={SIM_PUBLISH_RATE}']
         planner_args += ['-p', 'use_sim_time:=true']
     return start_executable('simulator', *sim_args), start_executable('planner', *planner_args)
 
 
 @pytest.fixture
 def probe():
-    """Return a Probe in the root namespace; close it afterwards."""
-    p = Probe()
+    """Return a Probe in the root namespace, also following /clock; close it afterwards."""
+    p = Probe(topics=GRAPH_TOPICS + ('/clock',))
     yield p
     p.close()
 
@@ -113,10 +118,11 @@ def test_paper_maneuver(start_executable, probe, example, timing):
     final = probe.final_rest(end_ns)
     assert_at_goal(final, spec['goal'], spec['heading'])
     during = [s for s in probe.odom if start_ns <= s.stamp_ns <= end_ns]
-    # Peak rolling rate of the bang-bang profile, w* = 2 angle / T (sampled every 10 ms, so
-    # within u1 * 5 ms of the peak).
+    # Peak rolling rate of the bang-bang profile, w* = 2 angle / T, sampled every dt: within
+    # u1 dt / 2 = w* dt / T of the peak.
+    dt = 1.0 / (SIM_PUBLISH_RATE if timing == 'sim' else 100.0)
     peak = max(abs(s.rolling_rate) for s in during)
-    assert peak == pytest.approx(2.0 * spec['roll_angle'] / T, rel=0.01)
+    assert peak == pytest.approx(2.0 * spec['roll_angle'] / T, rel=dt / T + 1e-6)
     # Heading at the end of the rolling phase (t = 2T), nearest sample.
     switch = min(during, key=lambda s: abs(s.stamp_ns - (start_ns + round(2 * T * NS))))
     assert heading_error(switch.heading, spec['phase2_heading']) < 1e-3
@@ -125,9 +131,11 @@ def test_paper_maneuver(start_executable, probe, example, timing):
     assert (final.frame_id, final.child_frame_id) == ('odom', 'base_link')
     np.testing.assert_allclose(final.normal, spec['normal'], atol=1e-9)
     if timing == 'sim':
-        # Sim seconds per wall second: slope of the stamps against the receipt times.
-        factor = np.polyfit([s.wall for s in during], [s.stamp_ns / NS for s in during], 1)[0]
-        print(f'{example}: real-time factor measured on odom {factor:.2f}')
+        # Sim seconds per wall second during the maneuver: slope of /clock against its receipt
+        # times (depth 1, so each sample is the newest, whatever this test's backlog on odom).
+        ticks = [(wall, ns / NS) for wall, ns in probe.clock if start_ns <= ns <= end_ns]
+        factor = np.polyfit(*zip(*ticks), 1)[0]
+        print(f'{example}: real-time factor measured on /clock {factor:.2f}')
         assert factor >= MIN_REAL_TIME_FACTOR
 
 

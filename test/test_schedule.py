@@ -35,7 +35,10 @@ def test_switches_are_exact_whatever_the_ticks(ticks):
         schedule.advance(round(4 * S * k / ticks))
     state = schedule.state
     np.testing.assert_allclose(state.heading, [math.cos(2.0), math.sin(2.0), 0.0], atol=1e-12)
-    assert state.steering_rate == pytest.approx(0.0, abs=1e-12)
+    # Rates are exact polynomials from each switch: exactly zero after the phase, so the next
+    # phase gets the closed forms, and the joint angle is exact too.
+    assert state.steering_rate == 0.0
+    assert state.steer_angle == 2.0
     assert schedule.pending == ()
 
 

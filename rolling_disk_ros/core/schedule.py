@@ -58,6 +58,7 @@ class CommandSchedule:
         self._time_ns = int(time_ns)
         self._command = (float(command[0]), float(command[1]))
         self._pending: List[Command] = []
+        self._origin = (self._time_ns, state)
 
     @property
     def state(self) -> DiskState:
@@ -93,7 +94,7 @@ class CommandSchedule:
         effective = max(int(time_ns), self._time_ns)
         del self._pending[bisect.bisect_left(self._pending, (effective,)):]
         if effective == self._time_ns:
-            self._command = (float(u1), float(u2))
+            self._switch(float(u1), float(u2))
         else:
             self._pending.append((effective, float(u1), float(u2)))
         return effective - int(time_ns)
@@ -101,23 +102,43 @@ class CommandSchedule:
     def reset(self, state: DiskState) -> None:
         """Replace the state (now), drop every pending command and set the input to zero."""
         self._state = state
-        self._command = (0.0, 0.0)
         self._pending.clear()
+        self._switch(0.0, 0.0)
 
     def advance(self, time_ns: int) -> None:
         """Integrate to ``time_ns``, applying each pending command at its time; no-op if past."""
         while self._pending and self._pending[0][0] <= time_ns:
             switch, u1, u2 = self._pending.pop(0)
             self._integrate_to(switch)
-            self._command = (u1, u2)
+            self._switch(u1, u2)
         self._integrate_to(int(time_ns))
 
+    def _switch(self, u1: float, u2: float) -> None:
+        """Change the input now; the rates and angles are exact polynomials from here."""
+        self._command = (u1, u2)
+        self._origin = (self._time_ns, self._state)
+
     def _integrate_to(self, time_ns: int) -> None:
+        """
+        Integrate (x, gamma) from the current time, and set the rates and angles exactly.
+
+        The contact point and heading are integrated piece by piece (exact between switches);
+        the rates and joint angles are evaluated from the last switch, w = w0 + u t, so that
+        they do not collect round-off over the pieces: a bang-bang phase then ends with a rate
+        of exactly zero, and the next phase gets the integrator's closed forms.
+        """
         if time_ns <= self._time_ns:
             return
         duration = (time_ns - self._time_ns) / NS_PER_S
-        self._state = integrate_segment(self._surface, self._radius, self._state,
-                                        self._command[0], self._command[1], duration)
+        u1, u2 = self._command
+        moved = integrate_segment(self._surface, self._radius, self._state, u1, u2, duration)
+        origin_ns, origin = self._origin
+        t = (time_ns - origin_ns) / NS_PER_S
+        self._state = DiskState(
+            moved.position, moved.heading, origin.rolling_rate + u1 * t,
+            origin.steering_rate + u2 * t,
+            origin.roll_angle + origin.rolling_rate * t + 0.5 * u1 * t * t,
+            origin.steer_angle + origin.steering_rate * t + 0.5 * u2 * t * t)
         self._time_ns = time_ns
 
 
