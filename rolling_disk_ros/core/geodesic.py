@@ -14,9 +14,13 @@ tangent plane by a bounded angle (|N| h).
 The two-point problem x(0) = x0, x(s) = xf is solved in two stages:
 
 1. a global first guess: a fan of geodesics leaving x0 in evenly spaced directions is
-   integrated (all at once, vectorised); every closest approach of a ray to xf that lies
-   within the spacing of the neighbouring rays is a candidate (direction, length). The fan is
-   lengthened (2, 4, 8, 16 chords) until a candidate converges.
+   integrated on one arc-length grid (all rays at once, vectorised). Its cells, between two
+   neighbouring rays and two grid lengths, are the image of (theta, s) under the exponential
+   map. Cells near xf are split by new rays where the rays spread (wider than a fraction of
+   the curvature radius) or where two neighbouring rays pass xf on opposite sides (a narrow
+   spike of the wavefront between them), nearest x0 first; then every cell containing xf
+   gives a candidate (theta, s), interpolated at xf. The fan is lengthened (2, 4, 8, 16
+   chords) until a candidate converges.
 2. shooting: Gauss-Newton on (direction angle theta, length s) with the end-point residual
    x(s) - xf, the theta column of the Jacobian by central differences and the s column the
    end tangent, on a fixed uniform step grid (so the discrete map is smooth).
@@ -50,8 +54,8 @@ SHOOT_STEP_ANGLE = 0.15
 MAX_FAN_STEPS = 4000
 #: Fewest steps of a shot (flat surfaces have N = 0).
 MIN_STEPS = 16
-#: Candidates whose length minus miss distance exceeds the shortest geodesic found by more
-#: than this fraction are not refined.
+#: Candidates (shortest first) longer than the shortest geodesic found by more than this
+#: fraction are not refined.
 PRUNE_FRACTION = 0.05
 #: Cells near xf are split until narrower than this over the largest |N| met [rad] ...
 CELL_SIZE = 0.3
@@ -103,12 +107,11 @@ class _ShotFailed(Exception):
 
 @dataclass(frozen=True)
 class _Candidate:
-    """A first guess: direction angle [rad], length [m], largest |N| seen [1/m], miss [m]."""
+    """A first guess: direction angle [rad], length [m] and the largest |N| seen [1/m]."""
 
     theta: float
     length: float
     curvature: float
-    distance: float
 
 
 def _acceleration(surface: Surface, y: np.ndarray, curvature: bool = False,
@@ -370,7 +373,7 @@ def _candidates(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray
         if not any(abs(angle - c.theta) < DUPLICATE_ANGLE and
                    abs(length - c.length) < DUPLICATE_ANGLE * length for c in candidates):
             kappa = np.nanmax(curvature[i + 1, [j, (j + 1) % len(theta)]])
-            candidates.append(_Candidate(float(angle), float(length), float(kappa), 0.0))
+            candidates.append(_Candidate(float(angle), float(length), float(kappa)))
     return sorted(candidates, key=lambda c: c.length)
 
 
