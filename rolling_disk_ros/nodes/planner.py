@@ -296,12 +296,13 @@ class PlannerNode(Node):
 
     def _plan(self, goal: Goal, state: DiskState) -> None:
         """
-        Plan the goal from ``state`` (at rest); :meth:`_execute` sends it at the next odom.
+        Plan the goal from ``state`` (at rest) and send it with :meth:`_execute`.
 
         Planning can take long (a numerical geodesic); meanwhile odom and /clock wait in their
-        queues, so this node's time is stale until the next message: the schedule is stamped
-        from then, not from now.
+        queues, so this node's time is stale until the next message. A plan that took more
+        than half the command lead is therefore sent at the next odom, stamped from then.
         """
+        started = time.monotonic()
         try:
             if self._robot is None:
                 plan = plan_maneuver(self._surface, self._radius, state.position,
@@ -321,6 +322,8 @@ class PlannerNode(Node):
             return
         self._busy_until = time.monotonic()
         goal.plan = plan
+        if self._busy_until - started < 0.5 * self._lead_ns / NS_PER_S:
+            self._execute(goal)
 
     def _execute(self, goal: Goal) -> None:
         """Send the planned schedule, the plan messages and EXECUTING."""
