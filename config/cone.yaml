@@ -16,5 +16,5 @@
     # The example's goal, for `rolling-disk simulate --example cone` and `rolling-disk demo`.
     example:
       goal_position: [-0.4625404820955722, 0.3455280535009118, 1.0]
-      goal_heading: [0.0, 0.0, 1.0]
+      goal_heading: [-0.4005718077734668, 0.2992360720519782, 0.8660254037844387]
 # Node-specific parameters take their defaults (see config/flat.yaml for why they are not here).

@@ -1,6 +1,6 @@
 # A tank head: a disk of radius 0.2 m on the ellipsoid with semi-axes (2, 1.5, 1) m, from
-# (2, 0, 0) heading +y to the point at longitude 2.2 rad, latitude 0.6 rad heading up (the
-# heading is projected onto the tangent plane). Numerical shortest geodesic, T = 2 s.
+# (2, 0, 0) heading +y to the point at longitude 2.2 rad, latitude 0.6 rad heading "up" (the
+# tangent direction nearest +z). Numerical shortest geodesic, T = 2 s.
 # Every node reads this file: `--ros-args --params-file config/ellipsoid.yaml`.
 /**:
   ros__parameters:
@@ -15,5 +15,5 @@
     # The example's goal, for `rolling-disk simulate --example ellipsoid` and `rolling-disk demo`.
     example:
       goal_position: [-0.9714218629699471, 1.0009213148980576, 0.5646424733950354]
-      goal_heading: [0.0, 0.0, 1.0]
+      goal_heading: [0.35658686249849036, -0.6531830045883599, 0.6679803679827764]
 # Node-specific parameters take their defaults (see config/flat.yaml for why they are not here).
