@@ -435,7 +435,8 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
 
     Gauss-Newton runs on the fan's coarse grid to :data:`COARSE_TOLERANCE`, then on the fine
     grid to :data:`NEWTON_TOLERANCE`; the result is verified on a grid twice as fine. A
-    geodesic already longer than ``best`` [m] on the coarse grid is dropped there.
+    geodesic already longer than ``best`` [m] on the coarse grid is not refined further and
+    comes back with steps = 0.
     """
     scale = 1.0 + float(np.linalg.norm(xf))
     coarse = _gauss_newton(surface, x0, xf, e1, e2, guess.theta, guess.length,
@@ -444,7 +445,7 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
         return None
     theta, length, steps = coarse
     if length > best * (1.0 + COARSE_MARGIN):
-        return None
+        return theta, length, 0
     fine = _gauss_newton(surface, x0, xf, e1, e2, theta, length,
                          steps * FAN_STEP_ANGLE / length, SHOOT_STEP_ANGLE,
                          NEWTON_TOLERANCE * scale)
@@ -503,13 +504,17 @@ def shortest_geodesic(surface: Surface, x0: np.ndarray, xf: np.ndarray, heading:
         return Geodesic(0.0, e1, e1.copy(), np.array([x0, xf]), np.array([e1, e1]),
                         _METHOD.format(rays=FAN_RAYS))
     found: List[Tuple[float, float, int]] = []
+    converged: List[Tuple[float, float, int]] = []
     for factor in FAN_LENGTHS:
         best = math.inf
         for guess in _candidates(surface, x0, xf, e1, e2, factor * chord)[:MAX_CANDIDATES]:
             if guess.length > best * (1.0 + PRUNE_FRACTION):
                 break
             result = _refine(surface, x0, xf, e1, e2, guess, best)
-            if result is not None:
+            if result is None:
+                continue
+            converged.append(result)
+            if result[2] > 0:
                 found.append(result)
                 best = min(best, result[1])
         if found:
@@ -519,12 +524,18 @@ def shortest_geodesic(surface: Surface, x0: np.ndarray, xf: np.ndarray, heading:
                             f'{xf.tolist()} (searched up to {FAN_LENGTHS[-1]:g} chords)')
     shortest = min(length for _, length, _ in found)
     tied = [f for f in found if f[1] <= shortest * (1.0 + TIE_TOLERANCE)]
-    theta, length, steps = min(tied, key=lambda f: abs(f[0]))
+    # Nearest the heading; between mirror images (equally near), the one turning left.
+    theta, length, steps = min(tied, key=lambda f: (round(abs(f[0]), 9), -f[0]))
+    distinct: List[Tuple[float, float, int]] = []
+    for f in converged:
+        if not any(abs(math.remainder(f[0] - g[0], 2.0 * math.pi)) < DUPLICATE_ANGLE
+                   and abs(f[1] - g[1]) < DUPLICATE_ANGLE * f[1] for g in distinct):
+            distinct.append(f)
     every = int(math.ceil(steps / (samples - 1)))
     _, _, states = _shoot(surface, x0, _directions(e1, e2, np.array([theta])), length,
                           every * (samples - 1), every)
     path = np.array([s[0] for s in states])
     points, tangents = path[:, :3], path[:, 3:]
     points[-1] = xf
-    return Geodesic(length, tangents[0].copy(), tangents[-1].copy(), points, tangents,
-                    _METHOD.format(rays=FAN_RAYS))
+    method = f'{_METHOD.format(rays=FAN_RAYS)}, shortest of {len(distinct)} geodesics found'
+    return Geodesic(length, tangents[0].copy(), tangents[-1].copy(), points, tangents, method)
