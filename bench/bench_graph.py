@@ -203,6 +203,7 @@ def main():
     stop(planner, simulator)
     node.destroy_node()
     print('  ' + describe('planner (plan, path, trajectory, 5-7 commands)', measured))
+    print('  first goals [ms]: ' + ', '.join(f'{1e3 * v:.1f}' for v in measured[:5]))
     print('  ' + describe('baseline relay (one command, no planning)', base))
 
     print(f'== odometry rate and jitter ({args.seconds:g} s, as received)')
