@@ -20,7 +20,7 @@ import numpy as np
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.planner import Plan, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, SURFACE_TOLERANCE
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds
 
 DEFAULT_DISK_RADIUS = 0.2
@@ -75,6 +75,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--no-closed-forms', action='store_true',
                         help='integrate every segment with projected Runge-Kutta, even where the '
                         'motion has a closed form')
+    parser.add_argument('--path', choices=PATHS, default='geodesic',
+                        help='rolling path: the shortest geodesic (no steering while rolling) '
+                        'or the plane section of the paper (steering w_s = kappa_g v while '
+                        'rolling, in short segments); default %(default)s')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
 
@@ -127,11 +131,11 @@ def _angle_between(a: np.ndarray, b: np.ndarray) -> float:
 
 def run_simulation(surface: Surface, radius: float, start: Sequence[float],
                    goal: Sequence[float], phase_time: float, surface_tolerance: float,
-                   closed_forms: bool) -> Dict[str, Any]:
+                   closed_forms: bool, path: str = 'geodesic') -> Dict[str, Any]:
     """Plan, integrate and summarise one maneuver as a JSON-ready dict."""
     plan: Plan = plan_maneuver(surface, radius, np.array(start[:3]), np.array(start[3:]),
                                np.array(goal[:3]), np.array(goal[3:]), phase_time,
-                               surface_tolerance)
+                               surface_tolerance, path)
     trajectory = simulate(surface, radius, plan.start, plan.segments, closed_forms=closed_forms)
     final = trajectory.final
     phase_ends: List[Dict[str, Any]] = []
@@ -149,6 +153,7 @@ def run_simulation(surface: Surface, radius: float, start: Sequence[float],
         'goal_position': plan.goal_position.tolist(),
         'goal_heading': plan.goal_heading.tolist(),
         'path_length': plan.path.length,
+        'path_method': plan.path.method,
         'duration': plan.duration,
         'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
                     'angle': p.angle, 'peak_rate': p.peak_rate, 'end': e}
@@ -193,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         surface = make_surface(settings.surface, settings.surface_params)
         result = run_simulation(surface, settings.disk_radius, settings.start, settings.goal,
                                 settings.phase_time, args.surface_tolerance,
-                                not args.no_closed_forms)
+                                not args.no_closed_forms, args.path)
     except (InvalidParameterError, PlanningError, UsageError, FileNotFoundError) as error:
         print(f'rolling-disk simulate: error: {error}', file=sys.stderr)
         return 2

@@ -25,8 +25,9 @@ import numpy as np
 
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.plane_section import plane_section, roll_segments
 from rolling_disk_ros.core.profiles import bang_bang, input_at, ROLL, Segment, STEER
-from rolling_disk_ros.core.surfaces import Geodesic, Surface
+from rolling_disk_ros.core.surfaces import Geodesic, Plane, Sphere, Surface
 
 #: Default largest distance of a goal from the surface that is projected, not rejected [m].
 SURFACE_TOLERANCE = 0.01
@@ -34,6 +35,8 @@ SURFACE_TOLERANCE = 0.01
 MIN_TANGENT_FRACTION = math.sin(math.radians(1.0))
 #: Phases moving less than this angle [rad] are left out of the plan.
 ANGLE_TOLERANCE = 1e-12
+#: Path choices of :func:`plan_maneuver`.
+PATHS = ('geodesic', 'plane_section')
 #: Paths shorter than this [m] mean the goal is at the start point.
 LENGTH_TOLERANCE = 1e-12
 
@@ -159,7 +162,7 @@ def project_pose(surface: Surface, position: np.ndarray, heading: np.ndarray, wh
 def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
                   start_heading: np.ndarray, goal_position: np.ndarray, goal_heading: np.ndarray,
                   phase_time: float = 2.0,
-                  surface_tolerance: float = SURFACE_TOLERANCE) -> Plan:
+                  surface_tolerance: float = SURFACE_TOLERANCE, path: str = 'geodesic') -> Plan:
     """
     Plan the rest-to-rest maneuver from a start pose to a goal pose (section III).
 
@@ -177,11 +180,17 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
         Length T of each phase [s], > 0.
     surface_tolerance : float
         See :func:`project_pose`.
+    path : str
+        'geodesic' (default): the shortest geodesic, rolled without steering. 'plane_section':
+        the paper's section of M by the plane through x0 and xf containing n(x0), followed
+        with steering w_s = kappa_g v during the roll, approximated by short segments
+        (:mod:`rolling_disk_ros.core.plane_section`); on a plane or a sphere it is the
+        geodesic.
 
     Raises
     ------
     InvalidParameterError
-        Non-positive or non-finite radius or phase time.
+        Non-positive or non-finite radius or phase time, or an unknown path.
     PlanningError
         An invalid start or goal pose (see :func:`project_pose`).
 
@@ -189,9 +198,17 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
     for name, value in (('disk_radius', radius), ('phase_time', phase_time)):
         if not (math.isfinite(value) and value > 0.0):
             raise InvalidParameterError(name, value, 'a finite number > 0')
+    if path not in PATHS:
+        raise InvalidParameterError('path', path, ' | '.join(PATHS))
     x0, gamma0 = project_pose(surface, start_position, start_heading, 'start', surface_tolerance)
     xf, gammaf = project_pose(surface, goal_position, goal_heading, 'goal', surface_tolerance)
-    path = surface.shortest_geodesic(x0, xf, gamma0)
+    section = None
+    if (path == 'plane_section' and not isinstance(surface, (Plane, Sphere))
+            and float(np.linalg.norm(xf - x0)) > LENGTH_TOLERANCE):
+        curve, *section = plane_section(surface, x0, xf)
+    else:
+        curve = surface.shortest_geodesic(x0, xf, gamma0)
+    path = curve
     if path.length <= LENGTH_TOLERANCE:
         turns = ((STEER, steering_angle(gamma0, gammaf, surface.normal(x0))),)
     else:
@@ -204,7 +221,10 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
     for kind, angle in turns:
         if abs(angle) <= ANGLE_TOLERANCE:
             continue
-        segments.extend(bang_bang(t, phase_time, angle, kind))
+        if kind == ROLL and section is not None:
+            segments.extend(roll_segments(t, phase_time, radius, path.length, *section))
+        else:
+            segments.extend(bang_bang(t, phase_time, angle, kind))
         phases.append(Phase(kind, t, phase_time, angle, 2.0 * angle / phase_time))
         t += phase_time
     return Plan(tuple(segments), tuple(phases), DiskState(x0, gamma0), xf, gammaf, path)
