@@ -177,7 +177,7 @@ class PlannerNode(Node):
         stamp_ns = time_to_ns(msg.header.stamp)
         if self._odom is not None and stamp_ns < self._odom[1]:
             self.get_logger().warning('odom time went backwards: the simulator restarted')
-            if self._active is not None and self._active.plan is not None:
+            if self._active is not None and self._active.commands:
                 self._finish(self._active, GoalStatus.STATUS_ABORTED,
                              'odometry time went backwards during the maneuver (the '
                              'simulator restarted)')
@@ -219,8 +219,7 @@ class PlannerNode(Node):
         if previous is not None:
             self._finish(previous, GoalStatus.STATUS_CANCELED,
                          f'preempted by goal {goal.id_hex}')
-            goal.rest_after_ns = previous.rest_after_ns
-            goal.brakings = 0
+            goal.rest_after_ns = previous.rest_after_ns  # a braking under way goes on
         self._active = goal
         self._history[goal.uuid] = goal
         self.get_logger().info(
