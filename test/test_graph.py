@@ -264,4 +264,6 @@ def test_goal_command_line(start_executable, ros_env):
     code, out = run_cli(ros_env, 'goal', '1', '2', '0', '--timeout', '1', '--ros-args', '-r',
                         '__ns:=/nobody')
     assert code == 3 and 'no subscriber on /nobody/goal_pose' in out, out
+    code, out = run_cli(ros_env, 'goal', '0', '0', '0')  # no --wait: published, delivered
+    assert code == 0 and 'published goal' in out, out
     assert simulator.poll() is None and planner.poll() is None
