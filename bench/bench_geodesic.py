@@ -8,7 +8,8 @@ the numerical solver otherwise), then integrates the plan with the projected int
 prints the path length, the solver's method, the final position and heading errors and the
 largest invariant residual. Acceptance: errors below 1e-6 m / 1e-6 rad, residual below 1e-9.
 
-Run: ``python bench/bench_geodesic.py`` (add ``--repeats N`` to average N plans).
+Run: ``python bench/bench_geodesic.py`` (add ``--repeats N`` to average N plans, and
+``--path plane_section`` for the paper's path, steered while rolling).
 """
 
 import argparse
@@ -17,8 +18,9 @@ import time
 import numpy as np
 
 from rolling_disk_ros.config_files import config_path, read_parameters
+from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.planner import PATHS, plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 
 CONFIGS = ('cylinder', 'cone', 'torus', 'ellipsoid', 'hyperboloid', 'implicit')
@@ -57,14 +59,19 @@ def main() -> None:
     """Print one line per case."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--repeats', type=int, default=1, help='plans per case (mean time)')
+    parser.add_argument('--path', choices=PATHS, default='geodesic', help='rolling path')
     args = parser.parse_args()
     print(f'{"case":38s} {"plan [s]":>9s} {"length [m]":>11s} {"pos err [m]":>12s} '
           f'{"head err":>9s} {"residual":>9s}  method')
     for label, surface, radius, phase_time, start, heading, goal, goal_heading in cases():
         begin = time.perf_counter()
-        for _ in range(args.repeats):
-            plan = plan_maneuver(surface, radius, start, heading, goal, goal_heading,
-                                 phase_time)
+        try:
+            for _ in range(args.repeats):
+                plan = plan_maneuver(surface, radius, start, heading, goal, goal_heading,
+                                     phase_time, path=args.path)
+        except PlanningError as error:
+            print(f'{label:38s} no plan: {error}')
+            continue
         elapsed = (time.perf_counter() - begin) / args.repeats
         trajectory = simulate(surface, radius, plan.start, plan.segments)
         final = trajectory.final

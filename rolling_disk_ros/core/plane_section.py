@@ -72,6 +72,50 @@ def geodesic_curvature(surface: Surface, x: np.ndarray, t: np.ndarray, m: np.nda
     return float(dt @ np.cross(g / np.linalg.norm(g), t))
 
 
+def _trace(surface: Surface, x0: np.ndarray, xf: np.ndarray, m: np.ndarray, t: np.ndarray,
+           chord: float) -> Tuple[List[np.ndarray], List[np.ndarray], List[float]]:
+    """
+    Follow the section from x0 along the unit tangent t until xf.
+
+    Returns the points, tangents and arc lengths of the steps; PlanningError if the curve
+    closes, passes xf, or runs MAX_LENGTH_FACTOR chords without reaching it.
+    """
+    x = x0.copy()
+    s = 0.0
+    h_max = TRACE_STEP_FRACTION * chord
+    points, tangents, lengths = [x], [t], [0.0]
+    closest = math.inf
+    while s < MAX_LENGTH_FACTOR * chord:
+        kappa = float(np.linalg.norm(surface.shape_operator(x)))
+        h = min(h_max, TRACE_STEP_ANGLE / kappa) if kappa > 0.0 else h_max
+        ahead = float((xf - x) @ t)
+        if float(np.linalg.norm(xf - x)) < 2.0 * h and 0.0 <= ahead <= h:
+            h = ahead
+        k1 = t
+        k2 = _tangent(surface, x + 0.5 * h * k1, m, t)
+        k3 = _tangent(surface, x + 0.5 * h * k2, m, t)
+        k4 = _tangent(surface, x + h * k3, m, t)
+        x = _project(surface, x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), x0, m)
+        t = _tangent(surface, x, m, t)
+        s += h
+        points.append(x)
+        tangents.append(t)
+        lengths.append(s)
+        miss = float(np.linalg.norm(xf - x))
+        if miss <= END_TOLERANCE:
+            return points, tangents, lengths
+        if miss > closest and closest < 2.0 * h_max and float((xf - x) @ t) < 0.0:
+            raise PlanningError(f'the plane section from {x0.tolist()} passes '
+                                f'{closest:.3g} m from the goal {xf.tolist()}')
+        closest = min(closest, miss)
+        if s > 4.0 * h_max and float(np.linalg.norm(x - x0)) < 2.0 * h and \
+                float(t @ tangents[0]) > 0.0:
+            raise PlanningError(f'the plane section through {x0.tolist()} is a closed curve '
+                                f'of length {s:.6g} m that misses the goal {xf.tolist()}')
+    raise PlanningError(f'the plane section from {x0.tolist()} does not reach '
+                        f'{xf.tolist()} within {MAX_LENGTH_FACTOR:g} chords either way')
+
+
 def plane_section(surface: Surface, x0: np.ndarray, xf: np.ndarray,
                   samples: int = 65) -> Tuple[Geodesic, np.ndarray, np.ndarray]:
     """
@@ -107,38 +151,16 @@ def plane_section(surface: Surface, x0: np.ndarray, xf: np.ndarray,
         raise PlanningError(f'the goal {xf.tolist()} lies along the normal at the start: the '
                             'plane section is undefined')
     m = cross / np.linalg.norm(cross)
-    t = _tangent(surface, x0, m, d)
-    x = x0.copy()
-    s = 0.0
-    h_max = TRACE_STEP_FRACTION * chord
-    points, tangents, lengths = [x], [t], [0.0]
-    closest = math.inf
-    while s < MAX_LENGTH_FACTOR * chord:
-        kappa = float(np.linalg.norm(surface.shape_operator(x)))
-        h = min(h_max, TRACE_STEP_ANGLE / kappa) if kappa > 0.0 else h_max
-        ahead = float((xf - x) @ t)
-        if float(np.linalg.norm(xf - x)) < 2.0 * h and 0.0 <= ahead <= h:
-            h = ahead
-        k1 = t
-        k2 = _tangent(surface, x + 0.5 * h * k1, m, t)
-        k3 = _tangent(surface, x + 0.5 * h * k2, m, t)
-        k4 = _tangent(surface, x + h * k3, m, t)
-        x = _project(surface, x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), x0, m)
-        t = _tangent(surface, x, m, t)
-        s += h
-        points.append(x)
-        tangents.append(t)
-        lengths.append(s)
-        miss = float(np.linalg.norm(xf - x))
-        if miss <= END_TOLERANCE:
-            break
-        if miss > closest and closest < 2.0 * h_max and float((xf - x) @ t) < 0.0:
-            raise PlanningError(f'the plane section from {x0.tolist()} passes '
-                                f'{closest:.3g} m from the goal {xf.tolist()}')
-        closest = min(closest, miss)
-    else:
-        raise PlanningError(f'the plane section from {x0.tolist()} does not reach '
-                            f'{xf.tolist()} within {MAX_LENGTH_FACTOR:g} chords')
+    toward = _tangent(surface, x0, m, d)
+    try:
+        points, tangents, lengths = _trace(surface, x0, xf, m, toward, chord)
+    except PlanningError as error:
+        # An open section may reach xf only the other way round.
+        try:
+            points, tangents, lengths = _trace(surface, x0, xf, m, -toward, chord)
+        except PlanningError:
+            raise error from None
+    s = lengths[-1]
     points_a, tangents_a, lengths_a = np.array(points), np.array(tangents), np.array(lengths)
     curvatures = np.array([geodesic_curvature(surface, p, q, m)
                            for p, q in zip(points_a, tangents_a)])
