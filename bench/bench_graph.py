@@ -239,7 +239,7 @@ def main():
     stop(simulator)
     node.destroy_node()
     print(f'  simulator node (odom, pose, joint_states at 100 Hz sim, /clock): idle '
-          f'{idle:.1f} x, rolling and steering (RK4 ticks) {rolling:.1f} x real time')
+          f'{idle:.1f} x, rolling and steering (Runge-Kutta) {rolling:.1f} x real time')
     for stride in (10, 1):
         print(f'  baseline core alone (CommandSchedule advanced every {stride} ms, rolling and '
               f'steering): {core_factor(args.seconds, stride * NS_PER_S // 1000):.1f} x '
