@@ -12,9 +12,11 @@ import os
 import subprocess
 import sys
 
+from geometry_msgs.msg import PoseStamped
 from graph_probe import GRAPH_TOPICS, heading_error, NS, Probe, stamp_ns
 import numpy as np
 import pytest
+import yaml
 
 pytestmark = pytest.mark.ros
 
@@ -267,3 +269,41 @@ def test_goal_command_line(start_executable, ros_env):
     code, out = run_cli(ros_env, 'goal', '0', '0', '0')  # no --wait: published, delivered
     assert code == 0 and 'published goal' in out, out
     assert simulator.poll() is None and planner.poll() is None
+
+
+def documented_goal(example):
+    """Return the ``ros2 topic pub`` payload docs/planner.md gives for an example, as a dict."""
+    with open(os.path.join(REPO_ROOT, 'docs', 'planner.md'), encoding='utf-8') as stream:
+        lines = [line for line in stream if line.startswith('ros2 topic pub --once goal_pose')]
+    payloads = [yaml.safe_load(line.split(' "', 1)[1].rsplit('"', 1)[0]) for line in lines]
+    # The flat example's goal is (5, 10, 0), the sphere's (sqrt2, -sqrt2, 0).
+    x = EXAMPLES[example]['goal'][0]
+    return next(p for p in payloads if p['pose']['position']['x'] == pytest.approx(x))
+
+
+def set_fields(msg, values):
+    """Fill a message from a dict, as ``ros2 topic pub`` does (rosidl_runtime_py)."""
+    for name, value in values.items():
+        if isinstance(value, dict):
+            set_fields(getattr(msg, name), value)
+        else:
+            setattr(msg, name, type(getattr(msg, name))(value))
+
+
+@pytest.mark.parametrize('example', ['flat', 'sphere'])
+def test_documented_ros2_topic_pub_goal(start_executable, probe, example):
+    probe.watch(*start_graph(start_executable, example, 'sim'))
+    probe.wait_odom()
+    msg = PoseStamped()
+    set_fields(msg, documented_goal(example))
+    assert msg.header.frame_id == 'odom' and stamp_ns(msg.header.stamp) == 0
+    probe.wait_subscribers(probe.goal_pub, 'the planner')
+    probe.goal_pub.publish(msg)
+    # A zero stamp: the planner stamps the goal on arrival; follow the only goal there is.
+    probe.spin_until(lambda: any(r['status'] == 'SUCCEEDED' for r in probe.results),
+                     'the documented goal to succeed')
+    result = next(r for r in probe.results if r['status'] == 'SUCCEEDED')
+    executing = next(r for r in probe.results if r['status'] == 'EXECUTING')
+    final = probe.final_rest(round((executing['plan_start'] + executing['plan_duration']) * NS))
+    assert_at_goal(final, EXAMPLES[example]['goal'], EXAMPLES[example]['heading'])
+    assert result['goal_id'] == executing['goal_id']
