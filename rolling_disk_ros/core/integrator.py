@@ -45,7 +45,8 @@ _RK4 = (np.array([[0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.
 
 @functools.lru_cache(maxsize=None)
 def _dop853() -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return the (A, b, c) tableau of Dormand and Prince's 8th-order method, from SciPy.
+    """
+    Return the (A, b, c) tableau of Dormand and Prince's 8th-order method, from SciPy.
 
     Imported on first use: scipy.integrate takes about a second to import, and the closed
     forms and the single RK4 steps of the simulator's ticks never need it.
