@@ -29,11 +29,15 @@ from rolling_disk_ros.core.dynamics import (cross3, DiskState, max_invariant_res
 from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.surfaces import Surface
 
-#: Segments whose body frame turns by less than this [rad] take one classical RK4 step (the
-#: simulator's 1 ms ticks); the error of such a step is below 1e-13.
+#: Segments at most this long [s] whose body frame turns by less than SINGLE_STEP_ANGLE [rad]
+#: take one classical RK4 step (the simulator's 1 ms ticks); its error is below 1e-13.
+SINGLE_STEP_TIME = 2e-3
 SINGLE_STEP_ANGLE = 1e-2
-#: Otherwise steps of the 8th-order Dormand-Prince tableau turn the frame by at most this [rad];
-#: the global error on the paper's maneuvers is then about 1e-11 m.
+#: Longer segments take adaptive steps of the 8th-order Dormand-Prince pair, accepted when the
+#: embedded error estimate of x and gamma is below this (absolute, m and unit vectors); the
+#: global error of the paper's maneuvers is then below 1e-13 m.
+STEP_TOLERANCE = 1e-12
+#: An upper bound on those steps: the body frame turns by at most this [rad] in one.
 STEP_ANGLE = 0.2
 #: Largest step [s], whatever the rates.
 MAX_STEP = 0.25
@@ -44,16 +48,16 @@ _RK4 = (np.array([[0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.
 
 
 @functools.lru_cache(maxsize=None)
-def _dop853() -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _dop853() -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
-    Return the (A, b, c) tableau of Dormand and Prince's 8th-order method, from SciPy.
+    Return (A, b, c, e5, e3) of Dormand and Prince's 8(5,3) pair, from SciPy.
 
     Imported on first use: scipy.integrate takes about a second to import, and the closed
     forms and the single RK4 steps of the simulator's ticks never need it.
     """
     from scipy.integrate import DOP853
     n = DOP853.n_stages
-    return DOP853.A[:n, :n], DOP853.B, DOP853.C[:n]
+    return DOP853.A[:n, :n], DOP853.B, DOP853.C[:n], DOP853.E5, DOP853.E3
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,9 +102,11 @@ def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np
     """
     Projected explicit Runge-Kutta on y = (x, gamma) over one constant-input segment.
 
-    The step turns the body frame by at most STEP_ANGLE, from the local bound
-    |w_s| + |v| |N(x)|_F on its rotation rate; each step is followed by the projection onto
-    the invariant set.
+    A short segment (a simulator tick) takes one classical RK4 step. A longer one takes
+    adaptive steps of the Dormand-Prince 8(5,3) pair: a step is accepted when its embedded
+    error estimate is below STEP_TOLERANCE, and is never longer than turning the body frame by
+    STEP_ANGLE (from the bound |w_s| + |v| |N(x)|_F on its rotation rate). Every accepted
+    step is followed by the projection onto the invariant set.
     """
     w_s_peak = max(abs(w_s0), abs(w_s0 + u2 * duration))
     v_peak = radius * max(abs(w_r0), abs(w_r0 + u1 * duration))
@@ -114,28 +120,52 @@ def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np
         out[3:] = (w_s0 + u2 * tau) * cross3(n, gi) - v * float(gi @ shape @ gi) * n
         return out
 
-    def rate_at(xi: np.ndarray) -> float:
+    def rate_bound(xi: np.ndarray) -> float:
         return w_s_peak + v_peak * float(np.linalg.norm(surface.normal_and_shape_operator(xi)[1]))
 
-    if rate_at(x) * duration <= SINGLE_STEP_ANGLE:
-        (a, b, c), angle = _RK4, SINGLE_STEP_ANGLE
-    else:
-        (a, b, c), angle = _dop853(), STEP_ANGLE
-    y = np.concatenate((x, gamma))
-    k = np.empty((len(b), 6))
-    tau = 0.0
-    while tau < duration:
-        rate = rate_at(y[:3])
-        h = min(duration - tau, MAX_STEP, angle / rate if rate > 0.0 else MAX_STEP)
-        if duration - tau - h < 1e-3 * h:
-            h = duration - tau
-        for i in range(len(b)):
-            k[i] = rhs(y + h * (a[i, :i] @ k[:i]), tau + c[i] * h)
-        xi, gi = project_state(surface, (y + h * (b @ k))[:3], (y + h * (b @ k))[3:])
-        y = np.concatenate((xi, gi))
+    def longest_step(xi: np.ndarray) -> float:
+        rate = rate_bound(xi)
+        return min(MAX_STEP, STEP_ANGLE / rate) if rate > 0.0 else MAX_STEP
+
+    def finish(y: np.ndarray) -> np.ndarray:
+        xi, gi = project_state(surface, y[:3], y[3:])
         if residuals is not None:
             residuals.append(max_invariant_residual(surface, xi, gi))
+        return np.concatenate((xi, gi))
+
+    y = np.concatenate((x, gamma))
+    if duration <= SINGLE_STEP_TIME and rate_bound(x) * duration <= SINGLE_STEP_ANGLE:
+        a, b, c = _RK4
+        k = np.empty((4, 6))
+        for i in range(4):
+            k[i] = rhs(y + duration * (a[i, :i] @ k[:i]), c[i] * duration)
+        y = finish(y + duration * (b @ k))
+        return y[:3], y[3:]
+    a, b, c, e5, e3 = _dop853()
+    stages = len(b)
+    k = np.empty((stages + 1, 6))
+    tau = 0.0
+    h = longest_step(x)
+    while tau < duration:
+        h = min(h, duration - tau, longest_step(y[:3]))
+        if duration - tau - h < 1e-3 * h:
+            h = duration - tau
+        for i in range(stages):
+            k[i] = rhs(y + h * (a[i, :i] @ k[:i]), tau + c[i] * h)
+        y_new = y + h * (b @ k[:stages])
+        k[stages] = rhs(y_new, tau + h)
+        # Error estimate of the 8(5,3) pair (Hairer, Norsett and Wanner, section II.10).
+        err5, err3 = e5 @ k, e3 @ k
+        denominator = np.hypot(np.abs(err5), 0.1 * np.abs(err3))
+        scaled = np.divide(err5 * err5, denominator, out=np.zeros(6), where=denominator > 0.0)
+        error = h * float(np.max(np.abs(scaled))) / STEP_TOLERANCE
+        factor = 10.0 if error == 0.0 else min(10.0, max(0.2, 0.9 * error ** -0.125))
+        if error > 1.0:
+            h *= factor
+            continue
+        y = finish(y_new)
         tau += h
+        h *= factor
     return y[:3], y[3:]
 
 
