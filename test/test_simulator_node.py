@@ -7,6 +7,7 @@ bang-bang roll moves r a h^2 along the heading, and on a sphere of radius R roll
 body twist (0, r w_r / R, w_s).
 """
 
+import json
 import math
 import subprocess
 import sys
@@ -16,10 +17,14 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from graph_probe import NS, Probe, quaternion_with_axes
 import numpy as np
 import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 
 pytestmark = pytest.mark.ros
 
 R = 0.2
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Lead of the test's commands over the current time [s]: transport margin on busy machines.
 LEAD = 0.5
 
@@ -167,6 +172,17 @@ def test_twist_on_a_sphere(start_executable, probe):
     np.testing.assert_allclose(sample.linear, [R * 1.0, 0.0, 0.0], atol=1e-12)
     assert np.linalg.norm(sample.position) == pytest.approx(2.0, abs=1e-12)
     np.testing.assert_allclose(sample.normal, sample.position / 2.0, atol=1e-12)
+
+
+def test_surface_description_is_latched(start_executable, probe):
+    start(start_executable, probe, 'surface.kind:=sphere', 'surface.radius:=2.0',
+          'surface.center:=[1.0, -2.0, 0.5]', 'initial_position:=[1.0, -2.0, 2.5]')
+    # A subscriber that joins after the simulator started still gets the description.
+    received = []
+    probe.node.create_subscription(String, 'surface_description',
+                                   lambda m: received.append(json.loads(m.data)), LATCHED_QOS)
+    probe.spin_until(lambda: received, 'the latched surface_description')
+    assert received[-1] == {'kind': 'sphere', 'radius': 2.0, 'center': [1.0, -2.0, 0.5]}
 
 
 def test_sim_time_runs_faster_than_real_time(start_executable, probe):

@@ -5,7 +5,8 @@ Subscribes ``cmd_accel`` (geometry_msgs/AccelStamped: u1 = accel.angular.y, u2 =
 accel.angular.z, each from its header.stamp) and ``initialpose``
 (geometry_msgs/PoseWithCovarianceStamped: reset onto the surface at rest). Publishes ``odom``
 (nav_msgs/Odometry, true body twist in base_link), ``pose`` (geometry_msgs/PoseStamped),
-``joint_states`` (sensor_msgs/JointState) and, with ``publish_clock``, ``/clock``.
+``joint_states`` (sensor_msgs/JointState), ``surface_description`` (std_msgs/String, latched
+JSON of the surface) and, with ``publish_clock``, ``/clock``.
 The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; docs/simulator.md
 has the full contract.
 """
@@ -18,6 +19,7 @@ from typing import List, Optional
 from geometry_msgs.msg import AccelStamped, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rolling_disk_ros.bags.surface_json import surface_to_json, SURFACE_TOPIC
 from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
@@ -31,6 +33,7 @@ from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
 from rolling_disk_ros.ros.runner import run_node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 #: Rates below this [rad/s] with a zero input count as at rest (no timeout braking needed).
 REST_RATE = 1e-9
@@ -121,6 +124,9 @@ class SimulatorNode(Node):
         self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK) \
             if self._publish_clock else None
+        # The surface, latched, so that a bag of the run says what it was recorded on.
+        self.create_publisher(String, SURFACE_TOPIC, qos.LATCHED).publish(
+            String(data=surface_to_json(self._surface)))
         self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
         self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_initial_pose,
                                  qos.STREAM)
