@@ -74,6 +74,7 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
     assert metrics['position_error_m'] == pytest.approx(position_error, rel=1e-9, abs=1e-15)
     assert metrics['heading_error_rad'] == pytest.approx(heading_error, rel=1e-6, abs=1e-12)
     assert metrics['surface'] == {'kind': 'sphere', 'radius': 2.0, 'center': [0.0, 0.0, 0.0]}
+    assert metrics['surface_source'] == 'topic surface_description'
     assert metrics['residuals']['max_distance_m'] < 1e-9
     assert json.loads((out / 'metrics.json').read_text())['position_error_m'] == \
         pytest.approx(position_error, rel=1e-9, abs=1e-15)
