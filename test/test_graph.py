@@ -201,7 +201,9 @@ def test_invalid_goals_are_rejected_and_the_planner_keeps_serving(start_executab
 
 @pytest.mark.slow
 def test_simulator_restart_mid_plan_aborts_the_goal(start_executable, probe):
-    simulator, planner = start_graph(start_executable, 'flat', 'real')
+    # The planner may discover a restarted simulator only at its next discovery announcement
+    # (Fast DDS: every 3 s), after this test did: its odom_timeout must cover that.
+    simulator, planner = start_graph(start_executable, 'flat', 'real', '-p', 'odom_timeout:=4.0')
     probe.watch(planner)
     probe.wait_odom()
     goal = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))

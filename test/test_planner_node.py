@@ -16,6 +16,8 @@ from graph_probe import NS, Probe, quaternion_with_axes, set_stamp, stamp_ns
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 
 pytestmark = pytest.mark.ros
 
@@ -152,3 +154,31 @@ def test_bad_parameters_stop_the_node_with_one_line(ros_env, params, named):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('planner: invalid '), proc.stderr
     assert named in lines[0] and 'allowed' in lines[0], proc.stderr
+
+
+def _set_parameter(probe, name, value):
+    """Call the planner's set_parameters service; return the SetParametersResult."""
+    client = probe.node.create_client(SetParameters, '/planner/set_parameters')
+    probe.spin_until(client.service_is_ready, 'the planner parameter service')
+    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    future = client.call_async(request)
+    probe.spin_until(future.done, f'the answer to setting {name}')
+    return future.result().results[0]
+
+
+def test_parameters_change_while_running_and_bad_values_are_refused(start_executable, probe):
+    planner = start_planner(start_executable, probe)
+    FakeSimulator(probe, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    # A goal 0.3 m off the plane is beyond the default surface_tolerance (0.01 m) ...
+    rejected = probe.result(probe.send_goal((1.0, 0.0, 0.3), (1.0, 0.0, 0.0)))
+    assert rejected['status'] == 'ABORTED' and 'off the plane' in rejected['reason']
+    # ... an out-of-range new value is refused with the reason, the old one stays ...
+    refused = _set_parameter(probe, 'surface_tolerance', -1.0)
+    assert not refused.successful and 'surface_tolerance' in refused.reason
+    read_only = _set_parameter(probe, 'disk_radius', 0.3)
+    assert not read_only.successful
+    # ... and a valid one takes effect at once: the same goal is now projected and planned.
+    assert _set_parameter(probe, 'surface_tolerance', 0.5).successful
+    accepted = probe.result(probe.send_goal((1.0, 0.0, 0.3), (1.0, 0.0, 0.0)), ('EXECUTING',))
+    np.testing.assert_allclose(accepted['goal_position'], [1.0, 0.0, 0.0], atol=1e-15)
+    assert planner.poll() is None

@@ -117,7 +117,7 @@ class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__('planner')
         self._surface = declare_surface(self)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS, on_change=self._apply_parameters)
         self._radius = float(p['disk_radius'])
         # None: phase_time auto, the shortest T the robot's limits allow (docs/command_bridge.md).
         self._phase_time = declare_phase_time(self)
@@ -125,14 +125,7 @@ class PlannerNode(Node):
             else declare_robot(self, self._radius)
         self._phase_time_margin = None if self._robot is None \
             else float(declare_parameter(self, PHASE_TIME_MARGIN))
-        self._position_tolerance = float(p['goal_position_tolerance'])
-        self._heading_tolerance = float(p['goal_heading_tolerance'])
-        self._rest_tolerance = float(p['rest_rate_tolerance'])
-        self._surface_tolerance = float(p['surface_tolerance'])
-        self._odom_timeout = float(p['odom_timeout'])
-        self._settle_ns = round(float(p['settle_time']) * NS_PER_S)
-        self._lead_ns = round(float(p['command_lead_time']) * NS_PER_S)
-        self._brake_deceleration = float(p['brake_deceleration'])
+        self._apply_parameters(p)
         self._odom_frame = str(p['odom_frame_id'])
         self._base_frame = str(p['base_frame_id'])
 
@@ -166,6 +159,17 @@ class PlannerNode(Node):
                f'auto (margin {self._phase_time_margin:g})')
             + '; waiting for goals on goal_pose')
 
+    def _apply_parameters(self, p: Dict[str, object]) -> None:
+        """Take the parameters that may change while the node runs (``ros2 param set``)."""
+        self._position_tolerance = float(p['goal_position_tolerance'])
+        self._heading_tolerance = float(p['goal_heading_tolerance'])
+        self._rest_tolerance = float(p['rest_rate_tolerance'])
+        self._surface_tolerance = float(p['surface_tolerance'])
+        self._odom_timeout = float(p['odom_timeout'])
+        self._settle_ns = round(float(p['settle_time']) * NS_PER_S)
+        self._lead_ns = round(float(p['command_lead_time']) * NS_PER_S)
+        self._brake_deceleration = float(p['brake_deceleration'])
+
     # -- inputs ----------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
@@ -177,6 +181,7 @@ class PlannerNode(Node):
         stamp_ns = time_to_ns(msg.header.stamp)
         if self._odom is not None and stamp_ns < self._odom[1]:
             self.get_logger().warning('odom time went backwards: the simulator restarted')
+            self._sent = []
             if self._active is not None and self._active.commands:
                 self._finish(self._active, GoalStatus.STATUS_ABORTED,
                              'odometry time went backwards during the maneuver (the '
@@ -241,6 +246,8 @@ class PlannerNode(Node):
         if goal.plan is None:
             if stamp_ns < goal.rest_after_ns or self._real_time_factor is None:
                 return  # braking, or sim time whose pace is not measured yet
+            if self._odom_wall < goal.received_wall:
+                return  # odometry from before the goal may be stale (a stopped simulator)
             if max(abs(state.rolling_rate), abs(state.steering_rate)) <= self._rest_tolerance:
                 self._plan(goal, state)
             elif goal.brakings >= MAX_BRAKINGS:
@@ -359,6 +366,8 @@ class PlannerNode(Node):
         since = max(self._odom_wall or 0.0, goal.received_wall, self._busy_until)
         if time.monotonic() - since > self._odom_timeout:
             what = 'during the maneuver' if goal.plan is not None else 'before the start'
+            # Whatever ran the schedule sent is gone: do not predict from it any more.
+            self._sent = []
             self._finish(goal, GoalStatus.STATUS_ABORTED,
                          f'no odometry on odom for {self._odom_timeout:g} s {what} '
                          '(simulator or robot stopped?)')

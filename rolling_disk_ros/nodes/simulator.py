@@ -14,7 +14,7 @@ has the full contract.
 import math
 import sys
 import time
-from typing import List, Optional
+from typing import Dict, List, Optional
 
 from geometry_msgs.msg import AccelStamped, PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
@@ -49,9 +49,12 @@ MAX_LAG = 0.1
 
 PARAMETERS = (
     DISK_RADIUS,
-    NodeParameter('initial_position', (0.0, 0.0, 0.0), 'start contact point, in odom', 'm'),
+    NodeParameter('initial_position', (0.0, 0.0, 0.0),
+                  'start contact point, in odom (initialpose resets it while running)', 'm',
+                  read_only=True),
     NodeParameter('initial_heading', (1.0, 0.0, 0.0),
-                  'start heading (projected onto the tangent plane)', nonzero=True),
+                  'start heading (projected onto the tangent plane)', nonzero=True,
+                  read_only=True),
     NodeParameter('surface_tolerance', 0.01,
                   'largest distance of initial_position or an initialpose from the surface '
                   'that is projected onto it', 'm', 0.0, 1e3, read_only=True),
@@ -85,7 +88,8 @@ class SimulatorNode(Node):
     def __init__(self) -> None:
         super().__init__('simulator')
         self._surface = declare_surface(self)
-        p = declare_parameters(self, PARAMETERS)
+        p = declare_parameters(self, PARAMETERS, on_change=self._apply_parameters)
+        self._apply_parameters(p)
         self._radius = float(p['disk_radius'])
         self._odom_frame = str(p['odom_frame_id'])
         self._base_frame = str(p['base_frame_id'])
@@ -94,8 +98,6 @@ class SimulatorNode(Node):
             raise InvalidParameterError('joint_names', list(self._joint_names),
                                         'two names: [rolling joint, steering joint]')
         self._surface_tolerance = float(p['surface_tolerance'])
-        self._cmd_timeout_ns = round(float(p['cmd_timeout']) * NS_PER_S)
-        self._brake_deceleration = float(p['brake_deceleration'])
         self._publish_clock = bool(p['publish_clock'])
         self._real_time_factor = float(p['real_time_factor'])
         if self._publish_clock and self.get_parameter('use_sim_time').value:
@@ -145,6 +147,11 @@ class SimulatorNode(Node):
         self.get_logger().info(
             f'{self._surface.describe()}, disk radius {self._radius:g} m, start '
             f'{x0.round(6).tolist()} heading {gamma0.round(6).tolist()}, {timing}')
+
+    def _apply_parameters(self, p: Dict[str, object]) -> None:
+        """Take the parameters that may change while the node runs (``ros2 param set``)."""
+        self._cmd_timeout_ns = round(float(p['cmd_timeout']) * NS_PER_S)
+        self._brake_deceleration = float(p['brake_deceleration'])
 
     # -- time ------------------------------------------------------------------------------
 

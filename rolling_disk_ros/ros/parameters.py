@@ -18,11 +18,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Dict, Iterable, Optional, Tuple
+from typing import Callable, Dict, Iterable, List, Optional, Tuple
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, \
@@ -162,9 +164,45 @@ def declare_parameter(node: Node, spec: NodeParameter) -> object:
     return _check(spec, _plain(value))
 
 
-def declare_parameters(node: Node, specs: Iterable[NodeParameter]) -> Dict[str, object]:
-    """Declare several parameters; return ``{name: value}`` (see :func:`declare_parameter`)."""
-    return {spec.name: declare_parameter(node, spec) for spec in specs}
+def declare_parameters(node: Node, specs: Iterable[NodeParameter],
+                       on_change: Optional[Callable[[Dict[str, object]], None]] = None
+                       ) -> Dict[str, object]:
+    """
+    Declare several parameters; return ``{name: value}`` (see :func:`declare_parameter`).
+
+    With ``on_change``, the parameters that are not read-only can be changed while the node runs
+    (``ros2 param set``): a new value is validated as at start-up (refused with the same message
+    otherwise), and once set, ``on_change`` gets the validated values of all ``specs``.
+    """
+    specs = tuple(specs)
+    values = {spec.name: declare_parameter(node, spec) for spec in specs}
+    if on_change is None:
+        return values
+    by_name = {spec.name: spec for spec in specs}
+
+    def validate(parameters: List[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            spec = by_name.get(parameter.name)
+            if spec is not None:
+                try:
+                    _check(spec, _plain(parameter.value))
+                except (InvalidParameterError, TypeError, ValueError) as error:
+                    reason = str(error) if isinstance(error, InvalidParameterError) else \
+                        str(InvalidParameterError(spec.name, _plain(parameter.value),
+                                                  spec.allowed()))
+                    return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def apply(parameters: List[Parameter]) -> None:
+        changed = {p.name: _check(by_name[p.name], _plain(p.value))
+                   for p in parameters if p.name in by_name}
+        if changed:
+            values.update(changed)
+            on_change(dict(values))
+
+    node.add_on_set_parameters_callback(validate)
+    node.add_post_set_parameters_callback(apply)
+    return values
 
 
 def surface_parameter_specs(kind: str) -> Tuple[NodeParameter, ...]:
