@@ -17,7 +17,7 @@ import json
 from pathlib import Path
 import sys
 
-from rolling_disk_ros.cli.simulate import parameter_assignment
+from rolling_disk_ros.cli.arguments import parameter_assignment
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.surfaces import surface_kinds
 

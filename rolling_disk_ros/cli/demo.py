@@ -38,7 +38,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS, MATCHED_TOPIC, \
     NODE_NAME as RECORDER_NODE
-from rolling_disk_ros.cli.simulate import finite_float
+from rolling_disk_ros.cli.arguments import finite_float
 from rolling_disk_ros.config_files import config_path, example_names, read_parameters
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import goal_pose

@@ -19,6 +19,8 @@ import sys
 import time
 from typing import Optional
 
+from rolling_disk_ros.cli.arguments import finite_float, positive_float
+
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -29,38 +31,21 @@ TERMINAL = ('SUCCEEDED', 'ABORTED', 'CANCELED')
 ACK_TIMEOUT = 5.0
 
 
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f'not a finite number: {text!r}')
-    return value
-
-
-def _positive(text: str) -> float:
-    value = _finite(text)
-    if value <= 0.0:
-        raise argparse.ArgumentTypeError(f'not a positive number: {text!r}')
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the goal position, heading options, frame, --wait and --timeout."""
     for axis in 'xyz':
-        parser.add_argument(axis, type=_finite, metavar=axis.upper(),
+        parser.add_argument(axis, type=finite_float, metavar=axis.upper(),
                             help=f'goal contact point {axis} [m] in the odom frame')
     heading = parser.add_mutually_exclusive_group()
-    heading.add_argument('--heading', nargs=3, type=_finite, metavar=('HX', 'HY', 'HZ'),
+    heading.add_argument('--heading', nargs=3, type=finite_float, metavar=('HX', 'HY', 'HZ'),
                          help='goal heading (the pose x axis); projected onto the tangent plane')
-    heading.add_argument('--yaw', type=_finite, metavar='DEG',
+    heading.add_argument('--yaw', type=finite_float, metavar='DEG',
                          help='goal heading (cos yaw, sin yaw, 0), projected onto the tangent '
                               'plane (default 0: +x)')
     parser.add_argument('--frame', default='odom', help='header.frame_id (default: odom)')
     parser.add_argument('--wait', action='store_true',
                         help='wait for the outcome; exit 0 only if the goal succeeds')
-    parser.add_argument('--timeout', type=_positive, default=None, metavar='S',
+    parser.add_argument('--timeout', type=positive_float, default=None, metavar='S',
                         help='give up after S seconds (exit 3): waiting for the planner, and '
                              'with --wait for the outcome (default: 10 s for the planner, no '
                              'limit for the outcome)')

@@ -17,7 +17,7 @@ import signal
 import sys
 import time
 
-from rolling_disk_ros.cli.simulate import finite_float, parameter_assignment
+from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
 from rolling_disk_ros.config_files import read_parameters
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.surfaces import surface_kinds

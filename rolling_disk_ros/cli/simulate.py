@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 import json
 import math
 import sys
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Sequence
 
 import numpy as np
 
+from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.integrator import simulate
@@ -25,31 +26,6 @@ from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds
 
 DEFAULT_DISK_RADIUS = 0.2
 DEFAULT_PHASE_TIME = 2.0
-
-
-def finite_float(text: str) -> float:
-    """Argparse type: a finite float."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f'not a finite number: {text!r}')
-    return value
-
-
-def parameter_assignment(text: str) -> Tuple[str, object]:
-    """Argparse type for ``NAME=VALUE``: a number, comma-separated numbers, or text."""
-    name, sep, raw = text.partition('=')
-    if not sep or not name:
-        raise argparse.ArgumentTypeError(f'expected NAME=VALUE, got {text!r}')
-    try:
-        numbers = [float(part) for part in raw.split(',')]
-    except ValueError:
-        return name.strip(), raw
-    if not all(math.isfinite(v) for v in numbers):
-        raise argparse.ArgumentTypeError(f'{name}: not finite: {raw!r}')
-    return name.strip(), numbers[0] if len(numbers) == 1 else numbers
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
