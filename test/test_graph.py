@@ -309,3 +309,36 @@ def test_documented_ros2_topic_pub_goal(start_executable, probe, example):
     final = probe.final_rest(round((executing['plan_start'] + executing['plan_duration']) * NS))
     assert_at_goal(final, EXAMPLES[example]['goal'], EXAMPLES[example]['heading'])
     assert result['goal_id'] == executing['goal_id']
+
+
+def _example_goal(name):
+    """Return the goal position and heading of config/<name>.yaml (the test's reference)."""
+    with open(config(name), encoding='utf-8') as stream:
+        example = yaml.safe_load(stream)['/**']['ros__parameters']['example']
+    return example['goal_position'], example['goal_heading']
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('example, path', [('torus', 'geodesic'), ('cylinder', 'plane_section')])
+def test_maneuver_on_other_surfaces(start_executable, probe, example, path):
+    # The torus: a long path round the tube, a numerical geodesic planned in the callback; the
+    # cylinder: the paper's plane section, steered while rolling (thousands of commands).
+    goal, heading = _example_goal(example)
+    probe.watch(*start_graph(start_executable, example, 'sim', '-p', f'path:={path}',
+                             '-p', 'odom_timeout:=30.0', rate=5.0))
+    probe.wait_odom()
+    result = probe.result(probe.send_goal(goal, heading, normal=_normal(example, goal)),
+                          timeout=180.0)
+    assert result['status'] == 'SUCCEEDED', result
+    final = probe.final_rest(0)
+    assert_at_goal(final, goal, heading)
+
+
+def _normal(example, x):
+    """Return the unit surface normal at ``x`` of the torus (R 2, r 0.5) or unit cylinder."""
+    x = np.asarray(x, float)
+    radial = np.array([x[0], x[1], 0.0]) / math.hypot(x[0], x[1])
+    if example == 'cylinder':
+        return radial
+    tube = x - 2.0 * radial
+    return tube / np.linalg.norm(tube)

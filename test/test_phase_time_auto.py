@@ -10,6 +10,7 @@ the closed form of the magnet's binding constraint, computed here.
 import json
 import math
 import os
+import re
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -67,7 +68,8 @@ def closed_form_phase_time():
 def run_graph(start_executable, tmp_path, magnet):
     """Run simulator, planner and bridge on the wall; send the goal; return what was seen."""
     with open(FLAT_CONFIG) as f:
-        flat = f.read()
+        # The example's robot (its mass) gives way to this test's.
+        flat = re.sub(r'^ *mass: .*\n', '', f.read(), flags=re.MULTILINE)
     assert 'phase_time: 2.0\n' in flat
     config = tmp_path / 'wall.yaml'
     config.write_text(flat.replace('phase_time: 2.0\n', 'phase_time: auto\n' +

@@ -57,6 +57,7 @@ import numpy as np
 from rolling_disk_ros.core.dynamics import cross3, DiskState
 from rolling_disk_ros.core.errors import InfeasiblePlanError, InvalidParameterError
 from rolling_disk_ros.core.integrator import simulate, Trajectory
+from rolling_disk_ros.core.plane_section import ROLL_SUBSEGMENTS
 from rolling_disk_ros.core.planner import Plan, plan_maneuver, SURFACE_TOLERANCE
 from rolling_disk_ros.core.surfaces import Surface
 
@@ -679,7 +680,9 @@ def shortest_feasible_phase_time(
         start_heading: np.ndarray, goal_position: np.ndarray, goal_heading: np.ndarray,
         margin: float = DEFAULT_PLAN_MARGIN, initial_phase_time: float = 2.0,
         surface_tolerance: float = SURFACE_TOLERANCE,
-        samples_per_phase: int = SAMPLES_PER_PHASE) -> Tuple[float, Plan, PlanLoad]:
+        samples_per_phase: int = SAMPLES_PER_PHASE,
+        path: str = 'geodesic',
+        section_segments: int = ROLL_SUBSEGMENTS) -> Tuple[float, Plan, PlanLoad]:
     """
     Find the shortest phase time T whose plan keeps at least ``margin`` on every limit.
 
@@ -715,6 +718,9 @@ def shortest_feasible_phase_time(
         As for :func:`~rolling_disk_ros.core.planner.plan_maneuver`.
     samples_per_phase : int
         As for :func:`plan_load`.
+    path, section_segments
+        As for :func:`~rolling_disk_ros.core.planner.plan_maneuver` (the time scaling holds
+        for either path: w_s = kappa_g v scales with the rates).
 
     Returns
     -------
@@ -739,7 +745,8 @@ def shortest_feasible_phase_time(
 
     def make(phase_time: float) -> Plan:
         return plan_maneuver(surface, robot.disk_radius, start_position, start_heading,
-                             goal_position, goal_heading, phase_time, surface_tolerance)
+                             goal_position, goal_heading, phase_time, surface_tolerance, path,
+                             section_segments)
 
     plan = make(t0)
     if not plan.phases:

@@ -25,7 +25,8 @@ import numpy as np
 
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.plane_section import plane_section, roll_segments
+from rolling_disk_ros.core.plane_section import plane_section, roll_segments, \
+    ROLL_SUBSEGMENTS
 from rolling_disk_ros.core.profiles import bang_bang, input_at, ROLL, Segment, STEER
 from rolling_disk_ros.core.surfaces import Geodesic, Plane, Sphere, Surface
 
@@ -162,7 +163,8 @@ def project_pose(surface: Surface, position: np.ndarray, heading: np.ndarray, wh
 def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
                   start_heading: np.ndarray, goal_position: np.ndarray, goal_heading: np.ndarray,
                   phase_time: float = 2.0,
-                  surface_tolerance: float = SURFACE_TOLERANCE, path: str = 'geodesic') -> Plan:
+                  surface_tolerance: float = SURFACE_TOLERANCE, path: str = 'geodesic',
+                  section_segments: int = ROLL_SUBSEGMENTS) -> Plan:
     """
     Plan the rest-to-rest maneuver from a start pose to a goal pose (section III).
 
@@ -186,6 +188,9 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
         with steering w_s = kappa_g v during the roll, approximated by short segments
         (:mod:`rolling_disk_ros.core.plane_section`); on a plane or a sphere it is the
         geodesic.
+    section_segments : int
+        With 'plane_section', the segments per half of the rolling phase; the end error falls
+        as the square of their length (cylinder example: 7e-7 m with 2000, 7e-5 m with 200).
 
     Raises
     ------
@@ -222,7 +227,8 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
         if abs(angle) <= ANGLE_TOLERANCE:
             continue
         if kind == ROLL and section is not None:
-            segments.extend(roll_segments(t, phase_time, radius, path.length, *section))
+            segments.extend(roll_segments(t, phase_time, radius, path.length, *section,
+                                          subsegments=section_segments))
         else:
             segments.extend(bang_bang(t, phase_time, angle, kind))
         phases.append(Phase(kind, t, phase_time, angle, 2.0 * angle / phase_time))

@@ -27,9 +27,9 @@ from rclpy.node import Node
 from rolling_disk_ros.core.actuation import shortest_feasible_phase_time
 from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import PlanningError
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
-from rolling_disk_ros.core.planner import Plan, plan_maneuver, project_pose
+from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
 from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \
     predict
 from rolling_disk_ros.ros import qos
@@ -83,6 +83,13 @@ PARAMETERS = (
     NodeParameter('brake_deceleration', 20.0,
                   'largest |u1| and |u2| when braking to rest for a preempting goal',
                   'rad/s^2', 1e-3, 1e6),
+    NodeParameter('path', 'geodesic',
+                  'rolling path: geodesic (shortest, pure rolling) or plane_section (the '
+                  "paper's section of the surface, steered while rolling)", read_only=True),
+    NodeParameter('section_segments', 200,
+                  'with path plane_section: commands per half of the rolling phase (the end '
+                  'error falls as their number squared: 7e-5 m on the cylinder example at 200)',
+                  '', 1, 2000, read_only=True),
     ODOM_FRAME_ID,
     BASE_FRAME_ID,
 )
@@ -119,6 +126,10 @@ class PlannerNode(Node):
         self._surface = declare_surface(self)
         p = declare_parameters(self, PARAMETERS, on_change=self._apply_parameters)
         self._radius = float(p['disk_radius'])
+        self._path = str(p['path'])
+        self._section_segments = int(p['section_segments'])
+        if self._path not in PATHS:
+            raise InvalidParameterError('path', self._path, ' | '.join(PATHS))
         # None: phase_time auto, the shortest T the robot's limits allow (docs/command_bridge.md).
         self._phase_time = declare_phase_time(self)
         self._robot = None if self._phase_time is not None \
@@ -313,12 +324,14 @@ class PlannerNode(Node):
             if self._robot is None:
                 plan = plan_maneuver(self._surface, self._radius, state.position,
                                      state.heading, goal.position, goal.heading,
-                                     self._phase_time, self._surface_tolerance)
+                                     self._phase_time, self._surface_tolerance, self._path,
+                                     self._section_segments)
             else:
                 phase_time, plan, load = shortest_feasible_phase_time(
                     self._robot, self._surface, state.position, state.heading, goal.position,
                     goal.heading, self._phase_time_margin,
-                    surface_tolerance=self._surface_tolerance)
+                    surface_tolerance=self._surface_tolerance, path=self._path,
+                    section_segments=self._section_segments)
                 self.get_logger().info(
                     f'phase_time auto: T = {phase_time:.6g} s (margin {load.min_margin:.3g}, '
                     f'peak torques {load.peak_wheel_torque:.4g} / '

@@ -19,8 +19,9 @@ STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 STATE_OUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
-#: A whole command schedule is published at once: keep all of it.
-COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+#: A whole command schedule is published at once: keep all of it (a plane_section plan has
+#: about 4000 commands).
+COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 #: The last value of a state topic (goal_status, plan, plan_trajectory) for late joiners.
