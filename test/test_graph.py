@@ -32,6 +32,8 @@ MIN_REAL_TIME_FACTOR = 5.0
 SIM_PUBLISH_RATE = 100.0
 T = 2.0
 R = 0.2
+#: The planner's odom_timeout in these tests [s, steady clock].
+PLANNER_ODOM_TIMEOUT = 10.0
 #: Braking deceleration of the preemption test [rad/s^2].
 BRAKE = 20.0
 SQRT2 = math.sqrt(2.0)
@@ -57,7 +59,10 @@ def start_graph(start_executable, example, timing, *extra, namespace=None,
                 rate=REAL_TIME_FACTOR):
     """Start simulator and planner for an example; return (simulator, planner)."""
     sim_args = ['--ros-args', '--params-file', config(example), *extra]
-    planner_args = ['--ros-args', '--params-file', config(example), *extra]
+    # odom_timeout: a loaded 2-core machine can stall the simulator for over a second; a test
+    # that wants the timeout sooner passes its own in ``extra`` (the later -p wins).
+    planner_args = ['--ros-args', '--params-file', config(example), '-p',
+                    f'odom_timeout:={PLANNER_ODOM_TIMEOUT}', *extra]
     if namespace:
         sim_args += ['-r', f'__ns:={namespace}']
         planner_args += ['-r', f'__ns:={namespace}']
@@ -325,7 +330,7 @@ def test_maneuver_on_other_surfaces(start_executable, probe, example, path):
     # cylinder: the paper's plane section, steered while rolling (thousands of commands).
     goal, heading = _example_goal(example)
     probe.watch(*start_graph(start_executable, example, 'sim', '-p', f'path:={path}',
-                             '-p', 'odom_timeout:=30.0', rate=5.0))
+                             rate=5.0))
     probe.wait_odom()
     result = probe.result(probe.send_goal(goal, heading, normal=_normal(example, goal)),
                           timeout=180.0)
