@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.frames import (body_frame, frame_from_heading, heading_from_quaternion,
+from rolling_disk_ros.core.frames import (body_frame, heading_from_quaternion,
                                           matrix_from_quaternion, pose_quaternion,
                                           quaternion_from_matrix)
 from scipy.spatial.transform import Rotation
@@ -107,9 +107,9 @@ def test_body_frame_is_gamma_sigma_n():
         n = rng.normal(size=3)
         n /= np.linalg.norm(n)
         raw = rng.normal(size=3)
-        gamma, sigma = frame_from_heading(raw, n)
-        assert abs(gamma @ n) < 1e-15 and abs(np.linalg.norm(gamma) - 1.0) < 1e-15
-        assert gamma @ raw > 0.0
+        gamma = raw - (raw @ n) * n
+        gamma /= np.linalg.norm(gamma)
+        sigma = np.cross(n, gamma)
         frame = body_frame(gamma, n)
         np.testing.assert_allclose(frame.T @ frame, np.eye(3), atol=1e-15)
         assert np.linalg.det(frame) == pytest.approx(1.0, abs=1e-15)

@@ -9,7 +9,6 @@ columns. Quaternions are in ROS order (x, y, z, w).
 from __future__ import annotations
 
 import math
-from typing import Tuple
 
 import numpy as np
 
@@ -88,10 +87,3 @@ def heading_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
 def pose_quaternion(gamma: np.ndarray, n: np.ndarray) -> np.ndarray:
     """Quaternion (x, y, z, w) of the body frame (gamma, n x gamma, n)."""
     return quaternion_from_matrix(body_frame(gamma, n))
-
-
-def frame_from_heading(gamma: np.ndarray, n: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Return ``(gamma, sigma)``: the unit heading projected on the tangent plane, and n x it."""
-    t = gamma - (gamma @ n) * n
-    t = t / np.linalg.norm(t)
-    return t, np.cross(n, t)
