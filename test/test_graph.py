@@ -150,7 +150,8 @@ def test_preemption_brakes_then_plans_the_new_goal(start_executable, probe):
     # At 3 x real time the planner's command lead (0.3 s of wall time) is 0.9 s of sim time,
     # so the braking starts well inside the rolling phase.
     probe.watch(*start_graph(start_executable, 'flat', 'sim', '-p',
-                             f'brake_deceleration:={BRAKE}', rate=3.0))
+                             f'brake_deceleration:={BRAKE}', '-p', 'command_lead_time:=0.3',
+                             rate=3.0))
     probe.wait_odom()
     first = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
     # Preempt in the middle of the rolling phase.

@@ -76,7 +76,7 @@ PARAMETERS = (
     NodeParameter('settle_time', 0.1,
                   'margin after the last phase before the end state is checked', 's', 0.0,
                   60.0),
-    NodeParameter('command_lead_time', 0.3,
+    NodeParameter('command_lead_time', 0.5,
                   'wall-clock margin from publishing commands to the first taking effect; '
                   'under sim time it is scaled by the real-time factor seen on odom', 's', 0.0,
                   60.0),

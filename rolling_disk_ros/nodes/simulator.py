@@ -121,9 +121,9 @@ class SimulatorNode(Node):
         self._last_command_ns: Optional[int] = None
         self._timeout_handled = True
 
-        self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STATE_OUT)
-        self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STATE_OUT)
-        self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STATE_OUT)
+        self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM)
+        self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM)
+        self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK) \
             if self._publish_clock else None
         # The surface, latched, so that a bag of the run says what it was recorded on.

@@ -12,13 +12,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                     reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE)
-#: The simulator's state streams (odom, pose, joint_states) as published: a reliable writer
-#: overwrites samples not yet acknowledged once its history is full, so a recorder the machine
-#: starves of CPU for a moment (demo --fast: odometry at 500 Hz) loses them with depth 10
-#: (docs/bags.md). Subscribers keep STREAM's shallow queue: a controller wants the latest.
-STATE_OUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
 #: A whole command schedule is published at once: keep all of it (a plane_section plan has
 #: about 4000 commands).
 COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
