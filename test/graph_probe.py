@@ -9,6 +9,8 @@ stderr of the processes under test.
 
 import json
 import math
+import subprocess
+import sys
 import time
 
 from action_msgs.msg import GoalStatusArray
@@ -234,3 +236,19 @@ def heading_error(a, b):
     a = np.asarray(a, float)
     b = np.asarray(b, float)
     return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b))
+
+
+def refusal_line(ros_env, node, params):
+    """
+    Start ``node`` with ``-p`` ``params``; assert it exits 1 with one line; return that line.
+
+    The line must read ``<node>: invalid ...`` (a parameter refused at start-up).
+    """
+    args = [sys.executable, '-m', f'rolling_disk_ros.nodes.{node}', '--ros-args']
+    for param in params:
+        args += ['-p', param]
+    proc = subprocess.run(args, env=ros_env, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'{node}: invalid '), proc.stderr
+    return lines[0]

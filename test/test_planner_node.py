@@ -8,11 +8,9 @@ u = +-4 angle / T^2 over two halves of T / 2.
 """
 
 import math
-import subprocess
-import sys
 import time
 
-from graph_probe import NS, Probe, quaternion_with_axes, set_stamp, stamp_ns
+from graph_probe import NS, Probe, quaternion_with_axes, refusal_line, set_stamp, stamp_ns
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -146,14 +144,8 @@ def test_a_disk_that_does_not_stop_aborts_after_braking(start_executable, probe)
     (['surface.kind:=sphere', 'surface.normal:=[0.0, 0.0, 1.0]'], 'surface.normal'),
 ])
 def test_bad_parameters_stop_the_node_with_one_line(ros_env, params, named):
-    args = [sys.executable, '-m', 'rolling_disk_ros.nodes.planner', '--ros-args']
-    for param in params:
-        args += ['-p', param]
-    proc = subprocess.run(args, env=ros_env, capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 1, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith('planner: invalid '), proc.stderr
-    assert named in lines[0] and 'allowed' in lines[0], proc.stderr
+    line = refusal_line(ros_env, 'planner', params)
+    assert named in line and 'allowed' in line, line
 
 
 def _set_parameter(probe, name, value):

@@ -9,12 +9,10 @@ body twist (0, r w_r / R, w_s).
 
 import json
 import math
-import subprocess
-import sys
 import time
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
-from graph_probe import NS, Probe, quaternion_with_axes
+from graph_probe import NS, Probe, quaternion_with_axes, refusal_line
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -207,11 +205,5 @@ def test_sim_time_runs_faster_than_real_time(start_executable, probe):
     (['publish_clock:=true', 'use_sim_time:=true'], 'use_sim_time'),
 ])
 def test_bad_parameters_stop_the_node_with_one_line(ros_env, params, named):
-    args = [sys.executable, '-m', 'rolling_disk_ros.nodes.simulator', '--ros-args']
-    for param in params:
-        args += ['-p', param]
-    proc = subprocess.run(args, env=ros_env, capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 1, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith('simulator: invalid '), proc.stderr
-    assert named in lines[0] and 'allowed' in lines[0], proc.stderr
+    line = refusal_line(ros_env, 'simulator', params)
+    assert named in line and 'allowed' in line, line
