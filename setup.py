@@ -40,6 +40,7 @@ setup(
         'all': _ros + _bags,
         'test': [
             'pytest',
+            'hypothesis',
             'rosbags>=0.11',
             'matplotlib',
             'ros-jazzy-ament-flake8',
