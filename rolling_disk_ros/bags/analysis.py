@@ -27,9 +27,8 @@ from rolling_disk_ros.core.dynamics import invariant_residuals
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.frames import matrix_from_quaternion
 from rolling_disk_ros.core.surfaces import Surface
+from rolling_disk_ros.core.units import NS_PER_S
 
-#: Nanoseconds per second.
-NS_PER_S = 1e9
 #: Relative topic names read, keyed by what they hold.
 TOPICS = {
     'odom': 'odom', 'joint_states': 'joint_states', 'cmd_accel': 'cmd_accel',

@@ -20,6 +20,7 @@ from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Set
 
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rolling_disk_ros.core.units import NS_PER_S
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -34,8 +35,6 @@ DEFAULT_TOPICS = (
 )
 #: Messages the middleware buffers per topic while the executor is busy (10 s at 1 kHz).
 QUEUE_DEPTH = 10000
-#: Nanoseconds per second.
-NS_PER_S = 1_000_000_000
 #: rosbag2 metadata version written (what Jazzy's ros2 bag writes).
 BAG_VERSION = 9
 #: The recorder's node name.

@@ -24,9 +24,7 @@ from rolling_disk_ros.core.integrator import integrate_segment
 from rolling_disk_ros.core.planner import Plan
 from rolling_disk_ros.core.profiles import ROLL, Segment
 from rolling_disk_ros.core.surfaces import Surface
-
-#: Nanoseconds per second.
-NS_PER_S = 1_000_000_000
+from rolling_disk_ros.core.units import NS_PER_S
 
 Command = Tuple[int, float, float]
 

@@ -27,6 +27,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rolling_disk_ros.core.errors import InvalidParameterError
+from rolling_disk_ros.core.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
+    DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, \
     surface_parameters
 
@@ -270,3 +272,20 @@ ODOM_FRAME_ID = NodeParameter('odom_frame_id', 'odom', 'world-fixed frame of pos
 BASE_FRAME_ID = NodeParameter('base_frame_id', 'base_link',
                               'body frame (x forward, y along the axle, z along the normal)',
                               read_only=True)
+#: Largest time a command may be stamped ahead of now: later stamps are refused, so that no
+#: stamp can keep a command watchdog from firing (core/limits.py).
+COMMAND_HORIZON = NodeParameter('command_horizon', DEFAULT_COMMAND_HORIZON,
+                                'largest time a command may be stamped ahead of now (later ones '
+                                'are refused; longer plans too)', 's', 1e-3, 86400.0)
+#: Largest |u1|, |u2| of a command or a plan.
+MAX_ACCELERATION = NodeParameter('max_acceleration', DEFAULT_MAX_ACCELERATION,
+                                 'largest |u1| and |u2| of a command or a plan (beyond: '
+                                 'refused)', 'rad/s^2', 1e-3, 1e6)
+#: Largest |w_r| of a plan.
+MAX_ROLL_RATE = NodeParameter('max_roll_rate', DEFAULT_MAX_ROLL_RATE,
+                              'largest rolling rate |w_r| a plan may reach (beyond: the goal is '
+                              'refused)', 'rad/s', 1e-3, 1e4)
+#: Largest |w_s| of a plan.
+MAX_STEER_RATE = NodeParameter('max_steer_rate', DEFAULT_MAX_STEER_RATE,
+                               'largest steering rate |w_s| a plan may reach (beyond: the goal '
+                               'is refused)', 'rad/s', 1e-3, 1e4)
