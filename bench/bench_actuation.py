@@ -15,10 +15,11 @@ import time
 
 import numpy as np
 
-from rolling_disk_ros.core.actuation import actuate_ahead, MagnetModel, plan_load, \
-    RobotParameters, shortest_feasible_phase_time
+from rolling_disk_ros.core.actuation import actuate_ahead
 from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.feasibility import plan_load, shortest_feasible_phase_time
 from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 REPEATS = 2000

@@ -11,12 +11,13 @@ import math
 import numpy as np
 import pytest
 
-from rolling_disk_ros.core.actuation import (
-    actuate, actuate_ahead, hold, hold_without_state, MagnetModel, plan_load, RobotParameters,
-    shortest_feasible_phase_time, worst_case_holding_force)
+from rolling_disk_ros.core.actuation import actuate, actuate_ahead, hold, hold_without_state, \
+    worst_case_holding_force
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InfeasiblePlanError, InvalidParameterError
+from rolling_disk_ros.core.feasibility import plan_load, shortest_feasible_phase_time
 from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 REL = 1e-9
@@ -262,7 +263,8 @@ def test_magnet_model_is_k_i_squared_saturating_and_inverted():
 @pytest.mark.parametrize('name, value', [
     ('mass', 0.0), ('disk_radius', -1.0), ('friction_coefficient', math.nan),
     ('safety_factor', 0.9), ('rolling_resistance_arm', -0.1), ('max_magnet_force', 500.0),
-    ('wheel_inertia', -1.0), ('gravity', (0.0, 1.0))])
+    ('wheel_inertia', -1.0), ('gravity', (0.0, 1.0)), ('kinetic_friction_coefficient', 0.0),
+    ('kinetic_friction_coefficient', MU * 1.01), ('kinetic_friction_coefficient', math.inf)])
 def test_bad_parameters_name_themselves(name, value):
     with pytest.raises(InvalidParameterError) as info:
         robot(**{name: value})
@@ -273,6 +275,11 @@ def test_default_inertias_are_the_solid_disk_values():
     bot = robot(wheel_inertia=0.0, steer_inertia=None)
     close(bot.wheel_inertia, M * R * R / 2.0)
     close(bot.steer_inertia, M * R * R / 4.0)
+
+
+def test_kinetic_friction_defaults_to_the_static_one():
+    assert robot().kinetic_friction_coefficient == MU
+    assert robot(kinetic_friction_coefficient=0.3).kinetic_friction_coefficient == 0.3
 
 
 # ---- whole plans ---------------------------------------------------------------------------

@@ -2,9 +2,8 @@
 From commanded accelerations (u1, u2) to wheel and steering torques and a magnet setpoint.
 
 The robot is treated as a point mass m at the contact point x, carried by a disk of radius r
-(DESIGN.md section 6, reference/math_numerics.md sections 5.2 and 5.3). With the body frame
-(gamma, sigma = n x gamma, n), the speed v = r w_r and the normal curvature
-kappa_n = gamma^T N gamma, the contact point accelerates by
+(docs/command_bridge.md). With the body frame (gamma, sigma = n x gamma, n), the speed
+v = r w_r and the normal curvature kappa_n = gamma^T N gamma, the contact point accelerates by
 
     x'' = a_t - v^2 kappa_n n,        a_t = r u1 gamma + v w_s sigma        (tangential part)
 
@@ -42,173 +41,22 @@ so margin >= 0 exactly when feasible. When F_req exceeds F_max the bridge scales
 accelerations by the largest s in [0, 1] for which the requirement meets F_max (this keeps the
 ratio u2 / u1 and so the path's geodesic curvature), then clamps each torque to its limit.
 
-The magnet itself (:class:`MagnetModel`) follows F(I) = F_sat tanh(k I^2 / F_sat): k I^2 for
-small currents (force proportional to B^2, B to the current), saturating at F_sat.
+The robot and its magnet are :mod:`rolling_disk_ros.core.robot`; whole plans run through these
+functions in :mod:`rolling_disk_ros.core.feasibility`; while the disk sticks, the dynamic model
+:mod:`rolling_disk_ros.core.contact_dynamics` is the exact inverse of this torque law.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
-from typing import Callable, Optional, Sequence, Tuple, Union
+from typing import Sequence, Tuple, Union
 
 import numpy as np
 
 from rolling_disk_ros.core.dynamics import cross3, DiskState
-from rolling_disk_ros.core.errors import InfeasiblePlanError, InvalidParameterError
-from rolling_disk_ros.core.integrator import simulate, Trajectory
-from rolling_disk_ros.core.plane_section import ROLL_SUBSEGMENTS
-from rolling_disk_ros.core.planner import Plan, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
-
-#: Samples per phase when a plan is run through the model (switch instants are always sampled).
-SAMPLES_PER_PHASE = 200
-#: Default smallest margin (unused fraction of every limit) that ``phase_time: auto`` keeps.
-DEFAULT_PLAN_MARGIN = 0.1
-#: The auto phase time is found to this relative precision.
-PHASE_TIME_TOLERANCE = 1e-3
-#: Doublings / halvings of the phase time tried while bracketing the shortest feasible one.
-MAX_BRACKET_STEPS = 40
-#: Geometric check points above the bisected phase time that must be feasible as well.
-CHECK_POINTS = 16
-
-
-def _check(name: str, value: float, allowed: str, ok: Callable[[float], bool]) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(name, value, allowed) from None
-    if not (math.isfinite(number) and ok(number)):
-        raise InvalidParameterError(name, value, allowed)
-    return number
-
-
-@dataclass(frozen=True)
-class MagnetModel:
-    """
-    Electromagnet force as a function of coil current, F(I) = F_sat tanh(k I^2 / F_sat).
-
-    For small currents F = k I^2 (pole flux proportional to the current, force to its square;
-    reference/math_numerics.md section 5.2 gives k = mu0 N^2 A / (4 g^2) for a U-core with pole
-    area A and air gap g); the iron saturates and the force levels off at F_sat.
-
-    Attributes
-    ----------
-    gain : float
-        k [N/A^2], > 0.
-    saturation_force : float
-        F_sat [N], > 0.
-
-    """
-
-    gain: float
-    saturation_force: float
-
-    def __post_init__(self) -> None:
-        """Validate both constants."""
-        _check('magnet_gain', self.gain, 'a finite number > 0 [N/A^2]', lambda v: v > 0.0)
-        _check('magnet_saturation_force', self.saturation_force, 'a finite number > 0 [N]',
-               lambda v: v > 0.0)
-
-    def force(self, current: float) -> float:
-        """Pull force [N] at coil current ``current`` [A] (either sign: F depends on I^2)."""
-        return self.saturation_force * math.tanh(self.gain * current * current
-                                                 / self.saturation_force)
-
-    def current(self, force: float) -> float:
-        """
-        Coil current [A] >= 0 giving ``force`` [N]: sqrt(F_sat atanh(F / F_sat) / k).
-
-        Raises
-        ------
-        ValueError
-            If ``force`` is negative or not below the saturation force.
-
-        """
-        if not 0.0 <= force < self.saturation_force:
-            raise ValueError(f'magnet force {force!r} N is outside [0, {self.saturation_force}) N')
-        return math.sqrt(self.saturation_force * math.atanh(force / self.saturation_force)
-                         / self.gain)
-
-
-@dataclass(frozen=True, eq=False)
-class RobotParameters:
-    """
-    Physical parameters and limits of a magnetic-adhesion rolling robot (SI units).
-
-    The field names are the command bridge's node parameter names; every error names the field.
-
-    Attributes
-    ----------
-    mass : float
-        m [kg], > 0.
-    disk_radius : float
-        r [m], > 0.
-    friction_coefficient : float
-        Static mu of the tread on the surface, > 0.
-    gravity : ndarray, shape (3,)
-        g in the odom frame [m/s^2].
-    max_wheel_torque, max_steer_torque : float
-        Torque limits [N m], > 0.
-    max_magnet_force : float
-        Largest magnet pull [N], > 0 and below ``magnet.saturation_force``.
-    magnet : MagnetModel
-        Force-current map of the electromagnet.
-    safety_factor : float
-        SF >= 1 applied to the required magnet force.
-    wheel_inertia, steer_inertia : float, optional
-        I_a about the axle and I_s about the normal [kg m^2], > 0; None (or 0.0) gives the solid
-        disk values m r^2 / 2 and m r^2 / 4.
-    rolling_resistance_arm : float
-        Lever arm f_rr of the normal force [m], >= 0 (steel on steel 0.5 mm, plastic 2 mm).
-    contact_patch_radius : float
-        Radius a_patch of the contact patch for the pivot-scrub torque [m], >= 0.
-    friction_smoothing_rate : float
-        w_e of the smooth sign tanh(w / w_e) of both resistances [rad/s], > 0.
-
-    """
-
-    mass: float
-    disk_radius: float
-    friction_coefficient: float
-    gravity: np.ndarray
-    max_wheel_torque: float
-    max_steer_torque: float
-    max_magnet_force: float
-    magnet: MagnetModel
-    safety_factor: float = 1.25
-    wheel_inertia: Optional[float] = None
-    steer_inertia: Optional[float] = None
-    rolling_resistance_arm: float = 0.0
-    contact_patch_radius: float = 0.0
-    friction_smoothing_rate: float = 0.01
-
-    def __post_init__(self) -> None:
-        """Validate every field and fill in the solid-disk inertias."""
-        positive = 'a finite number > 0'
-        for name, unit in (('mass', 'kg'), ('disk_radius', 'm'), ('friction_coefficient', ''),
-                           ('max_wheel_torque', 'N m'), ('max_steer_torque', 'N m'),
-                           ('max_magnet_force', 'N'), ('friction_smoothing_rate', 'rad/s')):
-            _check(name, getattr(self, name), f'{positive} {unit}'.strip(), lambda v: v > 0.0)
-        for name in ('rolling_resistance_arm', 'contact_patch_radius'):
-            _check(name, getattr(self, name), 'a finite number >= 0 m', lambda v: v >= 0.0)
-        _check('safety_factor', self.safety_factor, 'a finite number >= 1', lambda v: v >= 1.0)
-        if self.max_magnet_force >= self.magnet.saturation_force:
-            raise InvalidParameterError(
-                'max_magnet_force', self.max_magnet_force,
-                f'below magnet_saturation_force = {self.magnet.saturation_force} N')
-        g = np.asarray(self.gravity, dtype=float)
-        if g.shape != (3,) or not np.all(np.isfinite(g)):
-            raise InvalidParameterError('gravity', self.gravity, 'three finite numbers [m/s^2]')
-        object.__setattr__(self, 'gravity', g)
-        mr2 = self.mass * self.disk_radius ** 2
-        for name, default in (('wheel_inertia', 0.5 * mr2), ('steer_inertia', 0.25 * mr2)):
-            value = getattr(self, name)
-            if value is None or value == 0.0:
-                object.__setattr__(self, name, default)
-            else:
-                _check(name, value, 'a finite number > 0 kg m^2 (0.0: solid disk)',
-                       lambda v: v > 0.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -370,8 +218,9 @@ def steering_torque(robot: RobotParameters, u2: Values, steering_rate: Values,
                                                           robot.friction_smoothing_rate)
 
 
-def _margin(robot: RobotParameters, magnet_need: Values, wheel: Values,
-            steer: Values) -> Values:
+def limit_margin(robot: RobotParameters, magnet_need: Values, wheel: Values,
+                 steer: Values) -> Values:
+    """Smallest unused fraction of the magnet and both torque limits (< 0: infeasible)."""
     return np.minimum(1.0 - magnet_need / robot.max_magnet_force,
                       np.minimum(1.0 - np.abs(wheel) / robot.max_wheel_torque,
                                  1.0 - np.abs(steer) / robot.max_steer_torque))
@@ -467,7 +316,7 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     wheel_demand = float(rolling_torque(robot, contact.heading, u1, rolling_rate,
                                         contact_force))
     steer_demand = float(steering_torque(robot, u2, steering_rate, contact_force))
-    margin = float(_margin(robot, need, wheel_demand, steer_demand))
+    margin = float(limit_margin(robot, need, wheel_demand, steer_demand))
     limited = required > f_max
     scale = _adhesion_scale(robot, contact, u1) if limited else 1.0
     if limited:
@@ -549,260 +398,3 @@ def hold_without_state(robot: RobotParameters) -> Actuation:
         acceleration_scale=0.0, wheel_torque=0.0, steer_torque=0.0,
         margin=1.0 - need / robot.max_magnet_force,
         adhesion_limited=need > robot.max_magnet_force, torque_saturated=False)
-
-
-@dataclass(frozen=True)
-class PlanLoad:
-    """
-    Peak loads of a plan run through the actuation model.
-
-    Attributes
-    ----------
-    phase_time : float
-        The plan's phase time T [s] (0.0 for the static evaluation).
-    peak_wheel_torque, peak_steer_torque : float
-        Largest |tau_roll| and |tau_steer| demanded [N m].
-    peak_magnet_force : float
-        Largest max(F_req, F_hold, 0) [N] (what the plan needs, before the cap).
-    min_margin : float
-        Smallest margin over the plan (negative: infeasible somewhere).
-    min_margin_time : float
-        Time of the smallest margin since the plan's start [s].
-    min_margin_position : tuple of float
-        Contact point there [m].
-    samples : int
-        Number of (state, command) pairs evaluated.
-
-    """
-
-    phase_time: float
-    peak_wheel_torque: float
-    peak_steer_torque: float
-    peak_magnet_force: float
-    min_margin: float
-    min_margin_time: float
-    min_margin_position: Tuple[float, float, float]
-    samples: int
-
-    @property
-    def feasible(self) -> bool:
-        """Whether every sample of the plan is within every limit."""
-        return self.min_margin >= 0.0
-
-
-def _sample(surface: Surface, robot: RobotParameters, plan: Plan,
-            samples_per_phase: int) -> Trajectory:
-    step = plan.duration / (max(len(plan.phases), 1) * samples_per_phase)
-    return simulate(surface, robot.disk_radius, plan.start, plan.segments, sample_time=step)
-
-
-@dataclass(frozen=True, eq=False)
-class _Samples:
-    """A sampled plan as arrays, each sample twice: with the input before and after it."""
-
-    times: np.ndarray
-    positions: np.ndarray
-    normals: np.ndarray
-    headings: np.ndarray
-    curvatures: np.ndarray
-    rates: np.ndarray
-    inputs: np.ndarray
-    turn: np.ndarray
-
-
-def _samples(surface: Surface, robot: RobotParameters, trajectory: Trajectory) -> _Samples:
-    normals, curvatures = [], []
-    for x, gamma in zip(trajectory.positions, trajectory.headings):
-        n, shape = surface.normal_and_shape_operator(x)
-        normals.append(n)
-        curvatures.append(float(gamma @ shape @ gamma))
-    normals = np.array(normals)
-    before = np.vstack((trajectory.inputs[:1], trajectory.inputs[:-1]))
-    # v w_s sigma at speed-up 1 (it scales with the square of the speed-up).
-    turn = (robot.disk_radius * trajectory.rates[:, 0] * trajectory.rates[:, 1])[:, None] \
-        * np.cross(normals, trajectory.headings)
-
-    def twice(a: np.ndarray) -> np.ndarray:
-        return np.concatenate((a, a))
-
-    return _Samples(twice(trajectory.times), twice(trajectory.positions), twice(normals),
-                    twice(trajectory.headings), twice(np.array(curvatures)),
-                    twice(trajectory.rates), np.concatenate((before, trajectory.inputs)),
-                    twice(turn))
-
-
-def _load(robot: RobotParameters, samples: _Samples, speedup: float,
-          phase_time: float) -> PlanLoad:
-    """
-    Evaluate the sampled plan run ``speedup`` times faster (rates x k, inputs x k^2).
-
-    At every sample both the input before and after it are evaluated, so that the switch
-    instants of the bang-bang profile, where the loads jump, are covered exactly. These are the
-    model functions :func:`actuate` uses, on arrays: the demand, before scaling or clamping.
-    """
-    k2 = speedup * speedup
-    w_r, w_s = speedup * samples.rates[:, 0], speedup * samples.rates[:, 1]
-    u1, u2 = k2 * samples.inputs[:, 0], k2 * samples.inputs[:, 1]
-    speed = robot.disk_radius * w_r
-    n, kappa = samples.normals, samples.curvatures
-    a_t = (robot.disk_radius * u1)[:, None] * samples.headings + k2 * samples.turn
-    required = required_magnet_force(robot, n, a_t, speed, kappa)
-    need = np.maximum(np.maximum(required, holding_force(robot, n)), 0.0)
-    contact = contact_normal_force(robot, n, speed, kappa,
-                                   np.minimum(need, robot.max_magnet_force))
-    wheel = rolling_torque(robot, samples.headings, u1, w_r, contact)
-    steer = steering_torque(robot, u2, w_s, contact)
-    margin = _margin(robot, need, wheel, steer)
-    i = int(np.argmin(margin))
-    return PlanLoad(float(phase_time), float(np.max(np.abs(wheel))),
-                    float(np.max(np.abs(steer))), float(np.max(need)), float(margin[i]),
-                    float(samples.times[i]) / speedup if speedup else 0.0,
-                    tuple(float(c) for c in samples.positions[i]), int(margin.size))
-
-
-def plan_load(robot: RobotParameters, surface: Surface, plan: Plan,
-              samples_per_phase: int = SAMPLES_PER_PHASE) -> PlanLoad:
-    """
-    Run a whole plan through :func:`actuate`: peak torques, peak magnet force, least margin.
-
-    The plan is integrated with :func:`~rolling_disk_ros.core.integrator.simulate` and sampled
-    ``samples_per_phase`` times per phase plus at every switch, where both the input before and
-    after the switch are evaluated. On a plane every load is piecewise monotone between those
-    instants, so its peaks are exact; on curved surfaces they are exact to the sampling.
-    """
-    trajectory = _sample(surface, robot, plan, samples_per_phase)
-    phase_time = plan.phases[0].duration if plan.phases else 0.0
-    return _load(robot, _samples(surface, robot, trajectory), 1.0, phase_time)
-
-
-def shortest_feasible_phase_time(
-        robot: RobotParameters, surface: Surface, start_position: np.ndarray,
-        start_heading: np.ndarray, goal_position: np.ndarray, goal_heading: np.ndarray,
-        margin: float = DEFAULT_PLAN_MARGIN, initial_phase_time: float = 2.0,
-        surface_tolerance: float = SURFACE_TOLERANCE,
-        samples_per_phase: int = SAMPLES_PER_PHASE,
-        path: str = 'geodesic',
-        section_segments: int = ROLL_SUBSEGMENTS) -> Tuple[float, Plan, PlanLoad]:
-    """
-    Find the shortest phase time T whose plan keeps at least ``margin`` on every limit.
-
-    Time scaling: the plan for phase time T is the plan for T0 run k = T0 / T times faster. Its
-    path and headings at the normalised time t / T do not depend on T ((4)-(5) are homogeneous of
-    degree one in the rates), rates scale by k and accelerations by k^2. So the plan is
-    integrated once and evaluated for every candidate T, and the static case (k = 0: the robot
-    at rest at every point of the path) is the limit T -> infinity.
-
-    What is searched, and why bisection is sound: with c = k^2, the magnet requirement at every
-    sample is |c A - g_t| / mu + g . n + c V kappa_n, convex in c, and so is its maximum over the
-    plan; the inertial and gravity torques c U - m r (g . gamma) are affine in c, their
-    magnitudes convex. A convex function below a bound at c = 0 stays below it on an interval
-    [0, c*]: the feasible T form [T*, infinity). Only the two resistance terms (proportional to
-    the contact force, with the smooth sign) break exact convexity, so the search guards itself:
-    it brackets T* by halving / doubling from ``initial_phase_time``, bisects on log T to
-    ``PHASE_TIME_TOLERANCE``, then checks ``CHECK_POINTS`` geometric points between the result
-    and the largest phase time checked, and bisects again above any that fails.
-
-    Parameters
-    ----------
-    robot : RobotParameters
-        The robot (its ``disk_radius`` is the planner's r).
-    surface : Surface
-        The surface M.
-    start_position, start_heading, goal_position, goal_heading : array_like, shape (3,)
-        As for :func:`~rolling_disk_ros.core.planner.plan_maneuver`.
-    margin : float
-        Smallest unused fraction of every limit to keep, in [0, 1).
-    initial_phase_time : float
-        Where the bracketing starts [s], > 0.
-    surface_tolerance : float
-        As for :func:`~rolling_disk_ros.core.planner.plan_maneuver`.
-    samples_per_phase : int
-        As for :func:`plan_load`.
-    path, section_segments
-        As for :func:`~rolling_disk_ros.core.planner.plan_maneuver` (the time scaling holds
-        for either path: w_s = kappa_g v scales with the rates).
-
-    Returns
-    -------
-    (T, plan, load) : float, Plan, PlanLoad
-        The phase time [s], its plan and its loads (``load.min_margin >= margin``).
-
-    Raises
-    ------
-    InvalidParameterError
-        ``margin`` outside [0, 1) or a non-positive ``initial_phase_time``.
-    InfeasiblePlanError
-        No phase time can work: at rest somewhere on the path the robot already needs more than
-        the limits allow (for instance a magnet too weak to hold it, or a wheel motor too weak to
-        hold it against gravity). The message says where and what.
-    PlanningError
-        An invalid start or goal pose.
-
-    """
-    margin = _check('margin', margin, 'a number in [0, 1)', lambda v: 0.0 <= v < 1.0)
-    t0 = _check('initial_phase_time', initial_phase_time, 'a finite number > 0 s',
-                lambda v: v > 0.0)
-
-    def make(phase_time: float) -> Plan:
-        return plan_maneuver(surface, robot.disk_radius, start_position, start_heading,
-                             goal_position, goal_heading, phase_time, surface_tolerance, path,
-                             section_segments)
-
-    plan = make(t0)
-    if not plan.phases:
-        return t0, plan, plan_load(robot, surface, plan, samples_per_phase)
-    samples = _samples(surface, robot, _sample(surface, robot, plan, samples_per_phase))
-
-    def load(phase_time: float) -> PlanLoad:
-        return _load(robot, samples, t0 / phase_time if phase_time else 0.0, phase_time)
-
-    def ok(phase_time: float) -> bool:
-        return load(phase_time).min_margin >= margin
-
-    static = _load(robot, samples, 0.0, 0.0)
-    if static.min_margin < margin:
-        raise InfeasiblePlanError(_static_reason(robot, static, margin))
-    hi = t0
-    steps = 0
-    while not ok(hi):
-        hi *= 2.0
-        steps += 1
-        if steps > MAX_BRACKET_STEPS:
-            raise InfeasiblePlanError(f'no phase time up to {hi:g} s keeps a margin of {margin:g}')
-    top = hi
-    lo = hi / 2.0
-    while ok(lo):
-        hi, lo = lo, lo / 2.0
-        steps += 1
-        if steps > 2 * MAX_BRACKET_STEPS:
-            return hi, make(hi), load(hi)
-    for _ in range(MAX_BRACKET_STEPS):
-        while hi / lo - 1.0 > PHASE_TIME_TOLERANCE:
-            mid = math.sqrt(lo * hi)
-            if ok(mid):
-                hi = mid
-            else:
-                lo = mid
-        failing = [t for t in np.geomspace(hi, top, CHECK_POINTS)[1:] if not ok(t)]
-        if not failing:
-            break
-        lo = max(failing)
-        hi = min(t for t in np.geomspace(hi, top, CHECK_POINTS) if t > lo)
-    return hi, make(hi), load(hi)
-
-
-def _static_reason(robot: RobotParameters, static: PlanLoad, margin: float) -> str:
-    where = ', '.join(f'{c:.6g}' for c in static.min_margin_position)
-    keep = 1.0 - margin
-    if static.peak_magnet_force > keep * robot.max_magnet_force:
-        return (f'no phase time can be feasible: at rest at ({where}) holding the robot needs a '
-                f'magnet force of {static.peak_magnet_force:.6g} N (safety_factor '
-                f'{robot.safety_factor:g}, friction_coefficient {robot.friction_coefficient:g}), '
-                f'more than {keep:g} x max_magnet_force = '
-                f'{keep * robot.max_magnet_force:.6g} N')
-    if static.peak_wheel_torque > keep * robot.max_wheel_torque:
-        return (f'no phase time can be feasible: at rest at ({where}) holding the robot against '
-                f'gravity needs a wheel torque of {static.peak_wheel_torque:.6g} N m, more than '
-                f'{keep:g} x max_wheel_torque = {keep * robot.max_wheel_torque:.6g} N m')
-    return (f'no phase time can be feasible: at rest at ({where}) the margin is only '
-            f'{static.min_margin:.6g} < {margin:g}')

@@ -20,4 +20,4 @@ class PlanningError(ValueError):
 
 
 class InfeasiblePlanError(PlanningError):
-    """No plan can stay within the robot's limits (actuation.shortest_feasible_phase_time)."""
+    """No plan can stay within the robot's limits (feasibility.shortest_feasible_phase_time)."""

@@ -24,10 +24,10 @@ from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rolling_disk_ros.core.actuation import shortest_feasible_phase_time
 from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
 from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \

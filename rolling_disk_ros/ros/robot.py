@@ -3,7 +3,7 @@ The robot model's node parameters, shared by the command bridge and the planner.
 
 The command bridge always declares them; the planner declares them only with
 ``phase_time: auto``, to choose the phase time the robot's limits allow
-(:func:`rolling_disk_ros.core.actuation.shortest_feasible_phase_time`). One YAML file with
+(:func:`rolling_disk_ros.core.feasibility.shortest_feasible_phase_time`). One YAML file with
 these parameters under ``/**`` therefore configures both. docs/command_bridge.md lists them.
 """
 
@@ -12,8 +12,9 @@ from typing import Dict, Optional
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rolling_disk_ros.core.actuation import DEFAULT_PLAN_MARGIN, MagnetModel, RobotParameters
 from rolling_disk_ros.core.errors import InvalidParameterError
+from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN
+from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
 from rolling_disk_ros.ros.parameters import declare_parameters, NodeParameter
 
 #: The value of ``phase_time`` that asks for the shortest feasible phase time.
@@ -32,6 +33,9 @@ ROBOT_PARAMETERS = (
                   0.0, 1e3, read_only=True),
     NodeParameter('friction_coefficient', 0.5, 'static friction coefficient mu of the tread',
                   '', 1e-3, 10.0, read_only=True),
+    NodeParameter('kinetic_friction_coefficient', 0.0,
+                  'kinetic friction coefficient mu_k while slipping, at most the static one '
+                  '(0.0: equal to friction_coefficient)', '', 0.0, 10.0, read_only=True),
     NodeParameter('rolling_resistance_arm', 0.002,
                   'rolling-resistance lever arm f of the contact force', 'm', 0.0, 1.0,
                   read_only=True),
@@ -78,7 +82,8 @@ def robot_parameters(values: Dict[str, object], disk_radius: float) -> RobotPara
         steer_inertia=p['steer_inertia'] or None,
         rolling_resistance_arm=p['rolling_resistance_arm'],
         contact_patch_radius=p['contact_patch_radius'],
-        friction_smoothing_rate=p['friction_smoothing_rate'])
+        friction_smoothing_rate=p['friction_smoothing_rate'],
+        kinetic_friction_coefficient=p['kinetic_friction_coefficient'] or None)
 
 
 def declare_robot(node: Node, disk_radius: float) -> RobotParameters:
