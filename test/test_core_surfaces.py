@@ -57,8 +57,8 @@ def central_difference(function, x, step=FD_STEP):
 
 def test_registry_lists_plane_and_sphere_with_their_parameters():
     assert {'plane', 'sphere'} <= set(surface_kinds())
-    assert [p.name for p in surface_parameters('plane')] == ['point', 'normal']
-    assert [p.name for p in surface_parameters('sphere')] == ['radius', 'center']
+    assert [p.name for p in surface_parameters('plane')] == ['point', 'normal', 'side']
+    assert [p.name for p in surface_parameters('sphere')] == ['radius', 'center', 'side']
     by_name = {p.name: p for p in surface_parameters('sphere')}
     assert by_name['radius'].positive and not by_name['radius'].is_vector
     assert by_name['center'].is_vector

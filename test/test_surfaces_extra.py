@@ -72,16 +72,18 @@ def rng():
 
 def test_kinds_are_registered_with_their_parameters():
     assert set(NEW_KINDS) | {'plane', 'sphere'} <= set(surface_kinds())
-    names = {kind: [spec.name for spec in surface_parameters(kind)] for kind in NEW_KINDS}
+    names = {kind: [spec.name for spec in surface_parameters(kind)][:-1] for kind in NEW_KINDS}
+    assert all(surface_parameters(kind)[-1].name == 'side' for kind in NEW_KINDS)
     assert names == {'cylinder': ['radius', 'center'],
                      'torus': ['major_radius', 'minor_radius', 'center'],
                      'ellipsoid': ['semi_axes', 'center'],
                      'hyperboloid': ['semi_axes', 'center'],
                      'cone': ['half_angle', 'center'],
                      'implicit': ['phi']}
-    (phi,) = surface_parameters('implicit')
+    (phi, _) = surface_parameters('implicit')
     assert phi.is_string and not phi.is_vector
-    assert not any(spec.is_string for kind in NEW_KINDS[:-1] for spec in surface_parameters(kind))
+    assert not any(spec.is_string for kind in NEW_KINDS[:-1]
+                   for spec in surface_parameters(kind)[:-1])
 
 
 @pytest.mark.parametrize('kind', NEW_KINDS)

@@ -28,7 +28,7 @@ from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.plane_section import plane_section, roll_segments, \
     ROLL_SUBSEGMENTS
 from rolling_disk_ros.core.profiles import bang_bang, input_at, ROLL, Segment, STEER
-from rolling_disk_ros.core.surfaces import Geodesic, Plane, Sphere, Surface
+from rolling_disk_ros.core.surfaces import Geodesic, InsideSurface, Plane, Sphere, Surface
 
 #: Default largest distance of a goal from the surface that is projected, not rejected [m].
 SURFACE_TOLERANCE = 0.01
@@ -208,7 +208,9 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
     x0, gamma0 = project_pose(surface, start_position, start_heading, 'start', surface_tolerance)
     xf, gammaf = project_pose(surface, goal_position, goal_heading, 'goal', surface_tolerance)
     section = None
-    if (path == 'plane_section' and not isinstance(surface, (Plane, Sphere))
+    # The point set (and so the section) does not depend on the side of M.
+    geometry = surface.outside if isinstance(surface, InsideSurface) else surface
+    if (path == 'plane_section' and not isinstance(geometry, (Plane, Sphere))
             and float(np.linalg.norm(xf - x0)) > LENGTH_TOLERANCE):
         curve, *section = plane_section(surface, x0, xf)
     else:

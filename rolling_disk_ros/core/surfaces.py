@@ -7,7 +7,10 @@ distance from M. Closed-form geodesics (and the exact geodesic flow) are offered
 exist; the planner uses them, and other surfaces get a numerical geodesic instead.
 
 A surface kind is registered with :func:`register_surface` together with its parameter specs,
-so that config files, node parameters and the command line all use one set of names::
+so that config files, node parameters and the command line all use one set of names. Every
+kind also takes ``side``: ``outside`` (the default, n along +grad phi) or ``inside`` (a robot
+in a pipe or tank touching M from the other side: phi, n and N change sign, the point set and
+its geodesics do not; :class:`InsideSurface`)::
 
     >>> sphere = make_surface('sphere', {'radius': 2.0})
     >>> sphere.normal(np.array([0.0, 0.0, 2.0]))
@@ -32,6 +35,10 @@ PROJECTION_MAX_ITERATIONS = 50
 #: |n0 x nf| below this means coincident or antipodal points on a sphere.
 PARALLEL_TOLERANCE = 1e-12
 
+#: The two sides of M a disk can touch: the normal along +grad phi, or along -grad phi.
+OUTSIDE, INSIDE = 'outside', 'inside'
+SIDES = (OUTSIDE, INSIDE)
+
 ParameterValue = Union[float, Tuple[float, float, float], str]
 
 
@@ -41,7 +48,8 @@ class ParameterSpec:
     One named surface parameter: a positive or free scalar, a 3-vector, or a text.
 
     The type follows the default: a float, a 3-tuple of floats, or a str (e.g. the expression of
-    an implicit surface; node parameters of type string).
+    an implicit surface; node parameters of type string). A text with ``choices`` must be one
+    of them.
     """
 
     name: str
@@ -49,6 +57,7 @@ class ParameterSpec:
     description: str
     unit: str = 'm'
     positive: bool = False
+    choices: Tuple[str, ...] = ()
 
     @property
     def is_vector(self) -> bool:
@@ -98,8 +107,10 @@ class Surface(abc.ABC):
 
     #: The registered name of the surface kind.
     kind: ClassVar[str] = ''
-    #: The parameters that define this kind, in order.
+    #: The parameters that define this kind, in order (``side`` is common to all kinds).
     parameters: ClassVar[Tuple[ParameterSpec, ...]] = ()
+    #: Which side of M the disk touches (:class:`InsideSurface` is the other one).
+    side: ClassVar[str] = OUTSIDE
 
     @abc.abstractmethod
     def phi(self, x: np.ndarray) -> np.ndarray:
@@ -203,6 +214,11 @@ class Surface(abc.ABC):
 
 _REGISTRY: Dict[str, Type[Surface]] = {}
 
+#: The parameter every kind has besides its own: which side of M the disk touches.
+SIDE_PARAMETER = ParameterSpec(
+    'side', OUTSIDE, 'side of M the disk touches: outside (normal n along +grad phi) or inside '
+    '(n along -grad phi: the inside of a pipe or tank)', unit='1', choices=SIDES)
+
 
 def register_surface(cls: Type[Surface]) -> Type[Surface]:
     """Class decorator adding a surface kind to the registry used by :func:`make_surface`."""
@@ -216,8 +232,8 @@ def surface_kinds() -> Tuple[str, ...]:
 
 
 def surface_parameters(kind: str) -> Tuple[ParameterSpec, ...]:
-    """Parameter specs of a surface kind (raises InvalidParameterError if unknown)."""
-    return _surface_class(kind).parameters
+    """Parameter specs of a surface kind, ``side`` last (InvalidParameterError if unknown)."""
+    return _surface_class(kind).parameters + (SIDE_PARAMETER,)
 
 
 def _surface_class(kind: str) -> Type[Surface]:
@@ -231,6 +247,8 @@ def _coerce(spec: ParameterSpec, value: object) -> ParameterValue:
     if spec.is_string:
         if not isinstance(value, str) or not value.strip():
             raise InvalidParameterError(spec.name, value, 'a non-empty text')
+        if spec.choices and value not in spec.choices:
+            raise InvalidParameterError(spec.name, value, ' | '.join(spec.choices))
         return value
     if spec.is_vector:
         try:
@@ -261,7 +279,8 @@ def make_surface(kind: str, params: Optional[Mapping[str, object]] = None) -> Su
         One of :func:`surface_kinds`, e.g. 'plane' or 'sphere'.
     params : mapping, optional
         Parameter name to value (scalars, or 3-sequences for vectors). Missing ones take their
-        defaults; unknown names are rejected.
+        defaults; unknown names are rejected. ``side: inside`` returns the
+        :class:`InsideSurface` of the kind.
 
     Raises
     ------
@@ -271,12 +290,95 @@ def make_surface(kind: str, params: Optional[Mapping[str, object]] = None) -> Su
     """
     cls = _surface_class(kind)
     given = dict(params or {})
-    specs = {spec.name: spec for spec in cls.parameters}
+    specs = {spec.name: spec for spec in surface_parameters(kind)}
     unknown = sorted(set(given) - set(specs))
     if unknown:
-        raise InvalidParameterError(f'{kind} parameter', unknown[0], ', '.join(specs) or 'none')
+        raise InvalidParameterError(f'{kind} parameter', unknown[0], ', '.join(specs))
     values = {name: _coerce(spec, given.get(name, spec.default)) for name, spec in specs.items()}
-    return cls(**values)  # type: ignore[call-arg]
+    side = values.pop(SIDE_PARAMETER.name)
+    surface = cls(**values)  # type: ignore[call-arg]
+    return InsideSurface(surface) if side == INSIDE else surface
+
+
+class InsideSurface(Surface):
+    """
+    M touched from the other side: phi, grad phi, its Hessian, n and N of ``outside`` negated.
+
+    A robot inside a pipe or tank has its body normal pointing into the pipe, -grad phi / |grad
+    phi|. Negating phi negates n and the shape operator N = dn/dx together, so (4)-(7) keep
+    their form in the flipped body frame: w_s turns the disk counter-clockwise about the new n,
+    the normal curvature gamma^T N gamma changes sign (negative on the inside of a sphere) and so
+    does g . n. The point set, the distance, the projection and the geodesics (geometric) are
+    those of ``outside``, whose closed forms are used unchanged.
+
+    Attributes
+    ----------
+    outside : Surface
+        The same surface with its own orientation (``side: outside``).
+
+    """
+
+    side = INSIDE
+
+    def __init__(self, outside: Surface) -> None:
+        self.outside = outside
+        self.kind = outside.kind  # type: ignore[misc]
+        self.parameters = outside.parameters  # type: ignore[misc]
+
+    def describe(self) -> Dict[str, object]:
+        """Return the kind and parameters of ``outside`` and ``'side': 'inside'``."""
+        return {**self.outside.describe(), SIDE_PARAMETER.name: INSIDE}
+
+    def phi(self, x: np.ndarray) -> np.ndarray:
+        """-phi of ``outside``."""
+        return -self.outside.phi(x)
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """-grad phi of ``outside``."""
+        return -self.outside.gradient(x)
+
+    def hessian(self, x: np.ndarray) -> np.ndarray:
+        """Minus the Hessian of ``outside``."""
+        return -self.outside.hessian(x)
+
+    def hessians(self, x: np.ndarray) -> np.ndarray:
+        """Minus the Hessians of ``outside``."""
+        return -self.outside.hessians(x)
+
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        """-n of ``outside``."""
+        return -self.outside.normal(x)
+
+    def shape_operator(self, x: np.ndarray) -> np.ndarray:
+        """-N of ``outside``."""
+        return -self.outside.shape_operator(x)
+
+    def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Return ``(-n, -N)`` of ``outside``."""
+        n, shape = self.outside.normal_and_shape_operator(x)
+        return -n, -shape
+
+    def normal_curvature(self, x: np.ndarray, gamma: np.ndarray) -> float:
+        """Return -kappa_n of ``outside``."""
+        return -self.outside.normal_curvature(x, gamma)
+
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        """Distance from M, as ``outside``."""
+        return self.outside.distance(x)
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Projection onto M, as ``outside``."""
+        return self.outside.project(x)
+
+    def shortest_geodesic(self, x0: np.ndarray, xf: np.ndarray, heading: np.ndarray,
+                          samples: int = 65) -> Geodesic:
+        """Shortest geodesic, as ``outside`` (geodesics do not depend on the side)."""
+        return self.outside.shortest_geodesic(x0, xf, heading, samples)
+
+    def geodesic_flow(self, x: np.ndarray, gamma: np.ndarray,
+                      s: float) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+        """Geodesic flow, as ``outside`` (None where it has no closed form)."""
+        return self.outside.geodesic_flow(x, gamma, s)
 
 
 @register_surface

@@ -8,8 +8,9 @@ the parameter, the value and what is allowed; :func:`rolling_disk_ros.ros.runner
 prints that one line and exits non-zero.
 
 The surface parameters are ``surface.kind`` (read-only string) plus ``surface.<name>`` for each
-:class:`~rolling_disk_ros.core.surfaces.ParameterSpec` of that kind (a double or a double[3]),
-the names ``rolling-disk simulate --param`` uses. New kinds registered in
+:class:`~rolling_disk_ros.core.surfaces.ParameterSpec` of that kind (a double, a double[3] or a
+string; ``surface.side``, ``outside`` or ``inside``, for every kind), the names
+``rolling-disk simulate --param`` uses. New kinds registered in
 :mod:`rolling_disk_ros.core.surfaces` need no change here. Overrides naming a ``surface.*``
 parameter that the kind does not have (a typo) are refused.
 """
