@@ -326,3 +326,18 @@ def test_bad_inputs_name_themselves(changes, name):
 def test_an_unknown_mode_is_refused():
     with pytest.raises(InvalidParameterError, match='stick | slip | detached'):
         at((0.0, 0.0, 0.0), SIDEWAYS, mode='sliding')
+
+
+def test_a_torque_below_the_pivot_scrub_creeps_at_the_smooth_sign_equilibrium():
+    # I_s w_s' = tau - S tanh(w_s / w_e) with S = (2/3) mu F_c a: w_s -> w_e atanh(tau / S),
+    # reached at the rate S / (I_s w_e) = 6500 1/s here, far beyond what 1 ms RK4 steps bear.
+    bot = robot(contact_patch_radius=0.005, friction_smoothing_rate=0.01)
+    model = DynamicModel(WALL, bot)
+    force = 49.0
+    scrub = (2.0 / 3.0) * MU * force * 0.005
+    assert scrub / (bot.steer_inertia * 0.01) > 6000.0
+    state, events = model.advance(at((0.0, 0.0, 0.0), SIDEWAYS),
+                                  DynamicInputs(steer_torque=0.5 * scrub, magnet_force=force),
+                                  0.1)
+    assert events == [] and state.mode == STICK
+    assert state.steering_rate == pytest.approx(0.01 * math.atanh(0.5), rel=1e-9)

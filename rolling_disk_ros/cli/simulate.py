@@ -6,6 +6,11 @@ Examples::
     rolling-disk simulate --example sphere --json
     rolling-disk simulate --surface sphere --param radius=2 --param center=0,0,1 \\
         --start 0 0 3 1 0 0 --goal 0 0 -1 0 1 0
+    rolling-disk simulate --example flat --model dynamic --json
+
+With ``--model dynamic`` the plan is carried out by the command bridge's torque law and magnet
+setpoint driving the dynamic model (stick, slip, lift-off; docs/dynamics.md) instead of the
+kinematic model (4)-(7).
 """
 
 import argparse
@@ -13,15 +18,18 @@ from dataclasses import dataclass, field
 import json
 import math
 import sys
-from typing import Any, Dict, List, Sequence
+from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
+from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment, positive_float
 from rolling_disk_ros.config_files import config_path, read_parameters
+from rolling_disk_ros.core.bridge_loop import DEFAULT_MAGNET_LOOKAHEAD, run_with_bridge
+from rolling_disk_ros.core.dynamics import max_invariant_residual
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds
 
 DEFAULT_DISK_RADIUS = 0.2
@@ -56,6 +64,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         'or the plane section of the paper (steering w_s = kappa_g v while '
                         'rolling, in short segments); default %(default)s')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
+    add_dynamic_arguments(parser)
+
+
+#: Values of ``--model``.
+MODELS = ('kinematic', 'dynamic')
+#: The bridge's default publish_rate [Hz]: its outputs are held this long.
+DEFAULT_CONTROL_RATE = 100.0
+
+
+def add_dynamic_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the options of ``simulate --model dynamic``."""
+    parser.add_argument('--model', choices=MODELS, default='kinematic',
+                        help='kinematic: the paper\'s model (4)-(7); dynamic: the bridge\'s '
+                        'torques and magnet drive the stick-slip-lift-off model; default '
+                        '%(default)s')
+    parser.add_argument('--robot-param', type=parameter_assignment, action='append',
+                        default=[], metavar='NAME=VALUE',
+                        help='with --model dynamic: a robot parameter of the command bridge '
+                        '(mass, friction_coefficient, gravity, ...; docs/command_bridge.md), '
+                        'over the example file\'s; repeatable')
+    parser.add_argument('--plant-param', type=parameter_assignment, action='append',
+                        default=[], metavar='NAME=VALUE',
+                        help='with --model dynamic: the simulated robot differs from the '
+                        'bridge\'s in this parameter (e.g. magnet_gain=14 for a weaker '
+                        'magnet); repeatable')
+    parser.add_argument('--control-rate', type=positive_float, default=DEFAULT_CONTROL_RATE,
+                        help='with --model dynamic: the bridge\'s output rate [Hz] (default '
+                        '%(default)s, its publish_rate)')
+    parser.add_argument('--magnet-lookahead', type=finite_float,
+                        default=DEFAULT_MAGNET_LOOKAHEAD,
+                        help='with --model dynamic: the bridge\'s magnet_lookahead [s] '
+                        '(default %(default)s)')
 
 
 class UsageError(ValueError):
@@ -72,6 +112,7 @@ class Settings:
     goal: List[float] = field(default_factory=list)
     disk_radius: float = DEFAULT_DISK_RADIUS
     phase_time: float = DEFAULT_PHASE_TIME
+    robot_params: Dict[str, object] = field(default_factory=dict)
 
 
 def _settings(args: argparse.Namespace) -> Settings:
@@ -88,7 +129,8 @@ def _settings(args: argparse.Namespace) -> Settings:
             goal=list(values.get('example.goal_position', [])) + list(
                 values.get('example.goal_heading', [])),
             disk_radius=float(values.get('disk_radius', DEFAULT_DISK_RADIUS)),
-            phase_time=float(values.get('phase_time', DEFAULT_PHASE_TIME)))
+            phase_time=float(values.get('phase_time', DEFAULT_PHASE_TIME)),
+            robot_params={k: v for k, v in values.items() if '.' not in k})
     if args.surface and args.surface != settings.surface:
         settings.surface, settings.surface_params = args.surface, {}
     settings.surface_params.update(dict(args.param))
@@ -145,6 +187,79 @@ def run_simulation(surface: Surface, radius: float, start: Sequence[float],
     }
 
 
+def _robot(params: Dict[str, object], radius: float, overrides: Sequence[Tuple[str, object]],
+           what: str) -> RobotParameters:
+    """
+    Build a robot from the bridge's parameter defaults, ``params`` and ``overrides``.
+
+    Raises InvalidParameterError for an unknown name or a value out of range.
+    """
+    # ros.robot holds the node parameter defaults; it imports rclpy, so only on demand.
+    from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
+    values = {p.name: p.default for p in ROBOT_PARAMETERS}
+    values.update({k: v for k, v in params.items() if k in values})
+    for name, value in overrides:
+        if name not in values:
+            raise InvalidParameterError(what, name, ', '.join(sorted(values)))
+        values[name] = tuple(value) if isinstance(value, list) else value
+    return robot_parameters(values, radius)
+
+
+def run_dynamic(surface: Surface, radius: float, start: Sequence[float],
+                goal: Sequence[float], phase_time: float, surface_tolerance: float,
+                path: str, robot: RobotParameters, plant: RobotParameters,
+                control_period: float, magnet_lookahead: float) -> Dict[str, Any]:
+    """Plan, run through the bridge and the dynamic model, and summarise as a JSON-ready dict."""
+    plan: Plan = plan_maneuver(surface, radius, np.array(start[:3]), np.array(start[3:]),
+                               np.array(goal[:3]), np.array(goal[3:]), phase_time,
+                               surface_tolerance, path)
+    run = run_with_bridge(surface, robot, plan, control_period, magnet_lookahead, plant)
+    final = run.final
+    phase_ends: List[Dict[str, Any]] = []
+    for phase in plan.phases:
+        i = int(np.argmin(np.abs(run.times - (phase.start + phase.duration))))
+        phase_ends.append({'time': float(run.times[i]),
+                           'position': run.states[i].position.tolist(),
+                           'heading': run.states[i].heading.tolist()})
+    limits = [(rep.traction / rep.friction_limit) if rep.friction_limit > 0.0 else math.inf
+              for rep in run.reports if rep.mode != 'detached']
+    return {
+        'model': 'dynamic',
+        'surface': surface.describe(),
+        'disk_radius': radius,
+        'phase_time': phase_time,
+        'control_period': control_period,
+        'start_position': plan.start.position.tolist(),
+        'start_heading': plan.start.heading.tolist(),
+        'goal_position': plan.goal_position.tolist(),
+        'goal_heading': plan.goal_heading.tolist(),
+        'path_length': plan.path.length,
+        'path_method': plan.path.method,
+        'duration': plan.duration,
+        'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
+                    'angle': p.angle, 'peak_rate': p.peak_rate, 'end': e}
+                   for p, e in zip(plan.phases, phase_ends)],
+        'final_position': final.position.tolist(),
+        'final_heading': final.heading.tolist(),
+        'final_rates': [final.rolling_rate, final.steering_rate],
+        'position_error': float(np.linalg.norm(final.position - plan.goal_position)),
+        'heading_error': _angle_between(final.heading, plan.goal_heading),
+        'max_residual': max(max_invariant_residual(surface, s.position, s.heading)
+                            for s in run.states),
+        'contact_events': [{'time': t, 'mode': mode} for t, mode in run.events],
+        'final_mode': final.mode,
+        'final_slip_speed': float(np.linalg.norm(final.slip_velocity)),
+        'max_slip_speed': max(rep.slip_speed for rep in run.reports),
+        'min_normal_force': min(rep.normal_force for rep in run.reports),
+        'max_traction_ratio': max(limits) if limits else 0.0,
+        'peak_wheel_torque': float(np.max(np.abs(run.wheel_torques))),
+        'peak_steer_torque': float(np.max(np.abs(run.steer_torques))),
+        'peak_magnet_force': float(np.max(run.magnet_forces)),
+        'integration': 'bridge torque law held over each control period, dynamic model by '
+        'event-located projected RK4',
+    }
+
+
 def _summary(result: Dict[str, Any]) -> str:
     surface = result['surface']
     described = ', '.join(f'{k}={v}' for k, v in surface.items() if k != 'kind')
@@ -164,6 +279,13 @@ def _summary(result: Dict[str, Any]) -> str:
             *result['final_rates']),
         f"max invariant residual {result['max_residual']:.3g}",
     ]
+    if result.get('model') == 'dynamic':
+        events = ', '.join(f"{e['mode']} at {e['time']:.6f} s"
+                           for e in result['contact_events']) or 'none'
+        lines += [f"contact events: {events}; final mode {result['final_mode']}",
+                  f"max slip speed {result['max_slip_speed']:.3g} m/s, least normal force "
+                  f"{result['min_normal_force']:.4g} N, most traction / friction limit "
+                  f"{result['max_traction_ratio']:.3g}"]
     return '\n'.join(lines)
 
 
@@ -172,9 +294,19 @@ def run(args: argparse.Namespace) -> int:
     try:
         settings = _settings(args)
         surface = make_surface(settings.surface, settings.surface_params)
-        result = run_simulation(surface, settings.disk_radius, settings.start, settings.goal,
-                                settings.phase_time, args.surface_tolerance,
-                                not args.no_closed_forms, args.path)
+        if args.model == 'dynamic':
+            robot = _robot(settings.robot_params, settings.disk_radius, args.robot_param,
+                           '--robot-param')
+            plant = _robot(settings.robot_params, settings.disk_radius,
+                           list(args.robot_param) + list(args.plant_param), '--plant-param')
+            result = run_dynamic(surface, settings.disk_radius, settings.start, settings.goal,
+                                 settings.phase_time, args.surface_tolerance, args.path,
+                                 robot, plant, 1.0 / args.control_rate,
+                                 args.magnet_lookahead)
+        else:
+            result = run_simulation(surface, settings.disk_radius, settings.start,
+                                    settings.goal, settings.phase_time,
+                                    args.surface_tolerance, not args.no_closed_forms, args.path)
     except (InvalidParameterError, PlanningError, UsageError, FileNotFoundError) as error:
         print(f'rolling-disk simulate: error: {error}', file=sys.stderr)
         return 2

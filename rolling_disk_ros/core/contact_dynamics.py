@@ -87,6 +87,9 @@ SUBSTEP_ANGLE = 1e-2
 #: substep h has h k above this, the friction direction is taken implicitly (see
 #: :func:`_friction_direction`) instead of as v_s / |v_s|.
 STIFF_SLIP = 1.0
+#: The substep keeps h k below this for the stiff low-rate damping k of each resistance
+#: (see :meth:`DynamicModel._longest_substep`).
+RESISTANCE_STEP = 1.0
 #: Switch instants are located to this [s].
 EVENT_TIME_TOLERANCE = 1e-12
 #: Sticking is kept while |f| <= mu_s F_c (1 + this) + this * 1 N: round-off at equality.
@@ -344,7 +347,7 @@ class DynamicModel:
         substeps = 0
         while t < duration and mode != DETACHED and substeps < MAX_SUBSTEPS:
             substeps += 1
-            h = min(self._longest_substep(mode, y), duration - t)
+            h = min(self._longest_substep(mode, y, inputs), duration - t)
             if duration - t - h < 1e-3 * h:
                 h = duration - t
             if mode == STICK:
@@ -562,11 +565,28 @@ class DynamicModel:
 
     # ---- helpers -------------------------------------------------------------------------
 
-    def _longest_substep(self, mode: str, y: np.ndarray) -> float:
-        v = self.robot.disk_radius * y[_W_R] * y[_GAMMA] if mode == STICK else y[_V]
-        curvature = float(np.linalg.norm(self.surface.normal_and_shape_operator(y[_X])[1]))
-        rate = abs(y[_W_S]) + math.sqrt(float(v @ v)) * curvature
-        return min(MAX_SUBSTEP, SUBSTEP_ANGLE / rate) if rate > 0.0 else MAX_SUBSTEP
+    def _longest_substep(self, mode: str, y: np.ndarray, inputs: DynamicInputs) -> float:
+        """
+        Return the longest substep at y [s]: MAX_SUBSTEP, the body frame's turn, the resistances.
+
+        Below the smoothing rate w_e the smooth sign makes each resistance a stiff damping, of
+        rate k = (resistance at saturation) / (inertia w_e) sech^2(w / w_e); the substep keeps
+        h k <= RESISTANCE_STEP (RK4 is unstable beyond 2.8).
+        """
+        robot = self.robot
+        n, shape = self.surface.normal_and_shape_operator(y[_X])
+        v = robot.disk_radius * y[_W_R] * y[_GAMMA] if mode == STICK else y[_V]
+        rate = abs(y[_W_S]) + math.sqrt(float(v @ v)) * float(np.linalg.norm(shape))
+        h = min(MAX_SUBSTEP, SUBSTEP_ANGLE / rate) if rate > 0.0 else MAX_SUBSTEP
+        load_n = float((robot.mass * robot.gravity + inputs.disturbance) @ n)
+        pressed = max(inputs.magnet_force - load_n - robot.mass * float(v @ shape @ v), 0.0)
+        w_e = robot.friction_smoothing_rate
+        wheel = robot.wheel_inertia if mode == SLIP else self._stick_inertia
+        stiffness = max(
+            robot.rolling_resistance_arm / wheel * (1.0 - math.tanh(y[_W_R] / w_e) ** 2),
+            (2.0 / 3.0) * robot.friction_coefficient * robot.contact_patch_radius
+            / robot.steer_inertia * (1.0 - math.tanh(y[_W_S] / w_e) ** 2)) * pressed / w_e
+        return min(h, RESISTANCE_STEP / stiffness) if stiffness > 0.0 else h
 
     def _vector(self, state: DynamicState) -> np.ndarray:
         y = np.empty(13)
