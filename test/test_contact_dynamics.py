@@ -185,7 +185,7 @@ def test_under_a_ceiling_too_little_magnet_detaches_at_once_and_the_disk_stops()
     assert not np.any(model.velocity(fallen))
     # Detached stays detached, whatever the inputs, until the caller resets the state.
     again, events = model.advance(fallen, hold, 1.0)
-    assert events == [] and again == fallen
+    assert events == [] and again is fallen
     report = model.report(fallen, hold)
     assert report.mode == DETACHED and report.traction == 0.0
 

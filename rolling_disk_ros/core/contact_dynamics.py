@@ -270,10 +270,8 @@ _W_R, _W_S, _ROLL, _STEER = 9, 10, 11, 12
 class _Contact:
     """Forces and rates at one point of the motion in one mode (vectors as float triples)."""
 
-    sigma: Tuple[float, float, float]
     normal_force: float
     friction: Tuple[float, float, float]
-    load_t: Tuple[float, float, float]
     wheel_acceleration: float
     steer_acceleration: float
     rates: Tuple[float, ...]
@@ -362,12 +360,6 @@ class DynamicModel:
 
     # ---- the two modes' equations --------------------------------------------------------
 
-    def _rolling_resistance(self, w_r: float, normal_force: float) -> float:
-        """f_rr [F_c]_+ sgn_e(w_r) [N m], as in the bridge's rolling torque."""
-        robot = self.robot
-        return robot.rolling_resistance_arm * max(normal_force, 0.0) \
-            * math.tanh(w_r / robot.friction_smoothing_rate)
-
     def _contact(self, mode: str, y: np.ndarray, inputs: DynamicInputs,
                  horizon: float = 0.0) -> _Contact:
         """
@@ -444,8 +436,7 @@ class DynamicModel:
         rates = (v0, v1, v2,
                  w_s * sig0 - gamma_n_v * n0, w_s * sig1 - gamma_n_v * n1,
                  w_s * sig2 - gamma_n_v * n2) + dv + (wheel_acc, steer_acc, w_r, w_s)
-        return _Contact((sig0, sig1, sig2), normal_force, (f0, f1, f2), (t0, t1, t2),
-                        wheel_acc, steer_acc, rates)
+        return _Contact(normal_force, (f0, f1, f2), wheel_acc, steer_acc, rates)
 
     def _rhs(self, mode: str, y: np.ndarray, inputs: DynamicInputs,
              horizon: float = 0.0) -> np.ndarray:
