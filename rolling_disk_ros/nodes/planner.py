@@ -5,8 +5,8 @@ Subscribes ``goal_pose`` (geometry_msgs/PoseStamped, goal heading = the pose's x
 ``odom``. For each goal it plans with :func:`rolling_disk_ros.core.planner.plan_maneuver`
 from the state on ``odom`` and publishes the whole schedule ahead on ``cmd_accel`` (one
 AccelStamped per input switch, stamped with its switch time, then a zero command), the planned
-motion on ``plan`` (nav_msgs/Path) and ``plan_trajectory`` (trajectory_msgs/JointTrajectory),
-and the goal's progress on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result``
+motion on ``plan`` (nav_msgs/Path), ``plan_trajectory`` (trajectory_msgs/JointTrajectory) and
+``markers`` (the path and the goal, visualization_msgs/MarkerArray), and the goal's progress on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result``
 (std_msgs/String, JSON). docs/planner.md has the full contract.
 """
 
@@ -36,12 +36,14 @@ from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
     joint_trajectory_from_plan, path_from_samples, pose_to_core, state_from_odometry, \
     time_to_ns
+from rolling_disk_ros.ros.markers import MARKERS_TOPIC, plan_markers
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameter, \
     declare_parameters, declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
 from rolling_disk_ros.ros.robot import declare_phase_time, declare_robot, PHASE_TIME_MARGIN
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 #: How many goals goal_status lists (the most recent ones).
 STATUS_HISTORY = 10
@@ -156,6 +158,7 @@ class PlannerNode(Node):
 
         self._cmd_pub = self.create_publisher(AccelStamped, 'cmd_accel', qos.COMMANDS)
         self._path_pub = self.create_publisher(Path, 'plan', qos.LATCHED)
+        self._markers_pub = self.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS)
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'plan_trajectory',
                                                      qos.LATCHED)
         self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status', qos.LATCHED)
@@ -352,8 +355,11 @@ class PlannerNode(Node):
         goal.commands = plan_commands(plan.segments, goal.start_ns)
         if goal.commands:
             self._send(goal.commands)
-        self._path_pub.publish(path_from_samples(self._surface, *plan_path(plan),
-                                                 goal.start_ns, self._odom_frame))
+        path = path_from_samples(self._surface, *plan_path(plan), goal.start_ns,
+                                 self._odom_frame)
+        self._path_pub.publish(path)
+        self._markers_pub.publish(plan_markers(self._surface, self._radius, path,
+                                               goal.position, goal.heading))
         self._trajectory_pub.publish(joint_trajectory_from_plan(plan, goal.start_ns,
                                                                 self._base_frame))
         phases = ', '.join(f'{p.kind} {p.angle:.6g} rad' for p in plan.phases) or 'none'

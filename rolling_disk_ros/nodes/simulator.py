@@ -6,7 +6,9 @@ accel.angular.z, each from its header.stamp) and ``initialpose``
 (geometry_msgs/PoseWithCovarianceStamped: reset onto the surface at rest). Publishes ``odom``
 (nav_msgs/Odometry, true body twist in base_link), ``pose`` (geometry_msgs/PoseStamped),
 ``joint_states`` (sensor_msgs/JointState), ``surface_description`` (std_msgs/String, latched
-JSON of the surface) and, with ``publish_clock``, ``/clock``.
+JSON of the surface), ``/tf`` (tf2_msgs/TFMessage: odom -> base_link, with ``publish_tf``
+where tf2_msgs is installed), ``markers`` (visualization_msgs/MarkerArray: the surface mesh,
+latched, the disk and its heading) and, with ``publish_clock``, ``/clock``.
 The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; docs/simulator.md
 has the full contract.
 """
@@ -28,9 +30,12 @@ from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import command_from_accel, joint_state_from_state, \
     ns_to_time, odometry_from_state, pose_to_core
+from rolling_disk_ros.ros.markers import MARKER_PARAMETERS, SimulatorMarkers
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
-    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID, POSE_COVARIANCE, \
+    TWIST_COVARIANCE
 from rolling_disk_ros.ros.runner import run_node
+from rolling_disk_ros.ros.transforms import OdometryBroadcaster, PUBLISH_TF
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -79,7 +84,10 @@ PARAMETERS = (
     BASE_FRAME_ID,
     NodeParameter('joint_names', ('roll_joint', 'steer_joint'),
                   'names of the rolling and steering joints in joint_states', read_only=True),
-)
+    PUBLISH_TF,
+    POSE_COVARIANCE,
+    TWIST_COVARIANCE,
+) + MARKER_PARAMETERS
 
 
 class SimulatorNode(Node):
@@ -126,6 +134,10 @@ class SimulatorNode(Node):
         self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK) \
             if self._publish_clock else None
+        self._variances = (p['pose_covariance_diagonal'], p['twist_covariance_diagonal'])
+        self._tf = OdometryBroadcaster(self, bool(p['publish_tf']))
+        self._markers = SimulatorMarkers(self, self._surface, self._radius, x0, start_ns,
+                                         self._odom_frame, p)
         # The surface, latched, so that a bag of the run says what it was recorded on.
         self.create_publisher(String, SURFACE_TOPIC, qos.LATCHED).publish(
             String(data=surface_to_json(self._surface)))
@@ -273,8 +285,10 @@ class SimulatorNode(Node):
         state = self._schedule.state
         stamp_ns = self._schedule.time_ns
         odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
-                                   self._odom_frame, self._base_frame)
+                                   self._odom_frame, self._base_frame, *self._variances)
         self._odom_pub.publish(odom)
+        self._tf.publish(odom)
+        self._markers.publish(state, stamp_ns)
         self._pose_pub.publish(PoseStamped(header=odom.header, pose=odom.pose.pose))
         self._joint_pub.publish(joint_state_from_state(state, stamp_ns, self._joint_names))
 

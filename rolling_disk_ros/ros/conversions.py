@@ -116,9 +116,19 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
 
 
 def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp_ns: int,
-                        frame_id: str, child_frame_id: str) -> Odometry:
-    """Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist."""
+                        frame_id: str, child_frame_id: str,
+                        pose_variances: Sequence[float] = (0.0,) * 6,
+                        twist_variances: Sequence[float] = (0.0,) * 6) -> Odometry:
+    """
+    Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist.
+
+    ``pose_variances`` and ``twist_variances`` are the diagonals of the 6 x 6 covariances
+    (x, y, z [m^2 or m^2/s^2], rotations about x, y, z [rad^2 or rad^2/s^2]); the pose's is in
+    ``frame_id``, the twist's in ``child_frame_id`` like the twist itself (REP 105).
+    """
     msg = Odometry()
+    msg.pose.covariance = _diagonal_covariance(pose_variances)
+    msg.twist.covariance = _diagonal_covariance(twist_variances)
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
@@ -129,6 +139,11 @@ def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp
     twist.angular.x, twist.angular.y, twist.angular.z = (float(c) for c in angular)
     twist.linear.x, twist.linear.y, twist.linear.z = (float(c) for c in linear)
     return msg
+
+
+def _diagonal_covariance(variances: Sequence[float]) -> np.ndarray:
+    """Return the row-major 6 x 6 covariance with this diagonal, shape (36,)."""
+    return np.diag(np.asarray(variances, dtype=float)).reshape(36)
 
 
 def pose_stamped_from_state(surface: Surface, state: DiskState, stamp_ns: int,

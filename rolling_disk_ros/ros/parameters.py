@@ -46,13 +46,13 @@ class NodeParameter:
     name : str
         Parameter name.
     default : float, int, bool, str or tuple
-        Default value; a tuple of 3 floats is a double[3] vector, a tuple of str a string[].
+        Default value; a tuple of n floats is a double[n] vector, a tuple of str a string[].
     description : str
         One line for ``ros2 param describe``.
     unit : str
         SI unit ('' for none).
     low, high : float, optional
-        Inclusive range of a scalar number.
+        Inclusive range of a scalar number, or of each element of a vector.
     read_only : bool
         Structural parameters that cannot change while the node runs.
     nonzero : bool
@@ -80,8 +80,11 @@ class NodeParameter:
                 isinstance(self.default[0], str):
             return 'a list of strings'
         if isinstance(self.default, tuple):
+            count = {3: 'three', 6: 'six'}.get(len(self.default), str(len(self.default)))
             extra = ', not all zero' if self.nonzero else ''
-            return f'three finite floating-point numbers{extra}{unit}'
+            if self.low is not None and self.high is not None:
+                extra += f', each in [{self.low:g}, {self.high:g}]'
+            return f'{count} finite floating-point numbers{extra}{unit}'
         kind = 'an integer' if isinstance(self.default, int) else 'a floating-point number'
         if self.low is not None and self.high is not None:
             return f'{kind} in [{self.low:g}, {self.high:g}]{unit}'
@@ -132,8 +135,10 @@ def _check(spec: NodeParameter, value: object) -> object:
         return float(value)  # type: ignore[arg-type]
     if isinstance(spec.default, tuple) and spec.default and isinstance(spec.default[0], float):
         vector = tuple(float(v) for v in value)  # type: ignore[union-attr]
-        if len(vector) != 3 or not all(math.isfinite(v) for v in vector) or \
-                (spec.nonzero and not any(vector)):
+        in_range = spec.low is None or spec.high is None or \
+            all(spec.low <= v <= spec.high for v in vector)
+        if len(vector) != len(spec.default) or not all(math.isfinite(v) for v in vector) or \
+                (spec.nonzero and not any(vector)) or not in_range:
             raise InvalidParameterError(spec.name, list(vector), spec.allowed())
         return vector
     if isinstance(spec.default, tuple):
@@ -149,7 +154,7 @@ def declare_parameter(node: Node, spec: NodeParameter) -> object:
     ------
     InvalidParameterError
         Wrong type (e.g. ``1`` for a double: write ``1.0``), out of range, non-finite, a vector
-        without three numbers.
+        of the wrong length.
 
     """
     try:
@@ -289,3 +294,14 @@ MAX_ROLL_RATE = NodeParameter('max_roll_rate', DEFAULT_MAX_ROLL_RATE,
 MAX_STEER_RATE = NodeParameter('max_steer_rate', DEFAULT_MAX_STEER_RATE,
                                'largest steering rate |w_s| a plan may reach (beyond: the goal '
                                'is refused)', 'rad/s', 1e-3, 1e4)
+#: Odometry covariance diagonals (REP 105): the simulator is ground truth, exact to round-off,
+#: so the defaults are small but not zero (a zero variance breaks the filters that invert
+#: them): 1e-9 is a standard deviation of 3.2e-5 m, rad, m/s or rad/s.
+POSE_COVARIANCE = NodeParameter(
+    'pose_covariance_diagonal', (1e-9,) * 6,
+    'diagonal of the odometry pose covariance: x, y, z [m^2] in odom, rotations about x, y, z '
+    '[rad^2]', '', 0.0, 1e6, read_only=True)
+TWIST_COVARIANCE = NodeParameter(
+    'twist_covariance_diagonal', (1e-9,) * 6,
+    'diagonal of the odometry twist covariance, in base_link: vx, vy, vz [m^2/s^2], wx, wy, '
+    'wz [rad^2/s^2]', '', 0.0, 1e6, read_only=True)

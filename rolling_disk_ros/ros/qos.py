@@ -29,3 +29,10 @@ RESULTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                    reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
+#: /tf as tf2_ros's TransformBroadcaster publishes it (DynamicBroadcasterQoS).
+TF = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.VOLATILE)
+#: markers: every writer keeps its last MarkerArray (the surface mesh, the disk, the plan) for
+#: late joiners such as an RViz started afterwards (its display set to Transient Local).
+MARKERS = LATCHED
