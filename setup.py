@@ -15,7 +15,7 @@ def _data_files():
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         (os.path.join('share', package_name), ['package.xml']),
     ]
-    for folder, pattern in (('config', '*.yaml'), ('docs', '*.md')):
+    for folder, pattern in (('config', '*.yaml'), ('config', '*.rviz'), ('docs', '*.md')):
         files = sorted(path for path in glob(os.path.join(folder, pattern))
                        if os.path.isfile(path))
         if files:

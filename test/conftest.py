@@ -140,3 +140,33 @@ def start_executable(ros_env, tmp_path):
         proc.stop()
         # Shown by pytest only when the test failed.
         print(proc.describe(), file=sys.stderr)
+
+
+@pytest.fixture(scope='session')
+def tf2_msgs_prefix():
+    """
+    Make tf2_msgs importable; return the prefix of the stand-in built for the tests, or None.
+
+    A ROS 2 install has tf2_msgs (None then); with the PyPI wheels only, test/tf2_msgs_stub.py
+    builds a TFMessage-only tf2_msgs from the interface generators of the 'test' extra (cached
+    in build/test_interfaces/). A failed build fails the tests that need TF, with the reason.
+    """
+    import importlib.util
+    if importlib.util.find_spec('tf2_msgs') is not None:
+        return None
+    import tf2_msgs_stub
+    try:
+        prefix = tf2_msgs_stub.build()
+    except tf2_msgs_stub.BuildError as error:
+        pytest.fail(f'cannot build the stand-in tf2_msgs: {error}')
+    tf2_msgs_stub.activate(prefix)
+    return prefix
+
+
+@pytest.fixture
+def tf_env(ros_env, tf2_msgs_prefix):
+    """Return ``ros_env`` for subprocesses that import tf2_msgs (the simulator with TF)."""
+    if tf2_msgs_prefix is None:
+        return ros_env
+    import tf2_msgs_stub
+    return tf2_msgs_stub.subprocess_env(tf2_msgs_prefix, ros_env)
