@@ -1,6 +1,8 @@
 """
-What RViz and Foxglove see, over real DDS: /tf, the markers, the odometry conventions, and
-the shipped RViz config against the topics and QoS the nodes really offer.
+What RViz and Foxglove see, over real DDS.
+
+/tf, the markers, the odometry conventions, and the shipped RViz config against the topics
+and QoS the nodes really offer.
 
 Without a ROS 2 install, tf2_msgs is the stand-in built by test/tf2_msgs_stub.py (fixture
 ``tf2_msgs_prefix``); its type hash is checked against rosbags' ROS 2 Jazzy type store, an

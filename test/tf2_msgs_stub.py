@@ -125,8 +125,8 @@ def _run(argv, env, log):
     result = subprocess.run(argv, env=env, stdout=log, stderr=subprocess.STDOUT,
                             stdin=subprocess.DEVNULL)
     if result.returncode != 0:
-        raise BuildError('%s failed (exit code %d), see %s' % (argv[:2], result.returncode,
-                                                                 log.name))
+        raise BuildError('%s failed (exit code %d), see %s'
+                         % (' '.join(argv[:2]), result.returncode, log.name))
 
 
 def build(cache_dir=None):

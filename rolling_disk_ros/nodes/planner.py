@@ -6,8 +6,9 @@ Subscribes ``goal_pose`` (geometry_msgs/PoseStamped, goal heading = the pose's x
 from the state on ``odom`` and publishes the whole schedule ahead on ``cmd_accel`` (one
 AccelStamped per input switch, stamped with its switch time, then a zero command), the planned
 motion on ``plan`` (nav_msgs/Path), ``plan_trajectory`` (trajectory_msgs/JointTrajectory) and
-``markers`` (the path and the goal, visualization_msgs/MarkerArray), and the goal's progress on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result``
-(std_msgs/String, JSON). docs/planner.md has the full contract.
+``markers`` (the path and the goal, visualization_msgs/MarkerArray), and the goal's progress
+on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result`` (std_msgs/String, JSON).
+docs/planner.md has the full contract.
 """
 
 from dataclasses import dataclass, field

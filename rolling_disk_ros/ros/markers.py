@@ -81,7 +81,7 @@ def _marker(namespace: str, kind: int, header: Header, colour) -> Marker:
 
 def _arrow(namespace: str, header: Header, start: np.ndarray, direction: np.ndarray,
            radius: float, colour) -> Marker:
-    """An ARROW from ``start`` along the unit ``direction``, sized by the disk radius."""
+    """Return an ARROW from ``start`` along the unit ``direction``, sized by the disk radius."""
     length, shaft, head, head_length = (radius * f for f in ARROW_SHAPE)
     marker = _marker(namespace, Marker.ARROW, header, colour)
     marker.points = [_point(start), _point(start + length * direction)]

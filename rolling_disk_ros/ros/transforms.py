@@ -61,4 +61,3 @@ class OdometryBroadcaster:
         """Broadcast the transform of ``odom`` (nothing when inactive)."""
         if self._publisher is not None:
             self._publisher.publish(TFMessage(transforms=[transform_from_odometry(odom)]))
-
