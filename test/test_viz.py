@@ -272,3 +272,60 @@ def test_markers_and_rviz_config(start_executable, ros_env, tf2_msgs_prefix):
             compatibility, reason = qos_check_compatible(info.qos_profile, wanted)
             assert compatibility == QoSCompatibility.OK, (kind, topic, reason)
     assert tools and set(tools) <= subscribed, (tools, subscribed)
+
+
+def test_bag_records_tf_and_markers(tmp_path, start_executable, tf_env, tf2_msgs_prefix):
+    from rosbags.highlevel import AnyReader
+    config = os.path.join(CONFIG, 'sphere.yaml')
+    params = read_parameters(config)
+    sphere = surface_from_parameters(params)
+    radius = float(params['disk_radius'])
+    simulator = start_executable('simulator', '--ros-args', '--params-file', config,
+                                 '-p', 'publish_rate:=20.0', env=tf_env)
+    bag = tmp_path / 'run'
+    recorder = start_executable('rolling-disk', 'record', '-o', str(bag), env=tf_env)
+    probe = Probe(topics=('odom',))
+    try:
+        probe.watch(simulator, recorder)
+        probe.wait_odom(what='odometry')
+        probe.wait_subscribers(probe.cmd_pub, 'the simulator on cmd_accel')
+        probe.send_command(1.0, 0.5)
+        # Recording for a while: the recorder subscribes as the topics appear.
+        probe.spin_for(6.0)
+    finally:
+        probe.close()
+    assert recorder.stop(timeout=30.0) == 0, recorder.describe()
+
+    # Read back through rosbags' own CDR deserialisation and ROS 2 Jazzy type definitions.
+    with AnyReader([bag]) as reader:
+        def messages(topic):
+            connections = [c for c in reader.connections if c.topic == topic]
+            assert connections, (topic, [c.topic for c in reader.connections])
+            return [reader.deserialize(raw, c.msgtype)
+                    for c, _, raw in reader.messages(connections)]
+        odoms = {stamp_ns(m.header.stamp): m for m in messages('/odom')}
+        tfs = messages('/tf')
+        markers = messages('/markers')
+    matched = 0
+    for msg in tfs:
+        t = msg.transforms[0]
+        assert (t.header.frame_id, t.child_frame_id) == ('odom', 'base_link')
+        odom = odoms.get(stamp_ns(t.header.stamp))
+        if odom is not None:
+            matched += 1
+            assert np.allclose(vector(t.transform.translation),
+                               vector(odom.pose.pose.position), 0, EXACT)
+    assert matched >= 20, f'{matched} of {len(tfs)} transforms at recorded odometry stamps'
+    assert odoms and any(abs(o.twist.twist.linear.x) > 0.05 for o in odoms.values())
+    surfaces = [m for a in markers for m in a.markers if m.ns == 'surface']
+    assert len(surfaces) == 1, 'the latched surface marker, once'
+    vertices = np.array([vector(p) for p in surfaces[0].points])
+    assert max(np.linalg.norm(sphere.project(v) - v) for v in vertices) < ON_SURFACE
+    disks = [m for a in markers for m in a.markers
+             if m.ns == 'disk' and stamp_ns(m.header.stamp) in odoms]
+    assert disks
+    for disk in disks:
+        odom = odoms[stamp_ns(disk.header.stamp)]
+        n = quaternion_z_axis(odom.pose.pose.orientation)
+        assert np.allclose(vector(disk.pose.position),
+                           vector(odom.pose.pose.position) + radius * n, 0, 1e-9)
