@@ -28,8 +28,8 @@ from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.conversions import command_from_accel, joint_state_from_state, \
-    ns_to_time, odometry_from_state, pose_to_core
+from rolling_disk_ros.ros.conversions import command_from_accel, diagonal_covariance, \
+    joint_state_from_state, ns_to_time, odometry_from_state, pose_to_core
 from rolling_disk_ros.ros.markers import MARKER_PARAMETERS, SimulatorMarkers
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
     declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID, POSE_COVARIANCE, \
@@ -134,7 +134,8 @@ class SimulatorNode(Node):
         self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK) \
             if self._publish_clock else None
-        self._variances = (p['pose_covariance_diagonal'], p['twist_covariance_diagonal'])
+        self._covariances = (diagonal_covariance(p['pose_covariance_diagonal']),
+                             diagonal_covariance(p['twist_covariance_diagonal']))
         self._tf = OdometryBroadcaster(self, bool(p['publish_tf']))
         self._markers = SimulatorMarkers(self, self._surface, self._radius, x0, start_ns,
                                          self._odom_frame, p)
@@ -285,7 +286,7 @@ class SimulatorNode(Node):
         state = self._schedule.state
         stamp_ns = self._schedule.time_ns
         odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
-                                   self._odom_frame, self._base_frame, *self._variances)
+                                   self._odom_frame, self._base_frame, *self._covariances)
         self._odom_pub.publish(odom)
         self._tf.publish(odom)
         self._markers.publish(state, stamp_ns)

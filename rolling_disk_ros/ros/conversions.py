@@ -19,7 +19,7 @@ Conventions (DESIGN.md section 4, documented in docs/simulator.md and docs/plann
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
 from action_msgs.msg import GoalStatus, GoalStatusArray
 from builtin_interfaces.msg import Duration, Time
@@ -117,18 +117,20 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
 
 def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp_ns: int,
                         frame_id: str, child_frame_id: str,
-                        pose_variances: Sequence[float] = (0.0,) * 6,
-                        twist_variances: Sequence[float] = (0.0,) * 6) -> Odometry:
+                        pose_covariance: Optional[np.ndarray] = None,
+                        twist_covariance: Optional[np.ndarray] = None) -> Odometry:
     """
     Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist.
 
-    ``pose_variances`` and ``twist_variances`` are the diagonals of the 6 x 6 covariances
-    (x, y, z [m^2 or m^2/s^2], rotations about x, y, z [rad^2 or rad^2/s^2]); the pose's is in
-    ``frame_id``, the twist's in ``child_frame_id`` like the twist itself (REP 105).
+    ``pose_covariance`` and ``twist_covariance`` (row-major 6 x 6, shape (36,), float64, see
+    :func:`diagonal_covariance`; zero if None) are in ``frame_id`` and ``child_frame_id``
+    respectively, like the pose and the twist themselves (REP 105).
     """
     msg = Odometry()
-    msg.pose.covariance = _diagonal_covariance(pose_variances)
-    msg.twist.covariance = _diagonal_covariance(twist_variances)
+    if pose_covariance is not None:
+        msg.pose.covariance = pose_covariance
+    if twist_covariance is not None:
+        msg.twist.covariance = twist_covariance
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
@@ -141,8 +143,13 @@ def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp
     return msg
 
 
-def _diagonal_covariance(variances: Sequence[float]) -> np.ndarray:
-    """Return the row-major 6 x 6 covariance with this diagonal, shape (36,)."""
+def diagonal_covariance(variances: Sequence[float]) -> np.ndarray:
+    """
+    Return the row-major 6 x 6 covariance with this diagonal, shape (36,).
+
+    ``variances``: x, y, z [m^2, or m^2/s^2 for a twist], rotations about x, y, z [rad^2, or
+    rad^2/s^2].
+    """
     return np.diag(np.asarray(variances, dtype=float)).reshape(36)
 
 
