@@ -81,12 +81,13 @@ def test_package_is_in_the_ament_index_with_its_data(install_prefix):
     share = install_prefix / 'share'
     assert (share / 'ament_index' / 'resource_index' / 'packages' / PACKAGE).is_file()
     assert (share / PACKAGE / 'package.xml').is_file()
-    sources = sorted(os.path.basename(p) for p in glob.glob(
-        os.path.join(REPO_ROOT, 'config', '*.yaml')))
-    assert sources, "no config/*.yaml in the package (the nodes' parameter files)"
-    installed = sorted(os.path.basename(p) for p in glob.glob(
-        str(share / PACKAGE / 'config' / '*.yaml')))
-    assert installed == sources
+    for pattern in ('*.yaml', '*.rviz'):
+        sources = sorted(os.path.basename(p) for p in glob.glob(
+            os.path.join(REPO_ROOT, 'config', pattern)))
+        assert sources, f'no config/{pattern} in the package (parameter files, RViz config)'
+        installed = sorted(os.path.basename(p) for p in glob.glob(
+            str(share / PACKAGE / 'config' / pattern)))
+        assert installed == sources
 
 
 @pytest.mark.slow
