@@ -124,6 +124,26 @@ def test_covariance_parameters_refused(ros_env):
     assert 'pose_covariance_diagonal' in line and '-1e-09' in line and '[0, 1e+06]' in line
     line = refusal_line(ros_env, 'simulator', ['twist_covariance_diagonal:=[1e-9, 1e-9]'])
     assert 'twist_covariance_diagonal' in line and 'six' in line
+    line = refusal_line(ros_env, 'simulator', ['marker_mesh_half_width:=1.0',
+                                               'marker_mesh_cell:=0.004'])
+    assert 'marker_mesh_cell: 0.004' in line and '= 0.005 m' in line
+
+
+def test_tf_and_markers_can_be_turned_off(start_executable, tf_env):
+    probe = Probe(topics=('odom',))
+    try:
+        simulator = start_executable('simulator', '--ros-args', '-p', 'publish_tf:=false',
+                                     '-p', 'marker_rate:=0.0', env=tf_env)
+        probe.watch(simulator)
+        probe.wait_odom(count=20)
+        topics = dict(probe.node.get_topic_names_and_types())
+        assert '/odom' in topics
+        assert not probe.node.get_publishers_info_by_topic('/tf')
+        assert not probe.node.get_publishers_info_by_topic('/markers')
+    finally:
+        probe.close()
+    # Turned off on purpose: no warning about tf2_msgs.
+    assert 'tf2_msgs' not in simulator.stderr(), simulator.stderr()
 
 
 def _marker(arrays, namespace):

@@ -136,9 +136,9 @@ class SimulatorNode(Node):
             if self._publish_clock else None
         self._covariances = (diagonal_covariance(p['pose_covariance_diagonal']),
                              diagonal_covariance(p['twist_covariance_diagonal']))
-        self._tf = OdometryBroadcaster(self, bool(p['publish_tf']))
         self._markers = SimulatorMarkers(self, self._surface, self._radius, x0, start_ns,
                                          self._odom_frame, p)
+        self._tf = OdometryBroadcaster(self, bool(p['publish_tf']))
         # The surface, latched, so that a bag of the run says what it was recorded on.
         self.create_publisher(String, SURFACE_TOPIC, qos.LATCHED).publish(
             String(data=surface_to_json(self._surface)))

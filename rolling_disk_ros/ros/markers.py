@@ -157,8 +157,10 @@ class SimulatorMarkers:
         half_width, cell = float(p['marker_mesh_half_width']), float(p['marker_mesh_cell'])
         try:
             mesh = surface_mesh(surface, center, half_width, cell)
-        except ValueError as error:
-            raise InvalidParameterError('marker_mesh_cell', cell, str(error)) from None
+        except ValueError:
+            raise InvalidParameterError(
+                'marker_mesh_cell', cell, f'at least 2 marker_mesh_half_width / '
+                f'{MAX_CELLS_PER_SIDE} = {2.0 * half_width / MAX_CELLS_PER_SIDE:g} m') from None
         node.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS).publish(
             surface_markers(mesh, stamp_ns, frame_id))
         self._publisher = node.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS)
