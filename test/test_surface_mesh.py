@@ -75,3 +75,14 @@ def test_empty_and_refused_grids():
         surface_mesh(plane, (0.0, 0.0, 0.0), 1.0, 2.0 / (MAX_CELLS_PER_SIDE + 1) * 0.999)
     with pytest.raises(ValueError, match='positive'):
         surface_mesh(plane, (0.0, 0.0, 0.0), 1.0, 0.0)
+
+
+def test_inside_of_a_pipe_faces_the_axis():
+    # side: inside negates phi and n: the triangles face the body normal, towards the axis.
+    pipe = make_surface('cylinder', {'radius': 1.0, 'side': 'inside'})
+    mesh = surface_mesh(pipe, (1.0, 0.0, 0.0), 1.0, 0.2)
+    _, normals, centroids = _areas_and_normals(mesh)
+    assert len(mesh.triangles) > 100
+    assert np.all(np.einsum('ij,ij->i', normals, pipe.normal(centroids)) > 0.0)
+    assert np.all(np.einsum('ij,ij->i', normals, centroids * [1.0, 1.0, 0.0]) < 0.0)
+    assert np.abs(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1]) - 1.0).max() < ON_SURFACE
