@@ -98,9 +98,13 @@ TRACTION_TOLERANCE = 1e-12
 #: residual of |e|^2 - 1 at which they stop.
 DIRECTION_ITERATIONS = 60
 DIRECTION_TOLERANCE = 1e-15
-#: Most substeps in one call of :meth:`DynamicModel.advance` (a cap against a loop that makes
-#: no progress; the step then ends where it got to).
-MAX_SUBSTEPS = 1000000
+#: Shortest substep the step-size bounds may ask for [s]: extreme rates (far beyond any robot's
+#: limits) then cost at most 1 / MIN_SUBSTEP substeps per simulated second, at some accuracy.
+MIN_SUBSTEP = 1e-5
+#: A call of :meth:`DynamicModel.advance` stops after twice duration / MIN_SUBSTEP plus this
+#: many substeps (events and slip stops take short ones): a cap against a loop that makes no
+#: progress; the step then ends where it got to.
+EXTRA_SUBSTEPS = 1000
 
 
 @dataclass(frozen=True)
@@ -334,6 +338,11 @@ class DynamicModel:
             The state at the end and the mode switches, each (time into the step [s], new
             mode), in order.
 
+        Raises
+        ------
+        FloatingPointError
+            If the state stops being finite (inputs far beyond any robot's).
+
         """
         events: List[Tuple[float, str]] = []
         if state.mode == DETACHED or not duration > 0.0:
@@ -343,9 +352,10 @@ class DynamicModel:
         t = 0.0
         mode, y = self._settle(mode, y, inputs, t, events)
         substeps = 0
-        while t < duration and mode != DETACHED and substeps < MAX_SUBSTEPS:
+        cap = 2.0 * duration / MIN_SUBSTEP + EXTRA_SUBSTEPS
+        while t < duration and mode != DETACHED and substeps < cap:
             substeps += 1
-            h = min(self._longest_substep(mode, y, inputs), duration - t)
+            h = min(max(self._longest_substep(mode, y, inputs), MIN_SUBSTEP), duration - t)
             if duration - t - h < 1e-3 * h:
                 h = duration - t
             if mode == STICK:
@@ -353,6 +363,9 @@ class DynamicModel:
             else:
                 h, y_next, fired = self._slip_substep(y, inputs, h)
             t = duration if h == duration - t else t + h
+            if not np.all(np.isfinite(y_next)):
+                raise FloatingPointError(f'the dynamic model left the finite numbers at '
+                                         f'{t:.6g} s into the step (inputs {inputs})')
             y = y_next
             if fired:
                 mode, y = self._settle(mode, y, inputs, t, events)
