@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from rolling_disk_ros.core.bridge_loop import run_with_bridge
 from rolling_disk_ros.core.contact_dynamics import DETACHED, SLIP
+from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
@@ -123,3 +124,30 @@ def test_the_loop_holds_each_output_until_the_next_instant_and_splits_at_switche
     assert np.all(np.diff(run.times) <= 0.1 + 1e-12) and run.times[-1] == plan.duration
     assert len(run.states) == len(run.times) == len(run.reports) == len(run.wheel_torques)
     assert SLIP not in [mode for _, mode in run.events]
+
+
+def test_with_half_a_period_of_lead_the_sphere_example_ends_within_a_millimetre():
+    # The bridge's torques held for 1 ms: computed for the measured state they miss the pivot
+    # scrub from rest and the gravity torque's drift; computed half a period ahead they are the
+    # mean need to second order. The mark: 1 mm and 0.1 degree, no slip.
+    from test_contact_dynamics import example
+    surface, bot, plan = example('sphere')
+    errors = []
+    for lead in (0.0, 0.5e-3):
+        run = run_with_bridge(surface, bot, plan, control_period=1e-3, lead=lead)
+        assert run.events == () and run.final.mode == 'stick'
+        heading = float(np.degrees(np.arccos(np.clip(run.final.heading @ plan.goal_heading,
+                                                     -1.0, 1.0))))
+        errors.append((float(np.linalg.norm(run.final.position - plan.goal_position)),
+                       heading))
+    (position, heading), (led_position, led_heading) = errors
+    assert led_position < 1e-3 and led_heading < 0.1
+    assert position > 5.0 * led_position and heading > 2.0 * led_heading
+
+
+def test_a_negative_lead_is_refused():
+    wall = make_surface('plane', {'normal': (1.0, 0.0, 0.0)})
+    plan = plan_maneuver(wall, 0.05, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.3),
+                         (0.0, 0.0, 1.0), 1.5)
+    with pytest.raises(InvalidParameterError, match='lead'):
+        run_with_bridge(wall, robot((0.0, 0.0, -9.81)), plan, lead=-1e-3)

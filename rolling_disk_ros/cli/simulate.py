@@ -96,6 +96,10 @@ def add_dynamic_arguments(parser: argparse.ArgumentParser) -> None:
                         default=DEFAULT_MAGNET_LOOKAHEAD,
                         help='with --model dynamic: magnet_lookahead of the bridge [s] '
                         '(default %(default)s)')
+    parser.add_argument('--bridge-lead', type=finite_float, default=0.0,
+                        help='with --model dynamic: the bridge computes its torques for the '
+                        'state this far ahead [s]; half the control period holds them right '
+                        'to second order (default %(default)s: the state as measured)')
 
 
 class UsageError(ValueError):
@@ -208,12 +212,13 @@ def _robot(params: Dict[str, object], radius: float, overrides: Sequence[Tuple[s
 def run_dynamic(surface: Surface, radius: float, start: Sequence[float],
                 goal: Sequence[float], phase_time: float, surface_tolerance: float,
                 path: str, robot: RobotParameters, plant: RobotParameters,
-                control_period: float, magnet_lookahead: float) -> Dict[str, Any]:
+                control_period: float, magnet_lookahead: float,
+                lead: float = 0.0) -> Dict[str, Any]:
     """Plan, run through the bridge and the dynamic model, and summarise as a JSON-ready dict."""
     plan: Plan = plan_maneuver(surface, radius, np.array(start[:3]), np.array(start[3:]),
                                np.array(goal[:3]), np.array(goal[3:]), phase_time,
                                surface_tolerance, path)
-    run = run_with_bridge(surface, robot, plan, control_period, magnet_lookahead, plant)
+    run = run_with_bridge(surface, robot, plan, control_period, magnet_lookahead, plant, lead)
     final = run.final
     phase_ends: List[Dict[str, Any]] = []
     for phase in plan.phases:
@@ -229,6 +234,7 @@ def run_dynamic(surface: Surface, radius: float, start: Sequence[float],
         'disk_radius': radius,
         'phase_time': phase_time,
         'control_period': control_period,
+        'bridge_lead': lead,
         'start_position': plan.start.position.tolist(),
         'start_heading': plan.start.heading.tolist(),
         'goal_position': plan.goal_position.tolist(),
@@ -302,7 +308,7 @@ def run(args: argparse.Namespace) -> int:
             result = run_dynamic(surface, settings.disk_radius, settings.start, settings.goal,
                                  settings.phase_time, args.surface_tolerance, args.path,
                                  robot, plant, 1.0 / args.control_rate,
-                                 args.magnet_lookahead)
+                                 args.magnet_lookahead, args.bridge_lead)
         else:
             result = run_simulation(surface, settings.disk_radius, settings.start,
                                     settings.goal, settings.phase_time,

@@ -55,6 +55,7 @@ from typing import Sequence, Tuple, Union
 import numpy as np
 
 from rolling_disk_ros.core.dynamics import cross3, DiskState
+from rolling_disk_ros.core.integrator import integrate_segment
 from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
 
@@ -341,7 +342,8 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
 
 def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
                   command: Tuple[float, float],
-                  upcoming: Sequence[Tuple[float, float]] = ()) -> Actuation:
+                  upcoming: Sequence[Tuple[float, float]] = (),
+                  lead: float = 0.0) -> Actuation:
     """
     Compute the actuation for ``command``, the magnet raised to cover ``upcoming`` ones too.
 
@@ -349,6 +351,12 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     the state a setpoint is computed from is already a little old. So the command bridge sets
     the magnet to the largest setpoint of every command in force between the state's stamp
     and a short lookahead; the torques are those of ``command`` alone.
+
+    Torques held over an output period T drift from what the moving robot needs (the gravity
+    torque follows the heading, the resistances' smooth sign the rates: from rest the held
+    torque carries no pivot scrub at all). With ``lead`` = T / 2 everything is computed for the
+    state ``command`` leads to after ``lead`` seconds (the kinematic model (4)-(7)), so that
+    the held torque is the mean need over the period to second order in T.
 
     Parameters
     ----------
@@ -358,8 +366,13 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
         (u1, u2) in force now [rad/s^2].
     upcoming : sequence of (float, float)
         Other commands whose requirement the magnet must already cover.
+    lead : float
+        Compute for the state this far ahead [s], >= 0 (0: the state as given).
 
     """
+    if lead > 0.0:
+        state = integrate_segment(surface, robot.disk_radius, state, command[0], command[1],
+                                  lead)
     contact = _contact(surface, robot, state.position, state.heading, state.rolling_rate,
                        state.steering_rate)
     rates = (state.rolling_rate, state.steering_rate)

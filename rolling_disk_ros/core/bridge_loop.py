@@ -89,7 +89,8 @@ def _upcoming(plan: Plan, start: float, until: float) -> List[Tuple[float, float
 def run_with_bridge(surface: Surface, robot: RobotParameters, plan: Plan,
                     control_period: float = DEFAULT_CONTROL_PERIOD,
                     magnet_lookahead: float = DEFAULT_MAGNET_LOOKAHEAD,
-                    plant: Optional[RobotParameters] = None) -> BridgeRun:
+                    plant: Optional[RobotParameters] = None,
+                    lead: float = 0.0) -> BridgeRun:
     """
     Carry out ``plan`` with the bridge's torques and magnet setpoint on the dynamic model.
 
@@ -108,12 +109,16 @@ def run_with_bridge(surface: Surface, robot: RobotParameters, plan: Plan,
     plant : RobotParameters, optional
         The robot simulated; default ``robot``. Its magnet model turns the bridge's coil
         current into the pull force.
+    lead : float
+        The bridge computes for the state this far ahead [s], >= 0 (``actuate_ahead``'s
+        ``lead``; half the control period makes the held torques right to second order).
 
     """
     period = check_number('control_period', control_period, 'a finite number > 0 s',
                           lambda v: v > 0.0)
     lookahead = check_number('magnet_lookahead', magnet_lookahead, 'a finite number >= 0 s',
                              lambda v: v >= 0.0)
+    lead = check_number('lead', lead, 'a finite number >= 0 s', lambda v: v >= 0.0)
     plant = plant or robot
     model = DynamicModel(surface, plant)
     state = dynamic_state_from(plan.start)
@@ -122,7 +127,7 @@ def run_with_bridge(surface: Surface, robot: RobotParameters, plan: Plan,
     for t, t_next in zip(times[:-1], times[1:]):
         command = plan.input_at(t)
         out = actuate_ahead(robot, surface, kinematic_state(state), command,
-                            _upcoming(plan, t, t + lookahead))
+                            _upcoming(plan, t, t + lookahead), lead)
         pull = plant.magnet.force(out.magnet_current) if plant is not robot \
             else out.magnet_force
         inputs = DynamicInputs(out.wheel_torque, out.steer_torque, pull)
