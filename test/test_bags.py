@@ -8,6 +8,7 @@ error, off-surface residual, torques, margin and gaps are known in closed form h
 
 import json
 import math
+import os
 from pathlib import Path
 import time
 
@@ -18,8 +19,10 @@ from rolling_disk_ros.cli.main import main
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
+import yaml
 
 TS = get_typestore(Stores.ROS2_JAZZY)
+CONFIG = Path(__file__).parent.parent / 'config'
 R = 2.0
 #: The last odometry stops this far [rad of central angle] short of the goal.
 SHORTFALL = 1e-3
@@ -285,25 +288,208 @@ def test_record_then_analyze_round_trip(tmp_path, start_executable, capsys):
         math.hypot(last, 3.0) - 3.0, rel=1e-9)
 
 
-@pytest.mark.ros
-def test_record_stops_on_sigterm_and_after_duration(tmp_path, start_executable):
-    import signal
-    timed = start_executable('rolling-disk', 'record', '-o', str(tmp_path / 'timed'),
-                             'odom', '--duration', '1.0')
-    stopped = start_executable('rolling-disk', 'record', '-o', str(tmp_path / 'stopped'),
-                               '--all')
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+#: Odometry messages of the crash and signal tests, and their rate [Hz].
+CRASH_MESSAGES = 300
+CRASH_RATE = 100.0
+#: Published after the flushed ones, just before SIGKILL: at most these can be lost.
+CRASH_UNFLUSHED = 50
+
+
+def _odometry_publisher(node):
+    from nav_msgs.msg import Odometry
+    publisher = node.create_publisher(Odometry, 'odom', 10)
+    msg = Odometry()
+    msg.header.frame_id = 'odom'
+    msg.pose.pose.orientation.w = 1.0
+    msg.pose.pose.position.z = 2.0
+
+    def publish(numbers, rate=CRASH_RATE):
+        start = time.perf_counter()
+        for k, i in enumerate(numbers):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 100 + i // 100, (i % 100) * 10**7
+            msg.pose.pose.position.x = float(i)
+            publisher.publish(msg)
+            while time.perf_counter() < start + (k + 1) / rate:
+                pass
+    return publisher, publish
+
+
+def _wait_matched(publisher, processes, count=1):
     deadline = time.monotonic() + DISCOVERY_TIMEOUT
-    while not (tmp_path / 'stopped').is_dir():
-        assert time.monotonic() < deadline and stopped.poll() is None, stopped.describe()
+    while publisher.get_subscription_count() < count:
+        for process in processes:
+            assert time.monotonic() < deadline and process.poll() is None, process.describe()
         time.sleep(0.05)
-    stopped.popen.send_signal(signal.SIGTERM)
-    assert stopped.popen.wait(DISCOVERY_TIMEOUT) == 0, stopped.describe()
+
+
+def _recorded_numbers(bag):
+    """Odometry numbers (position.x) in a closed bag, read with rosbags' AnyReader."""
+    with AnyReader([bag]) as reader:
+        odom = [c for c in reader.connections if c.topic == '/odom']
+        return sorted(int(reader.deserialize(raw, c.msgtype).pose.pose.position.x)
+                      for c, _, raw in reader.messages(odom))
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+def test_record_stops_on_a_signal_with_the_bag_closed(tmp_path, start_executable, sig):
+    import signal
+
+    import rclpy
+    bag = tmp_path / 'stopped'
+    recorder = start_executable('rolling-disk', 'record', '-o', str(bag), 'odom')
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('signal_publisher', context=context)
+    try:
+        publisher, publish = _odometry_publisher(node)
+        _wait_matched(publisher, [recorder])
+        publish(range(CRASH_MESSAGES // 3))
+        assert publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=DISCOVERY_TIMEOUT))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    recorder.popen.send_signal(getattr(signal, sig))
+    assert recorder.popen.wait(DISCOVERY_TIMEOUT) == 0, recorder.describe()
+    assert 'Traceback' not in recorder.stderr(), recorder.describe()
+    assert (bag / 'stopped.mcap').read_bytes()[-8:] == MCAP_MAGIC  # footer written
+    metadata = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert metadata['files'][0]['path'] == 'stopped.mcap'
+    assert metadata['message_count'] == CRASH_MESSAGES // 3
+    assert _recorded_numbers(bag) == list(range(CRASH_MESSAGES // 3))
+
+
+@pytest.mark.ros
+def test_record_stops_after_its_duration(tmp_path, start_executable):
+    start = time.monotonic()
+    timed = start_executable('rolling-disk', 'record', '-o', str(tmp_path / 'timed'),
+                             'nobody_publishes_this', '--duration', '1.0')
     assert timed.popen.wait(DISCOVERY_TIMEOUT) == 0, timed.describe()
-    for name in ('timed', 'stopped'):
-        with AnyReader([tmp_path / name]) as reader:
-            assert reader.message_count >= 0
-        metadata = (tmp_path / name / 'metadata.yaml').read_text()
-        assert 'version: 9' in metadata and 'storage_identifier: mcap' in metadata
+    assert time.monotonic() - start >= 1.0
+    metadata = yaml.safe_load((tmp_path / 'timed' / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']
+    assert metadata['version'] == 9 and metadata['storage_identifier'] == 'mcap'
+    assert metadata['message_count'] == 0 and metadata['topics_with_message_count'] == []
+    assert metadata['files'][0]['path'] == 'timed.mcap'
+
+
+@pytest.mark.ros
+def test_killed_recorder_bag_is_recovered(tmp_path, start_executable, capsys):
+    """SIGKILL: every message flushed before the kill is read back, in order, without holes."""
+    import signal
+
+    import rclpy
+    from rolling_disk_ros.bags.reader import open_bag
+
+    bag = tmp_path / 'killed'
+    recorder = start_executable('rolling-disk', 'record', '-o', str(bag), 'odom',
+                                '--params-file', str(CONFIG / 'sphere.yaml'))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('crash_publisher', context=context)
+    try:
+        publisher, publish = _odometry_publisher(node)
+        _wait_matched(publisher, [recorder])
+        publish(range(CRASH_MESSAGES))
+        assert publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=DISCOVERY_TIMEOUT))
+        # The recorder flushes every second: wait until the file holds them all.
+        deadline = time.monotonic() + DISCOVERY_TIMEOUT
+        while True:
+            with open_bag(bag) as reader:
+                if reader.message_count >= CRASH_MESSAGES:
+                    break
+            assert time.monotonic() < deadline and recorder.poll() is None, recorder.describe()
+            time.sleep(0.2)
+        publish(range(CRASH_MESSAGES, CRASH_MESSAGES + CRASH_UNFLUSHED))
+        os.killpg(recorder.popen.pid, signal.SIGKILL)
+        assert recorder.popen.wait(DISCOVERY_TIMEOUT) == -signal.SIGKILL
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    mcap = bag / 'killed.mcap'
+    assert mcap.read_bytes()[-8:] != MCAP_MAGIC  # no footer: the writer never closed it
+    early = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert early['files'] == [] and early['message_count'] == 0
+
+    with open_bag(bag) as reader:
+        assert reader.recovery is not None
+        numbers = [int(m.pose.pose.position.x) for _, _, m in reader.messages(['/odom'])]
+        assert reader.message_count == len(numbers) == reader.recovery.messages
+    assert CRASH_MESSAGES <= len(numbers) <= CRASH_MESSAGES + CRASH_UNFLUSHED
+    assert numbers == list(range(len(numbers)))
+    capsys.readouterr()
+    assert main(['analyze', str(bag), '--json', '--out', str(tmp_path / 'figs')]) == 0
+    captured = capsys.readouterr()
+    metrics = json.loads(captured.out)
+    assert 'was not closed' in captured.err and 'recovered' in captured.err
+    assert metrics['topics']['/odom']['count'] == len(numbers)
+    assert metrics['recovered']['messages'] == len(numbers)
+    # The surface came from the early metadata.yaml (sphere.yaml: radius 2, centred).
+    assert metrics['surface_source'] == 'bag metadata'
+    assert metrics['surface'] == {'kind': 'sphere', 'radius': 2.0, 'center': [0.0, 0.0, 0.0]}
+    last = len(numbers) - 1.0
+    assert metrics['final']['position'] == [last, 0.0, 2.0]
+    assert mcap.read_bytes()[-8:] != MCAP_MAGIC  # reading did not touch the recording
+
+
+CHUNKS = 10
+PER_CHUNK = 100
+
+
+def _chunked_bag(path):
+    """A bag in CHUNKS chunks of PER_CHUNK numbered strings; return the file size after each."""
+    message = TS.types['std_msgs/msg/String']
+    sizes = []
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    connection = writer.add_connection('/chatter', 'std_msgs/msg/String', typestore=TS)
+    storage = writer.storage
+    for i in range(CHUNKS * PER_CHUNK):
+        writer.write(connection, START_NS + i, TS.serialize_cdr(message(data=str(i)),
+                                                                'std_msgs/msg/String'))
+        if (i + 1) % PER_CHUNK == 0:
+            storage.close_chunk()
+            storage.bio.flush()
+            sizes.append((path / f'{path.name}.mcap').stat().st_size)
+    writer.close()
+    return sizes
+
+
+@pytest.mark.parametrize('where', ['mid_chunk', 'chunk_boundary', 'closed_without_metadata'])
+def test_cut_recording_yields_every_message_of_its_complete_chunks(tmp_path, where):
+    from rolling_disk_ros.bags.reader import open_bag
+
+    bag = tmp_path / 'cut'
+    sizes = _chunked_bag(bag)
+    mcap = bag / 'cut.mcap'
+    data = mcap.read_bytes()
+    (bag / 'metadata.yaml').unlink()
+    complete = {'mid_chunk': 3, 'chunk_boundary': 7, 'closed_without_metadata': CHUNKS}[where]
+    # The file as it was after 3 chunks plus half the 4th, after 7 chunks, or closed.
+    cut = {'mid_chunk': (sizes[2] + sizes[3]) // 2, 'chunk_boundary': sizes[6]}.get(where)
+    mcap.write_bytes(data[:cut])
+    with open_bag(bag) as reader:
+        texts = [m.data for _, _, m in reader.messages()]
+        recovery = reader.recovery
+    assert texts == [str(i) for i in range(complete * PER_CHUNK)]
+    assert recovery.messages == complete * PER_CHUNK and recovery.chunks == complete
+    assert recovery.lost_bytes == (cut - sizes[2] if where == 'mid_chunk' else 0)
+
+
+def test_unrecoverable_recordings_are_one_line_errors(tmp_path, capsys):
+    bag = tmp_path / 'header_only'
+    bag.mkdir()
+    (bag / 'header_only.mcap').write_bytes(MCAP_MAGIC + b'\x01\x40')
+    code, out, err = _analyze_error(capsys, bag)
+    assert code == 2 and out == ''
+    assert 'not closed' in err and 'nothing is recoverable' in err
+    assert len(err.strip().splitlines()) == 1 and 'Traceback' not in err
+    other = tmp_path / 'other'
+    other.mkdir()
+    (other / 'other.mcap').write_bytes(b'PK\x03\x04 not an mcap file at all')
+    code, _, err = _analyze_error(capsys, other)
+    assert code == 2 and 'not an MCAP file' in err and len(err.strip().splitlines()) == 1
 
 
 def test_several_robots_need_a_namespace(tmp_path, capsys):

@@ -4,7 +4,10 @@ Open rosbag2 bags (MCAP or SQLite3), ours or ``ros2 bag record``'s, with one-lin
 A bag is a directory holding ``metadata.yaml`` and its storage files; a single ``.mcap`` or
 ``.db3`` file is accepted too. Messages are decoded with the ROS 2 Jazzy type store of
 ``rosbags``, extended with the definitions the bag embeds, so any bag written on Iron or later
-decodes without a ROS install::
+decodes without a ROS install. A recording that was never closed (the recorder killed: an
+MCAP file without its summary and footer, and perhaps without ``metadata.yaml``) is recovered
+into a temporary bag (:mod:`rolling_disk_ros.bags.recovery`): every message of its complete
+chunks, and :attr:`Bag.recovery` says what was kept::
 
     with open_bag('run1') as bag:
         for topic, stamp_ns, msg in bag.messages(['/odom']):
@@ -13,25 +16,26 @@ decodes without a ROS install::
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Dict, Iterable, Iterator, Optional, Tuple
+import tempfile
+from typing import Callable, Dict, Iterable, Iterator, List, Optional, Tuple
 
+from rolling_disk_ros.bags.msgdef import types_from_msgdef
+from rolling_disk_ros.bags.recovery import is_closed_mcap, Recovery, recover_mcap, RecoveryError
 from rosbags.interfaces import Connection, MessageDefinitionFormat
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+from rosbags.typesys import get_typestore, Stores
 import yaml
 
 #: Suffixes of single storage files that can be read without their directory.
 STORAGE_SUFFIXES = ('.mcap', '.db3')
 #: raw_messages reports progress every this many messages.
 PROGRESS_EVERY = 2000
-#: Separator between the definitions of a type and its dependencies in a ros2msg msgdef.
-MSGDEF_SEPARATOR = '=' * 80 + '\n'
 
 ProgressCallback = Callable[[int, int], None]
 
 
 class BagError(RuntimeError):
-    """A bag is missing, truncated, not closed, or not a rosbag2 bag; the message is one line."""
+    """A bag is missing, unrecoverable, corrupt, or not a rosbag2 bag; the message is one line."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,13 @@ class TopicSummary:
     offered_qos: tuple
 
 
+def _closed(path: Path) -> bool:
+    try:
+        return is_closed_mcap(path)
+    except OSError as exc:
+        raise BagError(f'{path}: cannot read: {_one_line(exc)}') from None
+
+
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return text[0] if text else type(exc).__name__
@@ -68,26 +79,64 @@ class Bag:
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        #: What was recovered when the recording was never closed (None: it was).
+        self.recovery: Optional[Recovery] = None
+        self._recovered: Optional[tempfile.TemporaryDirectory] = None
         if not path.exists():
             raise BagError(f'{path}: no such bag (neither a directory nor a file)')
-        if path.is_dir() and not (path / 'metadata.yaml').is_file():
-            storage = sorted(p.name for p in path.iterdir() if p.suffix in STORAGE_SUFFIXES)
-            if storage:
-                raise BagError(
-                    f'{path}: no metadata.yaml next to {storage[0]}; the recording was not '
-                    'closed (recorder killed?); `mcap recover` or `ros2 bag reindex` may help')
-            raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
         if path.is_file() and path.suffix not in STORAGE_SUFFIXES:
             hint = ' (a ROS 1 bag: convert it with rosbags-convert)' * (path.suffix == '.bag')
             raise BagError(f'{path}: not a rosbag2 bag or storage file{hint}')
+        has_metadata = path.is_dir() and (path / 'metadata.yaml').is_file()
+        self._info = self._read_metadata() if has_metadata else {}
+        storage = self._storage_files()
+        if path.is_dir() and not has_metadata and not storage:
+            raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
+        # The recorder writes a first metadata.yaml with no files; closing lists them.
+        closed = has_metadata and self._info.get('files') != []
+        mcaps = [p for p in storage if p.suffix == '.mcap']
+        if mcaps and not (closed and all(map(_closed, mcaps))):
+            readable = self._recover(mcaps)
+        elif path.is_dir() and not closed:
+            readable = storage[0]  # SQLite3 never closed: its committed messages, alone
+        else:
+            readable = path
         try:
-            self._reader = Reader(path)
+            self._reader = Reader(readable)
             self._reader.open()
         except Exception as exc:  # noqa: B902 - rosbags, sqlite3, struct, yaml errors alike
+            self._remove_recovered()
             raise BagError(f'{path}: cannot open bag: {_one_line(exc)}') from None
-        self._info = self._read_metadata() if path.is_dir() else {}
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
         self._register_embedded_types(self._reader.connections)
+
+    def _storage_files(self) -> List[Path]:
+        """The storage files: the metadata's list, else every .mcap / .db3 in the directory."""
+        if self.path.is_file():
+            return [self.path]
+        listed = [self.path / name for name in self._info.get('relative_file_paths') or ()]
+        if listed and all(p.is_file() for p in listed):
+            return listed
+        return sorted(p for p in self.path.iterdir() if p.suffix in STORAGE_SUFFIXES)
+
+    def _recover(self, mcaps: List[Path]) -> Path:
+        """Rebuild the unclosed recording in a temporary bag; return that bag's path."""
+        self._recovered = tempfile.TemporaryDirectory(prefix='rolling_disk_recovered_')
+        target = Path(self._recovered.name) / 'bag'
+        try:
+            self.recovery = recover_mcap(mcaps, target, self._info.get('custom_data') or {})
+        except (RecoveryError, OSError) as exc:
+            self._remove_recovered()
+            raise BagError(f'{self.path}: the recording was not closed (recorder killed?) and '
+                           f'nothing is recoverable: {_one_line(exc)}') from None
+        with open(target / 'metadata.yaml', encoding='utf-8') as stream:
+            self._info = dict(yaml.safe_load(stream)['rosbag2_bagfile_information'])
+        return target
+
+    def _remove_recovered(self) -> None:
+        if self._recovered is not None:
+            self._recovered.cleanup()
+            self._recovered = None
 
     def _read_metadata(self) -> dict:
         try:
@@ -104,15 +153,8 @@ class Bag:
             if (connection.msgtype in self._typestore.types
                     or connection.msgdef.format != MessageDefinitionFormat.MSG):
                 continue
-            parts = connection.msgdef.data.split(MSGDEF_SEPARATOR)
             try:
-                types.update(get_types_from_msg(parts[0], connection.msgtype))
-                for part in parts[1:]:
-                    header, _, body = part.partition('\n')
-                    name = header.removeprefix('MSG: ').strip()
-                    if '/msg/' not in name:
-                        name = name.replace('/', '/msg/', 1)
-                    types.update(get_types_from_msg(body, name))
+                types.update(types_from_msgdef(connection.msgtype, connection.msgdef.data))
             except Exception:  # noqa: B902 - an unparsable definition only prevents decoding
                 continue
         if types:
@@ -245,9 +287,10 @@ class Bag:
                            f'{_one_line(exc)}') from None
 
     def close(self) -> None:
-        """Close the storage files."""
+        """Close the storage files (and remove a recovered copy)."""
         if self._reader.is_open:
             self._reader.close()
+        self._remove_recovered()
 
     def __enter__(self) -> 'Bag':
         """Return the open bag."""

@@ -10,10 +10,16 @@ effort) with a deep queue, so the middleware buffers what the executor has not t
 a callback does nothing but append bytes to the current MCAP chunk. Topics are discovered
 from the graph, including ones that appear after recording started. :meth:`Recorder.close`
 always writes the summary and ``metadata.yaml``, so a stopped recording is a valid bag.
+
+Crashes: ``metadata.yaml`` is written early (custom_data included) and :meth:`Recorder.flush`,
+called every second by ``rolling-disk record``, puts the chunk being filled on disk, so a
+recorder killed with SIGKILL (or a power cut) loses at most the last second; the reader
+recovers the rest (:mod:`rolling_disk_ros.bags.recovery`).
 """
 
 import importlib
 import json
+import os
 from pathlib import Path
 import time
 from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Set
@@ -26,6 +32,7 @@ from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, Q
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from std_msgs.msg import String
+import yaml
 
 #: Topics the package's nodes publish (relative to the namespace unless absolute): the default.
 DEFAULT_TOPICS = (
@@ -79,6 +86,33 @@ def subscription_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def write_early_metadata(writer: Writer) -> None:
+    """
+    Write a first ``metadata.yaml`` into a just opened bag: format, storage, custom_data.
+
+    It has no topics and an empty ``files`` list (what marks it as written early: a closed bag
+    lists its files); :meth:`rosbags.rosbag2.Writer.close` replaces it with the full one. If
+    the recorder is killed, the reader recovers the messages from the storage and keeps this
+    file's custom_data (the surface).
+    """
+    information = {
+        'version': BAG_VERSION,
+        'storage_identifier': writer.storage_plugin.name.lower(),
+        'relative_file_paths': [writer.storage.path.name],
+        'duration': {'nanoseconds': 0},
+        'starting_time': {'nanoseconds_since_epoch': 0},
+        'message_count': 0,
+        'topics_with_message_count': [],
+        'compression_format': '',
+        'compression_mode': '',
+        'files': [],
+        'custom_data': dict(writer.custom_data) or None,
+        'ros_distro': 'rosbags',
+    }
+    writer.metapath.write_text(yaml.safe_dump({'rosbag2_bagfile_information': information}),
+                               encoding='utf-8')
+
+
 def message_class(msgtype: str) -> type:
     """Return the Python class of a ROS type name such as ``nav_msgs/msg/Odometry``."""
     package, kind, name = msgtype.split('/')
@@ -118,6 +152,7 @@ class Recorder(Node):
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, value)
         self._writer.open()
+        write_early_metadata(self._writer)
         self._raw_subscriptions: Dict[str, object] = {}
         self._skipped: Set[str] = set()
         self.counts: Dict[str, int] = {}
@@ -129,11 +164,6 @@ class Recorder(Node):
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._matched: Dict[str, int] = {}
-
-    @property
-    def recorded_topics(self) -> List[str]:
-        """Return the topics subscribed so far, sorted."""
-        return sorted(self._raw_subscriptions)
 
     def report_matches(self) -> Dict[str, int]:
         """
@@ -208,6 +238,27 @@ class Recorder(Node):
             cls, name, on_message, subscription_qos(offered), raw=True)
         self.get_logger().info(f'recording {name} ({msgtype})')
         return True
+
+    def flush(self) -> None:
+        """
+        Make every message written so far survive a crash of this process or of the machine.
+
+        MCAP: close the chunk being filled (when it holds messages), hand it to the OS and
+        have the OS write it to disk; SQLite3: commit. A killed recorder then loses only what
+        came after the last flush. This reaches into the storage writers of rosbags 0.11
+        (``McapWriter.chunk``, ``close_chunk``, ``bio``; ``Sqlite3Writer.conn``); the crash tests
+        in test/test_bags.py fail if rosbags changes them.
+        """
+        storage = self._writer.storage
+        if storage is None:
+            return
+        if hasattr(storage, 'close_chunk'):
+            if storage.chunk.msgs:
+                storage.close_chunk()
+            storage.bio.flush()
+            os.fsync(storage.bio.fileno())
+        else:
+            storage.conn.commit()
 
     def close(self) -> None:
         """Stop writing: write the MCAP summary and metadata.yaml (idempotent)."""

@@ -9,7 +9,9 @@ Examples::
 
 Reads MCAP or SQLite3 bags (``rolling-disk record``'s or ``ros2 bag record``'s). The surface
 comes from the bag (topic surface_description, or metadata written by ``record``) unless
-given here. A missing, truncated or foreign bag exits 2 with one line on stderr.
+given here. A recording that was never closed (recorder killed) is recovered: every message of
+its complete chunks, said on stderr. A missing, corrupt or foreign bag exits 2 with one line on
+stderr.
 """
 
 import argparse
@@ -95,11 +97,15 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else bag_path.parent / f'{bag_path.name}_analysis'
     try:
         with open_bag(bag_path) as bag:
+            if bag.recovery is not None:
+                print(f'rolling-disk analyze: {bag_path} was not closed (recorder killed?): '
+                      f'{bag.recovery.describe()}', file=sys.stderr)
             show = sys.stderr.isatty() and bag.message_count >= PROGRESS_MIN_MESSAGES
             run_data = load_run(bag, surface, args.namespace, _progress_bar if show else None)
             metrics = compute_metrics(run_data)
             metrics.update({'bag': str(bag_path), 'storage': bag.storage,
-                            'bag_version': bag.version})
+                            'bag_version': bag.version,
+                            'recovered': None if bag.recovery is None else vars(bag.recovery)})
     except BagError as exc:
         print(f'rolling-disk analyze: {exc}', file=sys.stderr)
         return 2

@@ -8,7 +8,9 @@ Examples::
     rolling-disk record -o run3 --all --params-file config/sphere.yaml \
         --ros-args -r __ns:=/robot1
 
-Stops on Ctrl-C, SIGTERM or after ``--duration`` and always leaves a bag that opens.
+Stops on Ctrl-C, SIGTERM or after ``--duration`` and always leaves a bag that opens; flushes
+the bag to disk every second, so a recorder killed with SIGKILL loses at most that (the reader
+recovers the rest, see :mod:`rolling_disk_ros.bags.recovery`).
 """
 
 import argparse
@@ -30,6 +32,15 @@ SPIN_TIMEOUT = 0.05
 DRAIN_QUIET = 0.2
 #: ... but no longer than this [s].
 DRAIN_MAX = 10.0
+#: Seconds between two flushes of the bag to disk: what a killed recorder can lose at most.
+FLUSH_PERIOD = 1.0
+#: What --help says about crashes (figures from test_bags.py and docs/bags.md).
+CRASH_NOTE = (
+    'Ctrl-C, SIGTERM and --duration close the bag (exit code 0). The bag is flushed to disk '
+    f'every {FLUSH_PERIOD:g} s (MCAP: the chunk being filled is closed and synced; SQLite3: '
+    'a commit), and metadata.yaml is written at the start, so a recorder killed with SIGKILL '
+    'or a power cut loses at most the last flush period (100 messages of 100 Hz odometry) '
+    'and what the middleware still queued; analyze and the reader recover the rest.')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,6 +61,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--param', type=parameter_assignment, action='append', default=[],
                         metavar='NAME=VALUE', help='surface parameter, repeatable')
     parser.add_argument('--params-file', help='ROS 2 parameter file whose surface.* to store')
+    parser.epilog = CRASH_NOTE
     parser.set_defaults(accepts_extra=True)
 
 
@@ -89,6 +101,9 @@ def run(args: argparse.Namespace) -> int:
 def record(output, topics, record_all, duration, storage, use_sim_time, custom_data,
            ros_args) -> int:
     """Run the recorder node until a signal or the duration; always close the bag."""
+    stop = []
+    previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -97,11 +112,8 @@ def record(output, topics, record_all, duration, storage, use_sim_time, custom_d
 
     from rolling_disk_ros.bags.recorder import Recorder
 
-    stop = []
     rclpy.init(args=['rolling-disk-record', *ros_args],
                signal_handler_options=SignalHandlerOptions.NO)
-    previous = {sig: signal.signal(sig, lambda *_: stop.append(True))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
     recorder = None
     try:
         recorder = Recorder(
@@ -112,6 +124,7 @@ def record(output, topics, record_all, duration, storage, use_sim_time, custom_d
         executor.add_node(recorder)
         start = time.monotonic()
         next_discovery = start
+        next_flush = start + FLUSH_PERIOD
         while not stop:
             now = time.monotonic()
             if duration is not None and now - start >= duration:
@@ -120,6 +133,9 @@ def record(output, topics, record_all, duration, storage, use_sim_time, custom_d
                 recorder.discover()
                 recorder.report_matches()
                 next_discovery = now + DISCOVERY_PERIOD
+            if now >= next_flush:
+                recorder.flush()
+                next_flush = now + FLUSH_PERIOD
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         # Take what was published before the stop and is still queued: until the messages
         # taken were sent after the stop, or none came for DRAIN_QUIET, or DRAIN_MAX passed.
