@@ -11,6 +11,13 @@ separate process, exactly as a user starts it. Printed: messages published, reco
 lost (numbers missing from the bag), the publish rate achieved, the recorder's CPU use
 (user + system, from /proc) over the publishing window as a fraction of one core, and the
 bag's largest receive gap. Baseline for comparison: the publisher's own CPU fraction.
+
+``--kill`` measures what a crash loses instead: right after the last message the recorder is
+killed with SIGKILL, the unclosed bag is read back through the package's reader (which
+recovers its complete chunks), and the lost messages are the newest ones missing; printed in
+messages and in seconds of the publish rate. ``--repeat N`` runs it N times::
+
+    ../shared/ros-sandbox python bench/bench_record.py --rate 100 --seconds 5 --kill --repeat 5
 """
 
 import argparse
@@ -30,6 +37,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402, I100
+from rolling_disk_ros.bags.reader import open_bag  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
@@ -43,12 +51,27 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def recovered_numbers(bag: Path) -> list:
+    """Numbers (position.x) of the odometry a killed recorder's bag gives back."""
+    with open_bag(bag) as reader:
+        return [int(m.pose.pose.position.x) for _, _, m in reader.messages()]
+
+
 def main() -> int:
-    """Run the benchmark once and print the figures."""
+    """Run the benchmark (``--repeat`` times) and print the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--rate', type=float, default=1000.0, help='publish rate [Hz]')
     parser.add_argument('--seconds', type=float, default=10.0, help='publishing time [s]')
+    parser.add_argument('--kill', action='store_true',
+                        help='SIGKILL the recorder after the last message; count the loss')
+    parser.add_argument('--repeat', type=int, default=1, help='runs')
     args = parser.parse_args()
+    codes = [run_once(args) for _ in range(args.repeat)]
+    return max(codes)
+
+
+def run_once(args: argparse.Namespace) -> int:
+    """Run the benchmark once and print the figures; return 0 if nothing was lost."""
     count = int(round(args.rate * args.seconds))
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bench'
@@ -82,6 +105,18 @@ def main() -> int:
             while time.perf_counter() < target:
                 pass
         elapsed = time.perf_counter() - start
+        if args.kill:
+            recorder.kill()
+            recorder.wait()
+            node.destroy_node()
+            rclpy.try_shutdown()
+            numbers = recovered_numbers(bag)
+            lost = count - len(numbers)
+            intact = numbers == list(range(len(numbers)))
+            print(f'killed after {count} messages at {count / elapsed:.1f} Hz: recovered '
+                  f'{len(numbers)}, lost the last {lost} = {lost / args.rate:.2f} s; '
+                  f'recovered ones in order without holes: {intact}')
+            return 0 if intact else 1
         cpu_recorder = cpu_seconds(recorder.pid) - cpu_start
         cpu_publisher = time.process_time() - own_start
         acked = publisher.wait_for_all_acked(Duration(seconds=TIMEOUT))

@@ -438,7 +438,7 @@ PER_CHUNK = 100
 
 
 def _chunked_bag(path):
-    """A bag in CHUNKS chunks of PER_CHUNK numbered strings; return the file size after each."""
+    """Write CHUNKS chunks of PER_CHUNK numbered strings; return the file size after each."""
     message = TS.types['std_msgs/msg/String']
     sizes = []
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)

@@ -16,7 +16,7 @@ Time zero is the first command's stamp (the start of the maneuver), else the fir
 
 from dataclasses import dataclass, field
 import math
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
@@ -44,6 +44,12 @@ MAGNET_WORD = 'magnet'
 MARGIN_WORD = 'margin'
 #: Units of the scalar magnet and margin series, by the last part of their topic or key.
 UNITS = {'current': 'A', 'force': 'N', 'margin': '1'}
+
+
+#: A stamped sample as read: (header stamp [ns] or None, receive time [ns], message or value).
+Sample = Tuple[Optional[int], int, object]
+#: Seconds from the run's start of a sample, from its (stamp or None, receive time) [ns].
+Seconds = Callable[[Optional[int], int], float]
 
 
 @dataclass
@@ -124,8 +130,7 @@ def _stamp_ns(header) -> Optional[int]:
     return stamp or None
 
 
-def _stream_stamps(items: List[Tuple[Optional[int], int, object]]
-                   ) -> List[Tuple[Optional[int], int, object]]:
+def _stream_stamps(items: List[Sample]) -> List[Sample]:
     """Stamps of a stream (odom, joint_states): a zero stamp is sim time 0 if others are set."""
     if any(s is not None for s, _, _ in items):
         return [(0 if s is None else s, r, m) for s, r, m in items]
@@ -213,6 +218,148 @@ def _resolve_surface(bag: Bag, from_topic: Optional[str],
     return None, ''
 
 
+@dataclass
+class _Collected:
+    """What one pass over the bag gathers, before the times are known."""
+
+    receive: Dict[str, List[int]] = field(default_factory=dict)
+    odom: List[Sample] = field(default_factory=list)
+    joints: List[Sample] = field(default_factory=list)
+    commands: List[Sample] = field(default_factory=list)
+    torques: List[Tuple[int, List[float]]] = field(default_factory=list)
+    scalars: Dict[str, List[Sample]] = field(default_factory=dict)
+    goal: object = None
+    plan: object = None
+    surface_text: Optional[str] = None
+
+
+def _scalar_topics(bag: Bag, ns: str) -> Set[str]:
+    """Return the robot's magnet and margin topics: std_msgs/Float* or WrenchStamped."""
+    return {name for name, info in bag.topics.items()
+            if name.startswith(ns + '/') and (MAGNET_WORD in name or MARGIN_WORD in name)
+            and (info.msgtype.startswith('std_msgs/msg/Float')
+                 or info.msgtype == 'geometry_msgs/msg/WrenchStamped')}
+
+
+def _diagnostic_topics(bag: Bag) -> Set[str]:
+    return {name for name, info in bag.topics.items()
+            if info.msgtype == 'diagnostic_msgs/msg/DiagnosticArray'}
+
+
+def _take(data: _Collected, key: Optional[str], topic: str, stamp: int, message,
+          diagnostics: Set[str]) -> None:
+    """File one decoded message under what it holds (``key``, a TOPICS key, or its topic)."""
+    if key in ('odom', 'joint_states', 'cmd_accel'):
+        lists = {'odom': data.odom, 'joint_states': data.joints, 'cmd_accel': data.commands}
+        lists[key].append((_stamp_ns(message.header), stamp, message))
+    elif key == 'goal_pose':
+        data.goal = message
+    elif key == 'plan':
+        data.plan = message
+    elif key == 'torques':
+        data.torques.append((stamp, list(message.data)))
+    elif key == 'surface':
+        data.surface_text = message.data
+    elif topic in diagnostics:
+        for label, value in _diagnostic_values(message):
+            data.scalars.setdefault(label, []).append((_stamp_ns(message.header), stamp, value))
+    else:
+        sample = _scalar(message)
+        if sample is not None:
+            data.scalars.setdefault(topic, []).append((sample[0], stamp, sample[1]))
+
+
+def _collect(bag: Bag, ns: str, progress: Optional[Callable[[int, int], None]]) -> _Collected:
+    """Read the bag once: receive times of every topic, the robot's messages decoded."""
+    by_name = {f'{ns}/{rel}': key for key, rel in TOPICS.items()}
+    diagnostics = _diagnostic_topics(bag)
+    decoded = set(by_name) | _scalar_topics(bag, ns) | diagnostics
+    data = _Collected()
+    for connection, stamp, raw in bag.raw_messages(progress=progress):
+        topic = connection.topic
+        data.receive.setdefault(topic, []).append(stamp)
+        if topic in decoded and bag.can_decode(connection.msgtype):
+            message = bag.decode(raw, connection.msgtype, topic)
+            _take(data, by_name.get(topic), topic, stamp, message, diagnostics)
+    return data
+
+
+def _time_base(odom: List[Sample], commands: List[Sample]) -> Tuple[Callable, Seconds]:
+    """
+    Return ``(to_clock, seconds)``: a sample's time on the stamp clock [ns], and in s from t = 0.
+
+    t = 0 is the first command's time, else the first odometry's.
+    """
+    to_stamp_clock = _receive_to_stamp_clock(odom)
+
+    def to_clock(stamp_ns: Optional[int], receive_ns: int) -> float:
+        return stamp_ns if stamp_ns is not None else to_stamp_clock(receive_ns)
+
+    first = min(commands, key=lambda item: to_clock(item[0], item[1])) if commands else odom[0]
+    origin = to_clock(first[0], first[1])
+
+    def seconds(stamp_ns: Optional[int], receive_ns: int) -> float:
+        return (to_clock(stamp_ns, receive_ns) - origin) / NS_PER_S
+    return to_clock, seconds
+
+
+def _odometry_run(ns: str, odom: List[Sample], seconds: Seconds) -> RunData:
+    """Return the run with its odometry arrays (samples in time order)."""
+    frames = np.array([matrix_from_quaternion(np.array(
+        [m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z,
+         m.pose.pose.orientation.w])) for _, _, m in odom])
+    return RunData(
+        namespace=ns or '/',
+        odom_times=np.array([seconds(s, r) for s, r, _ in odom]),
+        positions=np.array([_vector(m.pose.pose.position) for _, _, m in odom]),
+        headings=frames[:, :, 0], sigmas=frames[:, :, 1], normals=frames[:, :, 2],
+        speeds=np.array([m.twist.twist.linear.x for _, _, m in odom], dtype=float),
+        steering_rates=np.array([m.twist.twist.angular.z for _, _, m in odom], dtype=float))
+
+
+def _add_inputs(run: RunData, commands: List[Sample], seconds: Seconds) -> None:
+    """Add (u1, u2) from cmd_accel, each at its stamp (the commands come sorted by time)."""
+    if commands:
+        run.inputs = Series(np.array([seconds(s, r) for s, r, _ in commands]),
+                            np.array([[m.accel.angular.y, m.accel.angular.z]
+                                      for _, _, m in commands], dtype=float), 'rad/s^2')
+
+
+def _add_goal_and_plan(run: RunData, goal, plan) -> None:
+    """Add the last goal pose (position, heading = its x axis) and the last plan's path."""
+    if goal is not None:
+        q = goal.pose.orientation
+        run.goal = (_vector(goal.pose.position),
+                    matrix_from_quaternion(np.array([q.x, q.y, q.z, q.w]))[:, 0])
+    if plan is not None and plan.poses:
+        run.plan_points = np.array([_vector(p.pose.position) for p in plan.poses])
+
+
+def _add_torques(run: RunData, torques: List[Tuple[int, List[float]]],
+                 seconds: Seconds) -> None:
+    """Add effort_controller/commands at their receive times, rows NaN-padded to one width."""
+    if not torques:
+        return
+    torques = sorted(torques, key=lambda item: item[0])
+    width = max(len(values) for _, values in torques)
+    run.torques = Series(
+        np.array([seconds(None, r) for r, _ in torques]),
+        np.array([values + [math.nan] * (width - len(values)) for _, values in torques]),
+        'N m')
+    run.torque_names = tuple(DEFAULT_JOINTS[i] if i < len(DEFAULT_JOINTS) else f'joint {i}'
+                             for i in range(width))
+
+
+def _add_scalars(run: RunData, scalars: Dict[str, List[Sample]], to_clock: Callable,
+                 seconds: Seconds) -> None:
+    """Add the magnet quantities and adhesion margins, by topic or diagnostic key."""
+    for label, samples in sorted(scalars.items()):
+        samples = sorted(samples, key=lambda item: to_clock(item[0], item[1]))
+        series = Series(np.array([seconds(s, r) for s, r, _ in samples]),
+                        np.array([v for _, _, v in samples]), _unit(label))
+        (run.margins if MARGIN_WORD in label.lower() else run.magnet)[label] = series
+
+
 def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[str] = None,
              progress: Optional[Callable[[int, int], None]] = None) -> RunData:
     """
@@ -236,113 +383,27 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
 
     """
     ns = find_namespace(bag, namespace)
-    names = {key: f'{ns}/{rel}' for key, rel in TOPICS.items()}
-    by_name = {name: key for key, name in names.items()}
-    extra = {name for name, info in bag.topics.items()
-             if name.startswith(ns + '/') and (MAGNET_WORD in name or MARGIN_WORD in name)
-             and (info.msgtype.startswith('std_msgs/msg/Float')
-                  or info.msgtype == 'geometry_msgs/msg/WrenchStamped')}
-    diagnostics = {name for name, info in bag.topics.items()
-                   if info.msgtype == 'diagnostic_msgs/msg/DiagnosticArray'}
-    receive: Dict[str, List[int]] = {}
-    odom: List[Tuple[Optional[int], int, object]] = []
-    joints: List[Tuple[Optional[int], int, object]] = []
-    commands: List[Tuple[Optional[int], int, object]] = []
-    torques: List[Tuple[int, List[float]]] = []
-    scalars: Dict[str, List[Tuple[Optional[int], int, float]]] = {}
-    goal = None
-    plan = None
-    surface_text = None
-    decoded = set(by_name) | extra | diagnostics
-    for connection, stamp, data in bag.raw_messages(progress=progress):
-        topic = connection.topic
-        receive.setdefault(topic, []).append(stamp)
-        if topic not in decoded or not bag.can_decode(connection.msgtype):
-            continue
-        message = bag.decode(data, connection.msgtype, topic)
-        key = by_name.get(topic)
-        if key == 'odom':
-            odom.append((_stamp_ns(message.header), stamp, message))
-        elif key == 'joint_states':
-            joints.append((_stamp_ns(message.header), stamp, message))
-        elif key == 'cmd_accel':
-            commands.append((_stamp_ns(message.header), stamp, message))
-        elif key == 'goal_pose':
-            goal = message
-        elif key == 'plan':
-            plan = message
-        elif key == 'torques':
-            torques.append((stamp, list(message.data)))
-        elif key == 'surface':
-            surface_text = message.data
-        elif topic in diagnostics:
-            for label, value in _diagnostic_values(message):
-                scalars.setdefault(label, []).append((_stamp_ns(message.header), stamp, value))
-        elif topic in extra:
-            sample = _scalar(message)
-            if sample is not None:
-                scalars.setdefault(topic, []).append((sample[0], stamp, sample[1]))
-    if not odom:
-        raise BagError(f'{bag.path}: no messages on {names["odom"]}')
-    odom = _stream_stamps(odom)
-    joints = _stream_stamps(joints)
-    to_stamp_clock = _receive_to_stamp_clock(odom)
-
-    def to_clock(stamp_ns: Optional[int], receive_ns: int) -> float:
-        return stamp_ns if stamp_ns is not None else to_stamp_clock(receive_ns)
-
+    data = _collect(bag, ns, progress)
+    if not data.odom:
+        raise BagError(f'{bag.path}: no messages on {ns}/{TOPICS["odom"]}')
+    odom = _stream_stamps(data.odom)
+    to_clock, seconds = _time_base(odom, data.commands)
     odom.sort(key=lambda item: (to_clock(item[0], item[1]), item[1]))
-
-    commands.sort(key=lambda item: to_clock(item[0], item[1]))
-    origin = (to_clock(*commands[0][:2]) if commands else to_clock(*odom[0][:2]))
-
-    def seconds(stamp_ns: Optional[int], receive_ns: int) -> float:
-        return (to_clock(stamp_ns, receive_ns) - origin) / NS_PER_S
-
-    frames = np.array([matrix_from_quaternion(np.array(
-        [m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z,
-         m.pose.pose.orientation.w])) for _, _, m in odom])
-    run = RunData(
-        namespace=ns or '/',
-        odom_times=np.array([seconds(s, r) for s, r, _ in odom]),
-        positions=np.array([_vector(m.pose.pose.position) for _, _, m in odom]),
-        headings=frames[:, :, 0], sigmas=frames[:, :, 1], normals=frames[:, :, 2],
-        speeds=np.array([m.twist.twist.linear.x for _, _, m in odom], dtype=float),
-        steering_rates=np.array([m.twist.twist.angular.z for _, _, m in odom], dtype=float))
-    _add_joint_rates(run, joints, seconds)
-    if commands:
-        run.inputs = Series(np.array([seconds(s, r) for s, r, _ in commands]),
-                            np.array([[m.accel.angular.y, m.accel.angular.z]
-                                      for _, _, m in commands], dtype=float), 'rad/s^2')
-    if goal is not None:
-        q = goal.pose.orientation
-        run.goal = (_vector(goal.pose.position),
-                    matrix_from_quaternion(np.array([q.x, q.y, q.z, q.w]))[:, 0])
-    if plan is not None and plan.poses:
-        run.plan_points = np.array([_vector(p.pose.position) for p in plan.poses])
-    if torques:
-        torques.sort(key=lambda item: item[0])
-        width = max(len(values) for _, values in torques)
-        run.torques = Series(
-            np.array([seconds(None, r) for r, _ in torques]),
-            np.array([values + [math.nan] * (width - len(values)) for _, values in torques]),
-            'N m')
-        run.torque_names = tuple(DEFAULT_JOINTS[i] if i < len(DEFAULT_JOINTS) else f'joint {i}'
-                                 for i in range(width))
-    for label, samples in sorted(scalars.items()):
-        samples.sort(key=lambda item: to_clock(item[0], item[1]))
-        series = Series(np.array([seconds(s, r) for s, r, _ in samples]),
-                        np.array([v for _, _, v in samples]), _unit(label))
-        (run.margins if MARGIN_WORD in label.lower() else run.magnet)[label] = series
-    run.surface, run.surface_source = _resolve_surface(bag, surface_text, surface)
+    run = _odometry_run(ns, odom, seconds)
+    _add_joint_rates(run, _stream_stamps(data.joints), seconds)
+    _add_inputs(run, sorted(data.commands, key=lambda item: to_clock(item[0], item[1])),
+                seconds)
+    _add_goal_and_plan(run, data.goal, data.plan)
+    _add_torques(run, data.torques, seconds)
+    _add_scalars(run, data.scalars, to_clock, seconds)
+    run.surface, run.surface_source = _resolve_surface(bag, data.surface_text, surface)
     radius = bag.custom_data.get(DISK_RADIUS_KEY)
     run.disk_radius = float(radius) if radius else None
-    run.topics = _topic_statistics(receive, bag)
+    run.topics = _topic_statistics(data.receive, bag)
     return run
 
 
-def _receive_to_stamp_clock(odom: Sequence[Tuple[Optional[int], int, object]]
-                            ) -> Callable[[int], float]:
+def _receive_to_stamp_clock(odom: Sequence[Sample]) -> Callable[[int], float]:
     """
     Map receive times onto the stamp clock: a line fitted to the odometry's (receive, stamp).
 
@@ -362,8 +423,7 @@ def _receive_to_stamp_clock(odom: Sequence[Tuple[Optional[int], int, object]]
     return lambda receive_ns: receive_ns - offset
 
 
-def _add_joint_rates(run: RunData, joints: Sequence[Tuple[Optional[int], int, object]],
-                     seconds: Callable[[Optional[int], int], float]) -> None:
+def _add_joint_rates(run: RunData, joints: Sequence[Sample], seconds: Seconds) -> None:
     """Take w_r and w_s from joint_states: joints named ``*roll*`` and ``*steer*``."""
     if not joints:
         return

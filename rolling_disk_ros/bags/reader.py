@@ -20,7 +20,7 @@ import tempfile
 from typing import Callable, Dict, Iterable, Iterator, List, Optional, Tuple
 
 from rolling_disk_ros.bags.msgdef import types_from_msgdef
-from rolling_disk_ros.bags.recovery import is_closed_mcap, Recovery, recover_mcap, RecoveryError
+from rolling_disk_ros.bags.recovery import is_closed_mcap, recover_mcap, Recovery, RecoveryError
 from rosbags.interfaces import Connection, MessageDefinitionFormat
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
@@ -111,7 +111,7 @@ class Bag:
         self._register_embedded_types(self._reader.connections)
 
     def _storage_files(self) -> List[Path]:
-        """The storage files: the metadata's list, else every .mcap / .db3 in the directory."""
+        """Return the storage files: the metadata's list, else every .mcap / .db3 in the bag."""
         if self.path.is_file():
             return [self.path]
         listed = [self.path / name for name in self._info.get('relative_file_paths') or ()]

@@ -169,12 +169,13 @@ class _Rewriter:
         except Exception:  # noqa: B902 - a definition rosbags parses but cannot hash
             return UNKNOWN_TYPE_HASH
 
-    def record(self, opcode: int, body: bytes) -> None:
-        """Take one schema, channel or message record (others are ignored)."""
+    def take(self, opcode: int, body: bytes) -> None:
+        """Write one schema, channel or message record (others are ignored)."""
         cursor = _Body(body)
         if opcode == OP_SCHEMA:
             key = cursor.unpack(_U16)[0]
-            name, _encoding = cursor.string(), cursor.string()
+            name = cursor.string()
+            cursor.string()  # the schema encoding: ros2msg or ros2idl, known from the data
             self.schemas[key] = (name, cursor.take(cursor.unpack(_U32)[0]).decode())
         elif opcode == OP_CHANNEL:
             key, schema_id = cursor.unpack(_U16)[0], cursor.unpack(_U16)[0]
@@ -239,13 +240,13 @@ def _recover_file(source: Path, rewriter: _Rewriter) -> Tuple[int, int, int]:
                 if len(data) != raw_size or (crc and crc32(data) != crc):
                     break
                 for inner_opcode, inner_body in _records(io.BytesIO(data)):
-                    rewriter.record(inner_opcode, inner_body)
+                    rewriter.take(inner_opcode, inner_body)
                 chunks += 1
             elif opcode in (OP_FOOTER, OP_DATA_END):
                 kept = size
                 break
             else:
-                rewriter.record(opcode, body)
+                rewriter.take(opcode, body)
             kept = stream.tell()
         if kept == len(MAGIC):
             raise RecoveryError('no complete record after the magic')
