@@ -375,7 +375,8 @@ def test_record_stops_after_its_duration(tmp_path, start_executable):
 
 
 @pytest.mark.ros
-def test_killed_recorder_bag_is_recovered(tmp_path, start_executable, capsys):
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_killed_recorder_bag_is_recovered(tmp_path, start_executable, capsys, storage):
     """SIGKILL: every message flushed before the kill is read back, in order, without holes."""
     import signal
 
@@ -384,6 +385,7 @@ def test_killed_recorder_bag_is_recovered(tmp_path, start_executable, capsys):
 
     bag = tmp_path / 'killed'
     recorder = start_executable('rolling-disk', 'record', '-o', str(bag), 'odom',
+                                '--storage', storage,
                                 '--params-file', str(CONFIG / 'sphere.yaml'))
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -408,29 +410,34 @@ def test_killed_recorder_bag_is_recovered(tmp_path, start_executable, capsys):
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     mcap = bag / 'killed.mcap'
-    assert mcap.read_bytes()[-8:] != MCAP_MAGIC  # no footer: the writer never closed it
+    if storage == 'mcap':
+        assert mcap.read_bytes()[-8:] != MCAP_MAGIC  # no footer: the writer never closed it
     early = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert early['files'] == [] and early['message_count'] == 0
 
     with open_bag(bag) as reader:
-        assert reader.recovery is not None
+        assert reader.storage == storage
         numbers = [int(m.pose.pose.position.x) for _, _, m in reader.messages(['/odom'])]
-        assert reader.message_count == len(numbers) == reader.recovery.messages
+        assert reader.message_count == len(numbers)
+        if storage == 'mcap':
+            assert reader.recovery.messages == len(numbers)
     assert CRASH_MESSAGES <= len(numbers) <= CRASH_MESSAGES + CRASH_UNFLUSHED
     assert numbers == list(range(len(numbers)))
     capsys.readouterr()
     assert main(['analyze', str(bag), '--json', '--out', str(tmp_path / 'figs')]) == 0
     captured = capsys.readouterr()
     metrics = json.loads(captured.out)
-    assert 'was not closed' in captured.err and 'recovered' in captured.err
     assert metrics['topics']['/odom']['count'] == len(numbers)
-    assert metrics['recovered']['messages'] == len(numbers)
+    if storage == 'mcap':
+        assert 'was not closed' in captured.err and 'recovered' in captured.err
+        assert metrics['recovered']['messages'] == len(numbers)
     # The surface came from the early metadata.yaml (sphere.yaml: radius 2, centred).
     assert metrics['surface_source'] == 'bag metadata'
     assert metrics['surface'] == {'kind': 'sphere', 'radius': 2.0, 'center': [0.0, 0.0, 0.0]}
     last = len(numbers) - 1.0
     assert metrics['final']['position'] == [last, 0.0, 2.0]
-    assert mcap.read_bytes()[-8:] != MCAP_MAGIC  # reading did not touch the recording
+    if storage == 'mcap':
+        assert mcap.read_bytes()[-8:] != MCAP_MAGIC  # reading did not touch the recording
 
 
 CHUNKS = 10

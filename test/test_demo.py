@@ -27,6 +27,7 @@ POSITION_TOLERANCE = 1e-3
 HEADING_TOLERANCE = math.radians(0.1)
 #: Wall-clock limit for the whole demo [s] (start-up on a busy machine dominates).
 DEMO_TIMEOUT = 360.0
+CONFIG = Path(__file__).parent.parent / 'config'
 
 
 def _x_axis(q):
@@ -79,3 +80,60 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
     assert json.loads((out / 'metrics.json').read_text())['position_error_m'] == \
         pytest.approx(position_error, rel=1e-9, abs=1e-15)
     assert Path(metrics['bag']) == bag
+
+
+def _config_with_bridge_parameters(tmp_path, **parameters):
+    """config/sphere.yaml plus a /**/command_bridge section with these parameters."""
+    document = yaml.safe_load((CONFIG / 'sphere.yaml').read_text())
+    document['/**/command_bridge'] = {'ros__parameters': parameters}
+    path = tmp_path / 'sphere_bridge.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+def _run_demo(start_executable, *args):
+    demo = start_executable('rolling-disk', 'demo', '--fast', *args)
+    try:
+        code = demo.popen.wait(DEMO_TIMEOUT)
+    except Exception:  # noqa: B902 - TimeoutExpired: report with the demo's output
+        pytest.fail(f'demo did not finish in {DEMO_TIMEOUT} s\n{demo.describe()}\n'
+                    f'{demo.stdout()}')
+    reasons = [line for line in demo.stderr().splitlines() if line.startswith('rolling-disk')]
+    return code, reasons, demo
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('case', ['exits', 'silent'])
+def test_demo_fails_without_a_working_bridge(tmp_path, start_executable, case):
+    """A bridge refusing its parameters, or publishing its torques elsewhere: exit 1, one line."""
+    parameters = {'exits': {'publish_rate': 0.0}, 'silent': {'controller_name': 'elsewhere'}}
+    config = _config_with_bridge_parameters(tmp_path, **parameters[case])
+    code, reasons, demo = _run_demo(start_executable, '--example', str(config),
+                                    '--out', str(tmp_path / 'demo'))
+    assert code == 1, f'{demo.describe()}\n{demo.stdout()}'
+    assert len(reasons) == 1, demo.describe()
+    assert 'Traceback' not in demo.stderr() and '--no-bridge' in reasons[0]
+    expected = {'exits': 'bridge exited with code', 'silent':
+                'published no torque on /effort_controller/commands'}[case]
+    assert expected in reasons[0], reasons
+    assert 'SUCCEEDED' not in demo.stdout()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_demo_runs_without_the_bridge_when_told(tmp_path, start_executable):
+    out = tmp_path / 'demo'
+    code, reasons, demo = _run_demo(start_executable, '--example', 'sphere', '--no-bridge',
+                                    '--out', str(out))
+    assert code == 0, f'{demo.describe()}\n{demo.stdout()}'
+    assert reasons == [] and 'bridge not started (--no-bridge)' in demo.stdout()
+    with AnyReader([out / 'bag']) as reader:
+        # The demo's own node subscribes to the torques: the topic exists, with no message.
+        bridge_messages = sum(c.msgcount for c in reader.connections
+                              if c.topic in ('/effort_controller/commands', '/magnet/force'))
+        odom = [c for c in reader.connections if c.topic == '/odom']
+        last = max((reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(odom)),
+                   key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+    assert bridge_messages == 0
+    p = last.pose.pose.position
+    assert np.linalg.norm(np.array([p.x, p.y, p.z]) - GOAL_POSITION) < POSITION_TOLERANCE

@@ -11,7 +11,9 @@ in ``DIR/logs``), configured by the example's parameter file; sends the example'
 the phase progress; waits for the outcome on ``goal_status``; stops the recorder cleanly;
 analyzes the bag (``DIR/bag``) into figures and ``metrics.json`` in ``DIR``; prints a summary.
 Exit 0 only if the goal was reached (status SUCCEEDED, and the bag's last odometry within
-1 mm of the goal); 1 if not; 2 for bad arguments.
+1 mm of the goal); 1 if not, or with one line on stderr if a process died, the graph did not
+come up, or the command bridge cannot start, exits or publishes no torque (``--no-bridge``
+runs without it); 2 for bad arguments.
 
 Every process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (the demo talks only to
 itself) and, unless ``ROS_DOMAIN_ID`` is set, a domain of its own. ``--fast`` runs under sim
@@ -68,7 +70,7 @@ BAG_GOAL_TOLERANCE = 1e-3
 #: when a loaded machine stalls the simulator that long.
 PLANNER_ODOM_TIMEOUT = 10.0
 #: Wall seconds to wait for the bridge's first torque once everything else is ready.
-BRIDGE_WAIT = 15.0
+BRIDGE_WAIT = 30.0
 #: Environment variables that would send discovery elsewhere than this machine.
 UNSAFE_VARIABLES = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
                     'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
@@ -86,13 +88,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the options of ``demo``."""
     parser.add_argument('--example', default='sphere',
                         help='paper example: config/<EXAMPLE>.yaml (flat, sphere; default '
-                        'sphere)')
+                        'sphere), or the path of a parameter file with example.goal_*')
     parser.add_argument('--out', help='output directory (default: demo_<EXAMPLE>)')
     parser.add_argument('--fast', action='store_true',
                         help='run under sim time, faster than real time')
     parser.add_argument('--rate', type=finite_float, default=FAST_RATE,
                         help='sim seconds per wall second with --fast (default %(default)s)')
-    parser.add_argument('--no-bridge', action='store_true', help='do not start the bridge')
+    parser.add_argument('--no-bridge', action='store_true',
+                        help='run without the command bridge (without this option the demo '
+                        'fails if the bridge cannot start, exits or publishes no torque)')
 
 
 def demo_environment() -> Dict[str, str]:
@@ -172,7 +176,9 @@ def _say(text: str) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the demo; return 0 if the goal was reached."""
     try:
-        config = config_path(args.example)
+        example = Path(args.example)
+        config = (example if example.suffix == '.yaml' and example.is_file()
+                  else config_path(args.example))
     except FileNotFoundError:
         print(f'rolling-disk demo: unknown example {args.example!r} (available: '
               f'{", ".join(example_names())})', file=sys.stderr)
@@ -184,7 +190,12 @@ def run(args: argparse.Namespace) -> int:
     if args.fast and not args.rate > 0.0:
         print(f'rolling-disk demo: --rate must be > 0, got {args.rate}', file=sys.stderr)
         return EXIT_USAGE
-    out = Path(args.out or f'demo_{args.example}')
+    why = None if args.no_bridge else _bridge_importable()
+    if why is not None:
+        print(f'rolling-disk demo: the command bridge cannot start: {why} (--no-bridge runs '
+              'without it)', file=sys.stderr)
+        return EXIT_FAILED
+    out = Path(args.out or f'demo_{config.stem}')
     logs = out / 'logs'
     logs.mkdir(parents=True, exist_ok=True)
     env = demo_environment()
@@ -238,26 +249,16 @@ class Demo:
         if self.args.no_bridge:
             self.bridge_note = 'bridge not started (--no-bridge)'
         else:
-            why = _bridge_importable()
-            if why is None:
-                self.processes['bridge'] = Process(
-                    'bridge', _node_argv('command_bridge', common), self.env, logs)
-            else:
-                self.bridge_note = f'running without the command bridge: {why}'
-                _say(self.bridge_note)
+            self.processes['bridge'] = Process(
+                'bridge', _node_argv('command_bridge', common), self.env, logs)
 
     def _check_alive(self) -> None:
         for name, process in list(self.processes.items()):
             if process.running():
                 continue
-            if name == 'bridge':
-                self.bridge_note = (f'the command bridge exited ({process.last_line()}); '
-                                    'running without it')
-                _say(self.bridge_note)
-                del self.processes[name]
-                continue
+            hint = '; --no-bridge runs without it' if name == 'bridge' else ''
             raise DemoError(f'{name} exited with code {process.popen.returncode}: '
-                            f'{process.last_line()} (log: {process.log_path})')
+                            f'{process.last_line()} (log: {process.log_path}{hint})')
 
     def run(self) -> int:
         """Start everything, run the goal, stop everything, analyze; return the exit code."""
@@ -265,7 +266,7 @@ class Demo:
              f'{"sim time at %g x real time" % self.args.rate if self.args.fast else "real time"}'
              f', ROS_DOMAIN_ID={self.env["ROS_DOMAIN_ID"]}, discovery on localhost')
         outcome = None
-        interrupted = False
+        interrupted = failed = False
         self._start_processes()
         rclpy.init(args=['rolling-disk-demo'])
         try:
@@ -275,6 +276,7 @@ class Demo:
             finally:
                 node.destroy_node()
         except DemoError as exc:
+            failed = True
             print(f'rolling-disk demo: {exc}', file=sys.stderr)
         except KeyboardInterrupt:
             interrupted = True
@@ -282,7 +284,7 @@ class Demo:
         finally:
             rclpy.try_shutdown()
             self._stop_all()
-        if interrupted:
+        if interrupted or failed:
             return EXIT_FAILED
         return self._report(outcome)
 
@@ -293,17 +295,17 @@ class Demo:
         bridge_deadline = None
         while True:
             self._check_alive()
-            bridge = 'bridge' in self.processes and not self.bridge_note
+            bridge = 'bridge' in self.processes
             missing = node.missing(RECORDED_BEFORE_GOAL + (BRIDGE_TOPICS if bridge else ()))
-            if not missing and bridge and node.torque_count == 0:
+            if bridge and node.torque_count == 0 and not node.missing(RECORDED_BEFORE_GOAL):
                 # Its timers run on /clock: silent means it has no time (or no state) yet.
                 bridge_deadline = bridge_deadline or time.monotonic() + BRIDGE_WAIT
                 if time.monotonic() > bridge_deadline:
-                    self.bridge_note = (f'the command bridge published no torque in '
-                                        f'{BRIDGE_WAIT:g} s; going on without its output')
-                    _say(f'demo: {self.bridge_note}')
-                    break
-                missing = 'no torque from the bridge yet'
+                    raise DemoError(f'the command bridge published no torque on '
+                                    f'{node.resolve_topic_name(BRIDGE_TOPICS[0])} in '
+                                    f'{BRIDGE_WAIT:g} s (log: {self.processes["bridge"].log_path}'
+                                    '; --no-bridge runs without it)')
+                missing = missing or 'no torque from the bridge yet'
             if not missing:
                 break
             if time.monotonic() > deadline:
