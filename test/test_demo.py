@@ -58,6 +58,9 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
         odom = [c for c in reader.connections if c.topic == '/odom']
         last = max((reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(odom)),
                    key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+        efforts = [c for c in reader.connections if c.topic == '/effort_controller/commands']
+        torques = np.array([reader.deserialize(raw, c.msgtype).data
+                            for c, _, raw in reader.messages(efforts)])
     p, q = last.pose.pose.position, last.pose.pose.orientation
     position = np.array([p.x, p.y, p.z])
     heading = _x_axis(np.array([q.x, q.y, q.z, q.w]))
@@ -66,8 +69,10 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
                                float(heading @ GOAL_HEADING))
     assert position_error < POSITION_TOLERANCE
     assert heading_error < HEADING_TOLERANCE
-    assert len(list(out.glob('*.png'))) >= 3
-    assert {'position.png', 'frame.png', 'inputs_rates.png'} <= {p.name for p in out.glob('*.png')}
+    # The bridge ran: its torque and adhesion figures are there too.
+    assert {p.name for p in out.glob('*.png')} == {
+        'position.png', 'frame.png', 'inputs_rates.png', 'path3d.png', 'torques.png',
+        'adhesion.png'}
 
     capsys.readouterr()
     assert main(['analyze', str(bag), '--json', '--out', str(tmp_path / 'again')]) == 0
@@ -77,6 +82,10 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
     assert metrics['surface'] == {'kind': 'sphere', 'radius': 2.0, 'center': [0.0, 0.0, 0.0]}
     assert metrics['surface_source'] == 'topic surface_description'
     assert metrics['residuals']['max_distance_m'] < 1e-9
+    # The bridge's torques: the analysis's peaks are the bag's, and the wheel did work.
+    assert torques.shape[1] == 2 and np.max(np.abs(torques[:, 0])) > 0.0
+    assert list(metrics['peak_torques'].values()) == pytest.approx(
+        np.max(np.abs(torques), axis=0).tolist(), rel=1e-12)
     assert json.loads((out / 'metrics.json').read_text())['position_error_m'] == \
         pytest.approx(position_error, rel=1e-9, abs=1e-15)
     assert Path(metrics['bag']) == bag

@@ -21,8 +21,7 @@ import importlib
 import json
 import os
 from pathlib import Path
-import time
-from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Set
+from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Set, Tuple
 
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
@@ -44,6 +43,8 @@ DEFAULT_TOPICS = (
 QUEUE_DEPTH = 10000
 #: rosbag2 metadata version written (what Jazzy's ros2 bag writes).
 BAG_VERSION = 9
+#: A topic with no message while the others had this many each (per subscription) is quiet.
+QUIET_TURNS = 3
 #: The recorder's node name.
 NODE_NAME = 'rolling_disk_recorder'
 #: Private latched topic: JSON {topic: publishers matched by the recorder's subscription}.
@@ -156,9 +157,11 @@ class Recorder(Node):
         self._raw_subscriptions: Dict[str, object] = {}
         self._skipped: Set[str] = set()
         self.counts: Dict[str, int] = {}
-        self.last_message_time = time.monotonic()
-        #: Send time [ns, system clock] of the last message written.
-        self.latest_source_ns = 0
+        #: Per topic: send time [ns, system clock] of the last message written, and the
+        #: number of messages written (all topics) when it was.
+        self._latest: Dict[str, Tuple[int, int]] = {}
+        #: Messages written, all topics.
+        self.total = 0
         self._use_sim_time = bool(self.get_parameter('use_sim_time').value)
         self._matched_pub = self.create_publisher(String, MATCHED_TOPIC, QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -224,6 +227,7 @@ class Recorder(Node):
         self.counts[name] = 0
         writer = self._writer
         counts = self.counts
+        latest = self._latest
         clock = self.get_clock()
         use_sim_time = self._use_sim_time
 
@@ -231,13 +235,26 @@ class Recorder(Node):
             stamp = clock.now().nanoseconds if use_sim_time else info['received_timestamp']
             writer.write(connection, stamp, data)
             counts[name] += 1
-            self.last_message_time = time.monotonic()
-            self.latest_source_ns = info['source_timestamp']
+            self.total += 1
+            latest[name] = (info['source_timestamp'], self.total)
 
         self._raw_subscriptions[name] = self.create_subscription(
             cls, name, on_message, subscription_qos(offered), raw=True)
         self.get_logger().info(f'recording {name} ({msgtype})')
         return True
+
+    def caught_up(self, since_ns: int) -> bool:
+        """
+        Whether every topic's queue is taken up to messages sent at ``since_ns`` [ns] or later.
+
+        A topic counts as caught up once a message it sent at or after ``since_ns`` was
+        written, or when it had none while the others had many (each of its turns in the
+        executor would have brought one): counted in messages, not seconds, so a recorder
+        starved of CPU does not take a backlog for silence.
+        """
+        quiet_after = QUIET_TURNS * max(1, len(self._raw_subscriptions))
+        return all(sent >= since_ns or self.total - written > quiet_after
+                   for sent, written in self._latest.values())
 
     def flush(self) -> None:
         """

@@ -28,7 +28,7 @@ from rolling_disk_ros.core.surfaces import surface_kinds
 DISCOVERY_PERIOD = 0.25
 #: Longest wait of one executor turn [s]; bounds the reaction to a stop request.
 SPIN_TIMEOUT = 0.05
-#: On stop, keep taking queued messages until none came for this long [s] ...
+#: On stop, keep taking queued messages until a wait this long [s] brings none ...
 DRAIN_QUIET = 0.2
 #: ... but no longer than this [s].
 DRAIN_MAX = 10.0
@@ -137,14 +137,18 @@ def record(output, topics, record_all, duration, storage, use_sim_time, custom_d
                 recorder.flush()
                 next_flush = now + FLUSH_PERIOD
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-        # Take what was published before the stop and is still queued: until the messages
-        # taken were sent after the stop, or none came for DRAIN_QUIET, or DRAIN_MAX passed.
+        # Take what was published before the stop and is still queued: until every topic is
+        # caught up with the stop, or a wait of DRAIN_QUIET brought nothing (a wait, not the
+        # time since the last message: a recorder starved of CPU has its queues full when it
+        # runs again), or DRAIN_MAX passed.
         stop_ns = time.time_ns()
         drain_end = time.monotonic() + DRAIN_MAX
-        while time.monotonic() < drain_end:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-            if (recorder.latest_source_ns >= stop_ns
-                    or time.monotonic() - recorder.last_message_time > DRAIN_QUIET):
+        while time.monotonic() < drain_end and not recorder.caught_up(stop_ns):
+            taken = recorder.total
+            waited = time.monotonic()
+            executor.spin_once(timeout_sec=DRAIN_QUIET)
+            waited = time.monotonic() - waited
+            if recorder.total == taken and waited >= DRAIN_QUIET:
                 break
     finally:
         if recorder is not None:
@@ -152,8 +156,8 @@ def record(output, topics, record_all, duration, storage, use_sim_time, custom_d
         rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    total = sum(recorder.counts.values())
-    print(f'wrote {output}: {total} messages on {len(recorder.counts)} topics', file=sys.stderr)
+    print(f'wrote {output}: {recorder.total} messages on {len(recorder.counts)} topics',
+          file=sys.stderr)
     for name, count in sorted(recorder.counts.items()):
         print(f'  {name}: {count}', file=sys.stderr)
     return 0
