@@ -88,6 +88,9 @@ GOAL_MARGIN = 60.0
 MAX_DRAWS = 50
 #: Goal distances are drawn up to this multiple of the reach the roll-rate limit allows.
 REACH_FACTOR = 1.2
+#: The next goal, drawn from where the current one should end, is kept if the disk ended
+#: within this distance [m] of that point; otherwise one is drawn from where it is.
+START_MATCH = 1e-6
 #: Wall seconds between two RSS samples.
 MEMORY_PERIOD = 5.0
 #: The planner's odometry timeout in the soak [s, wall]: a loaded machine stalls the simulator.
@@ -174,8 +177,8 @@ class SoakNode(Node):
 
     def __init__(self) -> None:
         super().__init__('rolling_disk_soak')
-        self.messages = {name: 0 for name in WATCHED}
-        self.nonfinite = {name: 0 for name in WATCHED}
+        self.messages = dict.fromkeys(WATCHED, 0)
+        self.nonfinite = dict.fromkeys(WATCHED, 0)
         self.odom = None
         self.results = {}
         for name, (msg_type, profile) in WATCHED.items():
@@ -232,17 +235,13 @@ class SoakNode(Node):
 def draw_goal(surface, radius: float, phase_time: float, position, heading, rng,
               limits: MotionLimits):
     """
-    Return a random goal (position, heading) the core plans from the pose within the limits.
+    Return a random goal (position, heading, plan duration [s]) plannable within the limits.
 
     The point is the projection onto the surface of a random offset of the current position, up
     to :data:`REACH_FACTOR` times the rolling distance the roll-rate limit allows in one phase
     (r w_max T / 2); the heading a random tangent direction there.
 
-    Raises
-    ------
-    RuntimeError
-        No draw in :data:`MAX_DRAWS` was plannable within the limits.
-
+    None if no draw in :data:`MAX_DRAWS` was plannable within the limits.
     """
     reach = radius * limits.max_roll_rate * phase_time / 2.0
     for _ in range(MAX_DRAWS):
@@ -260,7 +259,7 @@ def draw_goal(surface, radius: float, phase_time: float, position, heading, rng,
         except (PlanningError, InvalidParameterError, FloatingPointError, ValueError):
             continue
         return goal, goal_heading, plan.duration
-    raise RuntimeError(f'no plannable goal in {MAX_DRAWS} draws')
+    return None
 
 
 class Graph:
@@ -289,7 +288,7 @@ class Graph:
                                      'record', '-o', str(out / 'bag'), '--params-file',
                                      str(config)]
         self.processes = {}
-        self.starts = {name: 0 for name in self.argv}
+        self.starts = dict.fromkeys(self.argv, 0)
         self.crashes = []
         for name in self.argv:
             self._start(name)
@@ -360,16 +359,27 @@ def soak_config(config: Path, sim_seconds: float, rng, args, out: Path) -> dict:
         memory['samples'].clear()  # from the graph's start on, imports done
         sim_start = node.pose()[2]
         speed = 1.0
+        upcoming = None
         while node.pose()[2] - sim_start < sim_seconds:
             position, heading, _ = node.pose()
-            goal, goal_heading, duration = draw_goal(surface, radius, phase_time, position,
-                                                     heading, rng, limits)
+            if upcoming is None or np.linalg.norm(position - upcoming[1]) > START_MATCH:
+                upcoming = draw_goal(surface, radius, phase_time, position, heading, rng,
+                                     limits), position
+            if upcoming[0] is None:
+                report['failed'].append({'goal': None, 'reason': f'no plannable goal from '
+                                         f'{position.tolist()} in {MAX_DRAWS} draws'})
+                break
+            (goal, goal_heading, duration), _ = upcoming
             stamp = node.send_goal(goal, goal_heading)
             report['sent'] += 1
+            # Draw the next goal now, from where this one should end, while the disk moves
+            # (planning while it rests would let the sim time race ahead unused).
+            upcoming = draw_goal(surface, radius, phase_time, goal, goal_heading, rng,
+                                 limits), goal
             budget = duration / max(speed, 0.1) + GOAL_MARGIN
             if not _spin_until(node, lambda: stamp in node.results, budget, graph, memory,
                                args.memory_period):
-                report['failed'].append({'goal': goal.tolist(),
+                report['failed'].append({'goal': goal.tolist(), 'status': 'timeout',
                                          'reason': f'no result within {budget:.0f} s (wall)'})
                 continue
             result = node.results.pop(stamp)
@@ -425,7 +435,7 @@ def print_report(reports) -> None:
     print('\nfailures and crashes:')
     for r in reports:
         for failure in r['failed']:
-            print(f'  {r["config"]}: {failure.get("status", "timeout")}: {failure["reason"]}')
+            print(f'  {r["config"]}: {failure.get("status", "not sent")}: {failure["reason"]}')
         for crash in r['crashes']:
             print(f'  {r["config"]}: {crash["process"]} exited with {crash["exit_code"]}: '
                   f'{crash["last_line"]}')

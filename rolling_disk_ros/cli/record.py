@@ -34,13 +34,14 @@ DRAIN_QUIET = 0.2
 DRAIN_MAX = 10.0
 #: Seconds between two flushes of the bag to disk: what a killed recorder can lose at most.
 FLUSH_PERIOD = 1.0
-#: What --help says about crashes (figures from test_bags.py and docs/bags.md).
+#: What --help says about crashes (measured with bench/bench_record.py --kill, docs/bags.md).
 CRASH_NOTE = (
     'Ctrl-C, SIGTERM and --duration close the bag (exit code 0). The bag is flushed to disk '
     f'every {FLUSH_PERIOD:g} s (MCAP: the chunk being filled is closed and synced; SQLite3: '
-    'a commit), and metadata.yaml is written at the start, so a recorder killed with SIGKILL '
-    'or a power cut loses at most the last flush period (100 messages of 100 Hz odometry) '
-    'and what the middleware still queued; analyze and the reader recover the rest.')
+    'a commit) and metadata.yaml is written at the start, so a recorder killed with SIGKILL '
+    'or a power cut loses at most the last second and what the middleware still queued '
+    '(measured: 1 to 30 messages of 100 Hz odometry, 0.01 to 0.30 s); analyze and the reader '
+    'recover the rest, every message of the complete chunks.')
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
