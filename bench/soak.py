@@ -349,14 +349,14 @@ def soak_config(config: Path, sim_seconds: float, rng, args, out: Path) -> dict:
     memory = {'samples': [], 'next': time.monotonic(), 'start': time.monotonic()}
     report = {'config': config.stem, 'surface': surface.describe(), 'sent': 0,
               'succeeded': 0, 'failed': [], 'worst_position_error_m': 0.0,
-              'worst_heading_error_rad': 0.0}
+              'worst_heading_error_rad': 0.0, 'sim_s': 0.0, 'speed': None}
     wall_start = time.monotonic()
     try:
         if not _spin_until(node, node.ready, STARTUP_TIMEOUT, graph, memory,
                            args.memory_period):
-            raise RuntimeError(f'{config.stem}: the graph did not come up in '
-                               f'{STARTUP_TIMEOUT:g} s (logs in {graph.logs})')
-        memory['samples'].clear()  # from the graph's start on, imports done
+            report['failed'].append({'goal': None, 'status': 'not started', 'reason': (
+                f'the graph did not come up in {STARTUP_TIMEOUT:g} s (logs in {graph.logs})')})
+            return report
         sim_start = node.pose()[2]
         speed = 1.0
         upcoming = None
@@ -383,6 +383,9 @@ def soak_config(config: Path, sim_seconds: float, rng, args, out: Path) -> dict:
                                          'reason': f'no result within {budget:.0f} s (wall)'})
                 continue
             result = node.results.pop(stamp)
+            if 'warm' not in memory:  # RSS from here on: lazy imports and caches are in
+                memory['next'] = time.monotonic()
+                memory['warm'] = len(memory['samples'])
             elapsed = time.monotonic() - wall_start
             speed = max((node.pose()[2] - sim_start) / elapsed, 0.1) if elapsed > 0 else 1.0
             if result['status'] == 'SUCCEEDED':
@@ -405,12 +408,13 @@ def soak_config(config: Path, sim_seconds: float, rng, args, out: Path) -> dict:
         report['exit_codes'] = graph.stop()
         report['warnings'] = graph.warnings()
         report['memory'] = memory['samples']
+        report['memory_warm_index'] = memory.get('warm', 0)
     report['speed'] = report['sim_s'] / report['wall_s'] if report['wall_s'] else None
     return report
 
 
 def memory_summary(samples):
-    """Return per process: RSS [MiB] at the first and last sample, and the largest."""
+    """Return per process: RSS [MiB] at the first and the last sample, and the largest."""
     names = sorted({name for sample in samples for name in sample['rss_mib']})
     summary = {}
     for name in names:
@@ -449,10 +453,11 @@ def print_report(reports) -> None:
         checked = sum(r['messages'][topic] for r in reports)
         bad = sum(r['nonfinite'][topic] for r in reports)
         print(f'  {topic:<28} {checked:9d} / {bad}')
-    print('\nresident memory [MiB]: first sample -> last sample (largest)')
+    print('\nresident memory [MiB]: after the first goal -> at the end (largest)')
     for r in reports:
+        warm = r['memory'][r['memory_warm_index']:] or r['memory']
         cells = ', '.join(f'{name} {m["first"]:.1f} -> {m["last"]:.1f} ({m["max"]:.1f})'
-                          for name, m in memory_summary(r['memory']).items())
+                          for name, m in memory_summary(warm).items())
         print(f'  {r["config"]:<12} {cells}')
     print('\nexit codes at the stop (SIGINT):')
     for r in reports:
