@@ -444,11 +444,14 @@ CHUNKS = 10
 PER_CHUNK = 100
 
 
-def _chunked_bag(path):
+def _chunked_bag(path, compressed=False):
     """Write CHUNKS chunks of PER_CHUNK numbered strings; return the file size after each."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode
     message = TS.types['std_msgs/msg/String']
     sizes = []
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    if compressed:  # zstd chunks, as ros2 bag record --compression-mode storage
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.open()
     connection = writer.add_connection('/chatter', 'std_msgs/msg/String', typestore=TS)
     storage = writer.storage
@@ -463,18 +466,23 @@ def _chunked_bag(path):
     return sizes
 
 
-@pytest.mark.parametrize('where', ['mid_chunk', 'chunk_boundary', 'closed_without_metadata'])
+@pytest.mark.parametrize('where', ['mid_chunk', 'chunk_boundary', 'closed_without_metadata',
+                                   'mid_compressed_chunk'])
 def test_cut_recording_yields_every_message_of_its_complete_chunks(tmp_path, where):
     from rolling_disk_ros.bags.reader import open_bag
 
     bag = tmp_path / 'cut'
-    sizes = _chunked_bag(bag)
+    sizes = _chunked_bag(bag, compressed=where == 'mid_compressed_chunk')
+    where = where.replace('compressed_', '')
     mcap = bag / 'cut.mcap'
     data = mcap.read_bytes()
     (bag / 'metadata.yaml').unlink()
     complete = {'mid_chunk': 3, 'chunk_boundary': 7, 'closed_without_metadata': CHUNKS}[where]
-    # The file as it was after 3 chunks plus half the 4th, after 7 chunks, or closed.
-    cut = {'mid_chunk': (sizes[2] + sizes[3]) // 2, 'chunk_boundary': sizes[6]}.get(where)
+    # The 4th chunk record starts where the file ended after 3 chunks (MCAP record: opcode
+    # 0x06, uint64 length, body); cut it in its middle, or cut after 7 chunks, or not at all.
+    assert data[sizes[2]] == 0x06
+    middle = sizes[2] + 9 + int.from_bytes(data[sizes[2] + 1:sizes[2] + 9], 'little') // 2
+    cut = {'mid_chunk': middle, 'chunk_boundary': sizes[6]}.get(where)
     mcap.write_bytes(data[:cut])
     with open_bag(bag) as reader:
         texts = [m.data for _, _, m in reader.messages()]
