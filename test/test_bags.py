@@ -490,6 +490,9 @@ def test_cut_recording_yields_every_message_of_its_complete_chunks(tmp_path, whe
     assert texts == [str(i) for i in range(complete * PER_CHUNK)]
     assert recovery.messages == complete * PER_CHUNK and recovery.chunks == complete
     assert recovery.lost_bytes == (cut - sizes[2] if where == 'mid_chunk' else 0)
+    if where == 'closed_without_metadata':  # the closed file alone needs no recovery
+        with open_bag(mcap) as reader:
+            assert reader.recovery is None and reader.message_count == CHUNKS * PER_CHUNK
 
 
 def test_unrecoverable_recordings_are_one_line_errors(tmp_path, capsys):

@@ -93,7 +93,7 @@ class Bag:
         if path.is_dir() and not has_metadata and not storage:
             raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml)')
         # The recorder writes a first metadata.yaml with no files; closing lists them.
-        closed = has_metadata and self._info.get('files') != []
+        closed = path.is_file() or has_metadata and self._info.get('files') != []
         mcaps = [p for p in storage if p.suffix == '.mcap']
         if mcaps and not (closed and all(map(_closed, mcaps))):
             readable = self._recover(mcaps)
