@@ -321,6 +321,13 @@ class Graph:
                        for w in log_warnings(log)] for name in self.argv}
 
 
+def _sample_memory(node, graph: Graph, memory, period) -> None:
+    memory['samples'].append({'wall_s': time.monotonic() - memory['start'],
+                              'sim_s': node.pose()[2] if node.odom else None,
+                              'rss_mib': {k: v / MIB for k, v in graph.rss().items()}})
+    memory['next'] = time.monotonic() + period
+
+
 def _spin_until(node, condition, timeout: float, graph: Graph, memory, period) -> bool:
     deadline = time.monotonic() + timeout
     while not condition():
@@ -329,10 +336,7 @@ def _spin_until(node, condition, timeout: float, graph: Graph, memory, period) -
         rclpy.spin_once(node, timeout_sec=0.05)
         graph.check()
         if time.monotonic() >= memory['next']:
-            memory['samples'].append({'wall_s': time.monotonic() - memory['start'],
-                                      'sim_s': node.pose()[2] if node.odom else None,
-                                      'rss_mib': {k: v / MIB for k, v in graph.rss().items()}})
-            memory['next'] = time.monotonic() + period
+            _sample_memory(node, graph, memory, period)
     return True
 
 
@@ -384,8 +388,8 @@ def soak_config(config: Path, sim_seconds: float, rng, args, out: Path) -> dict:
                 continue
             result = node.results.pop(stamp)
             if 'warm' not in memory:  # RSS from here on: lazy imports and caches are in
-                memory['next'] = time.monotonic()
                 memory['warm'] = len(memory['samples'])
+                _sample_memory(node, graph, memory, args.memory_period)
             elapsed = time.monotonic() - wall_start
             speed = max((node.pose()[2] - sim_start) / elapsed, 0.1) if elapsed > 0 else 1.0
             if result['status'] == 'SUCCEEDED':
@@ -399,6 +403,7 @@ def soak_config(config: Path, sim_seconds: float, rng, args, out: Path) -> dict:
                 if isinstance(value, (int, float)) and not value <= report[worst]:
                     report[worst] = float(value)
         report['sim_s'] = node.pose()[2] - sim_start
+        _sample_memory(node, graph, memory, args.memory_period)
     finally:
         report['wall_s'] = time.monotonic() - wall_start
         report['messages'] = dict(node.messages)
