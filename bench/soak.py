@@ -419,14 +419,16 @@ def soak_config(config: Path, sim_seconds: float, rng, args, out: Path) -> dict:
 
 
 def memory_summary(samples):
-    """Return per process: RSS [MiB] at the first and the last sample, and the largest."""
+    """Return per process: RSS [MiB] at 0, 25, 50, 75 and 100 % of the samples, and the largest."""
     names = sorted({name for sample in samples for name in sample['rss_mib']})
     summary = {}
     for name in names:
         values = [s['rss_mib'][name] for s in samples
                   if name in s['rss_mib'] and math.isfinite(s['rss_mib'][name])]
         if values:
-            summary[name] = {'first': values[0], 'last': values[-1], 'max': max(values)}
+            summary[name] = {'over_time': [values[round(q * (len(values) - 1))]
+                                           for q in (0.0, 0.25, 0.5, 0.75, 1.0)],
+                             'max': max(values)}
     return summary
 
 
@@ -458,12 +460,13 @@ def print_report(reports) -> None:
         checked = sum(r['messages'][topic] for r in reports)
         bad = sum(r['nonfinite'][topic] for r in reports)
         print(f'  {topic:<28} {checked:9d} / {bad}')
-    print('\nresident memory [MiB]: after the first goal -> at the end (largest)')
+    print('\nresident memory [MiB] from the end of the first goal to the end of the config, '
+          'at 0, 25, 50, 75, 100 % of the samples (largest):')
     for r in reports:
         warm = r['memory'][r['memory_warm_index']:] or r['memory']
-        cells = ', '.join(f'{name} {m["first"]:.1f} -> {m["last"]:.1f} ({m["max"]:.1f})'
-                          for name, m in memory_summary(warm).items())
-        print(f'  {r["config"]:<12} {cells}')
+        for name, m in memory_summary(warm).items():
+            series = ' '.join(f'{v:6.1f}' for v in m['over_time'])
+            print(f'  {r["config"]:<12} {name:<15} {series}   ({m["max"]:.1f})')
     print('\nexit codes at the stop (SIGINT):')
     for r in reports:
         print(f'  {r["config"]:<12} ' + ', '.join(f'{k} {v}' for k, v in r['exit_codes'].items()))
