@@ -416,7 +416,7 @@ def test_killed_recorder_bag_is_recovered(tmp_path, start_executable, capsys, st
     assert early['files'] == [] and early['message_count'] == 0
 
     with open_bag(bag) as reader:
-        assert reader.storage == storage
+        assert reader.storage == storage and not reader.closed
         numbers = [int(m.pose.pose.position.x) for _, _, m in reader.messages(['/odom'])]
         assert reader.message_count == len(numbers)
         if storage == 'mcap':
@@ -428,8 +428,9 @@ def test_killed_recorder_bag_is_recovered(tmp_path, start_executable, capsys, st
     captured = capsys.readouterr()
     metrics = json.loads(captured.out)
     assert metrics['topics']['/odom']['count'] == len(numbers)
+    assert 'was not closed' in captured.err and len(captured.err.strip().splitlines()) == 1
     if storage == 'mcap':
-        assert 'was not closed' in captured.err and 'recovered' in captured.err
+        assert 'recovered' in captured.err
         assert metrics['recovered']['messages'] == len(numbers)
     # The surface came from the early metadata.yaml (sphere.yaml: radius 2, centred).
     assert metrics['surface_source'] == 'bag metadata'
@@ -492,7 +493,8 @@ def test_cut_recording_yields_every_message_of_its_complete_chunks(tmp_path, whe
     assert recovery.lost_bytes == (cut - sizes[2] if where == 'mid_chunk' else 0)
     if where == 'closed_without_metadata':  # the closed file alone needs no recovery
         with open_bag(mcap) as reader:
-            assert reader.recovery is None and reader.message_count == CHUNKS * PER_CHUNK
+            assert reader.recovery is None and reader.closed
+            assert reader.message_count == CHUNKS * PER_CHUNK
 
 
 def test_unrecoverable_recordings_are_one_line_errors(tmp_path, capsys):

@@ -79,8 +79,10 @@ class Bag:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        #: What was recovered when the recording was never closed (None: it was).
+        #: What was recovered when an MCAP recording was never closed (None: it was).
         self.recovery: Optional[Recovery] = None
+        #: Whether the recording was closed (False: recovered, or SQLite3 read alone).
+        self.closed = True
         self._recovered: Optional[tempfile.TemporaryDirectory] = None
         if not path.exists():
             raise BagError(f'{path}: no such bag (neither a directory nor a file)')
@@ -95,12 +97,13 @@ class Bag:
         # The recorder writes a first metadata.yaml with no files; closing lists them.
         closed = path.is_file() or has_metadata and self._info.get('files') != []
         mcaps = [p for p in storage if p.suffix == '.mcap']
+        readable = path
         if mcaps and not (closed and all(map(_closed, mcaps))):
             readable = self._recover(mcaps)
+            self.closed = False
         elif path.is_dir() and not closed:
             readable = storage[0]  # SQLite3 never closed: its committed messages, alone
-        else:
-            readable = path
+            self.closed = False
         try:
             self._reader = Reader(readable)
             self._reader.open()

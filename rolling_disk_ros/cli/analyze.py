@@ -97,9 +97,11 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else bag_path.parent / f'{bag_path.name}_analysis'
     try:
         with open_bag(bag_path) as bag:
-            if bag.recovery is not None:
+            if not bag.closed:
+                what = (bag.recovery.describe() if bag.recovery is not None
+                        else 'reading the messages its storage committed')
                 print(f'rolling-disk analyze: {bag_path} was not closed (recorder killed?): '
-                      f'{bag.recovery.describe()}', file=sys.stderr)
+                      f'{what}', file=sys.stderr)
             show = sys.stderr.isatty() and bag.message_count >= PROGRESS_MIN_MESSAGES
             run_data = load_run(bag, surface, args.namespace, _progress_bar if show else None)
             metrics = compute_metrics(run_data)
