@@ -21,3 +21,13 @@ class PlanningError(ValueError):
 
 class InfeasiblePlanError(PlanningError):
     """No plan can stay within the robot's limits (actuation.shortest_feasible_phase_time)."""
+
+
+class StateDomainError(ValueError):
+    """
+    A state or input outside the physical domain the core integrates.
+
+    Rates beyond :data:`~rolling_disk_ros.core.limits.MAX_RATE`, coordinates beyond
+    :data:`~rolling_disk_ros.core.limits.MAX_COORDINATE`, non-finite numbers: raised before any
+    arithmetic that would overflow or take forever, so the caller can fall back to a safe state.
+    """

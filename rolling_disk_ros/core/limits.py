@@ -26,6 +26,11 @@ from rolling_disk_ros.core.profiles import Segment
 
 #: Largest absolute value of a position coordinate [m] accepted anywhere (1000 km).
 MAX_COORDINATE = 1e6
+#: Largest |w_r|, |w_s| [rad/s] any state may reach (and the top of the max_roll_rate and
+#: max_steer_rate ranges): the timed schedule and the braking refuse states beyond it. 200 m/s
+#: at r = 0.2 m; faster, the body frame turns over a radian per millisecond and the simulator's
+#: integration falls behind real time.
+MAX_RATE = 1e3
 #: Default largest |w_r| a plan may reach [rad/s] (20 m/s at r = 0.2 m).
 DEFAULT_MAX_ROLL_RATE = 100.0
 #: Default largest |w_s| a plan may reach [rad/s].

@@ -10,17 +10,26 @@ Publishing a plan in time order therefore queues all of it, and one command stam
 whatever was planned from t on (the planner's preemption). A command stamped before the
 schedule's current time is applied from the current time (its lateness is returned so the
 caller can report it). Times are integer nanoseconds, as in ROS stamps.
+
+Domain: the schedule integrates finite inputs only, and only while both rates stay within
+:data:`~rolling_disk_ros.core.limits.MAX_RATE` and the contact point within
+:data:`~rolling_disk_ros.core.limits.MAX_COORDINATE`; a segment that would leave that domain
+raises :class:`~rolling_disk_ros.core.errors.StateDomainError` before anything changes, so
+that absurd but finite commands can neither overflow nor make the integrator crawl.
 """
 
 from __future__ import annotations
 
 import bisect
+import math
 from typing import List, Sequence, Tuple
 
 import numpy as np
 
 from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.errors import StateDomainError
 from rolling_disk_ros.core.integrator import integrate_segment
+from rolling_disk_ros.core.limits import MAX_COORDINATE, MAX_RATE
 from rolling_disk_ros.core.planner import Plan
 from rolling_disk_ros.core.profiles import ROLL, Segment
 from rolling_disk_ros.core.surfaces import Surface
@@ -88,7 +97,14 @@ class CommandSchedule:
             How late the command is [ns]: ``time_ns`` before now means it applies now; 0 if
             it is on time.
 
+        Raises
+        ------
+        StateDomainError
+            A non-finite u1 or u2 (nothing is queued).
+
         """
+        if not (math.isfinite(u1) and math.isfinite(u2)):
+            raise StateDomainError(f'command u1 = {u1!r}, u2 = {u2!r} rad/s^2 is not finite')
         effective = max(int(time_ns), self._time_ns)
         del self._pending[bisect.bisect_left(self._pending, (effective,)):]
         if effective == self._time_ns:
@@ -104,10 +120,21 @@ class CommandSchedule:
         self._switch(0.0, 0.0)
 
     def advance(self, time_ns: int) -> None:
-        """Integrate to ``time_ns``, applying each pending command at its time; no-op if past."""
+        """
+        Integrate to ``time_ns``, applying each pending command at its time; no-op if past.
+
+        Raises
+        ------
+        StateDomainError
+            The next piece would take a rate beyond ``MAX_RATE`` or the contact point beyond
+            ``MAX_COORDINATE``; the state, the time and the queue are those at the start of that
+            piece.
+
+        """
         while self._pending and self._pending[0][0] <= time_ns:
-            switch, u1, u2 = self._pending.pop(0)
+            switch, u1, u2 = self._pending[0]
             self._integrate_to(switch)
+            self._pending.pop(0)
             self._switch(u1, u2)
         self._integrate_to(int(time_ns))
 
@@ -129,12 +156,23 @@ class CommandSchedule:
             return
         duration = (time_ns - self._time_ns) / NS_PER_S
         u1, u2 = self._command
-        moved = integrate_segment(self._surface, self._radius, self._state, u1, u2, duration)
         origin_ns, origin = self._origin
         t = (time_ns - origin_ns) / NS_PER_S
+        rates = (origin.rolling_rate + u1 * t, origin.steering_rate + u2 * t)
+        start = (self._state.rolling_rate, self._state.steering_rate)
+        # The rates are linear in time: within the bound at both ends, within it throughout.
+        if not max(abs(start[0]), abs(start[1]), abs(rates[0]), abs(rates[1])) <= MAX_RATE:
+            raise StateDomainError(
+                f'the rates would go from w_r = {start[0]:.6g}, w_s = {start[1]:.6g} to '
+                f'{rates[0]:.6g}, {rates[1]:.6g} rad/s, beyond the {MAX_RATE:g} rad/s the '
+                'simulation supports')
+        moved = integrate_segment(self._surface, self._radius, self._state, u1, u2, duration)
+        if not np.all(np.abs(moved.position) <= MAX_COORDINATE):
+            raise StateDomainError(
+                f'the contact point would reach {moved.position.tolist()}, beyond the '
+                f'+-{MAX_COORDINATE:g} m working range')
         self._state = DiskState(
-            moved.position, moved.heading, origin.rolling_rate + u1 * t,
-            origin.steering_rate + u2 * t,
+            moved.position, moved.heading, rates[0], rates[1],
             origin.roll_angle + origin.rolling_rate * t + 0.5 * u1 * t * t,
             origin.steer_angle + origin.steering_rate * t + 0.5 * u2 * t * t)
         self._time_ns = time_ns

@@ -13,25 +13,27 @@ status and every ``diagnostic_period``). The physics is :mod:`rolling_disk_ros.c
 docs/command_bridge.md has the full contract and the fail-safe behaviour.
 """
 
-import bisect
 import math
 import sys
-from typing import List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, hold, hold_without_state
+from rolling_disk_ros.core.command_queue import CommandQueue
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.limits import check_position, MotionLimits
 from rolling_disk_ros.core.planner import project_pose
-from rolling_disk_ros.core.schedule import Command, NS_PER_S
+from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.conversions import command_from_accel, ns_to_time, \
+from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
     state_from_odometry, time_to_ns
-from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
-    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
+    declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, NodeParameter, \
+    ODOM_FRAME_ID
 from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import Bool, Float64, Float64MultiArray
@@ -68,45 +70,8 @@ PARAMETERS = (
     ODOM_FRAME_ID,
     BASE_FRAME_ID,
 )
-
-
-class CommandQueue:
-    """
-    Timed commands (stamp [ns], u1, u2), each in force from its stamp until the next one.
-
-    A command stamped t replaces every command stamped t or later (the simulator's rule,
-    :mod:`rolling_disk_ros.core.schedule`); one stamped before ``now`` applies from ``now``.
-    Commands superseded before a time can be forgotten with :meth:`forget`.
-    """
-
-    def __init__(self) -> None:
-        self._commands: List[Command] = []
-
-    def push(self, stamp_ns: int, u1: float, u2: float, now_ns: int) -> None:
-        """Queue (u1, u2) from max(stamp, now)."""
-        effective = max(stamp_ns, now_ns)
-        del self._commands[bisect.bisect_left(self._commands, (effective,)):]
-        self._commands.append((effective, u1, u2))
-
-    def clear(self) -> None:
-        """Forget every command: nothing is in force."""
-        self._commands.clear()
-
-    def in_force(self, t_ns: int) -> Tuple[float, float]:
-        """(u1, u2) in force at ``t_ns``; zero before the first command."""
-        i = bisect.bisect_right(self._commands, (t_ns, math.inf, math.inf)) - 1
-        return (0.0, 0.0) if i < 0 else self._commands[i][1:]
-
-    def between(self, start_ns: int, end_ns: int) -> List[Tuple[float, float]]:
-        """Every (u1, u2) in force at some time of [start_ns, end_ns]."""
-        later = [c[1:] for c in self._commands if start_ns < c[0] <= end_ns]
-        return [self.in_force(start_ns)] + later
-
-    def forget(self, before_ns: int) -> None:
-        """Drop the commands that stopped being in force before ``before_ns``."""
-        i = bisect.bisect_right(self._commands, (before_ns, math.inf, math.inf)) - 1
-        if i > 0:
-            del self._commands[:i]
+#: Bounds on the commands; they may change while the node runs (``ros2 param set``).
+LIMIT_PARAMETERS = (MAX_ACCELERATION, COMMAND_HORIZON)
 
 
 class CommandBridgeNode(Node):
@@ -116,6 +81,8 @@ class CommandBridgeNode(Node):
         super().__init__('command_bridge')
         self._surface = declare_surface(self)
         p = declare_parameters(self, PARAMETERS)
+        self._apply_limits(declare_parameters(self, LIMIT_PARAMETERS,
+                                              on_change=self._apply_limits))
         self._robot = robot_parameters(p, float(p['disk_radius']))
         self._joints = tuple(p['joints'])
         if len(self._joints) != 2 or len(set(self._joints)) != 2 or not all(self._joints):
@@ -162,6 +129,11 @@ class CommandBridgeNode(Node):
             f'{robot.max_magnet_force:g} N; torques on {self._torque_pub.topic_name} as '
             f'{list(self._joints)}')
 
+    def _apply_limits(self, p: Dict[str, object]) -> None:
+        """Take ``max_acceleration`` and ``command_horizon`` (at start-up and when set)."""
+        self._limits = MotionLimits(max_acceleration=float(p['max_acceleration']))
+        self._horizon_ns = round(float(p['command_horizon']) * NS_PER_S)
+
     # -- inputs ----------------------------------------------------------------------------
 
     def _now_ns(self) -> int:
@@ -175,12 +147,12 @@ class CommandBridgeNode(Node):
         if msg.header.frame_id not in ('', self._base_frame):
             self._reject(f'frame {msg.header.frame_id!r}, commands are in {self._base_frame!r}')
             return
+        now_ns = self._now_ns()
         try:
-            stamp_ns, u1, u2 = command_from_accel(msg)
+            stamp_ns, u1, u2 = checked_command(msg, now_ns, self._limits, self._horizon_ns)
         except ValueError as error:
             self._reject(str(error))
             return
-        now_ns = self._now_ns()
         if self._e_stop:
             self._reject('e-stop engaged (publish false on e_stop to release)')
             return
@@ -206,6 +178,7 @@ class CommandBridgeNode(Node):
             return
         try:
             state = state_from_odometry(msg, self._robot.disk_radius)
+            check_position('odometry position', state.position)
             x, gamma = project_pose(self._surface, state.position, state.heading, 'odometry',
                                     self._surface_tolerance)
         except (ValueError, PlanningError) as error:
@@ -243,6 +216,16 @@ class CommandBridgeNode(Node):
         have_state = self._state is not None and state_age_ns <= self._state_timeout_ns
         running = not self._e_stop and self._deadline_ns is not None \
             and now_ns <= self._deadline_ns
+        if running and not have_state and self._state is not None:
+            # The state was lost mid-maneuver (the estimator died): what is queued was planned
+            # for a motion that is now unknown, so it must not resume when the state returns.
+            self.get_logger().error(
+                f'no odometry for more than {self._state_timeout_ns / NS_PER_S:g} s while '
+                'commands were in force: queued commands dropped, zero torque, magnet at the '
+                'worst-case holding force')
+            self._queue.clear()
+            self._deadline_ns = now_ns - 1
+            running = False
         command = self._queue.in_force(now_ns) if running else (0.0, 0.0)
         if not have_state:
             out = hold_without_state(self._robot)

@@ -11,7 +11,6 @@ The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; docs/si
 has the full contract.
 """
 
-import math
 import sys
 import time
 from typing import Dict, List, Optional
@@ -20,16 +19,18 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, PoseWithCovarianceStamp
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rolling_disk_ros.bags.surface_json import surface_to_json, SURFACE_TOPIC
-from rolling_disk_ros.core.braking import braking_accelerations, braking_time
+from rolling_disk_ros.core.braking import braking_commands
 from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError, StateDomainError
+from rolling_disk_ros.core.limits import check_position, MotionLimits
 from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.conversions import command_from_accel, joint_state_from_state, \
+from rolling_disk_ros.ros.conversions import checked_command, joint_state_from_state, \
     ns_to_time, odometry_from_state, pose_to_core
-from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
-    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
+    declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, NodeParameter, \
+    ODOM_FRAME_ID
 from rolling_disk_ros.ros.runner import run_node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -69,6 +70,8 @@ PARAMETERS = (
                   '(0 disables)', 's', 0.0, 3600.0),
     NodeParameter('brake_deceleration', 20.0,
                   'largest |u1| and |u2| when braking after cmd_timeout', 'rad/s^2', 1e-3, 1e6),
+    MAX_ACCELERATION,
+    COMMAND_HORIZON,
     NodeParameter('publish_clock', False,
                   'own the time: advance sim time in physics steps and publish /clock (then '
                   'run the other nodes with use_sim_time:=true)', read_only=True),
@@ -120,6 +123,7 @@ class SimulatorNode(Node):
         # Timeout bookkeeping: the latest of each received command's arrival and stamp.
         self._last_command_ns: Optional[int] = None
         self._timeout_handled = True
+        self._refused = 0
 
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM)
         self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM)
@@ -152,6 +156,8 @@ class SimulatorNode(Node):
         """Take the parameters that may change while the node runs (``ros2 param set``)."""
         self._cmd_timeout_ns = round(float(p['cmd_timeout']) * NS_PER_S)
         self._brake_deceleration = float(p['brake_deceleration'])
+        self._limits = MotionLimits(max_acceleration=float(p['max_acceleration']))
+        self._horizon_ns = round(float(p['command_horizon']) * NS_PER_S)
 
     # -- time ------------------------------------------------------------------------------
 
@@ -198,30 +204,37 @@ class SimulatorNode(Node):
 
     def _integrate_to(self, t_ns: int) -> None:
         """Advance the schedule, braking to rest at the command timeout if it falls before."""
-        if not self._timeout_handled and self._cmd_timeout_ns > 0:
-            deadline = self._last_command_ns + self._cmd_timeout_ns
-            if deadline <= t_ns:
-                self._schedule.advance(deadline)
-                self._timeout_handled = True
-                self._brake()
-        self._schedule.advance(t_ns)
+        try:
+            if not self._timeout_handled and self._cmd_timeout_ns > 0:
+                deadline = self._last_command_ns + self._cmd_timeout_ns
+                if deadline <= t_ns:
+                    self._schedule.advance(deadline)
+                    self._timeout_handled = True
+                    self._brake()
+            self._schedule.advance(t_ns)
+        except StateDomainError as error:
+            # Only sustained extreme commands get here (each one is within max_acceleration).
+            state = self._schedule.state
+            self._schedule.reset(state.at_rest())
+            self._timeout_handled = True
+            self.get_logger().error(
+                f'{error}: stopped at rest at {state.position.round(6).tolist()}, pending '
+                'commands dropped', throttle_duration_sec=1.0)
+            self._schedule.advance(t_ns)
 
     def _brake(self) -> None:
         state = self._schedule.state
         moving = max(abs(state.rolling_rate), abs(state.steering_rate)) > REST_RATE
         if not moving and self._schedule.command == (0.0, 0.0):
             return
-        duration = braking_time(state.rolling_rate, state.steering_rate,
-                                self._brake_deceleration, self._brake_deceleration)
-        duration_ns = max(1, math.ceil(duration * NS_PER_S))
-        u1, u2 = braking_accelerations(state.rolling_rate, state.steering_rate,
-                                       duration_ns / NS_PER_S)
-        now = self._schedule.time_ns
-        self._schedule.push(now, u1, u2)
-        self._schedule.push(now + duration_ns, 0.0, 0.0)
+        commands = braking_commands(state.rolling_rate, state.steering_rate,
+                                    self._brake_deceleration, self._brake_deceleration,
+                                    self._schedule.time_ns)
+        for stamp_ns, u1, u2 in commands:
+            self._schedule.push(stamp_ns, u1, u2)
         self.get_logger().warning(
             f'no command for {self._cmd_timeout_ns / NS_PER_S:g} s: braking to rest in '
-            f'{duration_ns / NS_PER_S:.3g} s')
+            f'{(commands[-1][0] - commands[0][0]) / NS_PER_S:.3g} s')
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -231,13 +244,15 @@ class SimulatorNode(Node):
                 f'cmd_accel in frame {msg.header.frame_id!r} ignored: commands are in '
                 f'{self._base_frame!r}', throttle_duration_sec=1.0)
             return
+        now_ns = self._schedule.time_ns
         try:
-            stamp_ns, u1, u2 = command_from_accel(msg)
+            stamp_ns, u1, u2 = checked_command(msg, now_ns, self._limits, self._horizon_ns)
         except ValueError as error:
-            self.get_logger().error(f'cmd_accel ignored: {error}; keeping the current input',
+            self._refused += 1
+            self.get_logger().error(f'cmd_accel ignored: {error}; keeping the current input '
+                                    f'({self._refused} refused so far)',
                                     throttle_duration_sec=1.0)
             return
-        now_ns = self._schedule.time_ns
         if stamp_ns == 0:
             stamp_ns = now_ns
         late_ns = self._schedule.push(stamp_ns, u1, u2)
@@ -255,6 +270,7 @@ class SimulatorNode(Node):
             return
         try:
             position, heading = pose_to_core(msg.pose.pose)
+            check_position('initial pose position', position)
             x, gamma = project_pose(self._surface, position, heading, 'initial pose',
                                     self._surface_tolerance)
         except (ValueError, PlanningError) as error:
@@ -272,11 +288,16 @@ class SimulatorNode(Node):
     def _publish_state(self) -> None:
         state = self._schedule.state
         stamp_ns = self._schedule.time_ns
-        odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
-                                   self._odom_frame, self._base_frame)
+        try:
+            odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
+                                       self._odom_frame, self._base_frame)
+            joints = joint_state_from_state(state, stamp_ns, self._joint_names)
+        except ValueError as error:
+            self.get_logger().error(str(error), throttle_duration_sec=1.0)
+            return
         self._odom_pub.publish(odom)
         self._pose_pub.publish(PoseStamped(header=odom.header, pose=odom.pose.pose))
-        self._joint_pub.publish(joint_state_from_state(state, stamp_ns, self._joint_names))
+        self._joint_pub.publish(joints)
 
 
 def main(args: Optional[List[str]] = None) -> int:

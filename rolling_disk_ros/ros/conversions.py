@@ -14,6 +14,10 @@ Conventions (DESIGN.md section 4, documented in docs/simulator.md and docs/plann
   rad/s^2, frame ``base_link``, ``header.stamp`` = the time the command takes effect
   (0 = on arrival).
 - Times are integer nanoseconds (:func:`time_to_ns`, :func:`ns_to_time`).
+- Incoming commands are checked once here (:func:`checked_command`: finite, within
+  ``max_acceleration``, stamped no further ahead than ``command_horizon``); outgoing states
+  too (:func:`odometry_from_state`, :func:`joint_state_from_state` refuse non-finite or absurd
+  numbers with ValueError, so a node logs instead of publishing them).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import numpy as np
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.frames import heading_from_quaternion, pose_quaternion
 from rolling_disk_ros.core.kinematics import body_twist
+from rolling_disk_ros.core.limits import check_command, MAX_COORDINATE, MAX_RATE, MotionLimits
 from rolling_disk_ros.core.planner import Plan
 from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.core.surfaces import Surface
@@ -103,7 +108,7 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
     Raises
     ------
     ValueError
-        Non-finite numbers or a zero quaternion.
+        Non-finite numbers, a zero quaternion, or rates beyond MAX_RATE.
 
     """
     position, heading = pose_to_core(msg.pose.pose)
@@ -112,12 +117,46 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
     if not (math.isfinite(speed) and math.isfinite(steering_rate)):
         raise ValueError(f'odometry twist is not finite: linear.x {speed}, '
                          f'angular.z {steering_rate}')
+    if not max(abs(speed / radius), abs(steering_rate)) <= MAX_RATE:
+        raise ValueError(f'odometry rates w_r = {speed / radius:.6g}, w_s = '
+                         f'{steering_rate:.6g} rad/s are beyond {MAX_RATE:g} rad/s')
     return DiskState(position, heading, speed / radius, steering_rate)
+
+
+def _check_state(state: DiskState) -> None:
+    """
+    Refuse to publish a state with a non-finite or absurd number.
+
+    Raises
+    ------
+    ValueError
+        A coordinate beyond MAX_COORDINATE, a rate beyond MAX_RATE, anything non-finite.
+
+    """
+    numbers = np.concatenate((state.position, state.heading,
+                              (state.rolling_rate, state.steering_rate, state.roll_angle,
+                               state.steer_angle)))
+    if not (np.all(np.isfinite(numbers)) and np.all(np.abs(state.position) <= MAX_COORDINATE)
+            and max(abs(state.rolling_rate), abs(state.steering_rate)) <= MAX_RATE):
+        raise ValueError(f'state not published: position {state.position.tolist()}, heading '
+                         f'{state.heading.tolist()}, rates {state.rolling_rate!r}, '
+                         f'{state.steering_rate!r} rad/s, angles {state.roll_angle!r}, '
+                         f'{state.steer_angle!r} rad (allowed: finite, coordinates within '
+                         f'+-{MAX_COORDINATE:g} m, rates within {MAX_RATE:g} rad/s)')
 
 
 def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp_ns: int,
                         frame_id: str, child_frame_id: str) -> Odometry:
-    """Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist."""
+    """
+    Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist.
+
+    Raises
+    ------
+    ValueError
+        A non-finite or absurd number in the state or in its twist (nothing to publish).
+
+    """
+    _check_state(state)
     msg = Odometry()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = frame_id
@@ -128,6 +167,9 @@ def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp
     twist = msg.twist.twist
     twist.angular.x, twist.angular.y, twist.angular.z = (float(c) for c in angular)
     twist.linear.x, twist.linear.y, twist.linear.z = (float(c) for c in linear)
+    if not np.all(np.isfinite(np.concatenate((angular, linear)))):
+        raise ValueError(f'odometry not published: body twist {angular.tolist()}, '
+                         f'{linear.tolist()} is not finite')
     return msg
 
 
@@ -143,7 +185,16 @@ def pose_stamped_from_state(surface: Surface, state: DiskState, stamp_ns: int,
 
 def joint_state_from_state(state: DiskState, stamp_ns: int,
                            names: Sequence[str]) -> JointState:
-    """Return a ``sensor_msgs/JointState``: (roll, steer) angles [rad] and rates [rad/s]."""
+    """
+    Return a ``sensor_msgs/JointState``: (roll, steer) angles [rad] and rates [rad/s].
+
+    Raises
+    ------
+    ValueError
+        A non-finite or absurd number in the state (nothing to publish).
+
+    """
+    _check_state(state)
     msg = JointState()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.name = list(names)
@@ -176,6 +227,37 @@ def command_from_accel(msg: AccelStamped) -> Tuple[int, float, float]:
     if not (math.isfinite(u1) and math.isfinite(u2)):
         raise ValueError(f'non-finite command u1={u1}, u2={u2}')
     return time_to_ns(msg.header.stamp), u1, u2
+
+
+def checked_command(msg: AccelStamped, now_ns: int, limits: MotionLimits,
+                    horizon_ns: int) -> Tuple[int, float, float]:
+    """
+    (stamp [ns], u1, u2 [rad/s^2]) of a command a node may carry out.
+
+    Parameters
+    ----------
+    msg : geometry_msgs/AccelStamped
+        The command (its frame is the caller's to check).
+    now_ns : int
+        The node's time [ns].
+    limits : MotionLimits
+        ``max_acceleration`` bounds |u1| and |u2|.
+    horizon_ns : int
+        Largest time [ns] the stamp may lie ahead of ``now_ns`` (``command_horizon``).
+
+    Raises
+    ------
+    ValueError
+        A non-finite u1 or u2, one beyond ``max_acceleration``, a stamp beyond the horizon; the
+        message names the value and the limit.
+
+    """
+    u1, u2 = check_command(msg.accel.angular.y, msg.accel.angular.z, limits)
+    stamp_ns = time_to_ns(msg.header.stamp)
+    if stamp_ns - now_ns > horizon_ns:
+        raise ValueError(f'stamped {(stamp_ns - now_ns) / NS_PER_S:.6g} s ahead of now, more '
+                         f'than command_horizon = {horizon_ns / NS_PER_S:g} s')
+    return stamp_ns, u1, u2
 
 
 def path_from_samples(surface: Surface, points: np.ndarray, headings: np.ndarray,

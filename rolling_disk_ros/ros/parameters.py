@@ -28,7 +28,7 @@ from rclpy.parameter import Parameter
 
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
-    DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE
+    DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MAX_RATE
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, \
     surface_parameters
 
@@ -284,8 +284,8 @@ MAX_ACCELERATION = NodeParameter('max_acceleration', DEFAULT_MAX_ACCELERATION,
 #: Largest |w_r| of a plan.
 MAX_ROLL_RATE = NodeParameter('max_roll_rate', DEFAULT_MAX_ROLL_RATE,
                               'largest rolling rate |w_r| a plan may reach (beyond: the goal is '
-                              'refused)', 'rad/s', 1e-3, 1e4)
+                              'refused)', 'rad/s', 1e-3, MAX_RATE)
 #: Largest |w_s| of a plan.
 MAX_STEER_RATE = NodeParameter('max_steer_rate', DEFAULT_MAX_STEER_RATE,
                                'largest steering rate |w_s| a plan may reach (beyond: the goal '
-                               'is refused)', 'rad/s', 1e-3, 1e4)
+                               'is refused)', 'rad/s', 1e-3, MAX_RATE)
