@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.limits import MAX_COORDINATE, MAX_RATE, MotionLimits
 from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
-from rolling_disk_ros.ros.conversions import accel_command, command_from_accel, goal_pose, \
+from rolling_disk_ros.ros.conversions import accel_command, checked_command, goal_pose, \
     goal_status_array, joint_state_from_state, joint_trajectory_from_plan, ns_to_time, \
     odometry_from_state, path_from_samples, state_from_odometry, time_to_ns
 
@@ -58,6 +59,10 @@ def test_non_finite_odometry_is_refused():
     msg.twist.twist.linear.x = math.nan
     with pytest.raises(ValueError):
         state_from_odometry(msg, R)
+    # A finite but absurd rate (the reported 1e20) is refused too, naming the bound.
+    msg.twist.twist.linear.x = 1e20
+    with pytest.raises(ValueError, match=f'beyond {MAX_RATE:g} rad/s'):
+        state_from_odometry(msg, R)
     msg.twist.twist.linear.x = 0.0
     msg.pose.pose.orientation.w = math.inf
     with pytest.raises(ValueError):
@@ -69,10 +74,47 @@ def test_commands():
     assert isinstance(msg, AccelStamped) and msg.header.frame_id == 'base_link'
     assert (msg.accel.angular.y, msg.accel.angular.z) == (1.5, -2.5)
     assert (msg.accel.linear.x, msg.accel.angular.x) == (0.0, 0.0)
-    assert command_from_accel(msg) == (3 * NS, 1.5, -2.5)
-    msg.accel.angular.z = math.nan
-    with pytest.raises(ValueError):
-        command_from_accel(msg)
+    limits = MotionLimits(max_acceleration=2.5)
+    assert checked_command(msg, 2 * NS, limits, NS) == (3 * NS, 1.5, -2.5)
+
+
+@pytest.mark.parametrize('u1, u2, stamp_ns, named', [
+    (math.nan, 0.0, 0, 'u1 = nan'),
+    (0.0, -math.inf, 0, 'u2 = -inf'),
+    (1e308, 0.0, 0, 'max_acceleration = 10'),
+    (0.0, -10.5, 0, '|u2| = 10.5'),
+    (1.0, 0.0, 5 * NS + 1, 'command_horizon = 3 s'),
+    (1.0, 0.0, (2 ** 31 - 1) * NS, 'command_horizon'),
+])
+def test_commands_beyond_the_limits_are_refused_naming_value_and_limit(u1, u2, stamp_ns, named):
+    # Now is 2 s, the horizon 3 s: a stamp up to 5 s passes, 1 ns later does not.
+    limits = MotionLimits(max_acceleration=10.0)
+    assert checked_command(accel_command(10.0, -10.0, 5 * NS, ''), 2 * NS, limits, 3 * NS) \
+        == (5 * NS, 10.0, -10.0)
+    with pytest.raises(ValueError, match=named.replace('|', r'\|')):
+        checked_command(accel_command(u1, u2, stamp_ns, ''), 2 * NS, limits, 3 * NS)
+
+
+@pytest.mark.parametrize('change', [
+    {'position': np.array([math.nan, 0.0, 0.0])},
+    {'position': np.array([2.0 * MAX_COORDINATE, 0.0, 0.0])},
+    {'heading': np.array([math.inf, 0.0, 0.0])},
+    {'rolling_rate': 2.0 * MAX_RATE},
+    {'steering_rate': math.nan},
+    {'roll_angle': math.inf},
+])
+def test_states_with_non_finite_or_absurd_numbers_are_not_converted(change):
+    plane = make_surface('plane', {})
+    fields = {'position': np.zeros(3), 'heading': np.array([1.0, 0.0, 0.0])}
+    fields.update(change)
+    state = DiskState(**fields)
+    with pytest.raises(ValueError, match='not published'):
+        odometry_from_state(plane, R, state, NS, 'odom', 'base_link')
+    with pytest.raises(ValueError, match='not published'):
+        joint_state_from_state(state, NS, ('roll_joint', 'steer_joint'))
+    # The same pose with sane numbers converts.
+    odometry_from_state(plane, R, DiskState(np.zeros(3), np.array([1.0, 0.0, 0.0]),
+                                            MAX_RATE, -MAX_RATE), NS, 'odom', 'base_link')
 
 
 def test_joint_state():

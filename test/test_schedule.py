@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.errors import StateDomainError
+from rolling_disk_ros.core.limits import MAX_COORDINATE, MAX_RATE
 from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S, plan_commands, \
@@ -13,8 +15,10 @@ from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S, plan_comma
 from rolling_disk_ros.core.surfaces import make_surface
 
 PLANE = make_surface('plane', {})
+SPHERE = make_surface('sphere', {'radius': 2.0})
 RADIUS = 0.2
 START = DiskState(np.zeros(3), np.array([1.0, 0.0, 0.0]))
+ON_TOP = DiskState(np.array([0.0, 0.0, 2.0]), np.array([1.0, 0.0, 0.0]))
 S = NS_PER_S
 
 
@@ -98,3 +102,56 @@ def test_plan_path_times_follow_the_bang_bang_roll():
         expected = 8.0 * (t / 2.0) ** 2 if t <= 1.0 else 4.0 - 8.0 * ((2.0 - t) / 2.0) ** 2
         assert x == pytest.approx(expected, abs=1e-12)
     np.testing.assert_allclose(headings, np.tile([1.0, 0.0, 0.0], (len(times), 1)), atol=1e-15)
+
+
+def test_non_finite_commands_are_refused_and_nothing_is_queued():
+    schedule = _steer_schedule()
+    before = schedule.pending
+    for u1, u2 in ((math.nan, 0.0), (0.0, math.inf), (-math.inf, math.nan)):
+        with pytest.raises(StateDomainError):
+            schedule.push(int(0.5 * S), u1, u2)
+    assert schedule.pending == before
+
+
+@pytest.mark.parametrize('u1, u2', [(1e308, 0.0), (1e20, 1e20), (-1e308, 30.0),
+                                    (0.0, 2.0 * MAX_RATE)])
+def test_rates_beyond_the_domain_raise_before_integrating(u1, u2):
+    # The reported freezes and overflows: one second of these inputs would take a rate far
+    # beyond MAX_RATE. The schedule refuses the piece and keeps the state, time and queue.
+    schedule = CommandSchedule(SPHERE, RADIUS, ON_TOP, 0)
+    schedule.push(0, u1, u2)
+    schedule.push(S, 0.0, 0.0)
+    with pytest.raises(StateDomainError, match='rad/s'):
+        schedule.advance(2 * S)
+    assert schedule.time_ns == 0 and schedule.state is ON_TOP
+    assert schedule.pending == ((S, 0.0, 0.0),)
+
+
+def test_rates_up_to_the_bound_are_integrated():
+    # u1 = MAX_RATE for 1 s on the plane (closed form): w_r ends at exactly MAX_RATE, and the
+    # contact point has moved r u1 t^2 / 2 along the heading.
+    schedule = CommandSchedule(PLANE, RADIUS, START, 0)
+    schedule.push(0, MAX_RATE, 0.0)
+    schedule.advance(S)
+    assert schedule.state.rolling_rate == MAX_RATE
+    np.testing.assert_allclose(schedule.state.position, [RADIUS * MAX_RATE / 2.0, 0.0, 0.0],
+                               rtol=1e-12)
+    with pytest.raises(StateDomainError):
+        schedule.advance(S + 1)
+
+
+def test_a_start_state_beyond_the_domain_is_refused():
+    fast = DiskState(START.position, START.heading, 1e20, 0.0)
+    schedule = CommandSchedule(PLANE, RADIUS, fast, 0)
+    with pytest.raises(StateDomainError):
+        schedule.advance(1)
+
+
+def test_the_contact_point_stays_in_the_working_range():
+    # Coasting at 100 rad/s (20 m/s) from 10 m short of the edge: 0.4 s is fine, 1 s is not.
+    edge = DiskState(np.array([MAX_COORDINATE - 10.0, 0.0, 0.0]), START.heading, 100.0, 0.0)
+    schedule = CommandSchedule(PLANE, RADIUS, edge, 0)
+    schedule.advance(int(0.4 * S))
+    with pytest.raises(StateDomainError, match='working range'):
+        schedule.advance(S)
+    assert schedule.state.position[0] == pytest.approx(MAX_COORDINATE - 2.0)

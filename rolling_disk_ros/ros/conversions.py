@@ -213,22 +213,6 @@ def accel_command(u1: float, u2: float, stamp_ns: int, frame_id: str) -> AccelSt
     return msg
 
 
-def command_from_accel(msg: AccelStamped) -> Tuple[int, float, float]:
-    """
-    (stamp [ns], u1, u2 [rad/s^2]) of a command; the other components are not used.
-
-    Raises
-    ------
-    ValueError
-        If u1 or u2 is not finite.
-
-    """
-    u1, u2 = float(msg.accel.angular.y), float(msg.accel.angular.z)
-    if not (math.isfinite(u1) and math.isfinite(u2)):
-        raise ValueError(f'non-finite command u1={u1}, u2={u2}')
-    return time_to_ns(msg.header.stamp), u1, u2
-
-
 def checked_command(msg: AccelStamped, now_ns: int, limits: MotionLimits,
                     horizon_ns: int) -> Tuple[int, float, float]:
     """
