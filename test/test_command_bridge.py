@@ -362,6 +362,63 @@ def test_bad_commands_are_dropped_and_lost_state_means_worst_case(probe, start_e
     assert torque == [0.0, 0.0] and force == approx(worst)
 
 
+def test_absurd_commands_are_refused_counted_and_the_last_good_one_stays(probe,
+                                                                        start_executable):
+    proc = start_executable('command_bridge', *bridge_args(
+        'gravity:=[0.0, -9.81, 0.0]', 'cmd_timeout:=5.0', 'max_acceleration:=50.0'))
+    wheel = INERTIA_ROLL * 1.0 + M * R * G
+
+    def running():
+        probe.send_command(1.0, 0.0)
+        return bool(probe.torques) and probe.torques[-1][0] == approx(wheel)
+
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, running, 'the commanded torque')
+    # The cases that crashed or froze the simulator, one beyond max_acceleration, and one
+    # stamped beyond command_horizon (600 s by default).
+    for u1, u2 in ((1e308, 0.0), (1e20, 1e20), (-1e308, 30.0), (0.0, 50.5)):
+        probe.send_command(u1, u2)
+    probe.send_command(2.0, 0.0, time.time_ns() + 601 * 10 ** 9)
+
+    def counted():
+        s = [d for d in probe.diagnostics if 'rejected_commands' in values(d)]
+        return bool(s) and int(values(s[-1])['rejected_commands']) >= 5
+
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, counted, 'five rejections counted')
+    assert int(values([d for d in probe.diagnostics
+                       if 'rejected_commands' in values(d)][-1])['rejected_commands']) == 5
+    assert 'exceeds max_acceleration = 50 rad/s^2' in proc.stderr()
+    probe.torques.clear()
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, lambda: len(probe.torques) >= 5,
+               'torques after the rejections')
+    assert all(t[0] == approx(wheel) for t in probe.torques)
+    assert all(math.isfinite(v) for t in probe.torques for v in t)
+
+
+def test_a_far_future_stamp_cannot_keep_the_watchdog_quiet(probe, start_executable):
+    # u1 = 2 stamped now, then u1 = 0 stamped at sec = 2**31 - 1: refused, so the watchdog
+    # zeroes the torque after cmd_timeout and the status is no longer ok.
+    proc = start_executable('command_bridge', *bridge_args(
+        'gravity:=[0.0, -9.81, 0.0]', 'cmd_timeout:=0.5', 'command_horizon:=10.0',
+        'state_timeout:=5.0'))
+    wheel = INERTIA_ROLL * 2.0 + M * R * G
+
+    def commanded():
+        return bool(probe.torques) and probe.torques[-1][0] == approx(wheel)
+
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y,
+               lambda: probe.forces and probe.forces[-1] == approx(SF * M * G / MU),
+               'an idle bridge on the wall')
+    probe.send_command(2.0, 0.0)
+    probe.send_command(0.0, 0.0, (2 ** 31 - 1) * 10 ** 9)
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, commanded, 'the commanded torque')
+    status = probe.status(proc, lambda s: 'watchdog' in s.message, 'the watchdog WARN',
+                          keep=lambda: probe.send_state((0.0, 0.0, 0.0), HEADING_Y))
+    assert level(status) == 1 and int(values(status)['rejected_commands']) == 1
+    assert 'more than command_horizon = 10 s' in proc.stderr()
+    torque, force = probe.fresh(proc, what='outputs after the watchdog')
+    assert torque == [0.0, 0.0] and force == approx(SF * M * G / MU)
+
+
 @pytest.mark.parametrize('param, text', [
     ('max_magnet_force:=150.0', 'max_magnet_force'),
     ("joints:=['a', 'b', 'c']", 'joints'),

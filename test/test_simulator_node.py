@@ -139,6 +139,64 @@ def test_command_timeout_brakes_to_rest(start_executable, probe):
     assert 0.45 < peak <= 0.5 + 1e-9
 
 
+def test_absurd_commands_are_refused_and_the_simulator_keeps_serving(start_executable, probe):
+    # The reported cases: 1e308 killed the simulator (OverflowError in the braking), (1e20,
+    # 1e20) and (-1e308, 30) froze it in the integrator, 1e20 braked "in 2.5e+18 s".
+    simulator = start(start_executable, probe, 'max_acceleration:=50.0')
+    for u1, u2 in ((1e308, 0.0), (1e20, 1e20), (-1e308, 30.0), (1e20, 0.0)):
+        probe.send_command(u1, u2)
+    probe.spin_until(lambda: '|u1| = 1e+308 rad/s^2 exceeds max_acceleration = 50 rad/s^2'
+                     in simulator.stderr(), 'the refusal naming the value and the limit')
+    probe.wait_odom(10, 'odometry after the refusals')
+    # The log is throttled to a line a second; the count goes on: a fifth one shows it.
+    probe.spin_for(1.2)
+    probe.send_command(0.0, -60.0)
+    probe.spin_until(lambda: '5 refused so far' in simulator.stderr(), 'the count')
+    assert '|u2| = 60 rad/s^2 exceeds' in simulator.stderr()
+    assert all(s.at_rest(0.0) and np.all(s.position == 0.0) for s in probe.odom)
+    # The node still takes a command within the limit: 40 rad/s^2 from its arrival.
+    probe.send_command(40.0, 0.0)
+    probe.spin_until(lambda: probe.odom[-1].rolling_rate > 1.0, 'rolling after the refusals')
+    probe.final_rest(0, 'rest after the timeout')
+    assert 'braking to rest' in simulator.stderr()
+    # 0.5 s (cmd_timeout) of 40 rad/s^2: never faster than 20 rad/s.
+    assert all(np.isfinite(s.position).all() and abs(s.rolling_rate) <= 20.0 + 1e-9
+               for s in probe.odom)
+
+
+def test_a_far_future_stamp_cannot_keep_the_watchdog_from_firing(start_executable, probe):
+    # u1 = 2 stamped now, then u1 = 0 stamped at the last second a stamp can hold: that one
+    # is refused (beyond command_horizon), so after cmd_timeout the disk brakes to rest. Had
+    # it been queued, it would have kept the watchdog quiet for 68 years of acceleration.
+    simulator = start(start_executable, probe, 'cmd_timeout:=0.5', 'brake_deceleration:=4.0',
+                      'command_horizon:=10.0')
+    probe.send_command(2.0, 0.0)
+    probe.send_command(0.0, 0.0, (2 ** 31 - 1) * NS)
+    probe.spin_until(lambda: 'more than command_horizon = 10 s' in simulator.stderr(),
+                     'the refusal of the far-future stamp')
+    probe.spin_until(lambda: probe.odom[-1].rolling_rate > 0.5, 'rolling')
+    probe.spin_until(lambda: probe.odom[-1].at_rest(1e-12), 'rest after the timeout')
+    assert 'braking to rest' in simulator.stderr()
+    # 0.5 s of 2 rad/s^2 before the timeout: the rate never went beyond 1 rad/s.
+    assert max(s.rolling_rate for s in probe.odom) <= 1.0 + 1e-9
+
+
+def test_rates_beyond_the_domain_stop_the_disk_and_it_keeps_publishing(start_executable,
+                                                                       probe):
+    # Without a watchdog, u1 = 500 rad/s^2 (allowed) would reach MAX_RATE = 1000 rad/s after
+    # 2 s: the simulator stops the disk at rest there instead of integrating on.
+    simulator = start(start_executable, probe, 'cmd_timeout:=0.0')
+    probe.send_command(500.0, 0.0)
+    probe.spin_until(lambda: 'stopped at rest' in simulator.stderr(), 'the domain stop')
+    probe.wait_odom(10, 'odometry after the stop')
+    last = probe.odom[-1]
+    assert last.at_rest(0.0)
+    # Stopped before 2 s of 500 rad/s^2: at most r u1 t^2 / 2 = 200 m along the heading.
+    assert 100.0 < last.position[0] <= 200.0 + 1e-6
+    assert all(np.isfinite(s.position).all() and abs(s.rolling_rate) <= 1000.0
+               for s in probe.odom)
+
+
 def test_initialpose_resets_onto_the_surface(start_executable, probe):
     simulator = start(start_executable, probe)
     msg = PoseWithCovarianceStamped()
