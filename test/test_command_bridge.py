@@ -7,6 +7,8 @@ Expected torques and forces are computed here by hand from the model's equations
 """
 
 import math
+import os
+import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -417,6 +419,28 @@ def test_a_far_future_stamp_cannot_keep_the_watchdog_quiet(probe, start_executab
     assert 'more than command_horizon = 10 s' in proc.stderr()
     torque, force = probe.fresh(proc, what='outputs after the watchdog')
     assert torque == [0.0, 0.0] and force == approx(SF * M * G / MU)
+
+
+def test_a_bridge_killed_mid_maneuver_serves_again_once_restarted(probe, start_executable):
+    args = bridge_args('gravity:=[0.0, -9.81, 0.0]', 'cmd_timeout:=5.0')
+    wheel = INERTIA_ROLL * 1.0 + M * R * G
+
+    def running():
+        probe.send_command(1.0, 0.0)
+        return bool(probe.torques) and probe.torques[-1][0] == approx(wheel)
+
+    proc = start_executable('command_bridge', *args)
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, running, 'the commanded torque')
+    os.kill(proc.popen.pid, signal.SIGKILL)
+    proc.popen.wait(TIMEOUT)
+    assert proc.poll() == -signal.SIGKILL
+    restarted = start_executable('command_bridge', *args)
+    # A new process knows no command: idle (zero torque, magnet holding) until one comes.
+    status = probe.status(restarted, lambda s: s.message.startswith('idle'), 'an idle bridge',
+                          keep=lambda: probe.send_state((0.0, 0.0, 0.0), HEADING_Y))
+    assert level(status) == 0
+    keep_state(probe, restarted, (0.0, 0.0, 0.0), HEADING_Y, running,
+               'the commanded torque from the restarted bridge')
 
 
 @pytest.mark.parametrize('param, text', [

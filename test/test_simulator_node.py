@@ -9,6 +9,8 @@ body twist (0, r w_r / R, w_s).
 
 import json
 import math
+import os
+import signal
 import time
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -21,6 +23,7 @@ from std_msgs.msg import String
 pytestmark = pytest.mark.ros
 
 R = 0.2
+TEST_DIR = os.path.dirname(os.path.abspath(__file__))
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Lead of the test's commands over the current time [s]: transport margin on busy machines.
@@ -195,6 +198,30 @@ def test_rates_beyond_the_domain_stop_the_disk_and_it_keeps_publishing(start_exe
     assert 100.0 < last.position[0] <= 200.0 + 1e-6
     assert all(np.isfinite(s.position).all() and abs(s.rolling_rate) <= 1000.0
                for s in probe.odom)
+
+
+def test_the_disk_brakes_to_rest_when_its_command_source_dies(start_executable, probe,
+                                                               ros_env):
+    # A teleop keeps sending u1 = 1 rad/s^2 on arrival (nothing queued ahead); killed with
+    # SIGKILL while the disk rolls, it sends nothing more: after cmd_timeout the disk brakes.
+    simulator = start(start_executable, probe, 'cmd_timeout:=0.5', 'brake_deceleration:=4.0')
+    env = dict(ros_env, PYTHONPATH=os.pathsep.join((TEST_DIR, ros_env['PYTHONPATH'])))
+    source = start_executable('command_source', '1.0', '0.0', '20.0', env=env)
+    probe.spin_until(lambda: probe.odom[-1].rolling_rate > 0.5, 'rolling under the teleop')
+    os.kill(source.popen.pid, signal.SIGKILL)
+    killed = time.monotonic()
+    source.popen.wait(60)
+    probe.spin_until(lambda: probe.odom[-1].at_rest(1e-12), 'rest after the source died')
+    assert 'braking to rest' in simulator.stderr()
+    # Braking starts cmd_timeout after the last command: w never gained more than 0.5 rad/s
+    # after the kill, and 4 rad/s^2 takes the peak to zero in peak / 4 s (odom every 10 ms:
+    # the peak sample and the first one at rest are each within 10 ms of those instants).
+    peak = max(s.rolling_rate for s in probe.odom)
+    rate_at_kill = [s.rolling_rate for s in probe.odom if s.wall <= killed][-1]
+    assert peak <= rate_at_kill + 0.5 + 1e-9
+    rest = next(s for s in probe.odom if s.wall > killed and s.at_rest(1e-12))
+    assert rest.stamp_ns - max(s.stamp_ns for s in probe.odom if s.rolling_rate == peak) \
+        == pytest.approx(peak / 4.0 * NS, abs=0.021 * NS)
 
 
 def test_initialpose_resets_onto_the_surface(start_executable, probe):
