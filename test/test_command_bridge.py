@@ -364,8 +364,8 @@ def test_bad_commands_are_dropped_and_lost_state_means_worst_case(probe, start_e
     assert torque == [0.0, 0.0] and force == approx(worst)
 
 
-def test_absurd_commands_are_refused_counted_and_the_last_good_one_stays(probe,
-                                                                        start_executable):
+def test_absurd_commands_are_refused_counted_and_the_last_good_one_stays(
+        probe, start_executable):
     proc = start_executable('command_bridge', *bridge_args(
         'gravity:=[0.0, -9.81, 0.0]', 'cmd_timeout:=5.0', 'max_acceleration:=50.0'))
     wheel = INERTIA_ROLL * 1.0 + M * R * G

@@ -184,8 +184,8 @@ def test_a_far_future_stamp_cannot_keep_the_watchdog_from_firing(start_executabl
     assert max(s.rolling_rate for s in probe.odom) <= 1.0 + 1e-9
 
 
-def test_rates_beyond_the_domain_stop_the_disk_and_it_keeps_publishing(start_executable,
-                                                                       probe):
+def test_rates_beyond_the_domain_stop_the_disk_and_it_keeps_publishing(
+        start_executable, probe):
     # Without a watchdog, u1 = 500 rad/s^2 (allowed) would reach MAX_RATE = 1000 rad/s after
     # 2 s: the simulator stops the disk at rest there instead of integrating on.
     simulator = start(start_executable, probe, 'cmd_timeout:=0.0')
@@ -200,8 +200,7 @@ def test_rates_beyond_the_domain_stop_the_disk_and_it_keeps_publishing(start_exe
                for s in probe.odom)
 
 
-def test_the_disk_brakes_to_rest_when_its_command_source_dies(start_executable, probe,
-                                                               ros_env):
+def test_the_disk_brakes_to_rest_when_its_command_source_dies(start_executable, probe, ros_env):
     # A teleop keeps sending u1 = 1 rad/s^2 on arrival (nothing queued ahead); killed with
     # SIGKILL while the disk rolls, it sends nothing more: after cmd_timeout the disk brakes.
     simulator = start(start_executable, probe, 'cmd_timeout:=0.5', 'brake_deceleration:=4.0')
