@@ -379,3 +379,25 @@ def test_actuate_ahead_raises_the_magnet_for_upcoming_commands_only():
     assert now.steer_torque == 0.0
     alone = actuate_ahead(robot(), WALL, state, (0.0, 0.0))
     close(alone.magnet_force, SF * M * G / MU)
+
+
+def test_the_full_need_counts_holding_and_upcoming_commands_uncapped():
+    # Heading down the wall at r u1 = g the traction vanishes: the command in force needs no
+    # magnet at all, but holding at rest (SF m g / mu = 49.05 N) is beyond a 40 N magnet.
+    holding = SF * M * G / MU
+    down = DiskState(np.zeros(3), np.array([0.0, 0.0, -1.0]))
+    falling = actuate_ahead(robot(max_magnet_force=40.0), WALL, down, (G / R, 0.0))
+    close(falling.required_magnet_force, 0.0)
+    assert not falling.adhesion_limited and falling.acceleration_scale == 1.0
+    close(falling.magnet_need, holding)
+    assert falling.magnet_force == 40.0
+    close(falling.margin, 1.0 - holding / 40.0)
+    # At rest heading up, a climb at r u1 = 10 m/s^2 due next needs SF m (10 + g) / mu =
+    # 99.05 N: counted uncapped, while the command in force (none) is not scaled.
+    up = DiskState(np.zeros(3), np.array([0.0, 0.0, 1.0]))
+    ahead = actuate_ahead(robot(max_magnet_force=60.0), WALL, up, (0.0, 0.0), [(200.0, 0.0)])
+    need = SF * M * (R * 200.0 + G) / MU
+    close(ahead.magnet_need, need)
+    assert ahead.magnet_force == 60.0 and not ahead.adhesion_limited
+    close(ahead.margin, 1.0 - need / 60.0)
+    close(ahead.wheel_torque, M * R * G)

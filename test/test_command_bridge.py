@@ -134,6 +134,8 @@ class Probe:
 
 #: Orientation with x = +y (heading up the wall when gravity is -y), z = +z: yaw 90 degrees.
 HEADING_Y = (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))
+#: x = -y (heading down the wall), z = +z: yaw -90 degrees.
+HEADING_MINUS_Y = (0.0, 0.0, -math.sqrt(0.5), math.sqrt(0.5))
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
 
@@ -233,6 +235,29 @@ def test_adhesion_limit_is_an_error_and_scales_the_torques(probe, start_executab
     assert level(status) == 2
     assert float(values(status)['required_magnet_force']) == approx(required)
     assert float(values(status)['acceleration_scale']) == pytest.approx(scale, rel=1e-8)
+
+
+def test_infeasible_counts_the_holding_force_not_only_the_command_in_force(
+        probe, start_executable):
+    # Heading down the wall at r u1 = g: the command in force needs no magnet (the traction
+    # vanishes), but holding the robot at rest needs SF m g / mu = 49.05 N, more than 40 N.
+    proc = start_executable('command_bridge', *bridge_args(
+        'gravity:=[0.0, -9.81, 0.0]', 'max_magnet_force:=40.0', 'cmd_timeout:=5.0'))
+    u1 = G / R
+    wheel = INERTIA_ROLL * u1 - M * R * G
+
+    def falling():
+        probe.send_command(u1, 0.0)
+        probe.send_state((0.0, 0.0, 0.0), HEADING_MINUS_Y)
+
+    status = probe.status(proc, lambda s: float(values(s)['u1']) == approx(u1)
+                          and 'infeasible' in s.message, 'the infeasible ERROR', keep=falling)
+    assert level(status) == 2
+    assert float(values(status)['magnet_need']) == approx(SF * M * G / MU)
+    assert float(values(status)['required_magnet_force']) == approx(0.0)
+    assert float(values(status)['acceleration_scale']) == 1.0
+    assert float(values(status)['wheel_torque']) == approx(wheel)
+    assert 'the command in force needs 0.0 N' in status.message
 
 
 def test_timeout_under_sim_time_zeroes_torque_and_keeps_holding(probe, start_executable):

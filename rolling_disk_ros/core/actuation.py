@@ -70,6 +70,10 @@ class Actuation:
         F_req [N] for the command as given (negative when gravity alone presses hard enough).
     holding_force : float
         F_hold [N]: what holds the robot at rest at this orientation, with SF.
+    magnet_need : float
+        The full need [N]: max(F_req, F_hold, 0) and the F_req of every upcoming command
+        (:func:`actuate_ahead`), not capped; above ``max_magnet_force`` the robot cannot be
+        held through what is commanded (infeasible), even if the command in force can.
     magnet_force : float
         The setpoint [N]: max(F_req, F_hold, 0) (and the setpoints of any upcoming commands,
         :func:`actuate_ahead`) capped at ``max_magnet_force``.
@@ -97,6 +101,7 @@ class Actuation:
 
     required_magnet_force: float
     holding_force: float
+    magnet_need: float
     magnet_force: float
     magnet_current: float
     contact_force: float
@@ -330,7 +335,8 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     steer_sent = min(max(steer, -robot.max_steer_torque), robot.max_steer_torque)
     g_t = robot.gravity - float(robot.gravity @ n) * n
     return Actuation(
-        required_magnet_force=required, holding_force=hold, magnet_force=magnet,
+        required_magnet_force=required, holding_force=hold, magnet_need=need,
+        magnet_force=magnet,
         magnet_current=robot.magnet.current(magnet), contact_force=contact_force,
         traction_force=robot.mass * float(np.linalg.norm(a_t - g_t)),
         wheel_torque_demand=wheel_demand, steer_torque_demand=steer_demand,
@@ -348,7 +354,9 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     The magnet cannot follow a step in the requirement at once (coil L/R time constant), and
     the state a setpoint is computed from is already a little old. So the command bridge sets
     the magnet to the largest setpoint of every command in force between the state's stamp
-    and a short lookahead; the torques are those of ``command`` alone.
+    and a short lookahead; the torques are those of ``command`` alone. ``magnet_need`` and
+    ``margin`` count the upcoming requirements uncapped, so a command in force that the magnet
+    can hold does not hide an upcoming one (or a stop) that it cannot.
 
     Parameters
     ----------
@@ -364,7 +372,7 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
                        state.steering_rate)
     rates = (state.rolling_rate, state.steering_rate)
     others = {tuple(u) for u in upcoming} - {tuple(command)}
-    floor = max((_actuate(robot, contact, *rates, *u).magnet_force for u in others),
+    floor = max((_actuate(robot, contact, *rates, *u).magnet_need for u in others),
                 default=0.0)
     return _actuate(robot, contact, *rates, *command, floor)
 
@@ -392,7 +400,7 @@ def hold_without_state(robot: RobotParameters) -> Actuation:
     need = worst_case_holding_force(robot)
     magnet = min(need, robot.max_magnet_force)
     return Actuation(
-        required_magnet_force=need, holding_force=need, magnet_force=magnet,
+        required_magnet_force=need, holding_force=need, magnet_need=need, magnet_force=magnet,
         magnet_current=robot.magnet.current(magnet), contact_force=0.0, traction_force=0.0,
         wheel_torque_demand=0.0, steer_torque_demand=0.0,
         acceleration_scale=0.0, wheel_torque=0.0, steer_torque=0.0,

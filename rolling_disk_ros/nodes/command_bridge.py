@@ -293,6 +293,7 @@ class CommandBridgeNode(Node):
             'steer_torque_demand': out.steer_torque_demand,
             'magnet_force': out.magnet_force, 'magnet_current': out.magnet_current,
             'required_magnet_force': out.required_magnet_force,
+            'magnet_need': out.magnet_need,
             'holding_force': out.holding_force, 'contact_force': out.contact_force,
             'margin': out.margin, 'acceleration_scale': out.acceleration_scale,
             'u1': command[0], 'u2': command[1],
@@ -321,11 +322,15 @@ class CommandBridgeNode(Node):
             found.append((STALE, 'state',
                           f'{lost}: zero torque, magnet at the worst-case holding force '
                           f'{out.required_magnet_force:.4g} N'))
-        if out.adhesion_limited:
+        if out.magnet_need > robot.max_magnet_force:
+            # The full need: the command in force, those within magnet_lookahead, holding.
+            scaled = f'accelerations scaled by {out.acceleration_scale:.3g}' \
+                if out.adhesion_limited else \
+                f'the command in force needs {max(out.required_magnet_force, 0.0):.1f} N'
             found.append((ERROR, 'adhesion',
-                          f'infeasible: {out.required_magnet_force:.4g} N of magnet force '
-                          f'needed, max_magnet_force is {robot.max_magnet_force:.4g} N; '
-                          f'accelerations scaled by {out.acceleration_scale:.3g}'))
+                          f'infeasible: {out.magnet_need:.4g} N of magnet force needed (with '
+                          f'the holding force and the commands due within magnet_lookahead), '
+                          f'max_magnet_force is {robot.max_magnet_force:.4g} N; {scaled}'))
         if out.torque_saturated:
             found.append((WARN, 'torque',
                           f'torque saturated: demand {out.wheel_torque_demand:.4g} / '
