@@ -167,7 +167,7 @@ class CommandSchedule:
                 f'{rates[0]:.6g}, {rates[1]:.6g} rad/s, beyond the {MAX_RATE:g} rad/s the '
                 'simulation supports')
         moved = integrate_segment(self._surface, self._radius, self._state, u1, u2, duration)
-        if not np.all(np.abs(moved.position) <= MAX_COORDINATE):
+        if not all(abs(c) <= MAX_COORDINATE for c in moved.position.tolist()):
             raise StateDomainError(
                 f'the contact point would reach {moved.position.tolist()}, beyond the '
                 f'+-{MAX_COORDINATE:g} m working range')

@@ -133,11 +133,11 @@ def _check_state(state: DiskState) -> None:
         A coordinate beyond MAX_COORDINATE, a rate beyond MAX_RATE, anything non-finite.
 
     """
-    numbers = np.concatenate((state.position, state.heading,
-                              (state.rolling_rate, state.steering_rate, state.roll_angle,
-                               state.steer_angle)))
-    if not (np.all(np.isfinite(numbers)) and np.all(np.abs(state.position) <= MAX_COORDINATE)
-            and max(abs(state.rolling_rate), abs(state.steering_rate)) <= MAX_RATE):
+    # abs(nan) <= bound is false: the bounds refuse NaN too.
+    if not (all(abs(c) <= MAX_COORDINATE for c in state.position.tolist())
+            and all(math.isfinite(c) for c in state.heading.tolist())
+            and abs(state.rolling_rate) <= MAX_RATE and abs(state.steering_rate) <= MAX_RATE
+            and math.isfinite(state.roll_angle) and math.isfinite(state.steer_angle)):
         raise ValueError(f'state not published: position {state.position.tolist()}, heading '
                          f'{state.heading.tolist()}, rates {state.rolling_rate!r}, '
                          f'{state.steering_rate!r} rad/s, angles {state.roll_angle!r}, '
