@@ -197,21 +197,25 @@ class SimulatorNode(Node):
     def _advance(self, now_ns: int) -> None:
         """Integrate to ``now_ns``, publishing the state at every publish time on the way."""
         while self._next_publish_ns <= now_ns:
-            self._integrate_to(self._next_publish_ns)
+            self._integrate_safely_to(self._next_publish_ns)
             self._publish_state()
             self._next_publish_ns += self._publish_period_ns
-        self._integrate_to(now_ns)
+        self._integrate_safely_to(now_ns)
 
     def _integrate_to(self, t_ns: int) -> None:
         """Advance the schedule, braking to rest at the command timeout if it falls before."""
+        if not self._timeout_handled and self._cmd_timeout_ns > 0:
+            deadline = self._last_command_ns + self._cmd_timeout_ns
+            if deadline <= t_ns:
+                self._schedule.advance(deadline)
+                self._timeout_handled = True
+                self._brake()
+        self._schedule.advance(t_ns)
+
+    def _integrate_safely_to(self, t_ns: int) -> None:
+        """:meth:`_integrate_to`, stopping the disk at rest if it would leave the domain."""
         try:
-            if not self._timeout_handled and self._cmd_timeout_ns > 0:
-                deadline = self._last_command_ns + self._cmd_timeout_ns
-                if deadline <= t_ns:
-                    self._schedule.advance(deadline)
-                    self._timeout_handled = True
-                    self._brake()
-            self._schedule.advance(t_ns)
+            self._integrate_to(t_ns)
         except StateDomainError as error:
             # Only sustained extreme commands get here (each one is within max_acceleration).
             state = self._schedule.state
@@ -266,7 +270,8 @@ class SimulatorNode(Node):
     def _on_initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
         if msg.header.frame_id not in ('', self._odom_frame):
             self.get_logger().error(f'initialpose in frame {msg.header.frame_id!r} ignored: '
-                                    f'poses are in {self._odom_frame!r}')
+                                    f'poses are in {self._odom_frame!r}',
+                                    throttle_duration_sec=1.0)
             return
         try:
             position, heading = pose_to_core(msg.pose.pose)
@@ -274,7 +279,7 @@ class SimulatorNode(Node):
             x, gamma = project_pose(self._surface, position, heading, 'initial pose',
                                     self._surface_tolerance)
         except (ValueError, PlanningError) as error:
-            self.get_logger().error(f'initialpose ignored: {error}')
+            self.get_logger().error(f'initialpose ignored: {error}', throttle_duration_sec=1.0)
             return
         old = self._schedule.state
         self._schedule.reset(DiskState(x, gamma, 0.0, 0.0, old.roll_angle, old.steer_angle))
