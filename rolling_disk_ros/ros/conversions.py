@@ -23,7 +23,7 @@ Conventions (DESIGN.md section 4, documented in docs/simulator.md and docs/plann
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
 from action_msgs.msg import GoalStatus, GoalStatusArray
 from builtin_interfaces.msg import Duration, Time
@@ -146,9 +146,15 @@ def _check_state(state: DiskState) -> None:
 
 
 def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp_ns: int,
-                        frame_id: str, child_frame_id: str) -> Odometry:
+                        frame_id: str, child_frame_id: str,
+                        pose_covariance: Optional[np.ndarray] = None,
+                        twist_covariance: Optional[np.ndarray] = None) -> Odometry:
     """
     Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist.
+
+    ``pose_covariance`` and ``twist_covariance`` (row-major 6 x 6, shape (36,), float64, see
+    :func:`diagonal_covariance`; zero if None) are in ``frame_id`` and ``child_frame_id``
+    respectively, like the pose and the twist themselves (REP 105).
 
     Raises
     ------
@@ -158,6 +164,10 @@ def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp
     """
     _check_state(state)
     msg = Odometry()
+    if pose_covariance is not None:
+        msg.pose.covariance = pose_covariance
+    if twist_covariance is not None:
+        msg.twist.covariance = twist_covariance
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
@@ -171,6 +181,16 @@ def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp
         raise ValueError(f'odometry not published: body twist {angular.tolist()}, '
                          f'{linear.tolist()} is not finite')
     return msg
+
+
+def diagonal_covariance(variances: Sequence[float]) -> np.ndarray:
+    """
+    Return the row-major 6 x 6 covariance with this diagonal, shape (36,).
+
+    ``variances``: x, y, z [m^2, or m^2/s^2 for a twist], rotations about x, y, z [rad^2, or
+    rad^2/s^2].
+    """
+    return np.diag(np.asarray(variances, dtype=float)).reshape(36)
 
 
 def pose_stamped_from_state(surface: Surface, state: DiskState, stamp_ns: int,
