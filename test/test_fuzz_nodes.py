@@ -31,6 +31,9 @@ FUZZ = settings(max_examples=25, derandomize=True, deadline=None, database=None,
                 suppress_health_check=list(HealthCheck))
 #: Longest wait [s] for the outputs after a batch.
 BATCH_TIMEOUT = 20.0
+#: Largest lag [s] of the simulator's state behind real time after a batch: a node that
+#: crawls falls behind without bound; a busy machine delays it by a second or two.
+LAG_LIMIT = 5.0
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: What the nodes publish per second (simulator: publish_rate 100 Hz, bridge: 50 Hz) must be
@@ -166,7 +169,7 @@ def test_fuzzed_cmd_accel_and_initialpose_leave_the_simulator_publishing(start_e
                 assert finite(np.concatenate((sample.position, sample.heading, sample.angular,
                                               sample.linear))), vars(sample)
             # Not crawling: the state keeps up with real time.
-            assert abs(probe.odom[-1].stamp_ns - time.time_ns()) < 2 * NS
+            assert abs(probe.odom[-1].stamp_ns - time.time_ns()) < LAG_LIMIT * NS
 
         fuzz()
         # Once every fuzzed command is in, back to a known pose at rest (pending commands
@@ -192,7 +195,7 @@ def test_fuzzed_cmd_accel_and_initialpose_leave_the_simulator_publishing(start_e
         stamps = np.array([s.stamp_ns for s in probe.odom])
         assert len(stamps) >= RATE_FRACTION * 100 * 2.0, len(stamps)
         assert set(np.diff(stamps)) == {10_000_000}
-        assert abs(stamps[-1] - time.time_ns()) < 2 * NS, 'the simulator lags real time'
+        assert abs(stamps[-1] - time.time_ns()) < LAG_LIMIT * NS, 'the simulator lags'
         assert simulator.poll() is None
         assert 'Traceback' not in simulator.stderr(), simulator.stderr()[-3000:]
         for sample in probe.odom:

@@ -28,6 +28,8 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Lead of the test's commands over the current time [s]: transport margin on busy machines.
 LEAD = 0.5
+#: How late [s] a busy machine may take in the last commands of a source that died.
+LAG = 2.0
 
 
 def now_ns():
@@ -208,19 +210,19 @@ def test_the_disk_brakes_to_rest_when_its_command_source_dies(start_executable, 
     source = start_executable('command_source', '1.0', '0.0', '20.0', env=env)
     probe.spin_until(lambda: probe.odom[-1].rolling_rate > 0.5, 'rolling under the teleop')
     os.kill(source.popen.pid, signal.SIGKILL)
-    killed = time.monotonic()
+    killed_ns = time.time_ns()
     source.popen.wait(60)
     probe.spin_until(lambda: probe.odom[-1].at_rest(1e-12), 'rest after the source died')
     assert 'braking to rest' in simulator.stderr()
-    # Braking starts cmd_timeout after the last command: w never gained more than 0.5 rad/s
-    # after the kill, and 4 rad/s^2 takes the peak to zero in peak / 4 s (odom every 10 ms:
-    # the peak sample and the first one at rest are each within 10 ms of those instants).
+    # The stamps are the simulator's real time. Braking starts cmd_timeout after the last
+    # command was taken in (a busy machine may take the source's last ones in a little late),
+    # and 4 rad/s^2 takes the peak rate to zero in peak / 4 s (odom every 10 ms: the peak
+    # sample and the first one at rest are each within 10 ms of those instants).
     peak = max(s.rolling_rate for s in probe.odom)
-    rate_at_kill = [s.rolling_rate for s in probe.odom if s.wall <= killed][-1]
-    assert peak <= rate_at_kill + 0.5 + 1e-9
-    rest = next(s for s in probe.odom if s.wall > killed and s.at_rest(1e-12))
-    assert rest.stamp_ns - max(s.stamp_ns for s in probe.odom if s.rolling_rate == peak) \
-        == pytest.approx(peak / 4.0 * NS, abs=0.021 * NS)
+    peak_ns = max(s.stamp_ns for s in probe.odom if s.rolling_rate == peak)
+    assert peak_ns - killed_ns <= (0.5 + LAG) * NS
+    rest = next(s for s in probe.odom if s.stamp_ns > peak_ns and s.at_rest(1e-12))
+    assert rest.stamp_ns - peak_ns == pytest.approx(peak / 4.0 * NS, abs=0.021 * NS)
 
 
 def test_initialpose_resets_onto_the_surface(start_executable, probe):

@@ -31,6 +31,7 @@ from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
     state_from_odometry, time_to_ns
+from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
     declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, NodeParameter, \
     ODOM_FRAME_ID
@@ -107,6 +108,7 @@ class CommandBridgeNode(Node):
         self._state_arrival_ns = 0
         self._e_stop = False
         self._rejected = 0
+        self._throttle = LogThrottle()
         self._last_status: Optional[Tuple[int, Tuple[str, ...]]] = None
         self._last_diagnostic_ns: Optional[int] = None
         self._warned_zero_stamp = False
@@ -141,7 +143,8 @@ class CommandBridgeNode(Node):
 
     def _reject(self, reason: str) -> None:
         self._rejected += 1
-        self.get_logger().error(f'cmd_accel dropped: {reason}', throttle_duration_sec=1.0)
+        if self._throttle.due('cmd_accel'):
+            self.get_logger().error(f'cmd_accel dropped: {reason}')
 
     def _on_command(self, msg: AccelStamped) -> None:
         if msg.header.frame_id not in ('', self._base_frame):
@@ -173,8 +176,9 @@ class CommandBridgeNode(Node):
 
     def _on_odometry(self, msg: Odometry) -> None:
         if msg.header.frame_id not in ('', self._odom_frame):
-            self.get_logger().error(f'odom in frame {msg.header.frame_id!r} ignored: poses are '
-                                    f'in {self._odom_frame!r}', throttle_duration_sec=1.0)
+            if self._throttle.due('odom frame'):
+                self.get_logger().error(f'odom in frame {msg.header.frame_id!r} ignored: poses '
+                                        f'are in {self._odom_frame!r}')
             return
         try:
             state = state_from_odometry(msg, self._robot.disk_radius)
@@ -182,7 +186,8 @@ class CommandBridgeNode(Node):
             x, gamma = project_pose(self._surface, state.position, state.heading, 'odometry',
                                     self._surface_tolerance)
         except (ValueError, PlanningError) as error:
-            self.get_logger().error(f'odom ignored: {error}', throttle_duration_sec=1.0)
+            if self._throttle.due('odom'):
+                self.get_logger().error(f'odom ignored: {error}')
             return
         self._state = DiskState(x, gamma, state.rolling_rate, state.steering_rate)
         self._state_stamp_ns = time_to_ns(msg.header.stamp)
@@ -206,8 +211,8 @@ class CommandBridgeNode(Node):
         try:
             self._tick()
         except Exception as error:  # noqa: B902 - a dead bridge would leave the last torque on
-            self.get_logger().error(f'output failed ({error!r}): zero torque, full magnet',
-                                    throttle_duration_sec=1.0)
+            if self._throttle.due('output'):
+                self.get_logger().error(f'output failed ({error!r}): zero torque, full magnet')
             self._publish(None, self._now_ns())
 
     def _tick(self) -> None:
@@ -241,10 +246,11 @@ class CommandBridgeNode(Node):
         if running:
             self._queue.forget(now_ns - self._state_timeout_ns)
         if not all(math.isfinite(v) for v in (out.wheel_torque, out.steer_torque,
-                                              out.magnet_force, out.magnet_current)):
+                                              out.magnet_force, out.magnet_current)) \
+                and self._throttle.due('non-finite'):
             # Cannot happen with validated inputs; never let a NaN reach a motor.
             self.get_logger().error(f'non-finite output {out} replaced by zero torque and the '
-                                    'full magnet force', throttle_duration_sec=1.0)
+                                    'full magnet force')
         self._publish(out, stamp_ns)
         self._report(out, now_ns, running, have_state, command)
 

@@ -30,6 +30,7 @@ from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, diagonal_covariance, \
     joint_state_from_state, ns_to_time, odometry_from_state, pose_to_core
+from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.markers import MARKER_PARAMETERS, SimulatorMarkers
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
     declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, NodeParameter, \
@@ -131,6 +132,7 @@ class SimulatorNode(Node):
         self._last_command_ns: Optional[int] = None
         self._timeout_handled = True
         self._refused = 0
+        self._throttle = LogThrottle()
 
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM)
         self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM)
@@ -233,9 +235,10 @@ class SimulatorNode(Node):
             state = self._schedule.state
             self._schedule.reset(state.at_rest())
             self._timeout_handled = True
-            self.get_logger().error(
-                f'{error}: stopped at rest at {state.position.round(6).tolist()}, pending '
-                'commands dropped', throttle_duration_sec=1.0)
+            if self._throttle.due('domain'):
+                self.get_logger().error(
+                    f'{error}: stopped at rest at {state.position.round(6).tolist()}, pending '
+                    'commands dropped')
             self._schedule.advance(t_ns)
 
     def _brake(self) -> None:
@@ -256,34 +259,35 @@ class SimulatorNode(Node):
 
     def _on_command(self, msg: AccelStamped) -> None:
         if msg.header.frame_id not in ('', self._base_frame):
-            self.get_logger().error(
-                f'cmd_accel in frame {msg.header.frame_id!r} ignored: commands are in '
-                f'{self._base_frame!r}', throttle_duration_sec=1.0)
+            if self._throttle.due('cmd_accel frame'):
+                self.get_logger().error(
+                    f'cmd_accel in frame {msg.header.frame_id!r} ignored: commands are in '
+                    f'{self._base_frame!r}')
             return
         now_ns = self._schedule.time_ns
         try:
             stamp_ns, u1, u2 = checked_command(msg, now_ns, self._limits, self._horizon_ns)
         except ValueError as error:
             self._refused += 1
-            self.get_logger().error(f'cmd_accel ignored: {error}; keeping the current input '
-                                    f'({self._refused} refused so far)',
-                                    throttle_duration_sec=1.0)
+            if self._throttle.due('cmd_accel'):
+                self.get_logger().error(f'cmd_accel ignored: {error}; keeping the current '
+                                        f'input ({self._refused} refused so far)')
             return
         if stamp_ns == 0:
             stamp_ns = now_ns
         late_ns = self._schedule.push(stamp_ns, u1, u2)
-        if late_ns > 0:
+        if late_ns > 0 and self._throttle.due('late'):
             self.get_logger().warning(
                 f'cmd_accel stamped {late_ns / NS_PER_S:.6f} s in the past: applied from its '
-                'arrival', throttle_duration_sec=1.0)
+                'arrival')
         self._last_command_ns = max(now_ns, stamp_ns)
         self._timeout_handled = False
 
     def _on_initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
         if msg.header.frame_id not in ('', self._odom_frame):
-            self.get_logger().error(f'initialpose in frame {msg.header.frame_id!r} ignored: '
-                                    f'poses are in {self._odom_frame!r}',
-                                    throttle_duration_sec=1.0)
+            if self._throttle.due('initialpose frame'):
+                self.get_logger().error(f'initialpose in frame {msg.header.frame_id!r} '
+                                        f'ignored: poses are in {self._odom_frame!r}')
             return
         try:
             position, heading = pose_to_core(msg.pose.pose)
@@ -291,7 +295,8 @@ class SimulatorNode(Node):
             x, gamma = project_pose(self._surface, position, heading, 'initial pose',
                                     self._surface_tolerance)
         except (ValueError, PlanningError) as error:
-            self.get_logger().error(f'initialpose ignored: {error}', throttle_duration_sec=1.0)
+            if self._throttle.due('initialpose'):
+                self.get_logger().error(f'initialpose ignored: {error}')
             return
         old = self._schedule.state
         self._schedule.reset(DiskState(x, gamma, 0.0, 0.0, old.roll_angle, old.steer_angle))
@@ -310,7 +315,8 @@ class SimulatorNode(Node):
                                        self._odom_frame, self._base_frame, *self._covariances)
             joints = joint_state_from_state(state, stamp_ns, self._joint_names)
         except ValueError as error:
-            self.get_logger().error(str(error), throttle_duration_sec=1.0)
+            if self._throttle.due('publish'):
+                self.get_logger().error(str(error))
             return
         self._odom_pub.publish(odom)
         self._tf.publish(odom)
