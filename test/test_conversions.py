@@ -13,7 +13,7 @@ from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 from rolling_disk_ros.ros.conversions import accel_command, checked_command, goal_pose, \
     goal_status_array, joint_state_from_state, joint_trajectory_from_plan, ns_to_time, \
-    odometry_from_state, path_from_samples, state_from_odometry, time_to_ns
+    odometry_from_state, path_from_samples, state_from_odometry, time_to_ns, valid_stamp_ns
 
 R = 0.2
 NS = 1_000_000_000
@@ -24,6 +24,16 @@ def test_time_round_trip(ns):
     stamp = ns_to_time(ns)
     assert stamp.sec == ns // NS and stamp.nanosec == ns % NS
     assert time_to_ns(stamp) == ns
+
+
+def test_stamps_with_nanosec_beyond_a_second_are_not_valid_times():
+    assert valid_stamp_ns(ns_to_time(5 * NS + NS - 1)) == 6 * NS - 1
+    stamp = ns_to_time(0)
+    stamp.sec, stamp.nanosec = 2 ** 31 - 1, 2 ** 32 - 1
+    with pytest.raises(ValueError, match='nanosec = 4294967295 is not below 1e9'):
+        valid_stamp_ns(stamp)
+    # It would come back out as 2**31 + 3 seconds, beyond what a Time's int32 holds.
+    assert ns_to_time(time_to_ns(stamp)).sec > 2 ** 31 - 1
 
 
 def test_odometry_on_a_sphere():

@@ -15,7 +15,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, PoseWithCovarianceStamped, WrenchStamped
 from graph_probe import NS, Probe, quaternion_with_axes, RELIABLE
-from hypothesis import given, HealthCheck, Phase, settings, strategies as st
+from hypothesis import example, given, HealthCheck, Phase, settings, strategies as st
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -189,12 +189,13 @@ def test_fuzzed_cmd_accel_and_initialpose_leave_the_simulator_publishing(start_e
         # +2 then -2 rad/s^2 for 0.5 s each: a turn of 2 * 0.5^2 = 0.5 rad.
         np.testing.assert_allclose(final.heading, (math.cos(0.5), math.sin(0.5), 0.0),
                                    atol=1e-12)
-        # The rate: every publish period of a two-second window, stamps 10 ms apart.
+        # The rate over a two-second window; the stamps on the 10 ms grid, in order (a busy
+        # probe may miss some: the stream keeps 10 messages for a slow reader).
         probe.odom.clear()
         probe.spin_for(2.0)
         stamps = np.array([s.stamp_ns for s in probe.odom])
         assert len(stamps) >= RATE_FRACTION * 100 * 2.0, len(stamps)
-        assert set(np.diff(stamps)) == {10_000_000}
+        assert np.all(np.diff(stamps) > 0) and np.all((stamps - stamps[0]) % 10_000_000 == 0)
         assert abs(stamps[-1] - time.time_ns()) < LAG_LIMIT * NS, 'the simulator lags'
         assert simulator.poll() is None
         assert 'Traceback' not in simulator.stderr(), simulator.stderr()[-3000:]
@@ -225,6 +226,10 @@ def odometry(fields):
     return msg
 
 
+#: A valid state stamped at the last nanosecond a Time can hold (sec 2**31 - 1, nanosec
+#: 2**32 - 1, which is not below 1e9): stamping an output with it would overflow.
+LAST_STAMP_ODOMETRY = [(('odom', (('raw', 2 ** 31 - 1, 2 ** 32 - 1), 'odom', (0.0, 0.0, 0.0),
+                                  (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))), 30)]
 BRIDGE_BATCHES = st.lists(st.tuples(
     st.one_of(st.tuples(st.just('cmd_accel'), COMMANDS),
               st.tuples(st.just('odom'), ODOMETRY),
@@ -238,8 +243,13 @@ def test_fuzzed_cmd_accel_odom_and_e_stop_leave_the_bridge_publishing(start_exec
     node.create_subscription(Float64MultiArray, 'effort_controller/commands',
                              lambda m: torques.append((time.monotonic(), list(m.data))),
                              RELIABLE)
-    node.create_subscription(WrenchStamped, 'magnet/force',
-                             lambda m: forces.append(-m.wrench.force.z), RELIABLE)
+    stamps = []
+
+    def on_force(msg):
+        forces.append(-msg.wrench.force.z)
+        stamps.append((msg.header.stamp.sec, msg.header.stamp.nanosec))
+
+    node.create_subscription(WrenchStamped, 'magnet/force', on_force, RELIABLE)
     node.create_subscription(Float64, 'magnet/current', lambda m: currents.append(m.data),
                              RELIABLE)
     node.create_subscription(DiagnosticArray, '/diagnostics',
@@ -257,6 +267,7 @@ def test_fuzzed_cmd_accel_odom_and_e_stop_leave_the_bridge_publishing(start_exec
 
         @FUZZ
         @given(BRIDGE_BATCHES)
+        @example(LAST_STAMP_ODOMETRY)
         def fuzz(batch):
             for (topic, fields), repeat in batch:
                 publisher, make = build[topic]
@@ -288,9 +299,13 @@ def test_fuzzed_cmd_accel_odom_and_e_stop_leave_the_bridge_publishing(start_exec
         recent = [t for t in torques if t[0] >= start]
         assert len(recent) >= RATE_FRACTION * 50 * 2.0, len(recent)
         assert bridge.poll() is None
-        assert 'Traceback' not in bridge.stderr(), bridge.stderr()[-3000:]
+        for failure in ('Traceback', 'output failed', 'non-finite output'):
+            assert failure not in bridge.stderr(), bridge.stderr()[-3000:]
         assert finite(v for _, t in torques for v in t)
         assert finite(forces) and finite(currents)
+        # Stamped with valid times (the state's stamp), never a wrapped-around one.
+        assert all(sec >= 0 and nanosec < NS for sec, nanosec in stamps), \
+            [s for s in stamps if s[0] < 0 or s[1] >= NS][:5]
         for status in statuses:
             for kv in status.values:
                 try:

@@ -30,7 +30,7 @@ from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
-    state_from_odometry, time_to_ns
+    state_from_odometry, valid_stamp_ns
 from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
     declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, NodeParameter, \
@@ -181,6 +181,7 @@ class CommandBridgeNode(Node):
                                         f'are in {self._odom_frame!r}')
             return
         try:
+            stamp_ns = valid_stamp_ns(msg.header.stamp)
             state = state_from_odometry(msg, self._robot.disk_radius)
             check_position('odometry position', state.position)
             x, gamma = project_pose(self._surface, state.position, state.heading, 'odometry',
@@ -190,7 +191,7 @@ class CommandBridgeNode(Node):
                 self.get_logger().error(f'odom ignored: {error}')
             return
         self._state = DiskState(x, gamma, state.rolling_rate, state.steering_rate)
-        self._state_stamp_ns = time_to_ns(msg.header.stamp)
+        self._state_stamp_ns = stamp_ns
         self._state_arrival_ns = self._now_ns()
 
     def _on_e_stop(self, msg: Bool) -> None:

@@ -49,6 +49,23 @@ def time_to_ns(stamp: Time) -> int:
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
+def valid_stamp_ns(stamp: Time) -> int:
+    """
+    Return a received ``builtin_interfaces/Time`` as integer nanoseconds, if it is valid.
+
+    Raises
+    ------
+    ValueError
+        ``nanosec`` not below 1e9: no valid time (the uint32 field can hold up to 4.29e9, and
+        stamping an output with such a time would overflow its int32 seconds).
+
+    """
+    if not 0 <= int(stamp.nanosec) < NS_PER_S:
+        raise ValueError(f'stamp nanosec = {int(stamp.nanosec)} is not below 1e9 (sec '
+                         f'{int(stamp.sec)}): not a valid time')
+    return time_to_ns(stamp)
+
+
 def ns_to_time(ns: int) -> Time:
     """Integer nanoseconds (>= 0) as a ``builtin_interfaces/Time``."""
     sec, nanosec = divmod(int(ns), NS_PER_S)
@@ -252,12 +269,12 @@ def checked_command(msg: AccelStamped, now_ns: int, limits: MotionLimits,
     Raises
     ------
     ValueError
-        A non-finite u1 or u2, one beyond ``max_acceleration``, a stamp beyond the horizon; the
-        message names the value and the limit.
+        A non-finite u1 or u2, one beyond ``max_acceleration``, an invalid stamp or one beyond
+        the horizon; the message names the value and the limit.
 
     """
     u1, u2 = check_command(msg.accel.angular.y, msg.accel.angular.z, limits)
-    stamp_ns = time_to_ns(msg.header.stamp)
+    stamp_ns = valid_stamp_ns(msg.header.stamp)
     if stamp_ns - now_ns > horizon_ns:
         raise ValueError(f'stamped {(stamp_ns - now_ns) / NS_PER_S:.6g} s ahead of now, more '
                          f'than command_horizon = {horizon_ns / NS_PER_S:g} s')
