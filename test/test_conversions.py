@@ -74,6 +74,10 @@ def test_non_finite_odometry_is_refused():
     with pytest.raises(ValueError, match=f'beyond {MAX_RATE:g} rad/s'):
         state_from_odometry(msg, R)
     msg.twist.twist.linear.x = 0.0
+    msg.pose.pose.position.x = 2.0 * MAX_COORDINATE
+    with pytest.raises(ValueError, match='working range'):
+        state_from_odometry(msg, R)
+    msg.pose.pose.position.x = 0.0
     msg.pose.pose.orientation.w = math.inf
     with pytest.raises(ValueError):
         state_from_odometry(msg, R)

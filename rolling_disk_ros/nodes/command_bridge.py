@@ -25,7 +25,7 @@ from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, hold, hold
 from rolling_disk_ros.core.command_queue import CommandQueue
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.limits import check_position, MotionLimits
+from rolling_disk_ros.core.limits import MotionLimits
 from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.ros import qos
@@ -183,7 +183,6 @@ class CommandBridgeNode(Node):
         try:
             stamp_ns = valid_stamp_ns(msg.header.stamp)
             state = state_from_odometry(msg, self._robot.disk_radius)
-            check_position('odometry position', state.position)
             x, gamma = project_pose(self._surface, state.position, state.heading, 'odometry',
                                     self._surface_tolerance)
         except (ValueError, PlanningError) as error:

@@ -33,7 +33,8 @@ import numpy as np
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.frames import heading_from_quaternion, pose_quaternion
 from rolling_disk_ros.core.kinematics import body_twist
-from rolling_disk_ros.core.limits import check_command, MAX_COORDINATE, MAX_RATE, MotionLimits
+from rolling_disk_ros.core.limits import check_command, check_position, MAX_COORDINATE, \
+    MAX_RATE, MotionLimits
 from rolling_disk_ros.core.planner import Plan
 from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.core.surfaces import Surface
@@ -125,7 +126,8 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
     Raises
     ------
     ValueError
-        Non-finite numbers, a zero quaternion, or rates beyond MAX_RATE.
+        Non-finite numbers, a zero quaternion, rates beyond MAX_RATE, or a coordinate beyond
+        MAX_COORDINATE (a PlanningError).
 
     """
     position, heading = pose_to_core(msg.pose.pose)
@@ -137,6 +139,7 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
     if not max(abs(speed / radius), abs(steering_rate)) <= MAX_RATE:
         raise ValueError(f'odometry rates w_r = {speed / radius:.6g}, w_s = '
                          f'{steering_rate:.6g} rad/s are beyond {MAX_RATE:g} rad/s')
+    check_position('odometry position', position)
     return DiskState(position, heading, speed / radius, steering_rate)
 
 
