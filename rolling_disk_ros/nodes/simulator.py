@@ -13,7 +13,6 @@ The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; docs/si
 has the full contract.
 """
 
-import math
 import sys
 import time
 from typing import Dict, List, Optional
@@ -22,18 +21,20 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, PoseWithCovarianceStamp
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rolling_disk_ros.bags.surface_json import surface_to_json, SURFACE_TOPIC
-from rolling_disk_ros.core.braking import braking_accelerations, braking_time
+from rolling_disk_ros.core.braking import braking_commands
 from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError, StateDomainError
+from rolling_disk_ros.core.limits import check_position, MotionLimits
 from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.conversions import command_from_accel, diagonal_covariance, \
+from rolling_disk_ros.ros.conversions import checked_command, diagonal_covariance, \
     joint_state_from_state, ns_to_time, odometry_from_state, pose_to_core
+from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.markers import MARKER_PARAMETERS, SimulatorMarkers
-from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
-    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID, POSE_COVARIANCE, \
-    TWIST_COVARIANCE
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
+    declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, NodeParameter, \
+    ODOM_FRAME_ID, POSE_COVARIANCE, TWIST_COVARIANCE
 from rolling_disk_ros.ros.runner import run_node
 from rolling_disk_ros.ros.transforms import OdometryBroadcaster, PUBLISH_TF
 from rosgraph_msgs.msg import Clock
@@ -74,6 +75,8 @@ PARAMETERS = (
                   '(0 disables)', 's', 0.0, 3600.0),
     NodeParameter('brake_deceleration', 20.0,
                   'largest |u1| and |u2| when braking after cmd_timeout', 'rad/s^2', 1e-3, 1e6),
+    MAX_ACCELERATION,
+    COMMAND_HORIZON,
     NodeParameter('publish_clock', False,
                   'own the time: advance sim time in physics steps and publish /clock (then '
                   'run the other nodes with use_sim_time:=true)', read_only=True),
@@ -128,6 +131,8 @@ class SimulatorNode(Node):
         # Timeout bookkeeping: the latest of each received command's arrival and stamp.
         self._last_command_ns: Optional[int] = None
         self._timeout_handled = True
+        self._refused = 0
+        self._throttle = LogThrottle()
 
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM)
         self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM)
@@ -165,6 +170,8 @@ class SimulatorNode(Node):
         """Take the parameters that may change while the node runs (``ros2 param set``)."""
         self._cmd_timeout_ns = round(float(p['cmd_timeout']) * NS_PER_S)
         self._brake_deceleration = float(p['brake_deceleration'])
+        self._limits = MotionLimits(max_acceleration=float(p['max_acceleration']))
+        self._horizon_ns = round(float(p['command_horizon']) * NS_PER_S)
 
     # -- time ------------------------------------------------------------------------------
 
@@ -204,10 +211,10 @@ class SimulatorNode(Node):
     def _advance(self, now_ns: int) -> None:
         """Integrate to ``now_ns``, publishing the state at every publish time on the way."""
         while self._next_publish_ns <= now_ns:
-            self._integrate_to(self._next_publish_ns)
+            self._integrate_safely_to(self._next_publish_ns)
             self._publish_state()
             self._next_publish_ns += self._publish_period_ns
-        self._integrate_to(now_ns)
+        self._integrate_safely_to(now_ns)
 
     def _integrate_to(self, t_ns: int) -> None:
         """Advance the schedule, braking to rest at the command timeout if it falls before."""
@@ -219,59 +226,77 @@ class SimulatorNode(Node):
                 self._brake()
         self._schedule.advance(t_ns)
 
+    def _integrate_safely_to(self, t_ns: int) -> None:
+        """:meth:`_integrate_to`, stopping the disk at rest if it would leave the domain."""
+        try:
+            self._integrate_to(t_ns)
+        except StateDomainError as error:
+            # Only sustained extreme commands get here (each one is within max_acceleration).
+            state = self._schedule.state
+            self._schedule.reset(state.at_rest())
+            self._timeout_handled = True
+            if self._throttle.due('domain'):
+                self.get_logger().error(
+                    f'{error}: stopped at rest at {state.position.round(6).tolist()}, pending '
+                    'commands dropped')
+            self._schedule.advance(t_ns)
+
     def _brake(self) -> None:
         state = self._schedule.state
         moving = max(abs(state.rolling_rate), abs(state.steering_rate)) > REST_RATE
         if not moving and self._schedule.command == (0.0, 0.0):
             return
-        duration = braking_time(state.rolling_rate, state.steering_rate,
-                                self._brake_deceleration, self._brake_deceleration)
-        duration_ns = max(1, math.ceil(duration * NS_PER_S))
-        u1, u2 = braking_accelerations(state.rolling_rate, state.steering_rate,
-                                       duration_ns / NS_PER_S)
-        now = self._schedule.time_ns
-        self._schedule.push(now, u1, u2)
-        self._schedule.push(now + duration_ns, 0.0, 0.0)
+        commands = braking_commands(state.rolling_rate, state.steering_rate,
+                                    self._brake_deceleration, self._brake_deceleration,
+                                    self._schedule.time_ns)
+        for stamp_ns, u1, u2 in commands:
+            self._schedule.push(stamp_ns, u1, u2)
         self.get_logger().warning(
             f'no command for {self._cmd_timeout_ns / NS_PER_S:g} s: braking to rest in '
-            f'{duration_ns / NS_PER_S:.3g} s')
+            f'{(commands[-1][0] - commands[0][0]) / NS_PER_S:.3g} s')
 
     # -- inputs ----------------------------------------------------------------------------
 
     def _on_command(self, msg: AccelStamped) -> None:
         if msg.header.frame_id not in ('', self._base_frame):
-            self.get_logger().error(
-                f'cmd_accel in frame {msg.header.frame_id!r} ignored: commands are in '
-                f'{self._base_frame!r}', throttle_duration_sec=1.0)
-            return
-        try:
-            stamp_ns, u1, u2 = command_from_accel(msg)
-        except ValueError as error:
-            self.get_logger().error(f'cmd_accel ignored: {error}; keeping the current input',
-                                    throttle_duration_sec=1.0)
+            if self._throttle.due('cmd_accel frame'):
+                self.get_logger().error(
+                    f'cmd_accel in frame {msg.header.frame_id!r} ignored: commands are in '
+                    f'{self._base_frame!r}')
             return
         now_ns = self._schedule.time_ns
+        try:
+            stamp_ns, u1, u2 = checked_command(msg, now_ns, self._limits, self._horizon_ns)
+        except ValueError as error:
+            self._refused += 1
+            if self._throttle.due('cmd_accel'):
+                self.get_logger().error(f'cmd_accel ignored: {error}; keeping the current '
+                                        f'input ({self._refused} refused so far)')
+            return
         if stamp_ns == 0:
             stamp_ns = now_ns
         late_ns = self._schedule.push(stamp_ns, u1, u2)
-        if late_ns > 0:
+        if late_ns > 0 and self._throttle.due('late'):
             self.get_logger().warning(
                 f'cmd_accel stamped {late_ns / NS_PER_S:.6f} s in the past: applied from its '
-                'arrival', throttle_duration_sec=1.0)
+                'arrival')
         self._last_command_ns = max(now_ns, stamp_ns)
         self._timeout_handled = False
 
     def _on_initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
         if msg.header.frame_id not in ('', self._odom_frame):
-            self.get_logger().error(f'initialpose in frame {msg.header.frame_id!r} ignored: '
-                                    f'poses are in {self._odom_frame!r}')
+            if self._throttle.due('initialpose frame'):
+                self.get_logger().error(f'initialpose in frame {msg.header.frame_id!r} '
+                                        f'ignored: poses are in {self._odom_frame!r}')
             return
         try:
             position, heading = pose_to_core(msg.pose.pose)
+            check_position('initial pose position', position)
             x, gamma = project_pose(self._surface, position, heading, 'initial pose',
                                     self._surface_tolerance)
         except (ValueError, PlanningError) as error:
-            self.get_logger().error(f'initialpose ignored: {error}')
+            if self._throttle.due('initialpose'):
+                self.get_logger().error(f'initialpose ignored: {error}')
             return
         old = self._schedule.state
         self._schedule.reset(DiskState(x, gamma, 0.0, 0.0, old.roll_angle, old.steer_angle))
@@ -285,13 +310,19 @@ class SimulatorNode(Node):
     def _publish_state(self) -> None:
         state = self._schedule.state
         stamp_ns = self._schedule.time_ns
-        odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
-                                   self._odom_frame, self._base_frame, *self._covariances)
+        try:
+            odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
+                                       self._odom_frame, self._base_frame, *self._covariances)
+            joints = joint_state_from_state(state, stamp_ns, self._joint_names)
+        except ValueError as error:
+            if self._throttle.due('publish'):
+                self.get_logger().error(str(error))
+            return
         self._odom_pub.publish(odom)
         self._tf.publish(odom)
         self._markers.publish(state, stamp_ns)
         self._pose_pub.publish(PoseStamped(header=odom.header, pose=odom.pose.pose))
-        self._joint_pub.publish(joint_state_from_state(state, stamp_ns, self._joint_names))
+        self._joint_pub.publish(joints)
 
 
 def main(args: Optional[List[str]] = None) -> int:
