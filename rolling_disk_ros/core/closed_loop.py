@@ -1,0 +1,193 @@
+"""
+Offline closed loop: a plant model driven by the tracker at a fixed control rate.
+
+This is the loop the planner node runs through the ROS graph, without the graph: at each
+control time t_k (:meth:`Tracker.control_times`) the command is computed from the state and
+held constant until t_k+1 (zero-order hold, as the bridge holds a timed command). A plant is
+any callable advancing a state under such a held command; :func:`kinematic_plant` is (4)-(7)
+with an optional scale on the inputs (a motor weaker or stronger than believed), and tests wrap
+it with pushes. :func:`reach_goal` adds the final corrections of
+:mod:`rolling_disk_ros.core.corrections`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, List, Tuple
+
+import numpy as np
+
+from rolling_disk_ros.core.corrections import correction_needed, goal_error, plan_correction
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.integrator import integrate_segment
+from rolling_disk_ros.core.limits import MotionLimits
+from rolling_disk_ros.core.planner import Plan
+from rolling_disk_ros.core.surfaces import Surface
+from rolling_disk_ros.core.tracking import Tracker, TrackingGains
+from rolling_disk_ros.core.tracking_errors import TrackingError
+
+#: plant(t, state, u1, u2, dt) -> state at t + dt under (u1, u2) held from t [s, rad/s^2].
+Plant = Callable[[float, DiskState, float, float, float], DiskState]
+
+
+def kinematic_plant(surface: Surface, radius: float, input_scale: float = 1.0) -> Plant:
+    """
+    Model (4)-(7) whose accelerations are ``input_scale`` times the commanded ones.
+
+    ``input_scale = 1`` is the nominal model; 0.8 a disk whose motors deliver 80 % of what the
+    command asks for (a heavier robot than the bridge believes, in the kinematic picture).
+    """
+    def plant(t: float, state: DiskState, u1: float, u2: float, dt: float) -> DiskState:
+        return integrate_segment(surface, radius, state, input_scale * u1, input_scale * u2, dt)
+    return plant
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingRun:
+    """
+    One tracked (or open-loop) run of a plan.
+
+    Attributes
+    ----------
+    times : ndarray, shape (k,)
+        Control times [s] since the plan's start; the last one has no command.
+    positions, headings : ndarray, shape (k, 3)
+        The plant's contact point [m] and heading at those times.
+    errors : ndarray, shape (k, 3)
+        (along [m], cross [m], heading [rad]) at those times.
+    commands : ndarray, shape (k - 1, 2)
+        (u1, u2) sent at each time but the last [rad/s^2].
+    final : DiskState
+        The plant's state at the last time.
+
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    errors: np.ndarray
+    commands: np.ndarray
+    final: DiskState
+
+
+def run_tracking(tracker: Tracker, plant: Plant, state: DiskState, period: float,
+                 until: float, open_loop: bool = False, start_time: float = 0.0) -> TrackingRun:
+    """
+    Drive ``plant`` from ``state`` with the tracker's commands every ``period`` up to ``until``.
+
+    Parameters
+    ----------
+    tracker : Tracker
+        The plan's tracker.
+    plant : Plant
+        The model; it is called with the absolute time ``start_time + t``.
+    state : DiskState
+        The plant's state at the plan's start.
+    period : float
+        Control period [s].
+    until : float
+        End of the run [s] since the plan's start (the plan's duration plus a settling time).
+    open_loop : bool
+        Send the plan's inputs unchanged (the paper's open loop) instead of the corrected ones.
+    start_time : float
+        Time of the plan's start on the plant's clock [s].
+
+    """
+    times = tracker.control_times(period, until)
+    positions, headings, errors, commands = [], [], [], []
+
+    def record(t: float, current: DiskState, error: TrackingError) -> None:
+        positions.append(current.position)
+        headings.append(current.heading)
+        errors.append((error.along, error.cross, error.heading))
+
+    for t, t_next in zip(times[:-1], times[1:]):
+        u1, u2, error = tracker.command(t, state)
+        if open_loop:
+            reference = tracker.reference(t)
+            u1, u2 = reference.u1, reference.u2
+        record(t, state, error)
+        commands.append((u1, u2))
+        state = plant(start_time + t, state, u1, u2, t_next - t)
+    record(times[-1], state, tracker.error(times[-1], state))
+    return TrackingRun(times, np.array(positions), np.array(headings), np.array(errors),
+                       np.array(commands).reshape(-1, 2), state)
+
+
+@dataclass(frozen=True, eq=False)
+class Attempt:
+    """
+    One maneuver towards the goal: the first plan or a correction.
+
+    Attributes
+    ----------
+    plan : Plan
+        The maneuver.
+    run : TrackingRun
+        How it went.
+    goal_error : TrackingError
+        The disk's error with respect to the goal at the end of the run.
+    start_time : float
+        When the maneuver started on the plant's clock [s].
+
+    """
+
+    plan: Plan
+    run: TrackingRun
+    goal_error: TrackingError
+    start_time: float
+
+
+def reach_goal(surface: Surface, radius: float, plan: Plan, plant: Plant, period: float,
+               settle_time: float, tolerances: Tuple[float, float], max_corrections: int,
+               gains: TrackingGains = TrackingGains(), limits: MotionLimits = MotionLimits(),
+               phase_time: float = 2.0, open_loop: bool = False) -> List[Attempt]:
+    """
+    Track ``plan``, then correct from where the disk rests, up to ``max_corrections`` times.
+
+    Parameters
+    ----------
+    surface, radius
+        The surface M and the disk radius r [m].
+    plan : Plan
+        The first maneuver; its goal is the goal of every correction.
+    plant : Plant
+        The model driven.
+    period : float
+        Control period [s].
+    settle_time : float
+        How long each run goes on after its plan's end [s], with the reference at rest.
+    tolerances : (float, float)
+        Goal position [m] and heading [rad] tolerances.
+    max_corrections : int
+        Most corrections planned after the first maneuver (0: none).
+    gains, limits
+        For every tracker and correction plan.
+    phase_time : float
+        T of the correction maneuvers [s].
+    open_loop : bool
+        The paper's open loop: the plan's inputs, no corrections.
+
+    Returns
+    -------
+    list of Attempt
+        The first maneuver and every correction, in order.
+
+    """
+    attempts: List[Attempt] = []
+    state = plan.start
+    clock = 0.0
+    while True:
+        tracker = Tracker(surface, radius, plan, gains, limits)
+        run = run_tracking(tracker, plant, state, period, plan.duration + settle_time,
+                           open_loop, clock)
+        state = run.final
+        attempts.append(Attempt(plan, run, goal_error(surface, state, plan.goal_position,
+                                                      plan.goal_heading), clock))
+        clock += float(run.times[-1])
+        if (open_loop or len(attempts) > max_corrections
+                or not correction_needed(surface, state, plan.goal_position, plan.goal_heading,
+                                         *tolerances)):
+            return attempts
+        plan = plan_correction(surface, radius, state, plan.goal_position, plan.goal_heading,
+                               phase_time, limits)
