@@ -184,22 +184,22 @@ class Tracker:
 
     @property
     def plan(self) -> Plan:
-        """The plan tracked."""
+        """Return the plan tracked."""
         return self._plan
 
     @property
     def gains(self) -> TrackingGains:
-        """The gains of the law."""
+        """Return the gains of the law."""
         return self._gains
 
     @property
     def switch_times(self) -> Tuple[float, ...]:
-        """Times [s] where the plan's input changes, from 0 to the plan's end."""
+        """Return the times [s] where the plan's input changes, from 0 to its end."""
         return self._switches
 
     def control_times(self, period: float, until: float) -> np.ndarray:
         """
-        Times [s] to compute commands at: every ``period`` from 0, and every switch of the plan.
+        Return the times [s] to compute commands at: every ``period`` and every switch.
 
         A zero-order hold of the command over [t_k, t_k+1) then never straddles a switch of
         the feedforward, which is what makes closed and open loop agree on the nominal model.
@@ -229,7 +229,7 @@ class Tracker:
 
     def reference(self, t: float) -> ReferencePoint:
         """
-        The planned state and input at time ``t`` [s] since the plan's start.
+        Return the planned state and input at time ``t`` [s] since the plan's start.
 
         Before the start it is the start pose at rest, after the end the final pose at rest,
         both with zero input.
@@ -254,14 +254,14 @@ class Tracker:
                               moved.steering_rate, u1, u2)
 
     def error(self, t: float, state: DiskState) -> TrackingError:
-        """Tracking error of ``state`` with respect to the reference at ``t`` [s]."""
+        """Return the tracking error of ``state`` with respect to the reference at ``t`` [s]."""
         ref = self.reference(t)
         return tracking_error(self._surface, state.position, state.heading, ref.position,
                               ref.heading)
 
     def command(self, t: float, state: DiskState) -> Tuple[float, float, TrackingError]:
         """
-        Corrected accelerations at time ``t`` [s] for the measured ``state``.
+        Return the corrected accelerations at time ``t`` [s] for the measured ``state``.
 
         Returns
         -------

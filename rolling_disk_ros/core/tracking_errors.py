@@ -19,9 +19,9 @@ v = (I - n n^T) d and the shape operator N(x)::
 
 (a geodesic from x with unit tangent t is x + s t - s^2 kappa_n n / 2 - s^3 (kappa_n' n +
 kappa_n N t) / 6 + O(s^4) with kappa_n = t^T N t, so the tangent part of the chord falls short
-of s t by s^3 kappa_n N t / 6). It is exact on a plane; on a sphere its direction is exact and its length
-falls short by the relative error 3 theta^4 / 40 at a central angle theta (5e-11 for 1 cm on a
-sphere of radius 2 m).
+of s t by s^3 kappa_n N t / 6). It is exact on a plane; on a sphere its direction is exact
+and its length falls short by the relative error 3 theta^4 / 40 at a central angle theta
+(5e-11 for 1 cm on a sphere of radius 2 m).
 
 The reference heading is carried from T_{x_r} M to T_x M by the smallest rotation taking
 n(x_r) into n(x). That is the parallel transport along the geodesic on a plane and on a sphere
@@ -95,7 +95,7 @@ def log_map(surface: Surface, x: np.ndarray, target: np.ndarray) -> np.ndarray:
 def transport_heading(heading: np.ndarray, normal_from: np.ndarray,
                       normal_to: np.ndarray) -> np.ndarray:
     """
-    Carry a unit tangent ``heading`` at the normal ``normal_from`` into the plane of ``normal_to``.
+    Carry a unit tangent at the normal ``normal_from`` into the tangent plane of ``normal_to``.
 
     Uses the smallest rotation taking ``normal_from`` into ``normal_to`` (Rodrigues' formula
     with k = n_from x n_to, c = n_from . n_to), then removes any round-off normal part and
