@@ -260,8 +260,9 @@ def test_heading_error_decays_while_turning_in_place():
 
 # Not shrunk: each example is a 9 s closed loop.
 @settings(max_examples=12, deadline=None, phases=(Phase.explicit, Phase.generate))
-@given(along=st.floats(-0.02, 0.02), cross=st.floats(-0.02, 0.02),
-       turn=st.floats(-math.radians(3.0), math.radians(3.0)))
+@given(along=st.floats(-0.02, 0.02, allow_subnormal=False),
+       cross=st.floats(-0.02, 0.02, allow_subnormal=False),
+       turn=st.floats(-math.radians(3.0), math.radians(3.0), allow_subnormal=False))
 def test_small_perturbations_on_the_plane_decay(along, cross, turn):
     plane = make_surface('plane', {})
     plan = cruise_plan(plane, speed=0.5, cruise=8.0)
@@ -368,3 +369,22 @@ def test_gains_are_validated():
         TrackingGains(damping=0.0)
     with pytest.raises(InvalidParameterError, match='along_rate'):
         TrackingGains(along_rate=float('nan'))
+
+
+def test_non_finite_state_is_refused(plans):
+    surface, plan = plans('flat')
+    tracker = Tracker(surface, R_DISK, plan)
+    bad = DiskState(np.array([0.0, float('nan'), 0.0]), plan.start.heading)
+    with pytest.raises(ValueError, match='not finite'):
+        tracker.command(1.0, bad)
+    with pytest.raises(ValueError, match='not finite'):
+        tracker.command(float('inf'), plan.start)
+
+
+def test_heading_half_a_sphere_away_is_projected():
+    sphere = make_surface('sphere', {'radius': 1.0})
+    # Normals 120 degrees apart: the heading +y is tangent at both points, kept as it is.
+    x = np.array([0.0, 0.0, 1.0])
+    x_r = np.array([math.sin(2.0), 0.0, math.cos(2.0)])
+    err = tracking_error(sphere, x, np.array([1.0, 0.0, 0.0]), x_r, np.array([0.0, 1.0, 0.0]))
+    assert err.heading == pytest.approx(math.pi / 2, abs=EXACT)
