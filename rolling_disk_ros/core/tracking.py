@@ -269,7 +269,14 @@ class Tracker:
             Rolling and steering accelerations [rad/s^2] within max_acceleration, and the
             tracking error they act on.
 
+        Raises
+        ------
+        ValueError
+            A non-finite time or state (the caller keeps its last safe command).
+
         """
+        if not (math.isfinite(t) and np.all(np.isfinite(state.as_vector()))):
+            raise ValueError(f'time {t!r} or state {state.as_vector().tolist()} is not finite')
         ref = self.reference(t)
         err = tracking_error(self._surface, state.position, state.heading, ref.position,
                              ref.heading)

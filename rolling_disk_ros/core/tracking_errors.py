@@ -40,6 +40,10 @@ import numpy as np
 from rolling_disk_ros.core.dynamics import cross3
 from rolling_disk_ros.core.surfaces import Surface
 
+#: Below this cosine between the two normals the smallest rotation is ill-conditioned (it
+#: divides by 1 + c) and the heading is projected instead.
+MIN_NORMAL_COSINE = 0.0
+
 
 @dataclass(frozen=True)
 class TrackingError:
@@ -99,7 +103,8 @@ def transport_heading(heading: np.ndarray, normal_from: np.ndarray,
 
     Uses the smallest rotation taking ``normal_from`` into ``normal_to`` (Rodrigues' formula
     with k = n_from x n_to, c = n_from . n_to), then removes any round-off normal part and
-    normalises. The normals must not be opposite (they are nearly equal for tracking).
+    normalises. Normals more than 90 degrees apart (a pose a quarter of a sphere away, never
+    met while tracking) fall back to the orthogonal projection.
 
     Returns
     -------
@@ -109,9 +114,14 @@ def transport_heading(heading: np.ndarray, normal_from: np.ndarray,
     """
     k = cross3(normal_from, normal_to)
     c = float(normal_from @ normal_to)
-    rotated = heading + cross3(k, heading) + cross3(k, cross3(k, heading)) / (1.0 + c)
-    tangent = rotated - float(rotated @ normal_to) * normal_to
-    return tangent / math.sqrt(float(tangent @ tangent))
+    if c > MIN_NORMAL_COSINE:
+        heading = heading + cross3(k, heading) + cross3(k, cross3(k, heading)) / (1.0 + c)
+    tangent = heading - float(heading @ normal_to) * normal_to
+    length = math.sqrt(float(tangent @ tangent))
+    if not length > 0.0:
+        raise ValueError(f'heading {heading.tolist()} is along the normal {normal_to.tolist()} '
+                         'it is carried to')
+    return tangent / length
 
 
 def tracking_error(surface: Surface, position: np.ndarray, heading: np.ndarray,
