@@ -5,7 +5,8 @@ rates and its disturbance rejection, and the final corrections.
 The references are independent of the code under test: exact geodesic distances (the sphere's
 central angle, the unrolled cylinder), parallel transport on the sphere read from the angle to
 the great circle, the open loop integrated by :func:`simulate` over whole segments, and the
-decay rates and step responses of the linearisation written out here from docs/tracking.md.
+decay rates and step responses of the linearisation written out here from docs/tracking.md, and
+for the dynamic model the same robot (stick: the kinematic model again) and a heavier one.
 """
 
 import math
@@ -13,7 +14,8 @@ import math
 from hypothesis import given, Phase, settings, strategies as st
 import numpy as np
 import pytest
-from rolling_disk_ros.core.closed_loop import kinematic_plant, reach_goal, run_tracking
+from rolling_disk_ros.core.closed_loop import bridge_plant, kinematic_plant, reach_goal, \
+    run_tracking
 from rolling_disk_ros.core.corrections import correction_needed
 from rolling_disk_ros.core.dynamics import DiskState, project_state
 from rolling_disk_ros.core.errors import InvalidParameterError
@@ -21,6 +23,7 @@ from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.limits import MotionLimits
 from rolling_disk_ros.core.planner import Plan, plan_maneuver
 from rolling_disk_ros.core.profiles import Segment
+from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 from rolling_disk_ros.core.tracking import Tracker, TrackingGains
 from rolling_disk_ros.core.tracking_errors import log_map, tracking_error
@@ -388,3 +391,29 @@ def test_heading_half_a_sphere_away_is_projected():
     x_r = np.array([math.sin(2.0), 0.0, math.cos(2.0)])
     err = tracking_error(sphere, x, np.array([1.0, 0.0, 0.0]), x_r, np.array([0.0, 1.0, 0.0]))
     assert err.heading == pytest.approx(math.pi / 2, abs=EXACT)
+
+
+def test_dynamic_model_with_a_heavier_robot_than_the_bridge_believes():
+    plane = make_surface('plane', {})
+    radius, phase_time = 0.05, 3.0
+
+    def robot(mass):
+        return RobotParameters(mass=mass, disk_radius=radius, friction_coefficient=0.5,
+                               gravity=np.array([0.0, 0.0, -9.81]), max_wheel_torque=6.0,
+                               max_steer_torque=2.0, max_magnet_force=60.0,
+                               magnet=MagnetModel(20.0, 100.0))
+    plan = plan_maneuver(plane, radius, [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.5, 0.0],
+                         [1.0, 0.0, 0.0], phase_time=phase_time)
+    tolerances = (GOAL_POSITION, GOAL_HEADING)
+    # The right robot: the bridge's law read backwards is the kinematic model (sticking).
+    nominal = reach_goal(plane, radius, plan, bridge_plant(plane, robot(2.0)), PERIOD, 0.0,
+                         tolerances, 0, open_loop=True)
+    assert nominal[0].goal_error.position < NOMINAL_AGREEMENT
+    heavy = bridge_plant(plane, robot(2.0), robot(2.5))
+    opened = reach_goal(plane, radius, plan, heavy, PERIOD, 0.0, tolerances, 0,
+                        open_loop=True)
+    assert opened[0].goal_error.position > OPEN_LOOP_MISS
+    closed = reach_goal(plane, radius, plan, bridge_plant(plane, robot(2.0), robot(2.5)),
+                        PERIOD, SETTLE, tolerances, MAX_CORRECTIONS, phase_time=phase_time)
+    final = closed[-1].goal_error
+    assert final.position < GOAL_POSITION and abs(final.heading) < GOAL_HEADING

@@ -5,23 +5,28 @@ This is the loop the planner node runs through the ROS graph, without the graph:
 control time t_k (:meth:`Tracker.control_times`) the command is computed from the state and
 held constant until t_k+1 (zero-order hold, as the bridge holds a timed command). A plant is
 any callable advancing a state under such a held command; :func:`kinematic_plant` is (4)-(7)
-with an optional scale on the inputs (a motor weaker or stronger than believed), and tests wrap
-it with pushes. :func:`reach_goal` adds the final corrections of
+with an optional scale on the inputs (a motor weaker or stronger than believed),
+:func:`bridge_plant` the command bridge's torque law on the dynamic model (possibly of another
+robot than the bridge believes), and tests wrap them with pushes. :func:`reach_goal` adds the final corrections of
 :mod:`rolling_disk_ros.core.corrections`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, List, Tuple
+from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 
+from rolling_disk_ros.core.actuation import actuate_ahead
+from rolling_disk_ros.core.contact_dynamics import DynamicInputs, DynamicModel, \
+    DynamicState, dynamic_state_from, kinematic_state
 from rolling_disk_ros.core.corrections import correction_needed, goal_error, plan_correction
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.integrator import integrate_segment
 from rolling_disk_ros.core.limits import MotionLimits
 from rolling_disk_ros.core.planner import Plan
+from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
 from rolling_disk_ros.core.tracking import Tracker, TrackingGains
 from rolling_disk_ros.core.tracking_errors import TrackingError
@@ -39,6 +44,40 @@ def kinematic_plant(surface: Surface, radius: float, input_scale: float = 1.0) -
     """
     def plant(t: float, state: DiskState, u1: float, u2: float, dt: float) -> DiskState:
         return integrate_segment(surface, radius, state, input_scale * u1, input_scale * u2, dt)
+    return plant
+
+
+def bridge_plant(surface: Surface, believed: RobotParameters,
+                 actual: Optional[RobotParameters] = None) -> Plant:
+    """
+    The command bridge's torque law driving the dynamic model (stick, slip, lift-off).
+
+    At each call the bridge's law (:func:`actuate_ahead`) turns (u1, u2) and the state into
+    wheel and steering torques and a magnet current for the robot it ``believed`` in; the
+    ``actual`` robot's magnet turns the current into a pull, and
+    :class:`DynamicModel` integrates the actual robot under those inputs, held for ``dt``
+    (the live bridge recomputes the torques at its own rate in between; here they are held over
+    the control period). The dynamic state (slip velocity, contact mode) is kept between calls
+    and continued as long as the caller passes back the state it was given; any other state is
+    taken as sticking.
+    """
+    actual = actual or believed
+    model = DynamicModel(surface, actual)
+    held: List[DynamicState] = []
+
+    def plant(t: float, state: DiskState, u1: float, u2: float, dt: float) -> DiskState:
+        if held and np.array_equal(held[0].position, state.position) \
+                and np.array_equal(held[0].heading, state.heading):
+            current = held.pop()
+        else:
+            held.clear()
+            current = dynamic_state_from(state)
+        out = actuate_ahead(believed, surface, kinematic_state(current), (u1, u2))
+        inputs = DynamicInputs(out.wheel_torque, out.steer_torque,
+                               actual.magnet.force(out.magnet_current))
+        current, _ = model.advance(current, inputs, dt)
+        held.append(current)
+        return kinematic_state(current)
     return plant
 
 
