@@ -4,9 +4,9 @@ Cost of closed-loop tracking against the plant it drives, and its effect on the 
 For the paper's flat and sphere examples and the torus config it times building the tracker
 (the reference knots), one :meth:`Tracker.command` (reference query, errors and law) against
 one step of the kinematic plant under the plan's input over the same control period (the
-baseline: what the simulator does per 50 Hz tick), and the share of a 50 Hz period the command takes. Then, with the
-motors delivering 80 % of the commanded accelerations, it prints the final goal error of the
-open loop, of the feedback alone and of the feedback with final corrections.
+baseline: what the simulator does per 50 Hz tick), and the share of a 50 Hz period the command
+takes. Then, with the motors delivering 80 % of the commanded accelerations, it prints the
+final goal error of the open loop, of the feedback alone and of the feedback with final corrections.
 
 Run: ``python bench/bench_tracking.py`` (``--skip-torus`` leaves out the torus, whose
 numerical geodesic takes seconds to plan; ``--calls N`` commands to time per example).

@@ -1,6 +1,5 @@
 """
-Closed-loop tracking (core): errors on the surface, the law's nominal exactness, its decay
-rates and its disturbance rejection, and the final corrections.
+Closed-loop tracking (core): errors, nominal exactness, decay rates, disturbances, corrections.
 
 The references are independent of the code under test: exact geodesic distances (the sphere's
 central angle, the unrolled cylinder), parallel transport on the sphere read from the angle to
@@ -51,7 +50,8 @@ SETTLE = 3.0
 MAX_CORRECTIONS = 3
 
 EXAMPLES = {
-    'flat': (('plane', {}), ([0.0, 0.0, 0.0], [0.0, 1.0, 0.0]), ([5.0, 10.0, 0.0], [1.0, 0.0, 0.0])),
+    'flat': (('plane', {}), ([0.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+             ([5.0, 10.0, 0.0], [1.0, 0.0, 0.0])),
     'sphere': (('sphere', {'radius': 2.0}), ([0.0, 0.0, 2.0], [1.0, 0.0, 0.0]),
                ([SQRT2, -SQRT2, 0.0], [1.0, 1.0, 0.0])),
     'torus': (('torus', {'major_radius': 2.0, 'minor_radius': 0.5}),
@@ -75,7 +75,7 @@ def plans():
 
 
 def cruise_plan(surface, speed=1.0, ramp=1.0, cruise=10.0):
-    """A straight plan along +x on the plane z = 0: ramp up, roll at ``speed`` [m/s], stop."""
+    """Return a straight plan along +x on the plane z = 0: ramp up, roll at ``speed``, stop."""
     accel = speed / R_DISK / ramp
     segments = (Segment(0.0, ramp, accel, 0.0), Segment(ramp, cruise, 0.0, 0.0),
                 Segment(ramp + cruise, ramp, -accel, 0.0))
@@ -97,7 +97,7 @@ def jumped(surface, state, along=0.0, cross=0.0, turn=0.0):
 
 
 def pushed_plant(surface, at, **jump):
-    """The nominal plant with a state jump (a push) at time ``at`` [s]."""
+    """Return the nominal plant with a state jump (a push) at time ``at`` [s]."""
     nominal = kinematic_plant(surface, R_DISK)
 
     def plant(t, state, u1, u2, dt):
@@ -236,8 +236,8 @@ def test_decay_rates_on_a_straight_path_match_the_linearisation():
     stiffness = gains.cross_frequency ** 2 * speed ** 2 / (speed ** 2 + gains.blend_speed ** 2)
     slow = max(np.roots([1.0, k_th, stiffness]).real)
     times, along, cross = run.times - push_time, run.errors[:, 0], run.errors[:, 1]
-    assert decay_rate(times, along, 2.0, 8.0) == pytest.approx(-gains.along_rate,
-                                                              rel=RATE_TOLERANCE)
+    measured = decay_rate(times, along, 2.0, 8.0)
+    assert measured == pytest.approx(-gains.along_rate, rel=RATE_TOLERANCE)
     assert decay_rate(times, cross, 3.0, 9.0) == pytest.approx(slow, rel=RATE_TOLERANCE)
 
 

@@ -7,8 +7,8 @@ held constant until t_k+1 (zero-order hold, as the bridge holds a timed command)
 any callable advancing a state under such a held command; :func:`kinematic_plant` is (4)-(7)
 with an optional scale on the inputs (a motor weaker or stronger than believed),
 :func:`bridge_plant` the command bridge's torque law on the dynamic model (possibly of another
-robot than the bridge believes), and tests wrap them with pushes. :func:`reach_goal` adds the final corrections of
-:mod:`rolling_disk_ros.core.corrections`.
+robot than the bridge believes), and tests wrap them with pushes. :func:`reach_goal` adds the
+final corrections of :mod:`rolling_disk_ros.core.corrections`.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from typing import Callable, List, Optional, Tuple
 import numpy as np
 
 from rolling_disk_ros.core.actuation import actuate_ahead
-from rolling_disk_ros.core.contact_dynamics import DynamicInputs, DynamicModel, \
-    DynamicState, dynamic_state_from, kinematic_state
+from rolling_disk_ros.core.contact_dynamics import dynamic_state_from, DynamicInputs, \
+    DynamicModel, DynamicState, kinematic_state
 from rolling_disk_ros.core.corrections import correction_needed, goal_error, plan_correction
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.integrator import integrate_segment
@@ -50,7 +50,7 @@ def kinematic_plant(surface: Surface, radius: float, input_scale: float = 1.0) -
 def bridge_plant(surface: Surface, believed: RobotParameters,
                  actual: Optional[RobotParameters] = None) -> Plant:
     """
-    The command bridge's torque law driving the dynamic model (stick, slip, lift-off).
+    Return the command bridge's torque law driving the dynamic model (stick, slip, lift-off).
 
     At each call the bridge's law (:func:`actuate_ahead`) turns (u1, u2) and the state into
     wheel and steering torques and a magnet current for the robot it ``believed`` in; the
