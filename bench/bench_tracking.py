@@ -6,7 +6,9 @@ For the paper's flat and sphere examples and the torus config it times building 
 one step of the kinematic plant under the plan's input over the same control period (the
 baseline: what the simulator does per 50 Hz tick), and the share of a 50 Hz period the command
 takes. Then, with the motors delivering 80 % of the commanded accelerations, it prints the
-final goal error of the open loop, of the feedback alone and of the feedback with final corrections.
+final goal error of the open loop, of the feedback alone and of the feedback with final
+corrections, and the same for a 2.5 kg robot on the dynamic model driven by a bridge that
+believes 2.0 kg (a 1 m move on the plane, T = 3 s).
 
 Run: ``python bench/bench_tracking.py`` (``--skip-torus`` leaves out the torus, whose
 numerical geodesic takes seconds to plan; ``--calls N`` commands to time per example).
@@ -19,9 +21,10 @@ import time
 import numpy as np
 
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.closed_loop import kinematic_plant, reach_goal
+from rolling_disk_ros.core.closed_loop import bridge_plant, kinematic_plant, reach_goal
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 from rolling_disk_ros.core.tracking import Tracker
 
@@ -41,6 +44,45 @@ def example(name):
                          values['initial_heading'], values['example.goal_position'],
                          values['example.goal_heading'], phase_time=values['phase_time'])
     return surface, radius, plan
+
+
+def report(label, attempts, elapsed):
+    """Print the final goal error, the peak tracking error and the CPU per simulated second."""
+    err = attempts[-1].goal_error
+    peak = max(np.abs(a.run.errors[:, :2]).max() for a in attempts)
+    simulated = sum(float(a.run.times[-1]) for a in attempts)
+    print(f'  {label:24s} final {err.position * 1e3:9.4f} mm {math.degrees(err.heading):+9.5f} '
+          f'deg, peak tracking error {peak * 1e3:8.2f} mm, {len(attempts) - 1} corrections, '
+          f'{elapsed / simulated:.3f} s CPU per simulated s')
+
+
+def modes(surface, radius, plan, make_plant, phase_time, corrections=True):
+    """Run open loop, feedback and feedback with corrections on fresh plants."""
+    for label, count, open_loop in (('open loop', 0, True), ('feedback', 0, False),
+                                    ('feedback + corrections', 3, False)):
+        if count and not corrections:
+            continue
+        start = time.perf_counter()
+        attempts = reach_goal(surface, radius, plan, make_plant(), PERIOD, 3.0, TOLERANCES,
+                              count, phase_time=phase_time, open_loop=open_loop)
+        report(label, attempts, time.perf_counter() - start)
+
+
+def dynamic_case() -> None:
+    """Run the dynamic model: the bridge believes 2.0 kg, the robot weighs 2.5 kg."""
+    surface = make_surface('plane', {})
+    radius, phase_time = 0.05, 3.0
+
+    def robot(mass):
+        return RobotParameters(mass=mass, disk_radius=radius, friction_coefficient=0.5,
+                               gravity=np.array([0.0, 0.0, -9.81]), max_wheel_torque=6.0,
+                               max_steer_torque=2.0, max_magnet_force=60.0,
+                               magnet=MagnetModel(20.0, 100.0))
+    plan = plan_maneuver(surface, radius, [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.5, 0.0],
+                         [1.0, 0.0, 0.0], phase_time=phase_time)
+    print('dynamic model, plane, 1.1 m: bridge believes 2.0 kg, robot 2.5 kg')
+    modes(surface, radius, plan, lambda: bridge_plant(surface, robot(2.0), robot(2.5)),
+          phase_time)
 
 
 def main() -> None:
@@ -71,18 +113,11 @@ def main() -> None:
         print(f'{name}: tracker build {build * 1e3:.1f} ms for a {plan.duration:g} s plan; '
               f'command {command * 1e3:.3f} ms vs plant step {step * 1e3:.3f} ms '
               f'({command / PERIOD:.1%} of a 50 Hz period)')
-        weak = kinematic_plant(surface, radius, SCALE)
-        for label, corrections, open_loop in (('open loop', 0, True), ('feedback', 0, False),
-                                              ('feedback + corrections', 3, False)):
-            if name == 'torus' and corrections:
-                continue  # each correction plans a numerical geodesic (seconds)
-            attempts = reach_goal(surface, radius, plan, weak, PERIOD, 3.0, TOLERANCES,
-                                  corrections, open_loop=open_loop)
-            err = attempts[-1].goal_error
-            peak = max(np.abs(a.run.errors[:, :2]).max() for a in attempts)
-            print(f'  inputs x{SCALE}: {label:24s} final {err.position * 1e3:9.4f} mm '
-                  f'{math.degrees(err.heading):+9.5f} deg, peak tracking error '
-                  f'{peak * 1e3:8.2f} mm, {len(attempts) - 1} corrections')
+        print(f'  inputs x{SCALE}:')
+        # On the torus each correction plans a numerical geodesic (seconds): left out.
+        modes(surface, radius, plan, lambda: kinematic_plant(surface, radius, SCALE),
+              plan.phases[0].duration, corrections=name != 'torus')
+    dynamic_case()
 
 
 if __name__ == '__main__':
