@@ -417,3 +417,26 @@ def test_dynamic_model_with_a_heavier_robot_than_the_bridge_believes():
                         PERIOD, SETTLE, tolerances, MAX_CORRECTIONS, phase_time=phase_time)
     final = closed[-1].goal_error
     assert final.position < GOAL_POSITION and abs(final.heading) < GOAL_HEADING
+
+
+@pytest.mark.parametrize('name', ['flat', 'sphere'])
+def test_ticks_off_the_switches_still_switch_on_time(plans, name):
+    surface, plan = plans(name)
+    tracker = Tracker(surface, R_DISK, plan)
+    plant = kinematic_plant(surface, R_DISK)
+    offset = 0.0137  # a timer started at an arbitrary moment after the plan's start
+    ticks = np.concatenate(([0.0], np.arange(offset, plan.duration, PERIOD), [plan.duration]))
+    state = plan.start
+    sent = []
+    for t, t_next in zip(ticks[:-1], ticks[1:]):
+        commands, _ = tracker.timed_commands(t, state, t_next - t)
+        ends = [c[0] for c in commands[1:]] + [t_next]
+        for (start, u1, u2), end in zip(commands, ends):
+            sent.append((start, u1, u2))
+            state = plant(start, state, u1, u2, end - start)
+    open_loop = simulate(surface, R_DISK, plan.start, plan.segments).final
+    assert np.linalg.norm(state.position - open_loop.position) < NOMINAL_AGREEMENT
+    times = [c[0] for c in sent]
+    assert set(s.start for s in plan.segments) <= set(times)
+    for start, u1, u2 in sent:
+        assert (u1, u2) == pytest.approx(plan.input_at(start), abs=NOMINAL_CORRECTION * 60)

@@ -38,7 +38,7 @@ from __future__ import annotations
 from bisect import bisect_right
 from dataclasses import dataclass
 import math
-from typing import Tuple
+from typing import List, Tuple
 
 import numpy as np
 
@@ -308,3 +308,42 @@ class Tracker:
         u1 = _clip((dv_c + gains.velocity_rate * (v_c - v)) / r, u_max)
         u2 = _clip(domega_c + gains.steering_rate * (omega_c - omega), u_max)
         return u1, u2, err
+
+    def timed_commands(self, t: float, state: DiskState,
+                       period: float) -> Tuple[List[Tuple[float, float, float]], TrackingError]:
+        """
+        Return the commands for [t, t + period): now, then at every switch of the plan inside.
+
+        For a control loop whose ticks are not aligned with the plan's switches (a ROS timer):
+        the correction computed at ``t`` (the command minus the plan's input at ``t``) is held
+        over the period and added to the plan's input after each switch, so the feedforward
+        still switches at the exact times. On the nominal model the corrections vanish and the
+        commands are the plan's own switches.
+
+        Parameters
+        ----------
+        t : float
+            Now [s] since the plan's start.
+        state : DiskState
+            The measured state now.
+        period : float
+            Time to the next tick [s], > 0.
+
+        Returns
+        -------
+        (commands, error)
+            ``commands``: (time [s], u1, u2 [rad/s^2]) in time order, the first at ``t``, each
+            to apply until the next (the last until ``t + period``); ``error`` as for
+            :meth:`command`.
+
+        """
+        u1, u2, err = self.command(t, state)
+        ref = self.reference(t)
+        du1, du2 = u1 - ref.u1, u2 - ref.u2
+        u_max = self._limits.max_acceleration
+        commands = [(t, u1, u2)]
+        for switch in self._switches:
+            if t < switch < t + period:
+                f1, f2 = self.reference(switch).u1, self.reference(switch).u2
+                commands.append((switch, _clip(f1 + du1, u_max), _clip(f2 + du2, u_max)))
+        return commands, err
