@@ -437,6 +437,6 @@ def test_ticks_off_the_switches_still_switch_on_time(plans, name):
     open_loop = simulate(surface, R_DISK, plan.start, plan.segments).final
     assert np.linalg.norm(state.position - open_loop.position) < NOMINAL_AGREEMENT
     times = [c[0] for c in sent]
-    assert set(s.start for s in plan.segments) <= set(times)
+    assert {s.start for s in plan.segments} <= set(times)
     for start, u1, u2 in sent:
         assert (u1, u2) == pytest.approx(plan.input_at(start), abs=NOMINAL_CORRECTION * 60)
