@@ -8,7 +8,8 @@ baseline: what the simulator does per 50 Hz tick), and the share of a 50 Hz peri
 takes. Then, with the motors delivering 80 % of the commanded accelerations, it prints the
 final goal error of the open loop, of the feedback alone and of the feedback with final
 corrections, and the same for a 2.5 kg robot on the dynamic model driven by a bridge that
-believes 2.0 kg (a 1 m move on the plane, T = 3 s).
+believes 2.0 kg (a 1 m move on the plane, T = 3 s), and for that move pushed back and sideways
+by 3 N each for 1 s in the middle of the roll.
 
 Run: ``python bench/bench_tracking.py`` (``--skip-torus`` leaves out the torus, whose
 numerical geodesic takes seconds to plan; ``--calls N`` commands to time per example).
@@ -21,7 +22,8 @@ import time
 import numpy as np
 
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.closed_loop import bridge_plant, kinematic_plant, reach_goal
+from rolling_disk_ros.core.closed_loop import bridge_plant, kinematic_plant, Push, \
+    reach_goal
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
@@ -82,6 +84,13 @@ def dynamic_case() -> None:
                          [1.0, 0.0, 0.0], phase_time=phase_time)
     print('dynamic model, plane, 1.1 m: bridge believes 2.0 kg, robot 2.5 kg')
     modes(surface, radius, plan, lambda: bridge_plant(surface, robot(2.0), robot(2.5)),
+          phase_time)
+    roll = plan.phases[1]
+    direction = plan.path.start_tangent
+    force = tuple(-3.0 * direction + 3.0 * np.cross([0.0, 0.0, 1.0], direction))
+    push = Push(roll.start + 0.5 * roll.duration - 0.5, 1.0, force)
+    print('dynamic model, plane, 1.1 m: 3 N back and 3 N sideways for 1 s mid-roll (2.0 kg)')
+    modes(surface, radius, plan, lambda: bridge_plant(surface, robot(2.0), pushes=[push]),
           phase_time)
 
 

@@ -13,8 +13,8 @@ import math
 from hypothesis import given, Phase, settings, strategies as st
 import numpy as np
 import pytest
-from rolling_disk_ros.core.closed_loop import bridge_plant, kinematic_plant, reach_goal, \
-    run_tracking
+from rolling_disk_ros.core.closed_loop import bridge_plant, kinematic_plant, Push, \
+    reach_goal, run_tracking
 from rolling_disk_ros.core.corrections import correction_needed
 from rolling_disk_ros.core.dynamics import DiskState, project_state
 from rolling_disk_ros.core.errors import InvalidParameterError
@@ -393,17 +393,28 @@ def test_heading_half_a_sphere_away_is_projected():
     assert err.heading == pytest.approx(math.pi / 2, abs=EXACT)
 
 
+DYNAMIC_RADIUS = 0.05
+DYNAMIC_PHASE_TIME = 3.0
+
+
+def robot(mass):
+    """Return a robot of ``mass`` [kg], r = 5 cm, mu 0.5, on a floor."""
+    return RobotParameters(mass=mass, disk_radius=DYNAMIC_RADIUS, friction_coefficient=0.5,
+                           gravity=np.array([0.0, 0.0, -9.81]), max_wheel_torque=6.0,
+                           max_steer_torque=2.0, max_magnet_force=60.0,
+                           magnet=MagnetModel(20.0, 100.0))
+
+
+def dynamic_plan(plane):
+    """Return a 1.1 m maneuver on the floor for the r = 5 cm robot."""
+    return plan_maneuver(plane, DYNAMIC_RADIUS, [0.0, 0.0, 0.0], [0.0, 1.0, 0.0],
+                         [1.0, 0.5, 0.0], [1.0, 0.0, 0.0], phase_time=DYNAMIC_PHASE_TIME)
+
+
 def test_dynamic_model_with_a_heavier_robot_than_the_bridge_believes():
     plane = make_surface('plane', {})
-    radius, phase_time = 0.05, 3.0
-
-    def robot(mass):
-        return RobotParameters(mass=mass, disk_radius=radius, friction_coefficient=0.5,
-                               gravity=np.array([0.0, 0.0, -9.81]), max_wheel_torque=6.0,
-                               max_steer_torque=2.0, max_magnet_force=60.0,
-                               magnet=MagnetModel(20.0, 100.0))
-    plan = plan_maneuver(plane, radius, [0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.5, 0.0],
-                         [1.0, 0.0, 0.0], phase_time=phase_time)
+    radius, phase_time = DYNAMIC_RADIUS, DYNAMIC_PHASE_TIME
+    plan = dynamic_plan(plane)
     tolerances = (GOAL_POSITION, GOAL_HEADING)
     # The right robot: the bridge's law read backwards is the kinematic model (sticking).
     nominal = reach_goal(plane, radius, plan, bridge_plant(plane, robot(2.0)), PERIOD, 0.0,
@@ -440,3 +451,25 @@ def test_ticks_off_the_switches_still_switch_on_time(plans, name):
     assert {s.start for s in plan.segments} <= set(times)
     for start, u1, u2 in sent:
         assert (u1, u2) == pytest.approx(plan.input_at(start), abs=NOMINAL_CORRECTION * 60)
+
+
+def test_dynamic_model_pushed_against_the_motion_mid_roll():
+    plane = make_surface('plane', {})
+    plan = dynamic_plan(plane)
+    roll = plan.phases[1]
+    direction = plan.path.start_tangent
+    # 3 N against the motion and 3 N sideways for 1 s; sticking, friction takes the sideways
+    # part, the backward part slows the wheel down.
+    force = tuple(-3.0 * direction + 3.0 * np.cross([0.0, 0.0, 1.0], direction))
+    push = Push(roll.start + 0.5 * roll.duration - 0.5, 1.0, force)
+    tolerances = (GOAL_POSITION, GOAL_HEADING)
+    opened = reach_goal(plane, DYNAMIC_RADIUS, plan,
+                        bridge_plant(plane, robot(2.0), pushes=[push]), PERIOD, 0.0,
+                        tolerances, 0, open_loop=True)
+    assert opened[0].goal_error.position > OPEN_LOOP_MISS
+    closed = reach_goal(plane, DYNAMIC_RADIUS, plan,
+                        bridge_plant(plane, robot(2.0), pushes=[push]), PERIOD, SETTLE,
+                        tolerances, MAX_CORRECTIONS, phase_time=DYNAMIC_PHASE_TIME)
+    final = closed[-1].goal_error
+    assert final.position < GOAL_POSITION and abs(final.heading) < GOAL_HEADING
+    assert np.abs(closed[0].run.errors[:, 0]).max() > 0.01  # the push shows along the track

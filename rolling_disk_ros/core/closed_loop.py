@@ -14,7 +14,7 @@ final corrections of :mod:`rolling_disk_ros.core.corrections`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, List, Optional, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -47,8 +47,28 @@ def kinematic_plant(surface: Surface, radius: float, input_scale: float = 1.0) -
     return plant
 
 
+@dataclass(frozen=True)
+class Push:
+    """
+    A constant force on the robot at the contact point over a time interval.
+
+    Attributes
+    ----------
+    start, duration : float
+        When it starts on the plant's clock, and how long it lasts [s].
+    force : tuple of float
+        The force in the odom frame [N], shape (3,).
+
+    """
+
+    start: float
+    duration: float
+    force: Tuple[float, float, float]
+
+
 def bridge_plant(surface: Surface, believed: RobotParameters,
-                 actual: Optional[RobotParameters] = None) -> Plant:
+                 actual: Optional[RobotParameters] = None,
+                 pushes: Sequence[Push] = ()) -> Plant:
     """
     Return the command bridge's torque law driving the dynamic model (stick, slip, lift-off).
 
@@ -59,11 +79,20 @@ def bridge_plant(surface: Surface, believed: RobotParameters,
     (the live bridge recomputes the torques at its own rate in between; here they are held over
     the control period). The dynamic state (slip velocity, contact mode) is kept between calls
     and continued as long as the caller passes back the state it was given; any other state is
-    taken as sticking.
+    taken as sticking. ``pushes`` are disturbance forces; a held step is split where one
+    starts or ends.
     """
     actual = actual or believed
     model = DynamicModel(surface, actual)
     held: List[DynamicState] = []
+    edges = sorted({p.start for p in pushes} | {p.start + p.duration for p in pushes})
+
+    def disturbance(t: float) -> np.ndarray:
+        total = np.zeros(3)
+        for p in pushes:
+            if p.start <= t < p.start + p.duration:
+                total += np.asarray(p.force, dtype=float)
+        return total
 
     def plant(t: float, state: DiskState, u1: float, u2: float, dt: float) -> DiskState:
         if held and np.array_equal(held[0].position, state.position) \
@@ -73,9 +102,12 @@ def bridge_plant(surface: Surface, believed: RobotParameters,
             held.clear()
             current = dynamic_state_from(state)
         out = actuate_ahead(believed, surface, kinematic_state(current), (u1, u2))
-        inputs = DynamicInputs(out.wheel_torque, out.steer_torque,
-                               actual.magnet.force(out.magnet_current))
-        current, _ = model.advance(current, inputs, dt)
+        pull = actual.magnet.force(out.magnet_current)
+        cuts = [t] + [e for e in edges if t < e < t + dt] + [t + dt]
+        for begin, end in zip(cuts[:-1], cuts[1:]):
+            inputs = DynamicInputs(out.wheel_torque, out.steer_torque, pull,
+                                   disturbance(begin))
+            current, _ = model.advance(current, inputs, end - begin)
         held.append(current)
         return kinematic_state(current)
     return plant
