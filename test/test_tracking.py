@@ -298,6 +298,23 @@ def test_weak_motors_feedback_reaches_the_goal_open_loop_misses(plans, name):
     assert miss > OPEN_LOOP_MISS
 
 
+def test_inside_a_pipe_weak_motors_reach_the_goal():
+    pipe = make_surface('cylinder', {'radius': 1.0, 'side': 'inside'})
+    plan = plan_maneuver(pipe, R_DISK, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 1.5],
+                         [1.0, 0.0, 0.0], phase_time=T)
+    open_loop = simulate(pipe, R_DISK, plan.start, plan.segments).final
+    nominal = run_tracking(Tracker(pipe, R_DISK, plan), kinematic_plant(pipe, R_DISK),
+                           plan.start, PERIOD, plan.duration)
+    assert np.linalg.norm(nominal.final.position - open_loop.position) < NOMINAL_AGREEMENT
+    plant = kinematic_plant(pipe, R_DISK, input_scale=0.8)
+    tolerances = (GOAL_POSITION, GOAL_HEADING)
+    closed = reach_goal(pipe, R_DISK, plan, plant, PERIOD, SETTLE, tolerances, MAX_CORRECTIONS)
+    final = closed[-1].goal_error
+    assert final.position < GOAL_POSITION and abs(final.heading) < GOAL_HEADING
+    opened = reach_goal(pipe, R_DISK, plan, plant, PERIOD, 0.0, tolerances, 0, open_loop=True)
+    assert opened[0].goal_error.position > OPEN_LOOP_MISS
+
+
 def test_push_mid_roll_is_corrected(plans):
     surface, plan = plans('flat')
     roll = plan.phases[1]
