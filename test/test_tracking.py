@@ -401,11 +401,11 @@ def test_non_finite_state_is_refused(plans):
         tracker.command(float('inf'), plan.start)
 
 
-def test_heading_half_a_sphere_away_is_projected():
+def test_heading_far_away_is_projected():
     sphere = make_surface('sphere', {'radius': 1.0})
-    # Normals 120 degrees apart: the heading +y is tangent at both points, kept as it is.
+    # Normals 143 degrees apart: the heading +y is tangent at both points, kept as it is.
     x = np.array([0.0, 0.0, 1.0])
-    x_r = np.array([math.sin(2.0), 0.0, math.cos(2.0)])
+    x_r = np.array([math.sin(2.5), 0.0, math.cos(2.5)])
     err = tracking_error(sphere, x, np.array([1.0, 0.0, 0.0]), x_r, np.array([0.0, 1.0, 0.0]))
     assert err.heading == pytest.approx(math.pi / 2, abs=EXACT)
 
@@ -490,3 +490,30 @@ def test_dynamic_model_pushed_against_the_motion_mid_roll():
     final = closed[-1].goal_error
     assert final.position < GOAL_POSITION and abs(final.heading) < GOAL_HEADING
     assert np.abs(closed[0].run.errors[:, 0]).max() > 0.01  # the push shows along the track
+
+
+#: Trackers shared by the examples of a property test (building one takes 0.1 s).
+TRACKERS = {}
+
+
+@settings(max_examples=60, deadline=None)
+@given(direction=st.tuples(*[st.floats(-1.0, 1.0)] * 3), angle=st.floats(-math.pi, math.pi),
+       w_r=st.floats(-100.0, 100.0), w_s=st.floats(-20.0, 20.0), t=st.floats(-1.0, 8.0))
+def test_any_finite_state_gives_commands_within_the_limits(plans, direction, angle, w_r, w_s,
+                                                           t):
+    surface, plan = plans('sphere')
+    d = np.array(direction)
+    if np.linalg.norm(d) < 1e-3:
+        d = np.array([0.0, 0.0, 1.0])
+    x = surface.project(2.0 * d / np.linalg.norm(d))
+    n = surface.normal(x)
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    gamma = math.cos(angle) * e1 + math.sin(angle) * np.cross(n, e1)
+    limits = MotionLimits()
+    u1, u2, err = TRACKERS.setdefault('sphere', Tracker(surface, R_DISK, plan)).command(
+        t, DiskState(x, gamma, w_r, w_s))
+    assert math.isfinite(u1) and math.isfinite(u2)
+    assert max(abs(u1), abs(u2)) <= limits.max_acceleration
+    assert all(math.isfinite(v) for v in (err.along, err.cross, err.heading))
+

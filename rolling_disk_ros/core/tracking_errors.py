@@ -40,9 +40,9 @@ import numpy as np
 from rolling_disk_ros.core.dynamics import cross3
 from rolling_disk_ros.core.surfaces import Surface
 
-#: Below this cosine between the two normals the smallest rotation is ill-conditioned (it
+#: At or below this cosine between the two normals the smallest rotation is ill-conditioned (it
 #: divides by 1 + c) and the heading is projected instead.
-MIN_NORMAL_COSINE = 0.0
+MIN_NORMAL_COSINE = -0.5
 
 
 @dataclass(frozen=True)
@@ -103,8 +103,9 @@ def transport_heading(heading: np.ndarray, normal_from: np.ndarray,
 
     Uses the smallest rotation taking ``normal_from`` into ``normal_to`` (Rodrigues' formula
     with k = n_from x n_to, c = n_from . n_to), then removes any round-off normal part and
-    normalises. Normals more than 90 degrees apart (a pose a quarter of a sphere away, never
-    met while tracking) fall back to the orthogonal projection.
+    normalises. Normals more than 120 degrees apart (a pose a third of a sphere away, never
+    met while tracking) fall back to the orthogonal projection, which cannot vanish there (a
+    tangent of one plane lies along the other normal only if the normals are orthogonal).
 
     Returns
     -------
@@ -117,11 +118,7 @@ def transport_heading(heading: np.ndarray, normal_from: np.ndarray,
     if c > MIN_NORMAL_COSINE:
         heading = heading + cross3(k, heading) + cross3(k, cross3(k, heading)) / (1.0 + c)
     tangent = heading - float(heading @ normal_to) * normal_to
-    length = math.sqrt(float(tangent @ tangent))
-    if not length > 0.0:
-        raise ValueError(f'heading {heading.tolist()} is along the normal {normal_to.tolist()} '
-                         'it is carried to')
-    return tangent / length
+    return tangent / math.sqrt(float(tangent @ tangent))
 
 
 def tracking_error(surface: Surface, position: np.ndarray, heading: np.ndarray,
