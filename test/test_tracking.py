@@ -516,4 +516,3 @@ def test_any_finite_state_gives_commands_within_the_limits(plans, direction, ang
     assert math.isfinite(u1) and math.isfinite(u2)
     assert max(abs(u1), abs(u2)) <= limits.max_acceleration
     assert all(math.isfinite(v) for v in (err.along, err.cross, err.heading))
-
