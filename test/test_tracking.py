@@ -8,6 +8,7 @@ decay rates and step responses of the linearisation written out here from docs/t
 for the dynamic model the same robot (stick: the kinematic model again) and a heavier one.
 """
 
+from dataclasses import replace
 import math
 
 from hypothesis import given, Phase, settings, strategies as st
@@ -490,6 +491,31 @@ def test_dynamic_model_pushed_against_the_motion_mid_roll():
     final = closed[-1].goal_error
     assert final.position < GOAL_POSITION and abs(final.heading) < GOAL_HEADING
     assert np.abs(closed[0].run.errors[:, 0]).max() > 0.01  # the push shows along the track
+
+
+def test_on_a_wall_with_a_weaker_magnet_feedback_reaches_the_goal():
+    wall = make_surface('plane', {'normal': (1.0, 0.0, 0.0)})
+    plan = plan_maneuver(wall, DYNAMIC_RADIUS, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.8, 0.6],
+                         [0.0, 1.0, 0.0], phase_time=DYNAMIC_PHASE_TIME)
+    # The plant's magnet gives 80 % of the pull the bridge counts on, and its tread would slip
+    # at a kinetic friction 20 % below the static one. Open loop, the bridge's torques held over
+    # each 20 ms period do not quite hold the robot against gravity as its heading turns: it
+    # drifts down the wall.
+    weak = replace(robot(2.0), magnet=MagnetModel(16.0, 100.0),
+                   kinetic_friction_coefficient=0.4)
+    tolerances = (GOAL_POSITION, GOAL_HEADING)
+    for open_loop in (True, False):
+        events = []
+        plant = bridge_plant(wall, robot(2.0), weak, events=events)
+        attempts = reach_goal(wall, DYNAMIC_RADIUS, plan, plant, PERIOD, SETTLE, tolerances,
+                              MAX_CORRECTIONS, phase_time=DYNAMIC_PHASE_TIME,
+                              open_loop=open_loop)
+        assert events == []  # it sticks throughout
+        final = attempts[-1].goal_error
+        if open_loop:
+            assert final.position > OPEN_LOOP_MISS
+        else:
+            assert final.position < GOAL_POSITION and abs(final.heading) < GOAL_HEADING
 
 
 #: Trackers shared by the examples of a property test (building one takes 0.1 s).

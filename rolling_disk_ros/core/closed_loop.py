@@ -68,7 +68,8 @@ class Push:
 
 def bridge_plant(surface: Surface, believed: RobotParameters,
                  actual: Optional[RobotParameters] = None,
-                 pushes: Sequence[Push] = ()) -> Plant:
+                 pushes: Sequence[Push] = (),
+                 events: Optional[List[Tuple[float, str]]] = None) -> Plant:
     """
     Return the command bridge's torque law driving the dynamic model (stick, slip, lift-off).
 
@@ -80,7 +81,8 @@ def bridge_plant(surface: Surface, believed: RobotParameters,
     the control period). The dynamic state (slip velocity, contact mode) is kept between calls
     and continued as long as the caller passes back the state it was given; any other state is
     taken as sticking. ``pushes`` are disturbance forces; a held step is split where one
-    starts or ends.
+    starts or ends. The contact's mode switches are appended to ``events``, if given, as
+    (time on the plant's clock [s], new mode: stick, slip or detached).
     """
     actual = actual or believed
     model = DynamicModel(surface, actual)
@@ -107,7 +109,9 @@ def bridge_plant(surface: Surface, believed: RobotParameters,
         for begin, end in zip(cuts[:-1], cuts[1:]):
             inputs = DynamicInputs(out.wheel_torque, out.steer_torque, pull,
                                    disturbance(begin))
-            current, _ = model.advance(current, inputs, end - begin)
+            current, switched = model.advance(current, inputs, end - begin)
+            if events is not None:
+                events.extend((begin + at, mode) for at, mode in switched)
         held.append(current)
         return kinematic_state(current)
     return plant
@@ -243,6 +247,12 @@ def reach_goal(surface: Surface, radius: float, plan: Plan, plant: Plant, period
     -------
     list of Attempt
         The first maneuver and every correction, in order.
+
+    Raises
+    ------
+    PlanningError
+        A correction cannot be planned (the disk fell off, or the way back needs more than
+        ``limits``).
 
     """
     attempts: List[Attempt] = []
