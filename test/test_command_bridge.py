@@ -7,6 +7,8 @@ Expected torques and forces are computed here by hand from the model's equations
 """
 
 import math
+import os
+import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -132,6 +134,8 @@ class Probe:
 
 #: Orientation with x = +y (heading up the wall when gravity is -y), z = +z: yaw 90 degrees.
 HEADING_Y = (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))
+#: x = -y (heading down the wall), z = +z: yaw -90 degrees.
+HEADING_MINUS_Y = (0.0, 0.0, -math.sqrt(0.5), math.sqrt(0.5))
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
 
 
@@ -231,6 +235,29 @@ def test_adhesion_limit_is_an_error_and_scales_the_torques(probe, start_executab
     assert level(status) == 2
     assert float(values(status)['required_magnet_force']) == approx(required)
     assert float(values(status)['acceleration_scale']) == pytest.approx(scale, rel=1e-8)
+
+
+def test_infeasible_counts_the_holding_force_not_only_the_command_in_force(
+        probe, start_executable):
+    # Heading down the wall at r u1 = g: the command in force needs no magnet (the traction
+    # vanishes), but holding the robot at rest needs SF m g / mu = 49.05 N, more than 40 N.
+    proc = start_executable('command_bridge', *bridge_args(
+        'gravity:=[0.0, -9.81, 0.0]', 'max_magnet_force:=40.0', 'cmd_timeout:=5.0'))
+    u1 = G / R
+    wheel = INERTIA_ROLL * u1 - M * R * G
+
+    def falling():
+        probe.send_command(u1, 0.0)
+        probe.send_state((0.0, 0.0, 0.0), HEADING_MINUS_Y)
+
+    status = probe.status(proc, lambda s: float(values(s)['u1']) == approx(u1)
+                          and 'infeasible' in s.message, 'the infeasible ERROR', keep=falling)
+    assert level(status) == 2
+    assert float(values(status)['magnet_need']) == approx(SF * M * G / MU)
+    assert float(values(status)['required_magnet_force']) == approx(0.0)
+    assert float(values(status)['acceleration_scale']) == 1.0
+    assert float(values(status)['wheel_torque']) == approx(wheel)
+    assert 'the command in force needs 0.0 N' in status.message
 
 
 def test_timeout_under_sim_time_zeroes_torque_and_keeps_holding(probe, start_executable):
@@ -360,6 +387,85 @@ def test_bad_commands_are_dropped_and_lost_state_means_worst_case(probe, start_e
                      'the worst-case force after losing odometry')
     torque, force = probe.fresh(proc, what='outputs after losing odometry')
     assert torque == [0.0, 0.0] and force == approx(worst)
+
+
+def test_absurd_commands_are_refused_counted_and_the_last_good_one_stays(
+        probe, start_executable):
+    proc = start_executable('command_bridge', *bridge_args(
+        'gravity:=[0.0, -9.81, 0.0]', 'cmd_timeout:=5.0', 'max_acceleration:=50.0'))
+    wheel = INERTIA_ROLL * 1.0 + M * R * G
+
+    def running():
+        probe.send_command(1.0, 0.0)
+        return bool(probe.torques) and probe.torques[-1][0] == approx(wheel)
+
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, running, 'the commanded torque')
+    # The cases that crashed or froze the simulator, one beyond max_acceleration, and one
+    # stamped beyond command_horizon (600 s by default).
+    for u1, u2 in ((1e308, 0.0), (1e20, 1e20), (-1e308, 30.0), (0.0, 50.5)):
+        probe.send_command(u1, u2)
+    probe.send_command(2.0, 0.0, time.time_ns() + 601 * 10 ** 9)
+
+    def counted():
+        s = [d for d in probe.diagnostics if 'rejected_commands' in values(d)]
+        return bool(s) and int(values(s[-1])['rejected_commands']) >= 5
+
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, counted, 'five rejections counted')
+    assert int(values([d for d in probe.diagnostics
+                       if 'rejected_commands' in values(d)][-1])['rejected_commands']) == 5
+    assert 'exceeds max_acceleration = 50 rad/s^2' in proc.stderr()
+    probe.torques.clear()
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, lambda: len(probe.torques) >= 5,
+               'torques after the rejections')
+    assert all(t[0] == approx(wheel) for t in probe.torques)
+    assert all(math.isfinite(v) for t in probe.torques for v in t)
+
+
+def test_a_far_future_stamp_cannot_keep_the_watchdog_quiet(probe, start_executable):
+    # u1 = 2 stamped now, then u1 = 0 stamped at sec = 2**31 - 1: refused, so the watchdog
+    # zeroes the torque after cmd_timeout and the status is no longer ok.
+    proc = start_executable('command_bridge', *bridge_args(
+        'gravity:=[0.0, -9.81, 0.0]', 'cmd_timeout:=0.5', 'command_horizon:=10.0',
+        'state_timeout:=5.0'))
+    wheel = INERTIA_ROLL * 2.0 + M * R * G
+
+    def commanded():
+        return bool(probe.torques) and probe.torques[-1][0] == approx(wheel)
+
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y,
+               lambda: probe.forces and probe.forces[-1] == approx(SF * M * G / MU),
+               'an idle bridge on the wall')
+    probe.send_command(2.0, 0.0)
+    probe.send_command(0.0, 0.0, (2 ** 31 - 1) * 10 ** 9)
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, commanded, 'the commanded torque')
+    status = probe.status(proc, lambda s: 'watchdog' in s.message, 'the watchdog WARN',
+                          keep=lambda: probe.send_state((0.0, 0.0, 0.0), HEADING_Y))
+    assert level(status) == 1 and int(values(status)['rejected_commands']) == 1
+    assert 'more than command_horizon = 10 s' in proc.stderr()
+    torque, force = probe.fresh(proc, what='outputs after the watchdog')
+    assert torque == [0.0, 0.0] and force == approx(SF * M * G / MU)
+
+
+def test_a_bridge_killed_mid_maneuver_serves_again_once_restarted(probe, start_executable):
+    args = bridge_args('gravity:=[0.0, -9.81, 0.0]', 'cmd_timeout:=5.0')
+    wheel = INERTIA_ROLL * 1.0 + M * R * G
+
+    def running():
+        probe.send_command(1.0, 0.0)
+        return bool(probe.torques) and probe.torques[-1][0] == approx(wheel)
+
+    proc = start_executable('command_bridge', *args)
+    keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, running, 'the commanded torque')
+    os.kill(proc.popen.pid, signal.SIGKILL)
+    proc.popen.wait(TIMEOUT)
+    assert proc.poll() == -signal.SIGKILL
+    restarted = start_executable('command_bridge', *args)
+    # A new process knows no command: idle (zero torque, magnet holding) until one comes.
+    status = probe.status(restarted, lambda s: s.message.startswith('idle'), 'an idle bridge',
+                          keep=lambda: probe.send_state((0.0, 0.0, 0.0), HEADING_Y))
+    assert level(status) == 0
+    keep_state(probe, restarted, (0.0, 0.0, 0.0), HEADING_Y, running,
+               'the commanded torque from the restarted bridge')
 
 
 @pytest.mark.parametrize('param, text', [

@@ -13,25 +13,28 @@ status and every ``diagnostic_period``). The physics is :mod:`rolling_disk_ros.c
 docs/command_bridge.md has the full contract and the fail-safe behaviour.
 """
 
-import bisect
 import math
 import sys
-from typing import List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, hold, hold_without_state
+from rolling_disk_ros.core.command_queue import CommandQueue
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.limits import MotionLimits
 from rolling_disk_ros.core.planner import project_pose
-from rolling_disk_ros.core.schedule import Command, NS_PER_S
+from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.conversions import command_from_accel, ns_to_time, \
-    state_from_odometry, time_to_ns
-from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
-    declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
+    state_from_odometry, valid_stamp_ns
+from rolling_disk_ros.ros.log_throttle import LogThrottle
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
+    declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, NodeParameter, \
+    ODOM_FRAME_ID
 from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import Bool, Float64, Float64MultiArray
@@ -68,45 +71,8 @@ PARAMETERS = (
     ODOM_FRAME_ID,
     BASE_FRAME_ID,
 )
-
-
-class CommandQueue:
-    """
-    Timed commands (stamp [ns], u1, u2), each in force from its stamp until the next one.
-
-    A command stamped t replaces every command stamped t or later (the simulator's rule,
-    :mod:`rolling_disk_ros.core.schedule`); one stamped before ``now`` applies from ``now``.
-    Commands superseded before a time can be forgotten with :meth:`forget`.
-    """
-
-    def __init__(self) -> None:
-        self._commands: List[Command] = []
-
-    def push(self, stamp_ns: int, u1: float, u2: float, now_ns: int) -> None:
-        """Queue (u1, u2) from max(stamp, now)."""
-        effective = max(stamp_ns, now_ns)
-        del self._commands[bisect.bisect_left(self._commands, (effective,)):]
-        self._commands.append((effective, u1, u2))
-
-    def clear(self) -> None:
-        """Forget every command: nothing is in force."""
-        self._commands.clear()
-
-    def in_force(self, t_ns: int) -> Tuple[float, float]:
-        """(u1, u2) in force at ``t_ns``; zero before the first command."""
-        i = bisect.bisect_right(self._commands, (t_ns, math.inf, math.inf)) - 1
-        return (0.0, 0.0) if i < 0 else self._commands[i][1:]
-
-    def between(self, start_ns: int, end_ns: int) -> List[Tuple[float, float]]:
-        """Every (u1, u2) in force at some time of [start_ns, end_ns]."""
-        later = [c[1:] for c in self._commands if start_ns < c[0] <= end_ns]
-        return [self.in_force(start_ns)] + later
-
-    def forget(self, before_ns: int) -> None:
-        """Drop the commands that stopped being in force before ``before_ns``."""
-        i = bisect.bisect_right(self._commands, (before_ns, math.inf, math.inf)) - 1
-        if i > 0:
-            del self._commands[:i]
+#: Bounds on the commands; they may change while the node runs (``ros2 param set``).
+LIMIT_PARAMETERS = (MAX_ACCELERATION, COMMAND_HORIZON)
 
 
 class CommandBridgeNode(Node):
@@ -116,6 +82,8 @@ class CommandBridgeNode(Node):
         super().__init__('command_bridge')
         self._surface = declare_surface(self)
         p = declare_parameters(self, PARAMETERS)
+        self._apply_limits(declare_parameters(self, LIMIT_PARAMETERS,
+                                              on_change=self._apply_limits))
         self._robot = robot_parameters(p, float(p['disk_radius']))
         self._joints = tuple(p['joints'])
         if len(self._joints) != 2 or len(set(self._joints)) != 2 or not all(self._joints):
@@ -140,6 +108,7 @@ class CommandBridgeNode(Node):
         self._state_arrival_ns = 0
         self._e_stop = False
         self._rejected = 0
+        self._throttle = LogThrottle()
         self._last_status: Optional[Tuple[int, Tuple[str, ...]]] = None
         self._last_diagnostic_ns: Optional[int] = None
         self._warned_zero_stamp = False
@@ -162,6 +131,11 @@ class CommandBridgeNode(Node):
             f'{robot.max_magnet_force:g} N; torques on {self._torque_pub.topic_name} as '
             f'{list(self._joints)}')
 
+    def _apply_limits(self, p: Dict[str, object]) -> None:
+        """Take ``max_acceleration`` and ``command_horizon`` (at start-up and when set)."""
+        self._limits = MotionLimits(max_acceleration=float(p['max_acceleration']))
+        self._horizon_ns = round(float(p['command_horizon']) * NS_PER_S)
+
     # -- inputs ----------------------------------------------------------------------------
 
     def _now_ns(self) -> int:
@@ -169,18 +143,19 @@ class CommandBridgeNode(Node):
 
     def _reject(self, reason: str) -> None:
         self._rejected += 1
-        self.get_logger().error(f'cmd_accel dropped: {reason}', throttle_duration_sec=1.0)
+        if self._throttle.due('cmd_accel'):
+            self.get_logger().error(f'cmd_accel dropped: {reason}')
 
     def _on_command(self, msg: AccelStamped) -> None:
         if msg.header.frame_id not in ('', self._base_frame):
             self._reject(f'frame {msg.header.frame_id!r}, commands are in {self._base_frame!r}')
             return
+        now_ns = self._now_ns()
         try:
-            stamp_ns, u1, u2 = command_from_accel(msg)
+            stamp_ns, u1, u2 = checked_command(msg, now_ns, self._limits, self._horizon_ns)
         except ValueError as error:
             self._reject(str(error))
             return
-        now_ns = self._now_ns()
         if self._e_stop:
             self._reject('e-stop engaged (publish false on e_stop to release)')
             return
@@ -201,18 +176,21 @@ class CommandBridgeNode(Node):
 
     def _on_odometry(self, msg: Odometry) -> None:
         if msg.header.frame_id not in ('', self._odom_frame):
-            self.get_logger().error(f'odom in frame {msg.header.frame_id!r} ignored: poses are '
-                                    f'in {self._odom_frame!r}', throttle_duration_sec=1.0)
+            if self._throttle.due('odom frame'):
+                self.get_logger().error(f'odom in frame {msg.header.frame_id!r} ignored: poses '
+                                        f'are in {self._odom_frame!r}')
             return
         try:
+            stamp_ns = valid_stamp_ns(msg.header.stamp)
             state = state_from_odometry(msg, self._robot.disk_radius)
             x, gamma = project_pose(self._surface, state.position, state.heading, 'odometry',
                                     self._surface_tolerance)
         except (ValueError, PlanningError) as error:
-            self.get_logger().error(f'odom ignored: {error}', throttle_duration_sec=1.0)
+            if self._throttle.due('odom'):
+                self.get_logger().error(f'odom ignored: {error}')
             return
         self._state = DiskState(x, gamma, state.rolling_rate, state.steering_rate)
-        self._state_stamp_ns = time_to_ns(msg.header.stamp)
+        self._state_stamp_ns = stamp_ns
         self._state_arrival_ns = self._now_ns()
 
     def _on_e_stop(self, msg: Bool) -> None:
@@ -233,8 +211,8 @@ class CommandBridgeNode(Node):
         try:
             self._tick()
         except Exception as error:  # noqa: B902 - a dead bridge would leave the last torque on
-            self.get_logger().error(f'output failed ({error!r}): zero torque, full magnet',
-                                    throttle_duration_sec=1.0)
+            if self._throttle.due('output'):
+                self.get_logger().error(f'output failed ({error!r}): zero torque, full magnet')
             self._publish(None, self._now_ns())
 
     def _tick(self) -> None:
@@ -243,6 +221,16 @@ class CommandBridgeNode(Node):
         have_state = self._state is not None and state_age_ns <= self._state_timeout_ns
         running = not self._e_stop and self._deadline_ns is not None \
             and now_ns <= self._deadline_ns
+        if running and not have_state and self._state is not None:
+            # The state was lost mid-maneuver (the estimator died): what is queued was planned
+            # for a motion that is now unknown, so it must not resume when the state returns.
+            self.get_logger().error(
+                f'no odometry for more than {self._state_timeout_ns / NS_PER_S:g} s while '
+                'commands were in force: queued commands dropped, zero torque, magnet at the '
+                'worst-case holding force')
+            self._queue.clear()
+            self._deadline_ns = now_ns - 1
+            running = False
         command = self._queue.in_force(now_ns) if running else (0.0, 0.0)
         if not have_state:
             out = hold_without_state(self._robot)
@@ -258,10 +246,11 @@ class CommandBridgeNode(Node):
         if running:
             self._queue.forget(now_ns - self._state_timeout_ns)
         if not all(math.isfinite(v) for v in (out.wheel_torque, out.steer_torque,
-                                              out.magnet_force, out.magnet_current)):
+                                              out.magnet_force, out.magnet_current)) \
+                and self._throttle.due('non-finite'):
             # Cannot happen with validated inputs; never let a NaN reach a motor.
             self.get_logger().error(f'non-finite output {out} replaced by zero torque and the '
-                                    'full magnet force', throttle_duration_sec=1.0)
+                                    'full magnet force')
         self._publish(out, stamp_ns)
         self._report(out, now_ns, running, have_state, command)
 
@@ -310,6 +299,7 @@ class CommandBridgeNode(Node):
             'steer_torque_demand': out.steer_torque_demand,
             'magnet_force': out.magnet_force, 'magnet_current': out.magnet_current,
             'required_magnet_force': out.required_magnet_force,
+            'magnet_need': out.magnet_need,
             'holding_force': out.holding_force, 'contact_force': out.contact_force,
             'margin': out.margin, 'acceleration_scale': out.acceleration_scale,
             'u1': command[0], 'u2': command[1],
@@ -338,11 +328,15 @@ class CommandBridgeNode(Node):
             found.append((STALE, 'state',
                           f'{lost}: zero torque, magnet at the worst-case holding force '
                           f'{out.required_magnet_force:.4g} N'))
-        if out.adhesion_limited:
+        if out.magnet_need > robot.max_magnet_force:
+            # The full need: the command in force, those within magnet_lookahead, holding.
+            scaled = f'accelerations scaled by {out.acceleration_scale:.3g}' \
+                if out.adhesion_limited else \
+                f'the command in force needs {max(out.required_magnet_force, 0.0):.1f} N'
             found.append((ERROR, 'adhesion',
-                          f'infeasible: {out.required_magnet_force:.4g} N of magnet force '
-                          f'needed, max_magnet_force is {robot.max_magnet_force:.4g} N; '
-                          f'accelerations scaled by {out.acceleration_scale:.3g}'))
+                          f'infeasible: {out.magnet_need:.4g} N of magnet force needed (with '
+                          f'the holding force and the commands due within magnet_lookahead), '
+                          f'max_magnet_force is {robot.max_magnet_force:.4g} N; {scaled}'))
         if out.torque_saturated:
             found.append((WARN, 'torque',
                           f'torque saturated: demand {out.wheel_torque_demand:.4g} / '
