@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
-    DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE
+    DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MAX_RATE
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, \
     surface_parameters
 
@@ -290,11 +290,11 @@ MAX_ACCELERATION = NodeParameter('max_acceleration', DEFAULT_MAX_ACCELERATION,
 #: Largest |w_r| of a plan.
 MAX_ROLL_RATE = NodeParameter('max_roll_rate', DEFAULT_MAX_ROLL_RATE,
                               'largest rolling rate |w_r| a plan may reach (beyond: the goal is '
-                              'refused)', 'rad/s', 1e-3, 1e4)
+                              'refused)', 'rad/s', 1e-3, MAX_RATE)
 #: Largest |w_s| of a plan.
 MAX_STEER_RATE = NodeParameter('max_steer_rate', DEFAULT_MAX_STEER_RATE,
                                'largest steering rate |w_s| a plan may reach (beyond: the goal '
-                               'is refused)', 'rad/s', 1e-3, 1e4)
+                               'is refused)', 'rad/s', 1e-3, MAX_RATE)
 #: Odometry covariance diagonals (REP 105): the simulator is ground truth, exact to round-off,
 #: so the defaults are small but not zero (a zero variance breaks the filters that invert
 #: them): 1e-9 is a standard deviation of 3.2e-5 m, rad, m/s or rad/s.
