@@ -6,6 +6,10 @@ Examples::
     rolling-disk simulate --example sphere --json
     rolling-disk simulate --surface sphere --param radius=2 --param center=0,0,1 \\
         --start 0 0 3 1 0 0 --goal 0 0 -1 0 1 0
+
+Every input is checked against its documented range (README, "Simulate offline"): an invalid
+one, a plan beyond the motion limits or a result that is not finite ends with exit code 2, one
+line on stderr and nothing on stdout.
 """
 
 import argparse
@@ -13,14 +17,15 @@ from dataclasses import dataclass, field
 import json
 import math
 import sys
-from typing import Any, Dict, List, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
+from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment, positive_float
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.integrator import simulate
+from rolling_disk_ros.core.limits import check_plan, DEFAULT_MAX_ACCELERATION, \
+    DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MotionLimits
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, SURFACE_TOLERANCE
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds
 
@@ -55,6 +60,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='rolling path: the shortest geodesic (no steering while rolling) '
                         'or the plane section of the paper (steering w_s = kappa_g v while '
                         'rolling, in short segments); default %(default)s')
+    parser.add_argument('--max-roll-rate', type=positive_float, default=DEFAULT_MAX_ROLL_RATE,
+                        help='largest |w_r| the plan may reach [rad/s] (default %(default)s)')
+    parser.add_argument('--max-steer-rate', type=positive_float,
+                        default=DEFAULT_MAX_STEER_RATE,
+                        help='largest |w_s| the plan may reach [rad/s] (default %(default)s)')
+    parser.add_argument('--max-acceleration', type=positive_float,
+                        default=DEFAULT_MAX_ACCELERATION,
+                        help='largest |u1|, |u2| of the plan [rad/s^2] (default %(default)s)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
 
@@ -107,11 +120,23 @@ def _angle_between(a: np.ndarray, b: np.ndarray) -> float:
 
 def run_simulation(surface: Surface, radius: float, start: Sequence[float],
                    goal: Sequence[float], phase_time: float, surface_tolerance: float,
-                   closed_forms: bool, path: str = 'geodesic') -> Dict[str, Any]:
-    """Plan, integrate and summarise one maneuver as a JSON-ready dict."""
+                   closed_forms: bool, path: str = 'geodesic',
+                   limits: Optional[MotionLimits] = None) -> Dict[str, Any]:
+    """
+    Plan, integrate and summarise one maneuver as a JSON-ready dict.
+
+    Raises
+    ------
+    ValueError
+        The domain errors of the core: InvalidParameterError for a value out of range,
+        PlanningError for a pose that cannot be planned, PlanLimitError for a plan beyond
+        ``limits`` (default :class:`MotionLimits`).
+
+    """
     plan: Plan = plan_maneuver(surface, radius, np.array(start[:3]), np.array(start[3:]),
                                np.array(goal[:3]), np.array(goal[3:]), phase_time,
                                surface_tolerance, path)
+    check_plan(plan.segments, limits or MotionLimits())
     trajectory = simulate(surface, radius, plan.start, plan.segments, closed_forms=closed_forms)
     final = trajectory.final
     phase_ends: List[Dict[str, Any]] = []
@@ -167,16 +192,50 @@ def _summary(result: Dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def first_non_finite(value: object, where: str = 'result') -> Optional[str]:
+    """
+    Return where the first non-finite number of a JSON-ready value is, or None.
+
+    ``where`` names the value; the answer reads like ``result['final_position'][0] = nan``.
+    """
+    if isinstance(value, float):
+        return None if math.isfinite(value) else f'{where} = {value!r}'
+    if isinstance(value, dict):
+        items = ((f'{where}[{key!r}]', item) for key, item in value.items())
+    elif isinstance(value, (list, tuple)):
+        items = ((f'{where}[{i}]', item) for i, item in enumerate(value))
+    else:
+        return None
+    return next((found for found in (first_non_finite(item, name) for name, item in items)
+                 if found), None)
+
+
+def _fail(message: str) -> int:
+    print('rolling-disk simulate: error: ' + ' '.join(message.splitlines()), file=sys.stderr)
+    return 2
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run ``simulate``; exit 2 with one line on stderr for any invalid input."""
+    """Run ``simulate``; exit 2 with one line on stderr for any invalid input or result."""
     try:
         settings = _settings(args)
         surface = make_surface(settings.surface, settings.surface_params)
-        result = run_simulation(surface, settings.disk_radius, settings.start, settings.goal,
-                                settings.phase_time, args.surface_tolerance,
-                                not args.no_closed_forms, args.path)
-    except (InvalidParameterError, PlanningError, UsageError, FileNotFoundError) as error:
-        print(f'rolling-disk simulate: error: {error}', file=sys.stderr)
-        return 2
-    print(json.dumps(result) if args.json else _summary(result))
+        limits = MotionLimits(args.max_roll_rate, args.max_steer_rate, args.max_acceleration)
+        # Over- and underflow that the input ranges do not exclude end in the finiteness check
+        # below, not in warnings on stderr.
+        with np.errstate(all='ignore'):
+            result = run_simulation(surface, settings.disk_radius, settings.start,
+                                    settings.goal, settings.phase_time, args.surface_tolerance,
+                                    not args.no_closed_forms, args.path, limits)
+    except (ValueError, TypeError, OSError) as error:
+        # The core's domain errors are ValueErrors (core/errors.py); TypeError and OSError
+        # come from a malformed or missing example file.
+        return _fail(str(error))
+    except ArithmeticError as error:
+        return _fail(f'numerical failure ({type(error).__name__}: {error}); the inputs are '
+                     'too extreme for this maneuver')
+    bad = first_non_finite(result)
+    if bad:
+        return _fail(f'the simulation gave a non-finite number ({bad}); nothing is printed')
+    print(json.dumps(result, allow_nan=False) if args.json else _summary(result))
     return 0

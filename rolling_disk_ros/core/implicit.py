@@ -4,10 +4,21 @@ A user's own surface phi(x, y, z) = 0, given as a text expression.
 The text is checked before anything evaluates it: its tokens must be numbers, the names x, y, z,
 the constants and functions of :data:`FUNCTIONS` and :data:`CONSTANTS`, and the operators
 ``+ - * / ** ( )``; its syntax tree must then be arithmetic only (numbers, names, unary and
-binary operators, calls of the allowed functions with one argument). Only then does sympy's
+binary operators, calls of the allowed functions with one argument). Its size is bounded before
+sympy sees it: at most :data:`MAX_LENGTH` characters and :data:`MAX_NODES` nodes, every number
+and every constant part (evaluated here in floating point) at most :data:`MAX_CONSTANT` in
+magnitude, and every exponent a constant of magnitude at most :data:`MAX_EXPONENT` (so
+``9**9**9`` or ``x**(10**10)`` never reach sympy's exact arithmetic). Only then does sympy's
 ``parse_expr`` build the expression, with a namespace holding nothing but these names, so no
-attribute access, indexing, keyword, lambda, string or unknown name can ever run. The gradient
-and Hessian are differentiated symbolically and compiled to numpy with ``sympy.lambdify``.
+attribute access, indexing, keyword, lambda, string or unknown name can ever run.
+
+phi, its gradient and its Hessian are differentiated symbolically and compiled to numpy with
+``sympy.lambdify`` when the surface is built, and evaluated there at :data:`PROBES`: an
+expression that is not finite (``1/(x - x)``), whose compiled derivatives cannot be evaluated,
+or that is not finite with its derivatives at any probe point is refused with one line.
+``Abs`` is supported: its derivative is ``sign`` and the Dirac delta of its second derivative,
+zero away from the kink, is dropped (``Abs(x)**3`` is C2 and exact; ``Abs(x)`` itself has a
+ridge where x = 0, which the disk must not cross).
 
 sympy is imported when the first implicit surface is built, not with the package.
 """
@@ -16,6 +27,7 @@ from __future__ import annotations
 
 import ast
 import io
+import math
 import re
 import tokenize
 from typing import Callable, Dict, List, Tuple
@@ -34,6 +46,19 @@ FUNCTIONS = ('sin', 'cos', 'tan', 'asin', 'acos', 'atan', 'sinh', 'cosh', 'tanh'
 CONSTANTS = ('pi', 'E')
 #: Longest expression accepted [characters].
 MAX_LENGTH = 2000
+#: Most syntax-tree nodes (numbers, names, operators, calls) accepted: differentiating twice
+#: and compiling stays well under a second.
+MAX_NODES = 100
+#: Most calls and powers nested inside one another (each level multiplies the size of the
+#: second derivative).
+MAX_NESTING = 6
+#: Largest magnitude of a number, and of any part of the expression without x, y, z.
+MAX_CONSTANT = 1e12
+#: Largest magnitude of an exponent; exponents must be constant (use exp() otherwise).
+MAX_EXPONENT = 16.0
+#: Points at which the compiled phi, gradient and Hessian are tried when the surface is built.
+PROBES = ((0.31, -0.47, 0.53), (1.13, 0.29, -0.61), (-0.83, 0.71, 0.37), (0.23, 1.07, 1.19),
+          (-1.31, -0.91, -0.43), (2.03, -1.61, 0.87))
 #: Points where |grad phi| is below this are degenerate and refused.
 GRADIENT_TOLERANCE = 1e-10
 
@@ -47,6 +72,71 @@ _NODES = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Consta
 def _reject(text: object, why: str) -> InvalidParameterError:
     return InvalidParameterError('phi', text, f'an expression in x, y, z ({why}); numbers, '
                                  f'+ - * / ** ( ), {", ".join(CONSTANTS + FUNCTIONS)}')
+
+
+_MATH = {name: getattr(math, name) for name in FUNCTIONS if hasattr(math, name)}
+_MATH.update({'Abs': abs, 'pi': math.pi, 'E': math.e})
+_BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
+           ast.Pow: lambda a, b: a ** b}
+
+
+def _constant_value(node: ast.AST, text: str) -> object:
+    """
+    Value of a sub-tree in floating point, or None if it depends on x, y or z.
+
+    Every constant part must be a finite real within MAX_CONSTANT and every exponent a
+    constant within MAX_EXPONENT; the walk checks both on the way (children before parents, so
+    nothing big is ever computed).
+    """
+    if isinstance(node, ast.Expression):
+        return _constant_value(node.body, text)
+    if isinstance(node, ast.Constant):
+        value = float(node.value)
+    elif isinstance(node, ast.Name):
+        if node.id in VARIABLES:
+            return None
+        value = _MATH[node.id]
+    elif isinstance(node, ast.UnaryOp):
+        operand = _constant_value(node.operand, text)
+        if operand is None:
+            return None
+        value = -operand if isinstance(node.op, ast.USub) else operand
+    elif isinstance(node, ast.Call):
+        argument = _constant_value(node.args[0], text)
+        if argument is None:
+            return None
+        value = _evaluate(lambda: _MATH[node.func.id](argument), text)
+    else:
+        left = _constant_value(node.left, text)
+        right = _constant_value(node.right, text)
+        if isinstance(node.op, ast.Pow) and not (right is not None
+                                                and abs(right) <= MAX_EXPONENT):
+            raise _reject(text, f'every exponent must be a number within +-{MAX_EXPONENT:g}; '
+                          'use exp() for others')
+        if left is None or right is None:
+            return None
+        value = _evaluate(lambda: _BINARY[type(node.op)](left, right), text)
+    if not (isinstance(value, float) and math.isfinite(value)
+            and abs(value) <= MAX_CONSTANT):
+        raise _reject(text, f'every number and constant part must be real, finite and within '
+                      f'+-{MAX_CONSTANT:g}, not {value!r}')
+    return value
+
+
+def _nesting(node: ast.AST) -> int:
+    """Deepest nesting of calls and powers in a checked syntax tree."""
+    inner = max((_nesting(child) for child in ast.iter_child_nodes(node)), default=0)
+    nested = isinstance(node, ast.Call) or (isinstance(node, ast.BinOp)
+                                            and isinstance(node.op, ast.Pow))
+    return inner + nested
+
+
+def _evaluate(function: Callable[[], object], text: str) -> object:
+    try:
+        return function()
+    except (ArithmeticError, ValueError) as error:
+        raise _reject(text, f'a constant part cannot be evaluated: {error}') from None
 
 
 def check_expression(text: object) -> str:
@@ -86,7 +176,14 @@ def check_expression(text: object) -> str:
         tree = ast.parse(text, mode='eval')
     except SyntaxError as error:
         raise _reject(text, f'syntax error: {error.msg}') from None
-    for node in ast.walk(tree):
+    except (RecursionError, MemoryError):
+        raise _reject(text, 'nested too deeply') from None
+    nodes = list(ast.walk(tree))
+    size = sum(isinstance(node, (ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Constant))
+               for node in nodes)
+    if size > MAX_NODES:
+        raise _reject(text, f'at most {MAX_NODES} numbers, names and operations, not {size}')
+    for node in nodes:
         if not isinstance(node, _NODES):
             raise _reject(text, f'{type(node).__name__} is not allowed')
         if isinstance(node, ast.Call):
@@ -96,15 +193,27 @@ def check_expression(text: object) -> str:
         elif isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise _reject(text, f'{node.value!r} is not a real number')
-    called = {node.func.id for node in ast.walk(tree) if isinstance(node, ast.Call)}
-    for node in ast.walk(tree):
+    called = {node.func.id for node in nodes if isinstance(node, ast.Call)}
+    for node in nodes:
         if isinstance(node, ast.Name) and node.id in FUNCTIONS and node.id not in called:
             raise _reject(text, f'{node.id} must be called')
+    if _nesting(tree) > MAX_NESTING:
+        raise _reject(text, f'at most {MAX_NESTING} calls and powers nested in one another')
+    _constant_value(tree, text)
     return text
 
 
 def _compile(text: str) -> Tuple[Callable, Callable, Callable, List[bool]]:
-    """Parse a checked expression; return numpy functions phi, grad, Hessian and dependence."""
+    """
+    Parse a checked expression; return numpy functions phi, grad, Hessian and dependence.
+
+    Raises
+    ------
+    InvalidParameterError
+        The expression or a derivative is not finite (zoo, nan, oo), or the compiled functions
+        cannot be evaluated at :data:`PROBES` or are not finite at any of them.
+
+    """
     import sympy
     from sympy.parsing.sympy_parser import parse_expr, standard_transformations
 
@@ -113,15 +222,47 @@ def _compile(text: str) -> Tuple[Callable, Callable, Callable, List[bool]]:
     local.update({name: getattr(sympy, name) for name in FUNCTIONS + CONSTANTS})
     namespace = {'Integer': sympy.Integer, 'Float': sympy.Float, 'Rational': sympy.Rational,
                  'Symbol': sympy.Symbol, '__builtins__': {}}
-    expression = parse_expr(text, local_dict=local, global_dict=namespace,
-                            transformations=standard_transformations)
-    gradient = [sympy.diff(expression, s) for s in symbols]
-    hessian = [[sympy.diff(g, s) for s in symbols] for g in gradient]
-    depends = [bool(g.free_symbols) or g != 0 for g in gradient]
-    return (sympy.lambdify(symbols, expression, 'numpy'),
-            sympy.lambdify(symbols, gradient, 'numpy'),
-            sympy.lambdify(symbols, [e for row in hessian for e in row], 'numpy'),
-            depends)
+    not_finite = (sympy.zoo, sympy.nan, sympy.oo, -sympy.oo, sympy.AccumBounds)
+    try:
+        expression = parse_expr(text, local_dict=local, global_dict=namespace,
+                                transformations=standard_transformations)
+        gradient = [sympy.diff(expression, s) for s in symbols]
+        # Abs: d sign(u) / du = 2 DiracDelta(u), zero away from the kink u = 0.
+        hessian = [sympy.diff(g, s).replace(sympy.DiracDelta, lambda *args: sympy.S.Zero)
+                   for g in gradient for s in symbols]
+        for part in [expression] + gradient + hessian:
+            if part.has(*not_finite):
+                raise _reject(text, f'{part} is not finite')
+        depends = [bool(g.free_symbols) or g != 0 for g in gradient]
+        functions = (sympy.lambdify(symbols, expression, 'numpy'),
+                     sympy.lambdify(symbols, gradient, 'numpy'),
+                     sympy.lambdify(symbols, hessian, 'numpy'))
+    except InvalidParameterError:
+        raise
+    except Exception as error:  # noqa: B902 - whatever sympy raises on a checked text is refused
+        raise _reject(text, f'its derivatives cannot be compiled '
+                      f'({type(error).__name__}: {error})') from None
+    _probe(text, *functions)
+    return functions + (depends,)
+
+
+def _probe(text: str, phi: Callable, gradient: Callable, hessian: Callable) -> None:
+    """Evaluate the compiled functions at PROBES; refuse what fails or is never finite."""
+    points = np.array(PROBES)
+    try:
+        with np.errstate(all='ignore'):
+            values = np.column_stack((_components(lambda *c: [phi(*c)], points, 1),
+                                      _components(gradient, points, 3),
+                                      _components(hessian, points, 9)))
+    except Exception as error:  # noqa: B902 - whatever the compiled code raises is refused
+        raise _reject(text, f'its derivatives cannot be evaluated '
+                      f'({type(error).__name__}: {error})') from None
+    finite = np.isfinite(values)
+    if not np.any(np.all(finite, axis=1)):
+        raise _reject(text, 'phi, its gradient and Hessian are not finite at any of the probe '
+                      f'points {list(PROBES)}')
+    if np.any(finite[:, 0] & ~np.all(finite, axis=1)):
+        raise _reject(text, 'its derivatives are not finite where phi is')
 
 
 def _components(function: Callable, x: np.ndarray, count: int) -> np.ndarray:

@@ -25,6 +25,7 @@ import numpy as np
 
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.limits import check_position, MAX_COORDINATE
 from rolling_disk_ros.core.plane_section import plane_section, roll_segments, \
     ROLL_SUBSEGMENTS
 from rolling_disk_ros.core.profiles import bang_bang, input_at, ROLL, Segment, STEER
@@ -40,6 +41,33 @@ ANGLE_TOLERANCE = 1e-12
 PATHS = ('geodesic', 'plane_section')
 #: Paths shorter than this [m] mean the goal is at the start point.
 LENGTH_TOLERANCE = 1e-12
+#: Range of the disk radius r [m] (real robots: 25 to 75 mm).
+DISK_RADIUS_RANGE = (1e-3, 10.0)
+#: Range of the phase time T [s]: below 1 ms the bang-bang accelerations 4 angle / T^2 lose
+#: their meaning, beyond an hour the maneuver is not one.
+PHASE_TIME_RANGE = (1e-3, 3600.0)
+#: Range of the surface tolerance [m].
+SURFACE_TOLERANCE_RANGE = (0.0, MAX_COORDINATE)
+
+
+def check_range(name: str, value: float, allowed: Tuple[float, float], unit: str) -> float:
+    """
+    Return ``value`` as a float if it is a finite number within ``allowed`` (inclusive).
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming ``name``, the value and the range.
+
+    """
+    low, high = allowed
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (math.isfinite(number) and low <= number <= high):
+        raise InvalidParameterError(name, value, f'a number in [{low:g}, {high:g}] {unit}')
+    return number
 
 
 @dataclass(frozen=True)
@@ -139,13 +167,14 @@ def project_pose(surface: Surface, position: np.ndarray, heading: np.ndarray, wh
     Raises
     ------
     PlanningError
-        Non-finite numbers, a position farther than ``surface_tolerance`` from M, or a heading
-        within 1 degree of the normal.
+        Non-finite numbers, a coordinate beyond :data:`~rolling_disk_ros.core.limits.
+        MAX_COORDINATE` (before or after projection), a position farther than
+        ``surface_tolerance`` from M, or a heading within 1 degree of the normal.
 
     """
-    p = _finite_vector(f'{what} position', position)
+    p = check_position(f'{what} position', _finite_vector(f'{what} position', position))
     h = _finite_vector(f'{what} heading', heading)
-    x = surface.project(p)
+    x = check_position(f'projected {what} position', surface.project(p))
     off = float(np.linalg.norm(x - p))
     if off > surface_tolerance:
         raise PlanningError(f'{what} position {p.tolist()} is {off:.6g} m off the '
@@ -173,15 +202,15 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
     surface : Surface
         The surface M.
     radius : float
-        Disk radius r [m], > 0.
+        Disk radius r [m], in :data:`DISK_RADIUS_RANGE`.
     start_position, start_heading : array_like, shape (3,)
         Start pose (the disk is at rest there).
     goal_position, goal_heading : array_like, shape (3,)
         Goal pose; projected onto M within ``surface_tolerance``.
     phase_time : float
-        Length T of each phase [s], > 0.
+        Length T of each phase [s], in :data:`PHASE_TIME_RANGE`.
     surface_tolerance : float
-        See :func:`project_pose`.
+        See :func:`project_pose`; in :data:`SURFACE_TOLERANCE_RANGE`.
     path : str
         'geodesic' (default): the shortest geodesic, rolled without steering. 'plane_section':
         the paper's section of M by the plane through x0 and xf containing n(x0), followed
@@ -195,14 +224,15 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
     Raises
     ------
     InvalidParameterError
-        Non-positive or non-finite radius or phase time, or an unknown path.
+        A radius, phase time or surface tolerance out of its range, or an unknown path.
     PlanningError
         An invalid start or goal pose (see :func:`project_pose`).
 
     """
-    for name, value in (('disk_radius', radius), ('phase_time', phase_time)):
-        if not (math.isfinite(value) and value > 0.0):
-            raise InvalidParameterError(name, value, 'a finite number > 0')
+    radius = check_range('disk_radius', radius, DISK_RADIUS_RANGE, 'm')
+    phase_time = check_range('phase_time', phase_time, PHASE_TIME_RANGE, 's')
+    surface_tolerance = check_range('surface_tolerance', surface_tolerance,
+                                    SURFACE_TOLERANCE_RANGE, 'm')
     if path not in PATHS:
         raise InvalidParameterError('path', path, ' | '.join(PATHS))
     x0, gamma0 = project_pose(surface, start_position, start_heading, 'start', surface_tolerance)

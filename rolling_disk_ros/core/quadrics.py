@@ -16,7 +16,8 @@ from typing import Dict, Sequence, Tuple
 import numpy as np
 
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.surfaces import (Geodesic, ParameterSpec, register_surface,
+from rolling_disk_ros.core.surfaces import (Geodesic, LENGTH_RANGE, length_spec,
+                                            ParameterSpec, position_spec, register_surface,
                                             Surface)
 
 #: Points closer than this to the cone's apex [m] are rejected (no tangent plane there).
@@ -27,6 +28,9 @@ AXIS_TOLERANCE = 1e-12
 TIE_ANGLE = 1e-12
 #: Points closer than this [m] are the same point (zero-length geodesic).
 COINCIDENT_TOLERANCE = 1e-12
+#: Range of the cone's half-angle [rad]: 1 mrad from a line and from a plane, so that
+#: tan(alpha)^2 stays within [1e-6, 1e6].
+HALF_ANGLE_RANGE = (1e-3, 0.5 * math.pi - 1e-3)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -35,9 +39,15 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _semi_axes(value: Sequence[float]) -> np.ndarray:
     axes = np.asarray(value, dtype=float)
-    if axes.shape != (3,) or not np.all(np.isfinite(axes)) or not np.all(axes > 0.0):
-        raise InvalidParameterError('semi_axes', tuple(value), 'three numbers > 0')
+    low, high = LENGTH_RANGE
+    if axes.shape != (3,) or not np.all((axes >= low) & (axes <= high)):
+        raise InvalidParameterError('semi_axes', tuple(value),
+                                    f'three numbers, each in [{low:g}, {high:g}] m')
     return axes
+
+
+def _semi_axes_spec(description: str, default: Tuple[float, float, float]) -> ParameterSpec:
+    return ParameterSpec('semi_axes', default, description, 'm', *LENGTH_RANGE)
 
 
 def _angle_frame(d: np.ndarray) -> Tuple[float, np.ndarray]:
@@ -93,8 +103,8 @@ class Cylinder(_CentredQuadric):
 
     kind = 'cylinder'
     parameters = (
-        ParameterSpec('radius', 1.0, 'cylinder radius a', positive=True),
-        ParameterSpec('center', (0.0, 0.0, 0.0), 'a point of the axis (the axis is along z)'),
+        length_spec('radius', 1.0, 'cylinder radius a'),
+        position_spec('center', (0.0, 0.0, 0.0), 'a point of the axis (the axis is along z)'),
     )
 
     def __init__(self, radius: float = 1.0, center: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
@@ -175,8 +185,8 @@ class Ellipsoid(_CentredQuadric):
 
     kind = 'ellipsoid'
     parameters = (
-        ParameterSpec('semi_axes', (2.0, 1.5, 1.0), 'semi-axes (a, b, c) along x, y, z'),
-        ParameterSpec('center', (0.0, 0.0, 0.0), 'ellipsoid centre'),
+        _semi_axes_spec('semi-axes (a, b, c) along x, y, z', (2.0, 1.5, 1.0)),
+        position_spec('center', (0.0, 0.0, 0.0), 'ellipsoid centre'),
     )
 
     def __init__(self, semi_axes: Sequence[float] = (2.0, 1.5, 1.0),
@@ -201,9 +211,9 @@ class Hyperboloid(_CentredQuadric):
 
     kind = 'hyperboloid'
     parameters = (
-        ParameterSpec('semi_axes', (1.0, 1.0, 1.0), 'semi-axes (a, b, c); the waist ellipse '
-                      'has semi-axes a, b'),
-        ParameterSpec('center', (0.0, 0.0, 0.0), 'centre of the waist'),
+        _semi_axes_spec('semi-axes (a, b, c); the waist ellipse has semi-axes a, b',
+                        (1.0, 1.0, 1.0)),
+        position_spec('center', (0.0, 0.0, 0.0), 'centre of the waist'),
     )
 
     def __init__(self, semi_axes: Sequence[float] = (1.0, 1.0, 1.0),
@@ -231,15 +241,17 @@ class Cone(_CentredQuadric):
 
     kind = 'cone'
     parameters = (
-        ParameterSpec('half_angle', math.pi / 6.0, 'half-angle alpha between axis and surface, '
-                      'in (0, pi/2)', unit='rad', positive=True),
-        ParameterSpec('center', (0.0, 0.0, 0.0), 'apex (the axis is along z)'),
+        ParameterSpec('half_angle', math.pi / 6.0, 'half-angle alpha between axis and surface',
+                      'rad', *HALF_ANGLE_RANGE),
+        position_spec('center', (0.0, 0.0, 0.0), 'apex (the axis is along z)'),
     )
 
     def __init__(self, half_angle: float = math.pi / 6.0,
                  center: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
-        if not (math.isfinite(half_angle) and 0.0 < half_angle < 0.5 * math.pi):
-            raise InvalidParameterError('half_angle', half_angle, 'a number in (0, pi/2) rad')
+        low, high = HALF_ANGLE_RANGE
+        if not (math.isfinite(half_angle) and low <= half_angle <= high):
+            raise InvalidParameterError('half_angle', half_angle,
+                                        f'a number in [{low:g}, {high:g}] rad')
         self.half_angle = float(half_angle)
         self._sin = math.sin(self.half_angle)
         self._cos = math.cos(self.half_angle)

@@ -24,6 +24,7 @@ from typing import ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Type, Uni
 import numpy as np
 
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.limits import MAX_COORDINATE
 
 #: Newton projection onto M stops when the first-order distance is below this [m].
 PROJECTION_TOLERANCE = 1e-14
@@ -31,6 +32,12 @@ PROJECTION_TOLERANCE = 1e-14
 PROJECTION_MAX_ITERATIONS = 50
 #: |n0 x nf| below this means coincident or antipodal points on a sphere.
 PARALLEL_TOLERANCE = 1e-12
+#: Range of every length parameter of a surface (radii, semi-axes) [m]: within it the products
+#: phi and its derivatives form (squares of lengths, of offsets up to MAX_COORDINATE, and their
+#: inverses) stay far from overflow and underflow.
+LENGTH_RANGE = (1e-6, MAX_COORDINATE)
+#: Range of every coordinate of a point parameter (centres, a point of a plane) [m].
+POSITION_RANGE = (-MAX_COORDINATE, MAX_COORDINATE)
 
 ParameterValue = Union[float, Tuple[float, float, float], str]
 
@@ -38,17 +45,21 @@ ParameterValue = Union[float, Tuple[float, float, float], str]
 @dataclass(frozen=True)
 class ParameterSpec:
     """
-    One named surface parameter: a positive or free scalar, a 3-vector, or a text.
+    One named surface parameter: a scalar, a 3-vector, or a text, with its allowed range.
 
     The type follows the default: a float, a 3-tuple of floats, or a str (e.g. the expression of
-    an implicit surface; node parameters of type string).
+    an implicit surface; node parameters of type string). A scalar must lie in [minimum,
+    maximum], every component of a vector too; a ``direction`` vector is used only for its
+    direction and may be any finite non-zero vector (it is normalised without overflow).
     """
 
     name: str
     default: ParameterValue
     description: str
     unit: str = 'm'
-    positive: bool = False
+    minimum: float = -math.inf
+    maximum: float = math.inf
+    direction: bool = False
 
     @property
     def is_vector(self) -> bool:
@@ -59,6 +70,55 @@ class ParameterSpec:
     def is_string(self) -> bool:
         """Whether the parameter is a text rather than a number or a 3-vector."""
         return isinstance(self.default, str)
+
+    @property
+    def positive(self) -> bool:
+        """Whether only numbers > 0 are allowed."""
+        return self.minimum > 0.0
+
+    @property
+    def allowed(self) -> str:
+        """The allowed values in words, e.g. 'a number in [1e-06, 1e+06] m'."""
+        if self.is_string:
+            return 'a non-empty text'
+        unit = '' if self.unit in ('', '1') else f' {self.unit}'
+        if self.direction:
+            return 'three finite numbers, not all zero'
+        span = f'in [{self.minimum:g}, {self.maximum:g}]{unit}'
+        return f'three numbers, each {span}' if self.is_vector else f'a number {span}'
+
+
+def length_spec(name: str, default: float, description: str) -> ParameterSpec:
+    """A length parameter [m] within :data:`LENGTH_RANGE`."""
+    return ParameterSpec(name, default, description, 'm', *LENGTH_RANGE)
+
+
+def position_spec(name: str, default: Tuple[float, float, float],
+                  description: str) -> ParameterSpec:
+    """A point parameter [m], each coordinate within :data:`POSITION_RANGE`."""
+    return ParameterSpec(name, default, description, 'm', *POSITION_RANGE)
+
+
+def safe_unit(name: str, vector: Sequence[float]) -> np.ndarray:
+    """
+    Return vector / |vector| for any finite non-zero 3-vector, without overflow or underflow.
+
+    The vector is scaled by its largest component first, so (0, 0, 1e300) and (1e-300, 0, 0)
+    have the unit vectors they point along.
+
+    Raises
+    ------
+    InvalidParameterError
+        A zero or non-finite vector, naming ``name``.
+
+    """
+    v = np.asarray(vector, dtype=float)
+    largest = float(np.max(np.abs(v))) if v.shape == (3,) else math.nan
+    if not (math.isfinite(largest) and largest > 0.0):
+        raise InvalidParameterError(name, tuple(np.ravel(v).tolist()),
+                                    'three finite numbers, not all zero')
+    scaled = v / largest
+    return scaled / math.sqrt(float(scaled @ scaled))
 
 
 @dataclass(frozen=True)
@@ -230,24 +290,26 @@ def _surface_class(kind: str) -> Type[Surface]:
 def _coerce(spec: ParameterSpec, value: object) -> ParameterValue:
     if spec.is_string:
         if not isinstance(value, str) or not value.strip():
-            raise InvalidParameterError(spec.name, value, 'a non-empty text')
+            raise InvalidParameterError(spec.name, value, spec.allowed)
         return value
     if spec.is_vector:
         try:
             vector = tuple(float(v) for v in value)  # type: ignore[union-attr]
         except (TypeError, ValueError):
-            raise InvalidParameterError(spec.name, value, 'three numbers') from None
+            raise InvalidParameterError(spec.name, value, spec.allowed) from None
         if len(vector) != 3 or not all(math.isfinite(v) for v in vector):
-            raise InvalidParameterError(spec.name, value, 'three finite numbers')
+            raise InvalidParameterError(spec.name, value, spec.allowed)
+        if spec.direction:
+            safe_unit(spec.name, vector)
+        elif not all(spec.minimum <= v <= spec.maximum for v in vector):
+            raise InvalidParameterError(spec.name, value, spec.allowed)
         return vector  # type: ignore[return-value]
     try:
         scalar = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise InvalidParameterError(spec.name, value, 'a number') from None
-    if not math.isfinite(scalar):
-        raise InvalidParameterError(spec.name, value, 'a finite number')
-    if spec.positive and scalar <= 0.0:
-        raise InvalidParameterError(spec.name, value, 'a number > 0')
+        raise InvalidParameterError(spec.name, value, spec.allowed) from None
+    if not (math.isfinite(scalar) and spec.minimum <= scalar <= spec.maximum):
+        raise InvalidParameterError(spec.name, value, spec.allowed)
     return scalar
 
 
@@ -285,18 +347,15 @@ class Plane(Surface):
 
     kind = 'plane'
     parameters = (
-        ParameterSpec('point', (0.0, 0.0, 0.0), 'a point of the plane'),
-        ParameterSpec('normal', (0.0, 0.0, 1.0), 'normal direction, need not be unit', unit='1'),
+        position_spec('point', (0.0, 0.0, 0.0), 'a point of the plane'),
+        ParameterSpec('normal', (0.0, 0.0, 1.0), 'normal direction, need not be unit', unit='1',
+                      direction=True),
     )
 
     def __init__(self, point: Sequence[float] = (0.0, 0.0, 0.0),
                  normal: Sequence[float] = (0.0, 0.0, 1.0)) -> None:
-        n = np.asarray(normal, dtype=float)
-        norm = float(np.linalg.norm(n))
-        if not norm > 0.0:
-            raise InvalidParameterError('normal', tuple(normal), 'a non-zero vector')
         self.point = np.asarray(point, dtype=float)
-        self.unit_normal = n / norm
+        self.unit_normal = safe_unit('normal', normal)
 
     def describe(self) -> Dict[str, object]:
         """Return the kind and parameters as plain values."""
@@ -350,8 +409,8 @@ class Sphere(Surface):
 
     kind = 'sphere'
     parameters = (
-        ParameterSpec('radius', 1.0, 'sphere radius R', positive=True),
-        ParameterSpec('center', (0.0, 0.0, 0.0), 'sphere centre c'),
+        length_spec('radius', 1.0, 'sphere radius R'),
+        position_spec('center', (0.0, 0.0, 0.0), 'sphere centre c'),
     )
 
     def __init__(self, radius: float = 1.0, center: Sequence[float] = (0.0, 0.0, 0.0)) -> None:

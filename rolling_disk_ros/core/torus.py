@@ -15,7 +15,8 @@ from typing import Dict, Sequence, Tuple
 import numpy as np
 
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.surfaces import ParameterSpec, register_surface, Surface
+from rolling_disk_ros.core.surfaces import LENGTH_RANGE, length_spec, position_spec, \
+    register_surface, Surface
 
 #: Points closer than this [m] to the z axis or to the core circle cannot be projected.
 CORE_TOLERANCE = 1e-12
@@ -27,18 +28,21 @@ class Torus(Surface):
 
     kind = 'torus'
     parameters = (
-        ParameterSpec('major_radius', 2.0, 'radius R of the core circle', positive=True),
-        ParameterSpec('minor_radius', 0.5, 'tube radius r, 0 < r < R', positive=True),
-        ParameterSpec('center', (0.0, 0.0, 0.0), 'centre (the axis is along z)'),
+        length_spec('major_radius', 2.0, 'radius R of the core circle'),
+        length_spec('minor_radius', 0.5, 'tube radius r < R'),
+        position_spec('center', (0.0, 0.0, 0.0), 'centre (the axis is along z)'),
     )
 
     def __init__(self, major_radius: float = 2.0, minor_radius: float = 0.5,
                  center: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
-        if not (math.isfinite(major_radius) and major_radius > 0.0):
-            raise InvalidParameterError('major_radius', major_radius, 'a number > 0')
-        if not (math.isfinite(minor_radius) and 0.0 < minor_radius < major_radius):
+        low, high = LENGTH_RANGE
+        if not (math.isfinite(major_radius) and low <= major_radius <= high):
+            raise InvalidParameterError('major_radius', major_radius,
+                                        f'a number in [{low:g}, {high:g}] m')
+        if not (math.isfinite(minor_radius) and low <= minor_radius < major_radius):
             raise InvalidParameterError('minor_radius', minor_radius,
-                                        f'a number in (0, major_radius = {major_radius:g})')
+                                        f'a number in [{low:g}, major_radius = '
+                                        f'{major_radius:g}) m')
         self.major_radius = float(major_radius)
         self.minor_radius = float(minor_radius)
         self.center = np.asarray(center, dtype=float)

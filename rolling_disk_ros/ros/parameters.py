@@ -221,7 +221,7 @@ def surface_parameter_specs(kind: str) -> Tuple[NodeParameter, ...]:
             default = tuple(float(v) for v in spec.default)  # type: ignore[union-attr]
         else:
             default = float(spec.default)  # type: ignore[arg-type]
-        description = spec.description + (' (> 0)' if spec.positive else '')
+        description = spec.description + ('' if spec.is_string else f' ({spec.allowed})')
         specs.append(NodeParameter(SURFACE_PREFIX + spec.name, default, description,
                                    spec.unit if spec.unit != '1' else '', read_only=True))
     return tuple(specs)
