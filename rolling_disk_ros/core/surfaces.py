@@ -78,14 +78,15 @@ class ParameterSpec:
 
     @property
     def allowed(self) -> str:
-        """The allowed values in words, e.g. 'a number in [1e-06, 1e+06] m'."""
+        """The allowed values in words, e.g. 'a finite number in [1e-06, 1e+06] m'."""
         if self.is_string:
             return 'a non-empty text'
         unit = '' if self.unit in ('', '1') else f' {self.unit}'
         if self.direction:
-            return 'three finite numbers, not all zero'
+            return 'three finite numbers (a non-zero vector)'
         span = f'in [{self.minimum:g}, {self.maximum:g}]{unit}'
-        return f'three numbers, each {span}' if self.is_vector else f'a number {span}'
+        return f'three finite numbers, each {span}' if self.is_vector else \
+            f'a finite number {span}'
 
 
 def length_spec(name: str, default: float, description: str) -> ParameterSpec:
@@ -116,7 +117,7 @@ def safe_unit(name: str, vector: Sequence[float]) -> np.ndarray:
     largest = float(np.max(np.abs(v))) if v.shape == (3,) else math.nan
     if not (math.isfinite(largest) and largest > 0.0):
         raise InvalidParameterError(name, tuple(np.ravel(v).tolist()),
-                                    'three finite numbers, not all zero')
+                                    'three finite numbers (a non-zero vector)')
     scaled = v / largest
     return scaled / math.sqrt(float(scaled @ scaled))
 
