@@ -111,3 +111,74 @@ def test_invalid_input_exits_2_with_one_line(args, words):
     assert len(lines) == 1, done.stderr
     for word in words:
         assert word in lines[0], lines[0]
+
+
+# The cases of issue 13: each ends with exit code 2 and one line, or a finite result.
+IMPLICIT_POSE = ['--start', '1', '0', '0', '0', '1', '0', '--goal', '0', '1', '0', '1', '0', '0']
+
+
+@pytest.mark.parametrize('args, words', [
+    (['--example', 'flat', '--phase-time', '1e300'], ['phase_time', '1e+300', '3600']),
+    (['--example', 'flat', '--phase-time', '1e-300'], ['phase_time', '1e-300', '0.001']),
+    (['--example', 'flat', '--disk-radius', '1e300'], ['disk_radius', '1e+300']),
+    (['--example', 'flat', '--goal', '1e200', '0', '0', '1', '0', '0'],
+     ['goal position', '1e+200', 'working range']),
+    (['--example', 'flat', '--start', '0', '1e15', '0', '1', '0', '0'],
+     ['start position', 'working range']),
+    (['--example', 'flat', '--goal', '1e6', '0', '0', '1', '0', '0'],
+     ['rolling rate', 'max_roll_rate']),
+    (['--example', 'flat', '--max-acceleration', '10'], ['acceleration', 'max_acceleration']),
+    (['--example', 'flat', '--max-steer-rate', '0'], ['--max-steer-rate']),
+    (['--example', 'flat', '--param', 'normal=0,0,0'], ['normal', 'non-zero']),
+    (['--example', 'flat', '--param', 'point=1e7,0,0'], ['point', '1e+06']),
+    (['--example', 'sphere', '--param', 'radius=1e300'], ['radius', '1e+300', '1e+06']),
+    (['--example', 'flat', '--surface-tolerance', '-1'], ['surface_tolerance', '-1']),
+    (['--surface', 'implicit', '--param', 'phi=1/(x-x)', *IMPLICIT_POSE], ['phi', 'not finite']),
+    (['--surface', 'implicit', '--param', 'phi=x**(10**10)+y**2+z**2-1', *IMPLICIT_POSE],
+     ['phi', 'exponent']),
+    (['--surface', 'implicit', '--param', 'phi=9**9**9*x+y+z', *IMPLICIT_POSE],
+     ['phi', 'exponent']),
+    (['--surface', 'implicit', '--param', 'phi=sin(x', *IMPLICIT_POSE], ['phi']),
+    (['--example', 'nowhere'], ['nowhere.yaml']),
+])
+def test_issue_13_cases_exit_2_with_one_line(args, words):
+    test_invalid_input_exits_2_with_one_line(args, words)
+
+
+def assert_finite_json(result):
+    text = json.dumps(result, allow_nan=False)  # raises on NaN or infinity
+    assert 'NaN' not in text and 'Infinity' not in text
+
+
+def test_huge_plane_normal_is_normalised_and_reaches_the_goal():
+    result = simulate_json('--example', 'flat', '--param', 'normal=0,0,1e300')
+    assert_finite_json(result)
+    assert result['surface']['normal'] == [0.0, 0.0, 1.0]
+    assert_reached(result, (5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
+
+
+def test_implicit_with_abs_gives_a_finite_result():
+    # Abs(x)**3 is C2; start and goal on the x > 0 side of the implicit unit "sphere".
+    result = simulate_json('--surface', 'implicit', '--param', 'phi=Abs(x)**3+y**2+z**2-1',
+                           '--start', '1', '0', '0', '0', '1', '0',
+                           '--goal', '0.8', '0.4', '0.5727128425310541', '0', '0', '1')
+    assert_finite_json(result)
+    assert result['position_error'] < 1e-6 and result['heading_error'] < 1e-6
+
+
+def test_implicit_with_the_kink_of_abs_ends_finite_or_with_one_line():
+    done = simulate('--surface', 'implicit', '--param', 'phi=Abs(x)+y**2+z**2-1',
+                    *IMPLICIT_POSE, '--json')
+    if done.returncode == 0:
+        assert_finite_json(json.loads(done.stdout))
+    else:
+        assert done.returncode == 2 and done.stdout == ''
+        assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_the_json_writer_names_the_first_non_finite_number():
+    from rolling_disk_ros.cli.simulate import first_non_finite
+    assert first_non_finite({'a': [1.0, 2.0], 'b': {'c': 3}}) is None
+    assert first_non_finite({'a': [1.0, math.nan]}) == "result['a'][1] = nan"
+    assert first_non_finite({'a': 'inf', 'b': [[0.0, -math.inf]]}) == "result['b'][0][1] = -inf"
+    assert first_non_finite([math.inf], 'x') == 'x[0] = inf'

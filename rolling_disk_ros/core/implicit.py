@@ -48,7 +48,7 @@ CONSTANTS = ('pi', 'E')
 MAX_LENGTH = 2000
 #: Most syntax-tree nodes (numbers, names, operators, calls) accepted: differentiating twice
 #: and compiling stays well under a second.
-MAX_NODES = 100
+MAX_NODES = 64
 #: Most calls and powers nested inside one another (each level multiplies the size of the
 #: second derivative).
 MAX_NESTING = 6
