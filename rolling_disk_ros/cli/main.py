@@ -30,9 +30,13 @@ class OneLineErrorParser(argparse.ArgumentParser):
         self.exit(2, f'{self.prog}: error: {message}\n')
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    """Run ``rolling-disk`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
-    argv = sys.argv[1:] if argv is None else argv
+def parse_arguments(argv: List[str]) -> argparse.Namespace:
+    """
+    Parse ``rolling-disk`` arguments; ``args.run(args)`` then runs the subcommand.
+
+    Only the chosen subcommand's module is imported; nothing starts (no node, no file).
+    A usage error prints one line on stderr and raises SystemExit(2).
+    """
     parser = OneLineErrorParser(
         prog='rolling-disk',
         description='Rolling disk on a smooth surface (Rehan and Reyhanoglu, IEEE L-CSS 2018).')
@@ -52,6 +56,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     if extra and not getattr(args, 'accepts_extra', False):
         parser.error(f'unrecognized arguments: {" ".join(extra)}')
     args.extra = extra
+    return args
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run ``rolling-disk`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
+    args = parse_arguments(sys.argv[1:] if argv is None else argv)
     return int(args.run(args))
 
 
