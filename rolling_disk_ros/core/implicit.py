@@ -222,7 +222,7 @@ def _compile(text: str) -> Tuple[Callable, Callable, Callable, List[bool]]:
     local.update({name: getattr(sympy, name) for name in FUNCTIONS + CONSTANTS})
     namespace = {'Integer': sympy.Integer, 'Float': sympy.Float, 'Rational': sympy.Rational,
                  'Symbol': sympy.Symbol, '__builtins__': {}}
-    not_finite = (sympy.zoo, sympy.nan, sympy.oo, -sympy.oo, sympy.AccumBounds)
+    not_finite = (sympy.zoo, sympy.nan, sympy.oo, -sympy.oo, sympy.AccumBounds, sympy.I)
     try:
         expression = parse_expr(text, local_dict=local, global_dict=namespace,
                                 transformations=standard_transformations)
@@ -232,7 +232,7 @@ def _compile(text: str) -> Tuple[Callable, Callable, Callable, List[bool]]:
                    for g in gradient for s in symbols]
         for part in [expression] + gradient + hessian:
             if part.has(*not_finite):
-                raise _reject(text, f'{part} is not finite')
+                raise _reject(text, f'{part} is not finite and real')
         depends = [bool(g.free_symbols) or g != 0 for g in gradient]
         functions = (sympy.lambdify(symbols, expression, 'numpy'),
                      sympy.lambdify(symbols, gradient, 'numpy'),
@@ -251,12 +251,14 @@ def _probe(text: str, phi: Callable, gradient: Callable, hessian: Callable) -> N
     points = np.array(PROBES)
     try:
         with np.errstate(all='ignore'):
-            values = np.column_stack((_components(lambda *c: [phi(*c)], points, 1),
-                                      _components(gradient, points, 3),
-                                      _components(hessian, points, 9)))
+            raw = [phi(*points.T)] + list(gradient(*points.T)) + list(hessian(*points.T))
     except Exception as error:  # noqa: B902 - whatever the compiled code raises is refused
         raise _reject(text, f'its derivatives cannot be evaluated '
                       f'({type(error).__name__}: {error})') from None
+    if any(np.iscomplexobj(value) for value in raw):
+        raise _reject(text, 'it or its derivatives take complex values')
+    values = np.column_stack([np.broadcast_to(np.asarray(value, dtype=float), len(points))
+                              for value in raw])
     finite = np.isfinite(values)
     if not np.any(np.all(finite, axis=1)):
         raise _reject(text, 'phi, its gradient and Hessian are not finite at any of the probe '
