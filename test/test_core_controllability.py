@@ -207,3 +207,121 @@ def test_sphere_brackets_are_the_papers_section_v_fields():
                     np.concatenate((radius * turn, np.zeros(3), [0, 0]))]
         np.testing.assert_allclose(equilibrium_brackets(sphere, radius, x, gamma)[2:], expected,
                                    atol=1e-14)
+
+
+# Off the plane and the sphere (issue 13, item 10): the rank of the analytic brackets is 5 by
+# construction (g1, g2, r gamma, S(n) gamma and r S(n) gamma are independent on any surface),
+# so the brackets themselves are checked against numerical Lie brackets of (4)-(7), with n and
+# N written out here in a second way for each surface, and the numerical brackets must span the
+# whole 5-dimensional tangent space of the invariant set.
+TORUS = {'major_radius': 2.0, 'minor_radius': 0.6, 'center': (0.1, 0.2, -0.3)}
+CONE = {'half_angle': 0.6, 'center': (0.1, 0.0, -0.4)}
+HYPERBOLOID = {'semi_axes': (1.0, 1.4, 0.8), 'center': (0.0, 0.5, 0.0)}
+#: An implicit surface with a non-quadric term; its derivatives are written out below.
+IMPLICIT = 'x**2 + y**2/4 + z**2 + 0.3*sin(x*y) - 1'
+#: Nested differences on these more curved surfaces agree with the exact brackets to this.
+CURVED_BRACKET_TOLERANCE = 1e-5
+
+
+def torus_normal_and_shape(x):
+    """Geometric torus: n = w / |w|, w = d - R u the offset from the core circle."""
+    c, big_r = np.asarray(TORUS['center']), TORUS['major_radius']
+    d = x - c
+    rho = np.hypot(d[0], d[1])
+    u = np.array([d[0], d[1], 0.0]) / rho
+    du = (np.diag([1.0, 1.0, 0.0]) - np.outer(u, u)) / rho
+    w = d - big_r * u
+    n = w / np.linalg.norm(w)
+    return n, (np.eye(3) - np.outer(n, n)) @ (np.eye(3) - big_r * du) / np.linalg.norm(w)
+
+
+def quadric_normal_and_shape(weights, center):
+    """phi = d^T W d - k: grad phi = 2 W d, Hessian 2 W."""
+    w = np.diag(weights)
+
+    def normal_and_shape(x):
+        grad = 2.0 * w @ (x - np.asarray(center))
+        norm = np.linalg.norm(grad)
+        n = grad / norm
+        return n, (np.eye(3) - np.outer(n, n)) @ (2.0 * w) / norm
+    return normal_and_shape
+
+
+def implicit_normal_and_shape(x):
+    """Derivatives of IMPLICIT by hand."""
+    a, b, c = x
+    s, k = math.sin(a * b), math.cos(a * b)
+    grad = np.array([2 * a + 0.3 * b * k, b / 2 + 0.3 * a * k, 2 * c])
+    hessian = np.array([[2 - 0.3 * b * b * s, 0.3 * k - 0.3 * a * b * s, 0.0],
+                        [0.3 * k - 0.3 * a * b * s, 0.5 - 0.3 * a * a * s, 0.0],
+                        [0.0, 0.0, 2.0]])
+    norm = np.linalg.norm(grad)
+    n = grad / norm
+    return n, (np.eye(3) - np.outer(n, n)) @ hessian / norm
+
+
+CURVED = {
+    'torus': (TORUS, torus_normal_and_shape),
+    'cone': (CONE, quadric_normal_and_shape(
+        (1.0, 1.0, -math.tan(CONE['half_angle']) ** 2), CONE['center'])),
+    'hyperboloid': (HYPERBOLOID, quadric_normal_and_shape(
+        np.array([1.0, 1.0, -1.0]) / np.array(HYPERBOLOID['semi_axes']) ** 2,
+        HYPERBOLOID['center'])),
+    'implicit': ({'phi': IMPLICIT}, implicit_normal_and_shape),
+}
+
+
+def drift_from(normal_and_shape, radius):
+    def field(z):
+        x, gamma, w_r, w_s = z[:3], z[3:6], z[6], z[7]
+        n, shape = normal_and_shape(x)
+        kappa = gamma @ shape @ gamma / (gamma @ gamma)
+        v = radius * w_r
+        return np.concatenate((v * gamma, w_s * np.cross(n, gamma) - v * kappa * n, [0.0, 0.0]))
+    return field
+
+
+def curved_equilibrium(rng, surface):
+    while True:
+        guess = rng.normal(size=3) * 1.5 + np.asarray(surface.describe().get('center', [0] * 3))
+        if surface.kind == 'cone':
+            guess[2] = abs(guess[2]) + 0.5
+        try:
+            x = surface.project(guess)
+        except ValueError:
+            continue
+        n = surface.normal(x)
+        gamma = np.cross(n, rng.normal(size=3))
+        return x, gamma / np.linalg.norm(gamma)
+
+
+@pytest.mark.parametrize('kind', sorted(CURVED))
+@pytest.mark.parametrize('seed', range(4))
+def test_brackets_off_the_plane_and_sphere_match_numerical_lie_brackets(kind, seed):
+    params, normal_and_shape = CURVED[kind]
+    surface = make_surface(kind, params)
+    rng = np.random.default_rng(400 + seed)
+    radius = rng.uniform(0.1, 0.5)
+    x, gamma = curved_equilibrium(rng, surface)
+    z = np.concatenate((x, gamma, [0.0, 0.0]))
+    # The second way of writing n and N agrees with the surface's own at this point.
+    n, shape = surface.normal_and_shape_operator(x)
+    n_own, shape_own = normal_and_shape(x)
+    np.testing.assert_allclose(n_own, n, atol=1e-12)
+    np.testing.assert_allclose(shape_own, shape, atol=1e-12)
+    analytic = equilibrium_brackets(surface, radius, x, gamma)
+    core_drift = lambda w: vector_field(surface, radius, w, 0.0, 0.0)  # noqa: E731
+    for drift in (core_drift, drift_from(normal_and_shape, radius)):
+        numerical = numerical_brackets(drift, z)
+        np.testing.assert_allclose(analytic, numerical, rtol=0.0,
+                                   atol=CURVED_BRACKET_TOLERANCE)
+        # The numerical brackets span the whole tangent space of Q x R^2 (dimension 8 - 3):
+        # they are tangent to Q and of rank 5, with a margin far above the difference error.
+        np.testing.assert_allclose(constraint_gradients(surface, z) @ numerical.T, 0.0,
+                                   atol=CURVED_BRACKET_TOLERANCE)
+        singular = np.linalg.svd(numerical, compute_uv=False)
+        assert singular[4] > 1e3 * CURVED_BRACKET_TOLERANCE
+    # The general curvature terms are exercised: the heading part of [g2, [f, [g1, f]]] is not
+    # the plane's or the sphere's zero, and [g1, f] has a normal-curvature part.
+    assert np.linalg.norm(analytic[4, 3:6]) > 100 * CURVED_BRACKET_TOLERANCE
+    assert abs(float(gamma @ shape @ gamma)) > 0.0

@@ -13,6 +13,8 @@ RADIUS = 0.2
 #: Central-difference step [s]; the O(h^2) error is then about 1e-9.
 STEP = 1e-4
 TOLERANCE = 1e-7
+#: Smallest |geodesic torsion| [1/m] at the test states off the plane and the sphere.
+MIN_TORSION = 0.05
 
 
 def _frame(surface, state):
@@ -27,6 +29,14 @@ def _vee(skew):
     ('sphere', {'radius': 2.0}, (0.0, 0.0, 2.0), (1.0, 0.0, 0.0)),
     ('sphere', {'radius': 1.5, 'center': (0.3, -0.2, 0.1)}, (0.3, -0.2, 1.6), (0.6, 0.8, 0.0)),
     ('plane', {'normal': (0.0, 1.0, 1.0)}, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
+    # Where the geodesic torsion sigma^T N gamma is not zero (asserted below): headings between
+    # the principal directions of an ellipsoid and of a torus.
+    ('ellipsoid', {'semi_axes': (2.0, 1.5, 1.0)}, (1.2, 0.7, 0.6), (1.0, 0.5, 0.0)),
+    ('ellipsoid', {'semi_axes': (1.0, 3.0, 0.5), 'center': (0.2, 0.0, -0.1)},
+     (0.7, -1.5, 0.1), (-0.4, 1.0, 1.0)),
+    ('torus', {'major_radius': 2.0, 'minor_radius': 0.6}, (2.3, 0.4, 0.5), (0.3, 1.0, 0.8)),
+    ('torus', {'major_radius': 1.5, 'minor_radius': 0.5, 'center': (0.1, -0.2, 0.3)},
+     (-0.2, 1.7, 0.0), (1.0, 0.0, 1.0)),
 ])
 def test_body_twist_matches_frame_derivative(kind, params, position, heading):
     surface = make_surface(kind, params)
@@ -45,6 +55,12 @@ def test_body_twist_matches_frame_derivative(kind, params, position, heading):
     expected_angular = _vee(rotation.T @ derivative)
     expected_linear = rotation.T @ (s2.position - s0.position) / (2.0 * STEP)
     angular, linear = body_twist(surface, RADIUS, s1)
+    if kind in ('ellipsoid', 'torus'):
+        # The torsion term -v tau_g of the roll rate about gamma is really exercised.
+        n, shape = surface.normal_and_shape_operator(s1.position)
+        torsion = float(np.cross(n, s1.heading) @ shape @ s1.heading)
+        assert abs(torsion) > MIN_TORSION
+        assert abs(expected_angular[0]) > 100 * TOLERANCE
     np.testing.assert_allclose(angular, expected_angular, atol=TOLERANCE)
     np.testing.assert_allclose(linear, expected_linear, atol=TOLERANCE)
 
