@@ -138,3 +138,9 @@ def test_simulate_runs_end_finite_or_exit_2_with_one_line(capsys):
 
     run()
     assert outcomes['finite'] > 0 and outcomes['refused'] > 0, outcomes
+
+
+def test_negative_numbers_with_exponents_are_numbers_not_options():
+    args = parse_arguments(['simulate', '--goal', '-1e3', '-2.5E-1', '-.5', '-7', '1', '0',
+                            '--phase-time', '2'])
+    assert args.goal == [-1000.0, -0.25, -0.5, -7.0, 1.0, 0.0]

@@ -8,6 +8,7 @@ subcommand runs, so ``rolling-disk simulate`` works without ROS installed.
 
 import argparse
 import importlib
+import re
 import sys
 from typing import List, NoReturn, Optional
 
@@ -22,8 +23,16 @@ SUBCOMMANDS = {
 }
 
 
+#: Negative numbers, with exponents too: argparse before Python 3.13 takes '-1e3' for an option.
+NEGATIVE_NUMBER = re.compile(r'^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$')
+
+
 class OneLineErrorParser(argparse.ArgumentParser):
     """ArgumentParser whose usage errors are one line on stderr with exit code 2."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message: str) -> NoReturn:
         """Print ``<prog>: error: <message>`` and exit 2."""
