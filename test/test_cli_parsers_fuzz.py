@@ -27,7 +27,7 @@ VALUES = ('0', '-0', '1', '-1', '2.5', '1e308', '-1e308', '1e309', '1e-320', 'na
 
 
 def options(verb):
-    """The option strings of a verb's parser (built as ``rolling-disk VERB`` builds it)."""
+    """Return the option strings of a verb's parser (built as ``rolling-disk VERB`` builds it)."""
     parser = argparse.ArgumentParser()
     module = __import__(f'rolling_disk_ros.cli.{SUBCOMMANDS[verb][0]}', fromlist=['x'])
     module.add_arguments(parser)

@@ -224,7 +224,7 @@ CURVED_BRACKET_TOLERANCE = 1e-5
 
 
 def torus_normal_and_shape(x):
-    """Geometric torus: n = w / |w|, w = d - R u the offset from the core circle."""
+    """Return n and N of the torus from geometry: n = w / |w|, w = d - R u."""
     c, big_r = np.asarray(TORUS['center']), TORUS['major_radius']
     d = x - c
     rho = np.hypot(d[0], d[1])
@@ -236,7 +236,7 @@ def torus_normal_and_shape(x):
 
 
 def quadric_normal_and_shape(weights, center):
-    """phi = d^T W d - k: grad phi = 2 W d, Hessian 2 W."""
+    """Return n and N of phi = d^T W d - k: grad phi = 2 W d, Hessian 2 W."""
     w = np.diag(weights)
 
     def normal_and_shape(x):
@@ -248,7 +248,7 @@ def quadric_normal_and_shape(weights, center):
 
 
 def implicit_normal_and_shape(x):
-    """Derivatives of IMPLICIT by hand."""
+    """Return n and N of IMPLICIT, its derivatives written by hand."""
     a, b, c = x
     s, k = math.sin(a * b), math.cos(a * b)
     grad = np.array([2 * a + 0.3 * b * k, b / 2 + 0.3 * a * k, 2 * c])

@@ -1,7 +1,8 @@
 """
-Physical input domains of the core (issue 13): every surface parameter, the disk radius, the
-phase time and the start and goal positions are finite numbers within documented ranges, and
-an implicit phi is bounded before sympy sees it.
+Physical input domains of the core (issue 13).
+
+Every surface parameter, the disk radius, the phase time and the start and goal positions are
+finite numbers within documented ranges, and an implicit phi is bounded before sympy sees it.
 
 The ranges are read from the specs (so a new parameter is covered), and the refusals are
 checked for naming the parameter, the value and the range.

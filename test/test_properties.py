@@ -109,7 +109,7 @@ def surface_point(surface, offset):
 
 
 def tangent(surface, x, direction):
-    """The unit tangent part of ``direction`` at x (another tangent if it is along n)."""
+    """Return the unit tangent part of ``direction`` at x (another tangent if along n)."""
     n = surface.normal(x)
     t = np.asarray(direction) - float(np.asarray(direction) @ n) * n
     if np.linalg.norm(t) < 1e-3:

@@ -110,8 +110,8 @@ def _constant_value(node: ast.AST, text: str) -> object:
     else:
         left = _constant_value(node.left, text)
         right = _constant_value(node.right, text)
-        if isinstance(node.op, ast.Pow) and not (right is not None
-                                                and abs(right) <= MAX_EXPONENT):
+        bounded = right is not None and abs(right) <= MAX_EXPONENT
+        if isinstance(node.op, ast.Pow) and not bounded:
             raise _reject(text, f'every exponent must be a number within +-{MAX_EXPONENT:g}; '
                           'use exp() for others')
         if left is None or right is None:

@@ -78,7 +78,7 @@ class ParameterSpec:
 
     @property
     def allowed(self) -> str:
-        """The allowed values in words, e.g. 'a finite number in [1e-06, 1e+06] m'."""
+        """Return the allowed values in words, e.g. 'a finite number in [1e-06, 1e+06] m'."""
         if self.is_string:
             return 'a non-empty text'
         unit = '' if self.unit in ('', '1') else f' {self.unit}'
@@ -90,13 +90,13 @@ class ParameterSpec:
 
 
 def length_spec(name: str, default: float, description: str) -> ParameterSpec:
-    """A length parameter [m] within :data:`LENGTH_RANGE`."""
+    """Return the spec of a length parameter [m] within :data:`LENGTH_RANGE`."""
     return ParameterSpec(name, default, description, 'm', *LENGTH_RANGE)
 
 
 def position_spec(name: str, default: Tuple[float, float, float],
                   description: str) -> ParameterSpec:
-    """A point parameter [m], each coordinate within :data:`POSITION_RANGE`."""
+    """Return the spec of a point parameter [m], coordinates within :data:`POSITION_RANGE`."""
     return ParameterSpec(name, default, description, 'm', *POSITION_RANGE)
 
 
