@@ -204,3 +204,19 @@ def test_abs_is_supported_with_exact_derivatives_away_from_the_kink():
 def test_ordinary_expressions_are_still_accepted(text):
     surface = make_surface('implicit', {'phi': text})
     assert surface.describe() == {'kind': 'implicit', 'phi': text}
+
+
+@pytest.mark.parametrize('value', [0, -3, 100001, 2.5, True, 'many'])
+def test_section_segments_outside_its_range_are_refused(value):
+    with pytest.raises(InvalidParameterError) as info:
+        plan_maneuver(PLANE, 0.2, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0],
+                      [1.0, 0.0, 0.0], 2.0, path='plane_section', section_segments=value)
+    assert info.value.name == 'section_segments' and '100000' in str(info.value)
+
+
+@pytest.mark.parametrize('value', [-0.1, 2e6, math.nan])
+def test_surface_tolerance_outside_its_range_is_refused(value):
+    with pytest.raises(InvalidParameterError) as info:
+        plan_maneuver(PLANE, 0.2, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0],
+                      [1.0, 0.0, 0.0], 2.0, surface_tolerance=value)
+    assert info.value.name == 'surface_tolerance'

@@ -48,6 +48,8 @@ DISK_RADIUS_RANGE = (1e-3, 10.0)
 PHASE_TIME_RANGE = (1e-3, 3600.0)
 #: Range of the surface tolerance [m].
 SURFACE_TOLERANCE_RANGE = (0.0, MAX_COORDINATE)
+#: Range of the plane-section segments per half of the rolling phase.
+SECTION_SEGMENTS_RANGE = (1, 100000)
 
 
 def check_range(name: str, value: float, allowed: Tuple[float, float], unit: str) -> float:
@@ -218,13 +220,15 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
         (:mod:`rolling_disk_ros.core.plane_section`); on a plane or a sphere it is the
         geodesic.
     section_segments : int
-        With 'plane_section', the segments per half of the rolling phase; the end error falls
-        as the square of their length (cylinder example: 7e-7 m with 2000, 7e-5 m with 200).
+        With 'plane_section', the segments per half of the rolling phase, in
+        :data:`SECTION_SEGMENTS_RANGE`; the end error falls as the square of their length
+        (cylinder example: 7e-7 m with 2000, 7e-5 m with 200).
 
     Raises
     ------
     InvalidParameterError
-        A radius, phase time or surface tolerance out of its range, or an unknown path.
+        A radius, phase time, surface tolerance or section_segments out of its range, or an
+        unknown path.
     PlanningError
         An invalid start or goal pose (see :func:`project_pose`).
 
@@ -235,6 +239,11 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
                                     SURFACE_TOLERANCE_RANGE, 'm')
     if path not in PATHS:
         raise InvalidParameterError('path', path, ' | '.join(PATHS))
+    low, high = SECTION_SEGMENTS_RANGE
+    if isinstance(section_segments, bool) or not isinstance(section_segments, (int, np.integer)) \
+            or not low <= section_segments <= high:
+        raise InvalidParameterError('section_segments', section_segments,
+                                    f'an integer in [{low}, {high}]')
     x0, gamma0 = project_pose(surface, start_position, start_heading, 'start', surface_tolerance)
     xf, gammaf = project_pose(surface, goal_position, goal_heading, 'goal', surface_tolerance)
     section = None
