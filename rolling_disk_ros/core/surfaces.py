@@ -41,6 +41,9 @@ PARALLEL_TOLERANCE = 1e-12
 LENGTH_RANGE = (1e-6, MAX_COORDINATE)
 #: Range of every coordinate of a point parameter (centres, a point of a plane) [m].
 POSITION_RANGE = (-MAX_COORDINATE, MAX_COORDINATE)
+#: Vectors whose largest component is within this range are normalised without scaling
+#: (their squared norm can neither overflow nor underflow).
+UNSCALED_RANGE = (1e-150, 1e150)
 
 #: The two sides of M a disk can touch: the normal along +grad phi, or along -grad phi.
 OUTSIDE, INSIDE = 'outside', 'inside'
@@ -113,8 +116,9 @@ def safe_unit(name: str, vector: Sequence[float]) -> np.ndarray:
     """
     Return vector / |vector| for any finite non-zero 3-vector, without overflow or underflow.
 
-    The vector is scaled by its largest component first, so (0, 0, 1e300) and (1e-300, 0, 0)
-    have the unit vectors they point along.
+    A vector whose largest component is outside :data:`UNSCALED_RANGE` is scaled by it first,
+    so (0, 0, 1e300) and (1e-300, 0, 0) have the unit vectors they point along; others are
+    divided by their norm directly (a unit vector stays the same to the last bit).
 
     Raises
     ------
@@ -127,8 +131,9 @@ def safe_unit(name: str, vector: Sequence[float]) -> np.ndarray:
     if not (math.isfinite(largest) and largest > 0.0):
         raise InvalidParameterError(name, tuple(np.ravel(v).tolist()),
                                     'three finite numbers (a non-zero vector)')
-    scaled = v / largest
-    return scaled / math.sqrt(float(scaled @ scaled))
+    if not UNSCALED_RANGE[0] < largest < UNSCALED_RANGE[1]:
+        v = v / largest
+    return v / math.sqrt(float(v @ v))
 
 
 @dataclass(frozen=True)
