@@ -1,8 +1,8 @@
 """
 Property-based tests of the core (issue 13, item 8), bounded and seeded.
 
-For random surfaces of every kind (random valid parameters), random start poses and goals:
-planning and simulating either ends at the goal within tolerance, with the invariants
+For random surfaces of every kind and side (random valid parameters), random start poses and
+goals: planning and simulating either ends at the goal within tolerance, with the invariants
 phi = 0, |gamma| = 1 and gamma . n = 0 holding along the way (computed here from phi and its
 gradient, not with the core's residual), or raises one of the core's domain errors (ValueError
 subclasses of core/errors.py) with a one-line message. Surfaces with closed-form paths (plane,
@@ -10,7 +10,8 @@ sphere, cylinder) must always be planned. Parameters drawn over their whole docu
 give finite geometry or a domain error, never a non-finite number.
 
 Hypothesis runs derandomized (a fixed seed), without its example database, with few examples
-per kind (the numerical geodesic kinds take about a second per example).
+per kind (the numerical geodesic kinds take about a second per example). At least one maneuver of every
+kind must be planned, so that the property is not met by refusing everything.
 """
 
 import math
@@ -23,7 +24,7 @@ from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.limits import MAX_COORDINATE
 from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.quadrics import HALF_ANGLE_RANGE
-from rolling_disk_ros.core.surfaces import LENGTH_RANGE, make_surface, surface_kinds
+from rolling_disk_ros.core.surfaces import LENGTH_RANGE, make_surface, SIDES, surface_kinds
 
 #: Final position [m] and heading [rad] errors of a successful maneuver (the numerical
 #: geodesics are verified to 1e-10; the example configs reach 1e-6).
@@ -132,6 +133,7 @@ def assert_domain_error(error):
 
 
 def check_maneuver(kind, params, offsets, headings, radius, phase_time):
+    """Plan and simulate one maneuver; return 'planned' or the domain error's class name."""
     surface = make_surface(kind, params)
     try:
         x0 = surface_point(surface, offsets[0])
@@ -141,7 +143,7 @@ def check_maneuver(kind, params, offsets, headings, radius, phase_time):
     except ValueError as error:
         assert kind not in MUST_PLAN, f'{kind} {params}: {error}'
         assert_domain_error(error)
-        return
+        return type(error).__name__
     trajectory = simulate(surface, radius, plan.start, plan.segments)
     final = trajectory.final
     assert np.linalg.norm(final.position - plan.goal_position) < POSITION_TOLERANCE
@@ -155,32 +157,38 @@ def check_maneuver(kind, params, offsets, headings, radius, phase_time):
     # The goal pose was projected within the tolerance and is a tangent unit heading.
     assert np.linalg.norm(plan.goal_position - xf) < 1e-9
     np.testing.assert_allclose(plan.goal_heading, gammaf, atol=1e-9)
+    return 'planned'
 
 
-def maneuver_test(kind, examples):
+def maneuver_test(kind, examples, outcomes):
     offsets = st.tuples(vectors(-2.5, 2.5), vectors(-2.5, 2.5))
     headings = st.tuples(vectors(-1.0, 1.0), vectors(-1.0, 1.0)).filter(
         lambda h: min(np.linalg.norm(h[0]), np.linalg.norm(h[1])) > 0.2)
 
     @seeded(examples)
-    @given(params=moderate_parameters(kind), offsets=offsets, headings=headings,
-           radius=uniform(0.02, 0.5), phase_time=uniform(0.5, 5.0))
-    def run(params, offsets, headings, radius, phase_time):
-        check_maneuver(kind, params, offsets, headings, radius, phase_time)
+    @given(params=moderate_parameters(kind), side=st.sampled_from(SIDES), offsets=offsets,
+           headings=headings, radius=uniform(0.02, 0.5), phase_time=uniform(0.5, 5.0))
+    def run(params, side, offsets, headings, radius, phase_time):
+        outcome = check_maneuver(kind, {**params, 'side': side}, offsets, headings, radius,
+                                 phase_time)
+        outcomes[outcome] = outcomes.get(outcome, 0) + 1
     return run
 
 
 @pytest.mark.parametrize('kind', surface_kinds())
 def test_random_maneuvers_reach_the_goal_or_raise_a_domain_error(kind):
-    maneuver_test(kind, 3 if kind in NUMERICAL else 12)()
+    outcomes = {}
+    maneuver_test(kind, 3 if kind in NUMERICAL else 12, outcomes)()
+    assert outcomes.get('planned', 0) > 0, outcomes
 
 
 @pytest.mark.parametrize('kind', surface_kinds())
 def test_parameters_over_their_whole_ranges_give_finite_geometry(kind):
     @seeded(15)
-    @given(params=full_range_parameters(kind), offset=vectors(-1.0, 1.0))
-    def run(params, offset):
-        surface = make_surface(kind, params)
+    @given(params=full_range_parameters(kind), side=st.sampled_from(SIDES),
+           offset=vectors(-1.0, 1.0))
+    def run(params, side, offset):
+        surface = make_surface(kind, {**params, 'side': side})
         scale = params.get('radius', params.get('major_radius', 1.0))
         if 'semi_axes' in params:
             scale = max(params['semi_axes'])
