@@ -10,8 +10,8 @@ sphere, cylinder) must always be planned. Parameters drawn over their whole docu
 give finite geometry or a domain error, never a non-finite number.
 
 Hypothesis runs derandomized (a fixed seed), without its example database, with few examples
-per kind (the numerical geodesic kinds take about a second per example). At least one maneuver of every
-kind must be planned, so that the property is not met by refusing everything.
+per kind (the numerical geodesic kinds take about a second per example). At least one
+maneuver of every kind must be planned, so that the property is not met by refusing everything.
 """
 
 import math

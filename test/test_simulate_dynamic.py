@@ -119,7 +119,7 @@ def test_the_loop_holds_each_output_until_the_next_instant_and_splits_at_switche
                          (0.0, 0.0, 1.0), 1.5)
     run = run_with_bridge(wall, bridge, plan, control_period=0.1)
     switches = {s.start for s in plan.segments} | {s.end for s in plan.segments}
-    assert switches <= {round(t, 12) for t in run.times} | {t for t in run.times}
+    assert switches <= {round(t, 12) for t in run.times} | set(run.times)
     assert np.all(np.diff(run.times) <= 0.1 + 1e-12) and run.times[-1] == plan.duration
     assert len(run.states) == len(run.times) == len(run.reports) == len(run.wheel_torques)
     assert SLIP not in [mode for _, mode in run.events]

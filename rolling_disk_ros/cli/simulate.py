@@ -90,25 +90,25 @@ DEFAULT_CONTROL_RATE = 100.0
 def add_dynamic_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the options of ``simulate --model dynamic``."""
     parser.add_argument('--model', choices=MODELS, default='kinematic',
-                        help='kinematic: the paper\'s model (4)-(7); dynamic: the bridge\'s '
+                        help="kinematic: the paper's model (4)-(7); dynamic: the bridge's "
                         'torques and magnet drive the stick-slip-lift-off model; default '
                         '%(default)s')
     parser.add_argument('--robot-param', type=parameter_assignment, action='append',
                         default=[], metavar='NAME=VALUE',
                         help='with --model dynamic: a robot parameter of the command bridge '
                         '(mass, friction_coefficient, gravity, ...; docs/command_bridge.md), '
-                        'over the example file\'s; repeatable')
+                        "over the example file's; repeatable")
     parser.add_argument('--plant-param', type=parameter_assignment, action='append',
                         default=[], metavar='NAME=VALUE',
                         help='with --model dynamic: the simulated robot differs from the '
-                        'bridge\'s in this parameter (e.g. magnet_gain=14 for a weaker '
+                        "bridge's in this parameter (e.g. magnet_gain=14 for a weaker "
                         'magnet); repeatable')
     parser.add_argument('--control-rate', type=positive_float, default=DEFAULT_CONTROL_RATE,
-                        help='with --model dynamic: the bridge\'s output rate [Hz] (default '
+                        help="with --model dynamic: the bridge's output rate [Hz] (default "
                         '%(default)s, its publish_rate)')
     parser.add_argument('--magnet-lookahead', type=finite_float,
                         default=DEFAULT_MAGNET_LOOKAHEAD,
-                        help='with --model dynamic: the bridge\'s magnet_lookahead [s] '
+                        help="with --model dynamic: the bridge's magnet_lookahead [s] "
                         '(default %(default)s)')
 
 
