@@ -220,3 +220,18 @@ def test_surface_tolerance_outside_its_range_is_refused(value):
         plan_maneuver(PLANE, 0.2, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0],
                       [1.0, 0.0, 0.0], 2.0, surface_tolerance=value)
     assert info.value.name == 'surface_tolerance'
+
+
+@pytest.mark.parametrize('distance', [1e-6, 1e-9])
+def test_auto_phase_time_of_a_tiny_move_is_the_shortest_allowed(distance):
+    from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
+    from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+    bot = RobotParameters(mass=2.0, disk_radius=0.05, friction_coefficient=0.5,
+                          gravity=(0.0, 0.0, -9.81), max_wheel_torque=50.0,
+                          max_steer_torque=20.0, max_magnet_force=300.0,
+                          magnet=MagnetModel(gain=20.0, saturation_force=400.0))
+    phase_time, plan, load = shortest_feasible_phase_time(
+        bot, PLANE, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [distance, 0.0, 0.0], [1.0, 0.0, 0.0],
+        0.1)
+    assert phase_time == PHASE_TIME_RANGE[0] and plan.duration == PHASE_TIME_RANGE[0]
+    assert load.min_margin >= 0.1

@@ -21,7 +21,8 @@ from rolling_disk_ros.core.actuation import contact_normal_force, holding_force,
 from rolling_disk_ros.core.errors import InfeasiblePlanError
 from rolling_disk_ros.core.integrator import simulate, Trajectory
 from rolling_disk_ros.core.plane_section import ROLL_SUBSEGMENTS
-from rolling_disk_ros.core.planner import Plan, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.planner import PHASE_TIME_RANGE, Plan, plan_maneuver, \
+    SURFACE_TOLERANCE
 from rolling_disk_ros.core.robot import check_number, RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
 
@@ -250,10 +251,14 @@ def shortest_feasible_phase_time(
         raise InfeasiblePlanError(_static_reason(robot, static, margin))
     hi = t0
     steps = 0
+    shortest, longest = PHASE_TIME_RANGE
     while not ok(hi):
         hi *= 2.0
         steps += 1
-        if steps > MAX_BRACKET_STEPS:
+        if steps > MAX_BRACKET_STEPS or hi > longest:
+            hi = min(hi, longest)
+            if ok(hi):
+                break
             raise InfeasiblePlanError(f'no phase time up to {hi:g} s keeps a margin of {margin:g}')
     top = hi
     lo = hi / 2.0
@@ -261,7 +266,10 @@ def shortest_feasible_phase_time(
         hi, lo = lo, lo / 2.0
         steps += 1
         if steps > 2 * MAX_BRACKET_STEPS:
-            return hi, make(hi), load(hi)
+            break
+    if lo < shortest:
+        # A move short enough for less than the planner's shortest phase time takes that one.
+        hi, lo = (shortest, shortest) if ok(shortest) else (hi, shortest)
     for _ in range(MAX_BRACKET_STEPS):
         while hi / lo - 1.0 > PHASE_TIME_TOLERANCE:
             mid = math.sqrt(lo * hi)
