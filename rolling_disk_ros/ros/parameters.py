@@ -30,6 +30,7 @@ from rclpy.parameter import Parameter
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
     DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE
+from rolling_disk_ros.core.planner import DISK_RADIUS_RANGE
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, \
     surface_parameters
 
@@ -269,7 +270,7 @@ def declare_surface(node: Node) -> Surface:
 
 
 #: Disk radius r, shared by every node.
-DISK_RADIUS = NodeParameter('disk_radius', 0.2, 'disk (wheel) radius r', 'm', 1e-3, 10.0,
+DISK_RADIUS = NodeParameter('disk_radius', 0.2, 'disk (wheel) radius r', 'm', *DISK_RADIUS_RANGE,
                             read_only=True)
 #: Frame of poses and of the odometry (REP 105).
 ODOM_FRAME_ID = NodeParameter('odom_frame_id', 'odom', 'world-fixed frame of poses and goals',

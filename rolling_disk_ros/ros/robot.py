@@ -14,13 +14,12 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN
+from rolling_disk_ros.core.planner import PHASE_TIME_RANGE
 from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
 from rolling_disk_ros.ros.parameters import declare_parameters, NodeParameter
 
 #: The value of ``phase_time`` that asks for the shortest feasible phase time.
 AUTO = 'auto'
-#: Range of a numeric ``phase_time`` [s].
-PHASE_TIME_RANGE = (1e-3, 3600.0)
 
 #: Robot parameters (not ``disk_radius``, which every node declares itself).
 ROBOT_PARAMETERS = (
@@ -101,7 +100,8 @@ def declare_phase_time(node: Node) -> Optional[float]:
     Raises
     ------
     InvalidParameterError
-        Anything else than 'auto' or a finite number in :data:`PHASE_TIME_RANGE`.
+        Anything else than 'auto' or a finite number in the planner's
+        :data:`~rolling_disk_ros.core.planner.PHASE_TIME_RANGE`.
 
     """
     low, high = PHASE_TIME_RANGE
