@@ -52,3 +52,39 @@ def body_twist(surface: Surface, radius: float,
     angular = np.array([-v * float(sigma @ shape_gamma), v * float(gamma @ shape_gamma),
                         state.steering_rate])
     return angular, np.array([v, 0.0, 0.0])
+
+
+def contact_twist(surface: Surface, position: np.ndarray, heading: np.ndarray,
+                  velocity: np.ndarray, steering_rate: float) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Body twist for any tangent velocity of the contact point (a slipping disk).
+
+    The frame (gamma, sigma, n) follows the normal, whose rate is N v, and turns about n at
+    the steering rate, so its angular velocity is n x (N v) + w_s n. With v = r w_r gamma
+    this is :func:`body_twist`.
+
+    Parameters
+    ----------
+    surface : Surface
+        The surface M.
+    position, heading : ndarray, shape (3,)
+        Contact point x [m] on M and unit tangent heading gamma.
+    velocity : ndarray, shape (3,)
+        Tangent velocity v of the contact point [m/s].
+    steering_rate : float
+        w_s [rad/s].
+
+    Returns
+    -------
+    angular : ndarray, shape (3,)
+        (-(N v) . sigma, (N v) . gamma, w_s) [rad/s], in body coordinates.
+    linear : ndarray, shape (3,)
+        (v . gamma, v . sigma, 0) [m/s], in body coordinates.
+
+    """
+    n, shape = surface.normal_and_shape_operator(position)
+    sigma = cross3(n, heading)
+    v = np.asarray(velocity, dtype=float)
+    shape_v = shape @ v
+    angular = np.array([-float(sigma @ shape_v), float(heading @ shape_v), float(steering_rate)])
+    return angular, np.array([float(heading @ v), float(sigma @ v), 0.0])

@@ -24,7 +24,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, hold, hold_without_state
 from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import Command, NS_PER_S
 from rolling_disk_ros.ros import qos
@@ -32,7 +32,8 @@ from rolling_disk_ros.ros.conversions import command_from_accel, ns_to_time, \
     state_from_odometry, time_to_ns
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
     declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
-from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
+from rolling_disk_ros.ros.robot import CONTROLLER_NAME, EFFORT_JOINTS, effort_interface, \
+    ROBOT_PARAMETERS, robot_parameters
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import Bool, Float64, Float64MultiArray
 
@@ -54,12 +55,8 @@ PARAMETERS = (
     NodeParameter('surface_tolerance', 0.05,
                   'odometry farther than this from the surface is refused', 'm', 0.0, 1e3,
                   read_only=True),
-    NodeParameter('joints', ('roll_joint', 'steer_joint'),
-                  'the effort controller joints: [rolling joint, steering joint]',
-                  read_only=True),
-    NodeParameter('controller_name', 'effort_controller',
-                  'ros2_control controller; torques go to <controller_name>/commands',
-                  read_only=True),
+    EFFORT_JOINTS,
+    CONTROLLER_NAME,
     NodeParameter('publish_rate', 100.0, 'rate of torques and magnet setpoint', 'Hz', 1.0,
                   1e4, read_only=True),
     NodeParameter('diagnostic_period', 1.0,
@@ -117,14 +114,7 @@ class CommandBridgeNode(Node):
         self._surface = declare_surface(self)
         p = declare_parameters(self, PARAMETERS)
         self._robot = robot_parameters(p, float(p['disk_radius']))
-        self._joints = tuple(p['joints'])
-        if len(self._joints) != 2 or len(set(self._joints)) != 2 or not all(self._joints):
-            raise InvalidParameterError('joints', list(self._joints),
-                                        'two distinct names: [rolling joint, steering joint]')
-        controller = str(p['controller_name']).strip('/')
-        if not controller:
-            raise InvalidParameterError('controller_name', p['controller_name'],
-                                        'a non-empty controller name')
+        torque_topic, self._joints = effort_interface(p)
         self._cmd_timeout_ns = round(float(p['cmd_timeout']) * NS_PER_S)
         self._state_timeout_ns = round(float(p['state_timeout']) * NS_PER_S)
         self._lookahead_ns = round(float(p['magnet_lookahead']) * NS_PER_S)
@@ -144,8 +134,7 @@ class CommandBridgeNode(Node):
         self._last_diagnostic_ns: Optional[int] = None
         self._warned_zero_stamp = False
 
-        self._torque_pub = self.create_publisher(Float64MultiArray, f'{controller}/commands',
-                                                 qos.STREAM)
+        self._torque_pub = self.create_publisher(Float64MultiArray, torque_topic, qos.STREAM)
         self._current_pub = self.create_publisher(Float64, 'magnet/current', qos.STREAM)
         self._force_pub = self.create_publisher(WrenchStamped, 'magnet/force', qos.STREAM)
         self._diagnostic_pub = self.create_publisher(DiagnosticArray, '/diagnostics',

@@ -7,8 +7,10 @@ accel.angular.z, each from its header.stamp) and ``initialpose``
 (nav_msgs/Odometry, true body twist in base_link), ``pose`` (geometry_msgs/PoseStamped),
 ``joint_states`` (sensor_msgs/JointState), ``surface_description`` (std_msgs/String, latched
 JSON of the surface) and, with ``publish_clock``, ``/clock``.
-The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; docs/simulator.md
-has the full contract.
+The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; with ``model: dynamic``
+it is :class:`~rolling_disk_ros.ros.plant.DynamicPlant` instead (torques and magnet current in,
+stick, slip and lift-off, a ``contact`` status on ``/diagnostics``). docs/simulator.md has the
+full contract.
 """
 
 import math
@@ -30,6 +32,7 @@ from rolling_disk_ros.ros.conversions import command_from_accel, joint_state_fro
     ns_to_time, odometry_from_state, pose_to_core
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
     declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.plant import DYNAMIC, DynamicPlant, KINEMATIC, MODEL
 from rolling_disk_ros.ros.runner import run_node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -49,6 +52,7 @@ MAX_LAG = 0.1
 
 PARAMETERS = (
     DISK_RADIUS,
+    MODEL,
     NodeParameter('initial_position', (0.0, 0.0, 0.0),
                   'start contact point, in odom (initialpose resets it while running)', 'm',
                   read_only=True),
@@ -114,8 +118,13 @@ class SimulatorNode(Node):
         self._step_ns = max(1, round(NS_PER_S / float(p['update_rate'])))
         self._publish_period_ns = max(1, round(NS_PER_S / float(p['publish_rate'])))
         start_ns = 0 if self._publish_clock else self.get_clock().now().nanoseconds
-        self._schedule = CommandSchedule(self._surface, self._radius, DiskState(x0, gamma0),
-                                         start_ns)
+        if p['model'] not in (KINEMATIC, DYNAMIC):
+            raise InvalidParameterError('model', p['model'], f'{KINEMATIC} | {DYNAMIC}')
+        # The dynamic plant stands in for the schedule (see rolling_disk_ros/ros/plant.py).
+        self._plant = DynamicPlant(self, self._surface, self._radius, DiskState(x0, gamma0),
+                                   start_ns, self._step_ns) if p['model'] == DYNAMIC else None
+        self._schedule = self._plant or CommandSchedule(
+            self._surface, self._radius, DiskState(x0, gamma0), start_ns)
         self._next_publish_ns = start_ns
         # Timeout bookkeeping: the latest of each received command's arrival and stamp.
         self._last_command_ns: Optional[int] = None
@@ -129,7 +138,8 @@ class SimulatorNode(Node):
         # The surface, latched, so that a bag of the run says what it was recorded on.
         self.create_publisher(String, SURFACE_TOPIC, qos.LATCHED).publish(
             String(data=surface_to_json(self._surface)))
-        self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
+        if self._plant is None:
+            self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
         self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_initial_pose,
                                  qos.STREAM)
         if self._publish_clock:
@@ -167,12 +177,18 @@ class SimulatorNode(Node):
             stride = max(1, self._publish_period_ns // self._step_ns) * self._step_ns
             deadline = now + FLAT_OUT_BUDGET
             while time.monotonic() < deadline:
-                sim_ns += stride
+                limit = self._lockstep_limit(sim_ns)
+                if limit is not None and limit <= sim_ns:
+                    return
+                sim_ns = sim_ns + stride if limit is None else min(sim_ns + stride, limit)
                 self._advance(sim_ns)
                 self._publish_time(sim_ns)
             return
         target = self._sim_origin_ns + round(
             (now - self._wall_origin) * self._real_time_factor * NS_PER_S)
+        limit = self._lockstep_limit(sim_ns)
+        if limit is not None:
+            target = min(target, limit)
         steps = (target - sim_ns) // self._step_ns
         if steps <= 0:
             return
@@ -184,6 +200,10 @@ class SimulatorNode(Node):
         sim_ns += steps * self._step_ns
         self._advance(sim_ns)
         self._publish_time(sim_ns)
+
+    def _lockstep_limit(self, sim_ns: int) -> Optional[int]:
+        """How far sim time may go while the dynamic plant waits for its inputs (None: any)."""
+        return None if self._plant is None else self._plant.lockstep_limit(sim_ns)
 
     def _publish_time(self, stamp_ns: int) -> None:
         self._clock_pub.publish(Clock(clock=ns_to_time(stamp_ns)))
@@ -272,11 +292,17 @@ class SimulatorNode(Node):
     def _publish_state(self) -> None:
         state = self._schedule.state
         stamp_ns = self._schedule.time_ns
-        odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
-                                   self._odom_frame, self._base_frame)
+        if self._plant is not None:
+            odom = self._plant.odometry(stamp_ns, self._odom_frame, self._base_frame)
+            joints = self._plant.joint_state(stamp_ns, self._joint_names)
+            self._plant.publish_contact(stamp_ns)
+        else:
+            odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
+                                       self._odom_frame, self._base_frame)
+            joints = joint_state_from_state(state, stamp_ns, self._joint_names)
         self._odom_pub.publish(odom)
         self._pose_pub.publish(PoseStamped(header=odom.header, pose=odom.pose.pose))
-        self._joint_pub.publish(joint_state_from_state(state, stamp_ns, self._joint_names))
+        self._joint_pub.publish(joints)
 
 
 def main(args: Optional[List[str]] = None) -> int:

@@ -8,7 +8,7 @@ these parameters under ``/**`` therefore configures both. docs/command_bridge.md
 """
 
 import math
-from typing import Dict, Optional
+from typing import Dict, Optional, Tuple
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -62,6 +62,16 @@ ROBOT_PARAMETERS = (
     NodeParameter('safety_factor', 1.25, 'safety factor SF on the required magnet force', '',
                   1.0, 100.0, read_only=True),)
 
+#: The ros2_control effort controller that takes the torques (command bridge, and the
+#: simulator with ``model: dynamic``).
+CONTROLLER_NAME = NodeParameter('controller_name', 'effort_controller',
+                                'ros2_control controller; torques go to '
+                                '<controller_name>/commands', read_only=True)
+#: Its joints, in the order of the torque array.
+EFFORT_JOINTS = NodeParameter('joints', ('roll_joint', 'steer_joint'),
+                              'the effort controller joints: [rolling joint, steering joint]',
+                              read_only=True)
+
 #: Smallest unused fraction of every limit that ``phase_time: auto`` keeps.
 PHASE_TIME_MARGIN = NodeParameter(
     'phase_time_margin', DEFAULT_PLAN_MARGIN,
@@ -84,6 +94,27 @@ def robot_parameters(values: Dict[str, object], disk_radius: float) -> RobotPara
         contact_patch_radius=p['contact_patch_radius'],
         friction_smoothing_rate=p['friction_smoothing_rate'],
         kinetic_friction_coefficient=p['kinetic_friction_coefficient'] or None)
+
+
+def effort_interface(values: Dict[str, object]) -> Tuple[str, Tuple[str, str]]:
+    """
+    The torque topic ``<controller_name>/commands`` and the joints, from declared values.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``joints`` not two distinct non-empty names, or an empty ``controller_name``.
+
+    """
+    joints = tuple(values['joints'])
+    if len(joints) != 2 or len(set(joints)) != 2 or not all(joints):
+        raise InvalidParameterError('joints', list(joints),
+                                    'two distinct names: [rolling joint, steering joint]')
+    controller = str(values['controller_name']).strip('/')
+    if not controller:
+        raise InvalidParameterError('controller_name', values['controller_name'],
+                                    'a non-empty controller name')
+    return f'{controller}/commands', (joints[0], joints[1])
 
 
 def declare_robot(node: Node, disk_radius: float) -> RobotParameters:
