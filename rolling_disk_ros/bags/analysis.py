@@ -20,6 +20,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from rolling_disk_ros.bags.contact import contact_data, contact_sample, ContactData
 from rolling_disk_ros.bags.reader import Bag, BagError
 from rolling_disk_ros.bags.surface_json import (CUSTOM_DATA_KEY, surface_from_json,
                                                 SURFACE_TOPIC)
@@ -88,6 +89,8 @@ class RunData:
         Where the run took place (from the bag or the caller).
     topics : dict
         Per-topic statistics: type, count, rate [Hz], largest gap [s] (receive times).
+    contact : ContactData or None
+        The dynamic simulator's contact mode, forces and slip speed over time.
 
     """
 
@@ -112,6 +115,7 @@ class RunData:
     surface_source: str = ''
     disk_radius: Optional[float] = None
     topics: Dict[str, dict] = field(default_factory=dict)
+    contact: Optional[ContactData] = None
 
 
 def _vector(v) -> np.ndarray:
@@ -250,6 +254,7 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     commands: List[Tuple[Optional[int], int, object]] = []
     torques: List[Tuple[int, List[float]]] = []
     scalars: Dict[str, List[Tuple[Optional[int], int, float]]] = {}
+    contacts: List[Tuple[Optional[int], int, Tuple[int, Dict[str, float]]]] = []
     goal = None
     plan = None
     surface_text = None
@@ -278,6 +283,9 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
         elif topic in diagnostics:
             for label, value in _diagnostic_values(message):
                 scalars.setdefault(label, []).append((_stamp_ns(message.header), stamp, value))
+            sample = contact_sample(message)
+            if sample is not None:
+                contacts.append((_stamp_ns(message.header), stamp, sample))
         elif topic in extra:
             sample = _scalar(message)
             if sample is not None:
@@ -334,6 +342,8 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
         series = Series(np.array([seconds(s, r) for s, r, _ in samples]),
                         np.array([v for _, _, v in samples]), _unit(label))
         (run.margins if MARGIN_WORD in label.lower() else run.magnet)[label] = series
+    run.contact = contact_data([seconds(s, r) for s, r, _ in contacts],
+                               [sample for _, _, sample in contacts])
     run.surface, run.surface_source = _resolve_surface(bag, surface_text, surface)
     radius = bag.custom_data.get(DISK_RADIUS_KEY)
     run.disk_radius = float(radius) if radius else None
@@ -401,7 +411,9 @@ def compute_metrics(run: RunData) -> Dict[str, object]:
     the surface [m], | |gamma| - 1 |, |gamma . n(x)|, and the angle between the body z axis
     and n(x) [rad], over every recorded pose), ``peak_torques`` [N m] by joint,
     ``peak_magnet`` by quantity, ``min_adhesion_margin``, ``topics`` (count, rate [Hz],
-    largest gap [s] per topic).
+    largest gap [s] per topic), ``contact_events`` (time [s], mode of every change of the
+    dynamic simulator's contact mode; None without one) and ``slip_events`` (how many start a
+    slip).
     """
     final_heading = run.headings[-1]
     metrics: Dict[str, object] = {
@@ -447,4 +459,8 @@ def compute_metrics(run: RunData) -> Dict[str, object]:
     margins = [float(np.min(series.values)) for series in run.margins.values()]
     metrics['min_adhesion_margin'] = min(margins) if margins else None
     metrics['topics'] = run.topics
+    events = None if run.contact is None else run.contact.events()
+    metrics['contact_events'] = events
+    metrics['slip_events'] = None if events is None else \
+        sum(1 for event in events if event['mode'] == 'slip')
     return metrics

@@ -5,7 +5,9 @@ Figures of a recorded run, after the paper's Figs. 4-6 and 8-10, as PNG files.
 - ``frame.png``: heading gamma(t) and axle sigma(t) (Figs. 5 and 9);
 - ``inputs_rates.png``: inputs u1, u2 [rad/s^2] and rates w_r, w_s [rad/s] (Figs. 6 and 10);
 - ``path3d.png``: the contact path in 3-D on the surface, with the plan and the goal;
-- ``torques.png`` and ``adhesion.png`` where the bag has torques, magnet or margin data.
+- ``torques.png`` and ``adhesion.png`` where the bag has torques, magnet or margin data;
+- ``contact.png`` where it has the dynamic simulator's contact status: mode, slip speed, and
+  traction against the friction limit mu_s F_c.
 
 matplotlib runs with the Agg backend: no display is needed.
 """
@@ -21,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402, I100, I202 - the backend must be 
 import numpy as np  # noqa: E402
 
 from rolling_disk_ros.bags.analysis import RunData  # noqa: E402
+from rolling_disk_ros.bags.contact import MODES  # noqa: E402
 from rolling_disk_ros.core.surfaces import Surface  # noqa: E402
 
 #: Figure resolution [dots per inch].
@@ -190,6 +193,25 @@ def plot_adhesion(run: RunData, path: Path) -> Path:
     return _save(fig, path)
 
 
+def plot_contact(run: RunData, path: Path) -> Path:
+    """Plot contact mode, slip speed [m/s] and traction against mu_s F_c [N] over time."""
+    contact = run.contact
+    fig, (mode_ax, slip_ax, force_ax) = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    mode_ax.step(contact.times, contact.modes, where='post', label='contact mode')
+    mode_ax.set_yticks(range(len(MODES)), MODES)
+    mode_ax.set_title('Contact (simulator, model dynamic)')
+    slip_ax.plot(contact.times, contact.values['slip_speed'], label='slip speed |v_s|')
+    slip_ax.set_ylabel('slip speed [m/s]')
+    force_ax.plot(contact.times, contact.values['traction'], label='traction |f|')
+    force_ax.plot(contact.times, contact.values['friction_limit'], '--',
+                  label='friction limit mu_s F_c')
+    force_ax.plot(contact.times, contact.values['normal_force'], ':', label='normal force F_c')
+    force_ax.set_ylabel('force [N]')
+    for ax in (mode_ax, slip_ax, force_ax):
+        _time_axis(ax, run)
+    return _save(fig, path)
+
+
 def write_figures(run: RunData, directory: Path) -> List[Path]:
     """Write every figure the run has data for into ``directory``; return their paths."""
     directory.mkdir(parents=True, exist_ok=True)
@@ -201,4 +223,6 @@ def write_figures(run: RunData, directory: Path) -> List[Path]:
         written.append(plot_torques(run, directory / 'torques.png'))
     if run.magnet or run.margins:
         written.append(plot_adhesion(run, directory / 'adhesion.png'))
+    if run.contact is not None:
+        written.append(plot_contact(run, directory / 'contact.png'))
     return written

@@ -5,6 +5,7 @@ Examples::
 
     rolling-disk demo                                # sphere example, real time, into demo_sphere/
     rolling-disk demo --example flat --fast --out /tmp/flat
+    rolling-disk demo --example wall --model dynamic --fast   # bridge torques drive the disk
 
 Starts the simulator, planner, command bridge and recorder as background processes (their logs
 in ``DIR/logs``), configured by the example's parameter file; sends the example's goal; shows
@@ -16,7 +17,10 @@ Exit 0 only if the goal was reached (status SUCCEEDED, and the bag's last odomet
 Every process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (the demo talks only to
 itself) and, unless ``ROS_DOMAIN_ID`` is set, a domain of its own. ``--fast`` runs under sim
 time: the simulator publishes ``/clock`` at ``--rate`` times real time and every other process
-uses it.
+uses it. ``--model dynamic`` runs the simulator's dynamic model, driven by the bridge's
+torques and magnet current instead of ``cmd_accel`` (the bridge is then required); with
+``--fast`` sim time waits for the bridge at each of its ticks (``lockstep_period``), and the
+figures include the contact mode, slip speed and traction against the friction limit.
 """
 
 import argparse
@@ -69,6 +73,10 @@ BAG_GOAL_TOLERANCE = 1e-3
 PLANNER_ODOM_TIMEOUT = 10.0
 #: Wall seconds to wait for the bridge's first torque once everything else is ready.
 BRIDGE_WAIT = 15.0
+#: The simulator models ``--model`` chooses from.
+MODELS = ('kinematic', 'dynamic')
+#: Bridge output rate with --model dynamic [Hz]: also the simulator's lockstep with --fast.
+DYNAMIC_CONTROL_RATE = 100.0
 #: Environment variables that would send discovery elsewhere than this machine.
 UNSAFE_VARIABLES = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
                     'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
@@ -85,14 +93,17 @@ class DemoError(RuntimeError):
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the options of ``demo``."""
     parser.add_argument('--example', default='sphere',
-                        help='paper example: config/<EXAMPLE>.yaml (flat, sphere; default '
-                        'sphere)')
+                        help='example: config/<EXAMPLE>.yaml (flat, sphere, wall, tank, ...; '
+                        'default sphere)')
     parser.add_argument('--out', help='output directory (default: demo_<EXAMPLE>)')
     parser.add_argument('--fast', action='store_true',
                         help='run under sim time, faster than real time')
     parser.add_argument('--rate', type=finite_float, default=FAST_RATE,
                         help='sim seconds per wall second with --fast (default %(default)s)')
     parser.add_argument('--no-bridge', action='store_true', help='do not start the bridge')
+    parser.add_argument('--model', choices=MODELS, default='kinematic',
+                        help="simulator model: 'dynamic' is driven by the bridge's torques and "
+                        'magnet current, and can slip and fall (default %(default)s)')
 
 
 def demo_environment() -> Dict[str, str]:
@@ -181,6 +192,10 @@ def run(args: argparse.Namespace) -> int:
     if 'example.goal_position' not in parameters:
         print(f'rolling-disk demo: {config} has no example.goal_position', file=sys.stderr)
         return EXIT_USAGE
+    if args.model == 'dynamic' and args.no_bridge:
+        print('rolling-disk demo: --model dynamic needs the command bridge (drop --no-bridge)',
+              file=sys.stderr)
+        return EXIT_USAGE
     if args.fast and not args.rate > 0.0:
         print(f'rolling-disk demo: --rate must be > 0, got {args.rate}', file=sys.stderr)
         return EXIT_USAGE
@@ -218,6 +233,11 @@ class Demo:
                                             real_time_factor=float(self.args.rate))
             overlay['/**/planner']['use_sim_time'] = True
             overlay['/**/command_bridge']['use_sim_time'] = True
+        if self.args.model == 'dynamic':
+            overlay['/**/simulator']['model'] = 'dynamic'
+            overlay['/**/command_bridge']['publish_rate'] = DYNAMIC_CONTROL_RATE
+            if self.args.fast:
+                overlay['/**/simulator']['lockstep_period'] = 1.0 / DYNAMIC_CONTROL_RATE
         overlay_path = self.out / 'logs' / 'demo_parameters.yaml'
         overlay_path.write_text(yaml.safe_dump(
             {node: {'ros__parameters': values} for node, values in overlay.items() if values}),
@@ -250,7 +270,7 @@ class Demo:
         for name, process in list(self.processes.items()):
             if process.running():
                 continue
-            if name == 'bridge':
+            if name == 'bridge' and self.args.model != 'dynamic':
                 self.bridge_note = (f'the command bridge exited ({process.last_line()}); '
                                     'running without it')
                 _say(self.bridge_note)
@@ -298,7 +318,7 @@ class Demo:
             if not missing and bridge and node.torque_count == 0:
                 # Its timers run on /clock: silent means it has no time (or no state) yet.
                 bridge_deadline = bridge_deadline or time.monotonic() + BRIDGE_WAIT
-                if time.monotonic() > bridge_deadline:
+                if time.monotonic() > bridge_deadline and self.args.model != 'dynamic':
                     self.bridge_note = (f'the command bridge published no torque in '
                                         f'{BRIDGE_WAIT:g} s; going on without its output')
                     _say(f'demo: {self.bridge_note}')
@@ -387,6 +407,10 @@ class Demo:
                                                       if self.bridge_note else ''))
         margin = metrics['min_adhesion_margin']
         _say(f'  smallest adhesion margin: {"n/a" if margin is None else f"{margin:.3g}"}')
+        if metrics['contact_events'] is not None:
+            _say(f'  contact: {metrics["slip_events"]} slip events; '
+                 + ', '.join(f'{e["mode"]} at {e["time"]:.3f} s'
+                             for e in metrics['contact_events'][:8]))
         messages = sum(info['count'] for info in metrics['topics'].values())
         _say(f'  bag: {self.bag} ({metrics["storage"]}, metadata version '
              f'{metrics["bag_version"]}, {messages} messages, '

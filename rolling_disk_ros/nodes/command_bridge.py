@@ -32,7 +32,7 @@ from rolling_disk_ros.ros.conversions import command_from_accel, ns_to_time, \
     state_from_odometry, time_to_ns
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameters, \
     declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
-from rolling_disk_ros.ros.robot import CONTROLLER_NAME, EFFORT_JOINTS, effort_interface, \
+from rolling_disk_ros.ros.robot import CONTROLLER_NAME, effort_interface, EFFORT_JOINTS, \
     ROBOT_PARAMETERS, robot_parameters
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import Bool, Float64, Float64MultiArray

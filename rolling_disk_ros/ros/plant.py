@@ -9,9 +9,10 @@ turned into a pull by the magnet model) and the last force on ``disturbance``
 :class:`~rolling_disk_ros.core.contact_dynamics.DynamicModel`, in which the contact sticks,
 slips or detaches. Nothing received yet means zero torque, zero current and no disturbance.
 
-Robot parameters have the command bridge's names (:data:`~rolling_disk_ros.ros.robot.ROBOT_PARAMETERS`),
-so one parameter file configures both. ``plant.<name>`` (declared by the simulator only, for
-the physical ones in :data:`PLANT_OVERRIDES`) overrides ``<name>`` for the simulated robot:
+Robot parameters have the command bridge's names
+(:data:`~rolling_disk_ros.ros.robot.ROBOT_PARAMETERS`), so one parameter file configures both.
+``plant.<name>`` (declared by the simulator only, for the physical ones in
+:data:`PLANT_OVERRIDES`) overrides ``<name>`` for the simulated robot:
 the robot as it really is, against the bridge's belief (``plant.mass: 2.4`` with ``mass: 2.0``
 is a robot heavier than the bridge thinks).
 
@@ -44,7 +45,7 @@ from rolling_disk_ros.ros.parameters import declare_parameters, NodeParameter
 from rolling_disk_ros.ros.plant_conversions import contact_status, current_from_message, \
     force_from_wrench, joint_state_from_dynamic_state, odometry_from_dynamic_state, \
     torques_from_message
-from rolling_disk_ros.ros.robot import CONTROLLER_NAME, EFFORT_JOINTS, effort_interface, \
+from rolling_disk_ros.ros.robot import CONTROLLER_NAME, effort_interface, EFFORT_JOINTS, \
     ROBOT_PARAMETERS, robot_parameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -53,7 +54,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 KINEMATIC, DYNAMIC = 'kinematic', 'dynamic'
 MODEL = NodeParameter('model', KINEMATIC,
                       f"'{KINEMATIC}': timed accelerations on cmd_accel, no slip; '{DYNAMIC}': "
-                      'torques and magnet current (the command bridge\'s output), with stick, '
+                      "torques and magnet current (the command bridge's output), with stick, "
                       'slip and lift-off', read_only=True)
 #: Prefix of the simulator-only overrides of the robot parameters.
 PLANT_PREFIX = 'plant.'
@@ -68,7 +69,7 @@ PARAMETERS = (
     CONTROLLER_NAME,
     EFFORT_JOINTS,
     NodeParameter('lockstep_period', 0.0,
-                  "with publish_clock: sim time stops at every multiple of this until the "
+                  'with publish_clock: sim time stops at every multiple of this until the '
                   "torques and magnet current for that instant arrived (set it to the bridge's "
                   '1 / publish_rate; 0: free-running)', 's', 0.0, 10.0, read_only=True),
     NodeParameter('lockstep_timeout', 1.0,
@@ -96,7 +97,7 @@ def declare_plant_robot(node: Node, disk_radius: float) -> Tuple[RobotParameters
     by_name = {spec.name: spec for spec in ROBOT_PARAMETERS}
     overrides = declare_parameters(node, (dataclasses.replace(
         by_name[name], name=PLANT_PREFIX + name, default=_as_default(values[name]),
-        description=f'the simulated robot\'s {name} (default: {name}, the bridge\'s belief)')
+        description=f"the simulated robot's {name} (default: {name}, the bridge's belief)")
         for name in PLANT_OVERRIDES))
     plant = dict(values)
     plant.update({name[len(PLANT_PREFIX):]: value for name, value in overrides.items()})
@@ -165,7 +166,7 @@ class DynamicPlant:
 
     @property
     def state(self) -> DynamicState:
-        """The current state."""
+        """Return the current state."""
         return self._state
 
     def advance(self, t_ns: int) -> None:
@@ -271,7 +272,7 @@ class DynamicPlant:
         self.publish_contact(event_ns, mode)
 
     def _stop(self, note: str) -> None:
-        """A fallen robot: at rest where it left the surface, until initialpose."""
+        """Stop a fallen robot: at rest where it left the surface, until initialpose."""
         if not self._detached_note:
             self._detached_note = note
         self._state = dataclasses.replace(

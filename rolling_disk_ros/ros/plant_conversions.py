@@ -11,7 +11,8 @@ input it holds):
 
 Outputs: ``nav_msgs/Odometry`` with the true body twist of a possibly slipping disk
 (:func:`rolling_disk_ros.core.kinematics.contact_twist`) and the ``contact`` status
-(diagnostic_msgs/DiagnosticStatus) of a :class:`~rolling_disk_ros.core.contact_dynamics.ContactReport`.
+(diagnostic_msgs/DiagnosticStatus) of a
+:class:`~rolling_disk_ros.core.contact_dynamics.ContactReport`.
 """
 
 import math
@@ -138,7 +139,7 @@ def joint_state_from_dynamic_state(state: DynamicState, stamp_ns: int,
 def contact_status(name: str, report: ContactReport, hardware_id: str,
                    note: str = '') -> DiagnosticStatus:
     """
-    The ``contact`` DiagnosticStatus: message ``<mode>[: note]``, the report's forces as values.
+    Return the ``contact`` status: message ``<mode>[: note]``, the report's forces as values.
 
     Values: ``normal_force`` F_c [N], ``traction`` |f| [N] (demanded while sticking, mu_k F_c
     while slipping), ``friction_limit`` mu_s F_c [N], ``slip_speed`` |v_s| [m/s].

@@ -98,7 +98,7 @@ def robot_parameters(values: Dict[str, object], disk_radius: float) -> RobotPara
 
 def effort_interface(values: Dict[str, object]) -> Tuple[str, Tuple[str, str]]:
     """
-    The torque topic ``<controller_name>/commands`` and the joints, from declared values.
+    Return the torque topic ``<controller_name>/commands`` and the joints, from the values.
 
     Raises
     ------
