@@ -1,0 +1,127 @@
+"""
+The live graph with the dynamic model: planner, command bridge and simulator (``model: dynamic``).
+
+The simulator integrates the contact dynamics under the bridge's torques and magnet current,
+in sim time, waiting for the bridge at each of its ticks (``lockstep_period`` = the bridge's
+1 / publish_rate). The goals and tolerances are the paper's (computed here from the closed
+forms, as in test_graph.py); the contact mode is read from the simulator's ``contact`` status
+on /diagnostics.
+"""
+
+import math
+import os
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from graph_probe import heading_error, NS, Probe, quaternion_with_axes, RELIABLE, stamp_ns
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: Within 1 mm and 0.1 degree of the goal on odom.
+POSITION_TOLERANCE = 1e-3
+HEADING_TOLERANCE = math.radians(0.1)
+#: The bridge's output rate and the simulator's lockstep [Hz of sim time].
+CONTROL_RATE = 100.0
+#: Sim seconds per wall second asked for (the lockstep may hold it lower).
+REAL_TIME_FACTOR = 2.0
+#: Wall time allowed for a maneuver [s].
+TIMEOUT = 300.0
+SQRT2 = math.sqrt(2.0)
+CONTACT = 'simulator: contact'
+EXAMPLES = {
+    'flat': {'goal': (5.0, 10.0, 0.0), 'heading': (1.0, 0.0, 0.0), 'normal': (0.0, 0.0, 1.0)},
+    'sphere': {'goal': (SQRT2, -SQRT2, 0.0), 'heading': (1.0 / SQRT2, 1.0 / SQRT2, 0.0),
+               'normal': (SQRT2 / 2.0, -SQRT2 / 2.0, 0.0)},
+    'wall': {'goal': (0.0, 1.0, 1.5), 'heading': (0.0, 1.0, 0.0), 'normal': (1.0, 0.0, 0.0)},
+}
+
+
+def config(name):
+    """Return the path of config/<name>.yaml in this source tree."""
+    return os.path.join(REPO_ROOT, 'config', f'{name}.yaml')
+
+
+def start_dynamic_graph(start_executable, example, *plant):
+    """Start simulator (dynamic, lockstep), planner and bridge on sim time."""
+    common = ['--ros-args', '--params-file', config(example)]
+    simulator = start_executable(
+        'simulator', *common, '-p', 'model:=dynamic', '-p', 'publish_clock:=true', '-p',
+        f'real_time_factor:={REAL_TIME_FACTOR}', '-p', f'lockstep_period:={1.0 / CONTROL_RATE}',
+        *(arg for p in plant for arg in ('-p', p)))
+    planner = start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
+                               'odom_timeout:=30.0')
+    bridge = start_executable('command_bridge', *common, '-p', 'use_sim_time:=true', '-p',
+                              f'publish_rate:={CONTROL_RATE}')
+    return simulator, planner, bridge
+
+
+@pytest.fixture
+def probe():
+    """Return a Probe following odom, goal results and the contact status."""
+    p = Probe(topics=('odom', 'goal_result', 'goal_status'))
+    p.contact = []
+
+    def on_diagnostics(msg):
+        p.contact.extend((stamp_ns(msg.header.stamp), s.message) for s in msg.status
+                         if s.name == CONTACT)
+
+    p.node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, RELIABLE)
+    yield p
+    p.close()
+
+
+def send_example(probe, example):
+    """Send the example's goal once odometry flows; return its stamp."""
+    spec = EXAMPLES[example]
+    probe.wait_odom(what='odometry from the simulator')
+    probe.spin_until(lambda: probe.contact, 'the contact status')
+    return probe.send_goal(spec['goal'], spec['heading'], normal=spec['normal'])
+
+
+@pytest.mark.parametrize('example', ['flat', 'sphere'])
+def test_paper_maneuver_through_the_bridge_without_slip(start_executable, probe, example):
+    spec = EXAMPLES[example]
+    probe.watch(*start_dynamic_graph(start_executable, example))
+    goal = send_example(probe, example)
+    executing = probe.result(goal, ('EXECUTING',), timeout=TIMEOUT)
+    end_ns = round((executing['plan_start'] + executing['plan_duration']) * NS)
+    probe.spin_until(lambda: probe.odom[-1].stamp_ns >= end_ns + NS // 2, 'the plan end',
+                     TIMEOUT)
+    final = probe.odom[-1]
+    error = float(np.linalg.norm(final.position - np.asarray(spec['goal'])))
+    angle = heading_error(final.heading, spec['heading'])
+    print(f'{example} (dynamic, bridge at {CONTROL_RATE:g} Hz): final error {error:.3e} m, '
+          f'{math.degrees(angle):.3e} deg, rates {final.rolling_rate:.2e}, '
+          f'{final.steering_rate:.2e} rad/s')
+    assert error <= POSITION_TOLERANCE, (error, final.position)
+    assert angle <= HEADING_TOLERANCE, math.degrees(angle)
+    modes = {message.split(':', 1)[0] for stamp, message in probe.contact
+             if stamp >= executing['plan_start'] * NS}
+    assert modes == {'stick'}, modes
+
+
+def test_wall_climb_with_a_magnet_too_weak_slips(start_executable, probe):
+    # The real magnet pulls 30 % less than the bridge believes: F(I) scaled by 0.7 (gain and
+    # saturation force both, F_sat tanh(k I^2 / F_sat) is then exactly 0.7 F).
+    probe.watch(*start_dynamic_graph(start_executable, 'wall', 'plant.magnet_gain:=14.0',
+                                     'plant.magnet_saturation_force:=70.0'))
+    probe.wait_odom(what='odometry from the simulator')
+    # Until the bridge's current arrives the robot slides down the wall: once it does, put the
+    # robot back at rest (initialpose). The bridge holds it with SF m |g| / mu, the real magnet
+    # gives 0.7 of that, mu_s 0.7 F < m |g|: it slips at once, climb or not.
+    probe.spin_until(lambda: probe.contact and probe.contact[-1][0] > 3 * NS,
+                     'three seconds of sim time with the bridge', TIMEOUT)
+    msg = PoseWithCovarianceStamped()
+    msg.header.frame_id = 'odom'
+    msg.pose.pose.position.z = 0.5
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in quaternion_with_axes((0.0, 0.0, 1.0),
+                                                                   (1.0, 0.0, 0.0)))
+    reset_ns = probe.odom[-1].stamp_ns
+    probe.initial_pub.publish(msg)
+    probe.spin_until(lambda: any(stamp > reset_ns and m.startswith('slip')
+                                 for stamp, m in probe.contact),
+                     'a slip event in contact after the reset', TIMEOUT)
