@@ -250,8 +250,11 @@ def test_bad_inputs_are_refused_and_the_disk_keeps_its_inputs(start_executable, 
     bad.header.frame_id = 'odom'
     bad.wrench.force.z = math.nan
     plant.disturbance_pub.publish(bad)
-    plant.probe.spin_until(lambda: simulator.stderr().count('ignored') >= 5,
-                           'five refused inputs logged')
+    # Logs are throttled per reason: torques (3 bad ones), current, frame, force.
+    plant.probe.spin_until(lambda: all(f'{what} ignored' in simulator.stderr() for what in
+                                       ('torques', 'magnet/current', 'disturbance')) and
+                           simulator.stderr().count('ignored') >= 4, 'the refused inputs logged')
+    assert 'expected 2' in simulator.stderr() or 'not finite' in simulator.stderr()
     # Still held by the last good current, not moving, publishing finite odometry.
     plant.probe.wait_odom(20)
     assert all(np.isfinite(s.position).all() for s in plant.probe.odom)

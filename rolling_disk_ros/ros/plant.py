@@ -282,15 +282,13 @@ class DynamicPlant:
             f'contact: detached ({self._detached_note}): the robot has fallen; it stays '
             'there until initialpose resets it', throttle_duration_sec=LOG_THROTTLE)
 
-    def _refuse(self, topic: str, error: ValueError) -> None:
-        self._node.get_logger().error(f'{topic} ignored: {error}; keeping the held input',
-                                      throttle_duration_sec=LOG_THROTTLE)
-
     def _on_torques(self, msg: Float64MultiArray) -> None:
         try:
             wheel, steer = torques_from_message(msg)
         except ValueError as error:
-            self._refuse('torques', error)
+            # One call site per reason: rclpy throttles each on its own.
+            self._node.get_logger().error(f'torques ignored: {error}; keeping the held ones',
+                                          throttle_duration_sec=LOG_THROTTLE)
             return
         self._inputs = dataclasses.replace(self._inputs, wheel_torque=wheel, steer_torque=steer)
         self._received[0] += 1
@@ -299,7 +297,8 @@ class DynamicPlant:
         try:
             current = current_from_message(msg)
         except ValueError as error:
-            self._refuse('magnet/current', error)
+            self._node.get_logger().error(f'magnet/current ignored: {error}; keeping the held '
+                                          'current', throttle_duration_sec=LOG_THROTTLE)
             return
         self._inputs = dataclasses.replace(self._inputs,
                                            magnet_force=self.robot.magnet.force(current))
@@ -309,11 +308,13 @@ class DynamicPlant:
         frame = msg.header.frame_id
         odom = self._node.get_parameter('odom_frame_id').value
         if frame not in ('', odom):
-            self._refuse('disturbance', ValueError(f'frame {frame!r}, forces are in {odom!r}'))
+            self._node.get_logger().error(f'disturbance ignored: frame {frame!r}, forces are in '
+                                          f'{odom!r}', throttle_duration_sec=LOG_THROTTLE)
             return
         try:
             force = force_from_wrench(msg)
         except ValueError as error:
-            self._refuse('disturbance', error)
+            self._node.get_logger().error(f'disturbance ignored: {error}; keeping the held one',
+                                          throttle_duration_sec=LOG_THROTTLE)
             return
         self._inputs = dataclasses.replace(self._inputs, disturbance=force)
