@@ -142,17 +142,22 @@ def test_paper_maneuver_through_the_bridge_as_offline_without_slip(start_executa
           f'{final.steering_rate:.2e} rad/s (the zero-order hold of the torques)')
 
 
-def test_wall_climb_with_a_magnet_too_weak_slips(start_executable, probe):
+@pytest.mark.parametrize('magnet', ['as believed', '30 % weaker'])
+def test_on_the_wall_a_magnet_too_weak_slips(start_executable, probe, magnet):
     # The real magnet pulls 30 % less than the bridge believes: F(I) scaled by 0.7 (gain and
-    # saturation force both, F_sat tanh(k I^2 / F_sat) is then exactly 0.7 F).
-    probe.watch(*start_dynamic_graph(start_executable, 'wall', 'plant.magnet_gain:=14.0',
-                                     'plant.magnet_saturation_force:=70.0'))
+    # saturation force both: F_sat tanh(k I^2 / F_sat) is then exactly 0.7 F).
+    plant = ('plant.magnet_gain:=14.0', 'plant.magnet_saturation_force:=70.0') \
+        if magnet == '30 % weaker' else ()
+    probe.watch(*start_dynamic_graph(start_executable, 'wall', *plant))
     probe.wait_odom(what='odometry from the simulator')
-    # Until the bridge's current arrives the robot slides down the wall: once it does, put the
-    # robot back at rest (initialpose). The bridge holds it with SF m |g| / mu, the real magnet
-    # gives 0.7 of that, mu_s 0.7 F < m |g|: it slips at once, climb or not.
-    probe.spin_until(lambda: probe.contact and probe.contact[-1][0] > 3 * NS,
-                     'three seconds of sim time with the bridge', TIMEOUT)
+    # Zero commands keep the bridge holding the wheel against gravity (tau = m r |g|); idle it
+    # would give zero torque and the disk would roll down the wall.
+    probe.node.create_timer(0.05, lambda: probe.send_command(0.0, 0.0))
+    probe.spin_until(lambda: probe.contact and probe.contact[-1][0] > 2 * NS,
+                     'two seconds of sim time with the bridge', TIMEOUT)
+    # Put the robot back at rest, heading up. The bridge holds it with F = SF m |g| / mu =
+    # 49 N, so that mu_s F = 24.5 N carries m |g| = 19.6 N; the weak magnet's 0.7 F gives only
+    # 17.2 N: it slips at once.
     msg = PoseWithCovarianceStamped()
     msg.header.frame_id = 'odom'
     msg.pose.pose.position.z = 0.5
@@ -161,6 +166,12 @@ def test_wall_climb_with_a_magnet_too_weak_slips(start_executable, probe):
                                                                    (1.0, 0.0, 0.0)))
     reset_ns = probe.odom[-1].stamp_ns
     probe.initial_pub.publish(msg)
-    probe.spin_until(lambda: any(stamp > reset_ns and m.startswith('slip')
-                                 for stamp, m in probe.contact),
-                     'a slip event in contact after the reset', TIMEOUT)
+    probe.spin_until(lambda: probe.contact[-1][0] > reset_ns + NS, 'one second after the reset',
+                     TIMEOUT)
+    after = [m.split(':', 1)[0] for stamp, m in probe.contact if stamp > reset_ns + NS // 10]
+    if magnet == '30 % weaker':
+        assert 'slip' in after, set(after)
+    else:
+        # (It may creep: the bridge's feedforward has no position feedback, and its first tick
+        # after the reset still compensates the rolling resistance of the motion before.)
+        assert set(after) == {'stick'}, set(after)
