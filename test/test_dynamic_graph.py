@@ -97,7 +97,7 @@ def send_example(probe, example):
 
 
 def offline_bridge_run(example):
-    """The example's plan through the bridge's law and the dynamic model, offline (core)."""
+    """Run the example's plan through the bridge's law and the dynamic model, offline (core)."""
     p = read_parameters(config(example))
     values = {spec.name: spec.default for spec in ROBOT_PARAMETERS}
     values.update({name: value for name, value in p.items() if name in values})
@@ -110,8 +110,8 @@ def offline_bridge_run(example):
 
 
 @pytest.mark.parametrize('example', ['flat', 'sphere'])
-def test_paper_maneuver_through_the_bridge_as_offline_without_slip(start_executable, probe,
-                                                                    example):
+def test_paper_maneuver_through_the_bridge_as_offline_without_slip(
+        start_executable, probe, example):
     spec = EXAMPLES[example]
     probe.watch(*start_dynamic_graph(start_executable, example,
                                      bridge=(f'magnet_lookahead:={MAGNET_LOOKAHEAD}',)))
@@ -162,8 +162,8 @@ def test_on_the_wall_a_magnet_too_weak_slips(start_executable, probe, magnet):
     msg.header.frame_id = 'odom'
     msg.pose.pose.position.z = 0.5
     o = msg.pose.pose.orientation
-    o.x, o.y, o.z, o.w = (float(c) for c in quaternion_with_axes((0.0, 0.0, 1.0),
-                                                                   (1.0, 0.0, 0.0)))
+    up, normal = (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)
+    o.x, o.y, o.z, o.w = (float(c) for c in quaternion_with_axes(up, normal))
     reset_ns = probe.odom[-1].stamp_ns
     probe.initial_pub.publish(msg)
     probe.spin_until(lambda: probe.contact[-1][0] > reset_ns + NS, 'one second after the reset',
