@@ -77,6 +77,10 @@ BRIDGE_WAIT = 15.0
 MODELS = ('kinematic', 'dynamic')
 #: Bridge output rate with --model dynamic [Hz]: also the simulator's lockstep with --fast.
 DYNAMIC_CONTROL_RATE = 100.0
+#: With --model dynamic --fast, how long sim time waits for the bridge [s, wall clock]: at
+#: start-up too, so that a robot on a wall is not left without its magnet while the bridge
+#: comes up.
+LOCKSTEP_TIMEOUT = 30.0
 #: Environment variables that would send discovery elsewhere than this machine.
 UNSAFE_VARIABLES = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
                     'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
@@ -237,7 +241,8 @@ class Demo:
             overlay['/**/simulator']['model'] = 'dynamic'
             overlay['/**/command_bridge']['publish_rate'] = DYNAMIC_CONTROL_RATE
             if self.args.fast:
-                overlay['/**/simulator']['lockstep_period'] = 1.0 / DYNAMIC_CONTROL_RATE
+                overlay['/**/simulator'].update(lockstep_period=1.0 / DYNAMIC_CONTROL_RATE,
+                                                lockstep_timeout=LOCKSTEP_TIMEOUT)
         overlay_path = self.out / 'logs' / 'demo_parameters.yaml'
         overlay_path.write_text(yaml.safe_dump(
             {node: {'ros__parameters': values} for node, values in overlay.items() if values}),
