@@ -19,7 +19,7 @@ Conventions (DESIGN.md section 4, documented in docs/simulator.md and docs/plann
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
 from action_msgs.msg import GoalStatus, GoalStatusArray
 from builtin_interfaces.msg import Duration, Time
@@ -116,9 +116,21 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
 
 
 def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp_ns: int,
-                        frame_id: str, child_frame_id: str) -> Odometry:
-    """Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist."""
+                        frame_id: str, child_frame_id: str,
+                        pose_covariance: Optional[np.ndarray] = None,
+                        twist_covariance: Optional[np.ndarray] = None) -> Odometry:
+    """
+    Return a ``nav_msgs/Odometry`` of the state: contact-point pose, true body twist.
+
+    ``pose_covariance`` and ``twist_covariance`` (row-major 6 x 6, shape (36,), float64, see
+    :func:`diagonal_covariance`; zero if None) are in ``frame_id`` and ``child_frame_id``
+    respectively, like the pose and the twist themselves (REP 105).
+    """
     msg = Odometry()
+    if pose_covariance is not None:
+        msg.pose.covariance = pose_covariance
+    if twist_covariance is not None:
+        msg.twist.covariance = twist_covariance
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
@@ -129,6 +141,16 @@ def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp
     twist.angular.x, twist.angular.y, twist.angular.z = (float(c) for c in angular)
     twist.linear.x, twist.linear.y, twist.linear.z = (float(c) for c in linear)
     return msg
+
+
+def diagonal_covariance(variances: Sequence[float]) -> np.ndarray:
+    """
+    Return the row-major 6 x 6 covariance with this diagonal, shape (36,).
+
+    ``variances``: x, y, z [m^2, or m^2/s^2 for a twist], rotations about x, y, z [rad^2, or
+    rad^2/s^2].
+    """
+    return np.diag(np.asarray(variances, dtype=float)).reshape(36)
 
 
 def pose_stamped_from_state(surface: Surface, state: DiskState, stamp_ns: int,

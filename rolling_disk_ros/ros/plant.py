@@ -235,12 +235,19 @@ class DynamicPlant:
 
     # -- outputs --------------------------------------------------------------------------
 
-    def odometry(self, stamp_ns: int, frame_id: str, child_frame_id: str) -> Odometry:
-        """Odometry with the true contact velocity (zero once detached)."""
+    def odometry(self, stamp_ns: int, frame_id: str, child_frame_id: str,
+                 pose_covariance: Optional[np.ndarray] = None,
+                 twist_covariance: Optional[np.ndarray] = None) -> Odometry:
+        """Odometry with the true contact velocity (zero once detached), covariances as given."""
         velocity = np.zeros(3) if self._state.mode == DETACHED \
             else self._model.velocity(self._state)
-        return odometry_from_dynamic_state(self._surface, self._state, velocity, stamp_ns,
-                                           frame_id, child_frame_id)
+        msg = odometry_from_dynamic_state(self._surface, self._state, velocity, stamp_ns,
+                                          frame_id, child_frame_id)
+        if pose_covariance is not None:
+            msg.pose.covariance = pose_covariance
+        if twist_covariance is not None:
+            msg.twist.covariance = twist_covariance
+        return msg
 
     def joint_state(self, stamp_ns: int, names: Sequence[str]) -> JointState:
         """Wheel and steering joints: angles and rates."""
