@@ -97,8 +97,8 @@ def test_contact_status_round_trips_through_the_bag_reader():
 def test_contact_events_are_the_changes_of_mode():
     def sample(mode):
         return mode, {'slip_speed': float(mode)}
-    data = contact_data([0.3, 0.1, 0.2, 0.4, 0.5], [sample(1), sample(0), sample(0),
-                                                     sample(1), sample(2)])
+    modes = [1, 0, 0, 1, 2]
+    data = contact_data([0.3, 0.1, 0.2, 0.4, 0.5], [sample(m) for m in modes])
     assert data.events() == [{'time': 0.1, 'mode': 'stick'}, {'time': 0.3, 'mode': 'slip'},
                              {'time': 0.5, 'mode': 'detached'}]
     np.testing.assert_array_equal(data.values['slip_speed'], [0, 0, 1, 1, 2])
