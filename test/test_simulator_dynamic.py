@@ -140,9 +140,13 @@ def fitted_acceleration(samples, axis):
     return 2.0 * coefficients[0]
 
 
-def test_released_heading_down_the_wall_it_rolls_at_two_thirds_g(start_executable, plant):
-    plant.start(start_executable, *WALL, 'initial_position:=[0.0, 0.0, 0.0]',
-                'initial_heading:=[0.0, 0.0, -1.0]')
+@pytest.mark.parametrize('clock', ['sim', 'real'])
+def test_released_heading_down_the_wall_it_rolls_at_two_thirds_g(start_executable, plant, clock):
+    # In real time too: the odometry stamps are the physics times, whatever the executor's lag.
+    simulator = plant.start(start_executable, *WALL, 'initial_position:=[0.0, 0.0, 0.0]',
+                            'initial_heading:=[0.0, 0.0, -1.0]',
+                            f'publish_clock:={clock == "sim"}'.lower())
+    assert ('sim time on /clock' in simulator.stderr()) == (clock == 'sim')
     # Rolling at 2/3 g needs the traction m g / 3 = 6.5 N: 40 N of pull (mu_s F = 20 N) is ample.
     plant.send(force=40.0)
     plant.probe.spin_for(0.3)
