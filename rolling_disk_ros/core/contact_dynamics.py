@@ -87,6 +87,9 @@ SUBSTEP_ANGLE = 1e-2
 #: substep h has h k above this, the friction direction is taken implicitly (see
 #: :func:`_friction_direction`) instead of as v_s / |v_s|.
 STIFF_SLIP = 1.0
+#: The substep keeps h k below this for the stiff low-rate damping k of each resistance
+#: (see :meth:`DynamicModel._longest_substep`).
+RESISTANCE_STEP = 1.0
 #: Switch instants are located to this [s].
 EVENT_TIME_TOLERANCE = 1e-12
 #: Sticking is kept while |f| <= mu_s F_c (1 + this) + this * 1 N: round-off at equality.
@@ -267,10 +270,8 @@ _W_R, _W_S, _ROLL, _STEER = 9, 10, 11, 12
 class _Contact:
     """Forces and rates at one point of the motion in one mode (vectors as float triples)."""
 
-    sigma: Tuple[float, float, float]
     normal_force: float
     friction: Tuple[float, float, float]
-    load_t: Tuple[float, float, float]
     wheel_acceleration: float
     steer_acceleration: float
     rates: Tuple[float, ...]
@@ -344,7 +345,7 @@ class DynamicModel:
         substeps = 0
         while t < duration and mode != DETACHED and substeps < MAX_SUBSTEPS:
             substeps += 1
-            h = min(self._longest_substep(mode, y), duration - t)
+            h = min(self._longest_substep(mode, y, inputs), duration - t)
             if duration - t - h < 1e-3 * h:
                 h = duration - t
             if mode == STICK:
@@ -358,12 +359,6 @@ class DynamicModel:
         return self._state(mode, y), events
 
     # ---- the two modes' equations --------------------------------------------------------
-
-    def _rolling_resistance(self, w_r: float, normal_force: float) -> float:
-        """f_rr [F_c]_+ sgn_e(w_r) [N m], as in the bridge's rolling torque."""
-        robot = self.robot
-        return robot.rolling_resistance_arm * max(normal_force, 0.0) \
-            * math.tanh(w_r / robot.friction_smoothing_rate)
 
     def _contact(self, mode: str, y: np.ndarray, inputs: DynamicInputs,
                  horizon: float = 0.0) -> _Contact:
@@ -441,8 +436,7 @@ class DynamicModel:
         rates = (v0, v1, v2,
                  w_s * sig0 - gamma_n_v * n0, w_s * sig1 - gamma_n_v * n1,
                  w_s * sig2 - gamma_n_v * n2) + dv + (wheel_acc, steer_acc, w_r, w_s)
-        return _Contact((sig0, sig1, sig2), normal_force, (f0, f1, f2), (t0, t1, t2),
-                        wheel_acc, steer_acc, rates)
+        return _Contact(normal_force, (f0, f1, f2), wheel_acc, steer_acc, rates)
 
     def _rhs(self, mode: str, y: np.ndarray, inputs: DynamicInputs,
              horizon: float = 0.0) -> np.ndarray:
@@ -562,11 +556,28 @@ class DynamicModel:
 
     # ---- helpers -------------------------------------------------------------------------
 
-    def _longest_substep(self, mode: str, y: np.ndarray) -> float:
-        v = self.robot.disk_radius * y[_W_R] * y[_GAMMA] if mode == STICK else y[_V]
-        curvature = float(np.linalg.norm(self.surface.normal_and_shape_operator(y[_X])[1]))
-        rate = abs(y[_W_S]) + math.sqrt(float(v @ v)) * curvature
-        return min(MAX_SUBSTEP, SUBSTEP_ANGLE / rate) if rate > 0.0 else MAX_SUBSTEP
+    def _longest_substep(self, mode: str, y: np.ndarray, inputs: DynamicInputs) -> float:
+        """
+        Return the longest substep at y [s]: MAX_SUBSTEP, the body frame's turn, the resistances.
+
+        Below the smoothing rate w_e the smooth sign makes each resistance a stiff damping, of
+        rate k = (resistance at saturation) / (inertia w_e) sech^2(w / w_e); the substep keeps
+        h k <= RESISTANCE_STEP (RK4 is unstable beyond 2.8).
+        """
+        robot = self.robot
+        n, shape = self.surface.normal_and_shape_operator(y[_X])
+        v = robot.disk_radius * y[_W_R] * y[_GAMMA] if mode == STICK else y[_V]
+        rate = abs(y[_W_S]) + math.sqrt(float(v @ v)) * float(np.linalg.norm(shape))
+        h = min(MAX_SUBSTEP, SUBSTEP_ANGLE / rate) if rate > 0.0 else MAX_SUBSTEP
+        load_n = float((robot.mass * robot.gravity + inputs.disturbance) @ n)
+        pressed = max(inputs.magnet_force - load_n - robot.mass * float(v @ shape @ v), 0.0)
+        w_e = robot.friction_smoothing_rate
+        wheel = robot.wheel_inertia if mode == SLIP else self._stick_inertia
+        stiffness = max(
+            robot.rolling_resistance_arm / wheel * (1.0 - math.tanh(y[_W_R] / w_e) ** 2),
+            (2.0 / 3.0) * robot.friction_coefficient * robot.contact_patch_radius
+            / robot.steer_inertia * (1.0 - math.tanh(y[_W_S] / w_e) ** 2)) * pressed / w_e
+        return min(h, RESISTANCE_STEP / stiffness) if stiffness > 0.0 else h
 
     def _vector(self, state: DynamicState) -> np.ndarray:
         y = np.empty(13)
