@@ -39,6 +39,9 @@ CONTROL_RATE = 100.0
 MAGNET_LOOKAHEAD = 0.045
 #: Live and offline runs are the same computation: they agree to round-off [m, 1, rad/s].
 SAME_RUN_TOLERANCE = 1e-9
+#: Wall time the simulator waits for the bridge at a tick [s]: a loaded machine may stall the
+#: bridge for over a second, and going on without it would change the run.
+LOCKSTEP_TIMEOUT = 60.0
 #: Sim seconds per wall second asked for (the lockstep may hold it lower).
 REAL_TIME_FACTOR = 2.0
 #: Wall time allowed for a maneuver [s].
@@ -64,6 +67,7 @@ def start_dynamic_graph(start_executable, example, *plant, bridge=()):
     simulator = start_executable(
         'simulator', *common, '-p', 'model:=dynamic', '-p', 'publish_clock:=true', '-p',
         f'real_time_factor:={REAL_TIME_FACTOR}', '-p', f'lockstep_period:={1.0 / CONTROL_RATE}',
+        '-p', f'lockstep_timeout:={LOCKSTEP_TIMEOUT}',
         *(arg for p in plant for arg in ('-p', p)))
     planner = start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
                                'odom_timeout:=30.0')
