@@ -304,3 +304,24 @@ def test_bad_dynamic_parameters_stop_the_node(ros_env, param, name):
     params = ['model:=dynamic'] if name != 'model' else []
     line = refusal_line(ros_env, 'simulator', params + [param])
     assert line.startswith(f'simulator: invalid {name}:'), line
+
+
+def test_plant_mass_overrides_the_bridges_belief(start_executable, plant):
+    # The bridge believes 2 kg (mass); the robot really weighs 4 kg (plant.mass): 40 N of pull
+    # held 2 kg (mu_s F = 20 N >= 19.6 N) but lets 4 kg slide, at g - mu_k F / 4 kg.
+    simulator = plant.start(start_executable, *WALL, 'plant.mass:=4.0',
+                            'initial_position:=[0.0, 0.0, 0.0]', 'initial_heading:=[0.0, 1.0, 0.0]')
+    assert 'm 4 kg' in simulator.stderr()
+    force = 40.0
+    plant.send(force=force)
+    plant.probe.spin_for(0.3)
+    start = np.array([0.0, 0.0, 5.0])
+    plant.reset(start, (0.0, 1.0, 0.0), (1.0, 0.0, 0.0))
+    samples = plant.samples_after(start, 2)
+    event = plant.wait_mode('slip', samples[0].stamp_ns, 'the heavier robot sliding')
+    plant.probe.spin_until(lambda: len([s for s in plant.probe.odom
+                                        if s.stamp_ns >= event[0] + NS // 20]) >= 30,
+                           'odometry while sliding')
+    after = [s for s in plant.probe.odom if s.stamp_ns >= event[0] + NS // 20][:30]
+    assert -fitted_acceleration(after, 2) == pytest.approx(G - MU_K * force / 4.0,
+                                                           rel=ACCELERATION_TOLERANCE)
