@@ -310,7 +310,8 @@ def test_plant_mass_overrides_the_bridges_belief(start_executable, plant):
     # The bridge believes 2 kg (mass); the robot really weighs 4 kg (plant.mass): 40 N of pull
     # held 2 kg (mu_s F = 20 N >= 19.6 N) but lets 4 kg slide, at g - mu_k F / 4 kg.
     simulator = plant.start(start_executable, *WALL, 'plant.mass:=4.0',
-                            'initial_position:=[0.0, 0.0, 0.0]', 'initial_heading:=[0.0, 1.0, 0.0]')
+                            'initial_position:=[0.0, 0.0, 0.0]',
+                            'initial_heading:=[0.0, 1.0, 0.0]')
     assert 'm 4 kg' in simulator.stderr()
     force = 40.0
     plant.send(force=force)
