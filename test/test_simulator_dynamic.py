@@ -298,6 +298,7 @@ def test_a_disturbance_beyond_the_friction_limit_slides_the_disk(start_executabl
 @pytest.mark.parametrize('param, name', [
     ('model:=quasistatic', 'model'),
     ('plant.mass:=-1.0', 'plant.mass'),
+    ('plant.kinetic_friction_coefficient:=0.9', 'plant.kinetic_friction_coefficient'),
     ('lockstep_period:=0.0015', 'lockstep_period'),
 ])
 def test_bad_dynamic_parameters_stop_the_node(ros_env, param, name):
