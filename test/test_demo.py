@@ -27,6 +27,7 @@ POSITION_TOLERANCE = 1e-3
 HEADING_TOLERANCE = math.radians(0.1)
 #: Wall-clock limit for the whole demo [s] (start-up on a busy machine dominates).
 DEMO_TIMEOUT = 360.0
+CONFIG = Path(__file__).parent.parent / 'config'
 
 
 def _x_axis(q):
@@ -57,6 +58,9 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
         odom = [c for c in reader.connections if c.topic == '/odom']
         last = max((reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(odom)),
                    key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+        efforts = [c for c in reader.connections if c.topic == '/effort_controller/commands']
+        torques = np.array([reader.deserialize(raw, c.msgtype).data
+                            for c, _, raw in reader.messages(efforts)])
     p, q = last.pose.pose.position, last.pose.pose.orientation
     position = np.array([p.x, p.y, p.z])
     heading = _x_axis(np.array([q.x, q.y, q.z, q.w]))
@@ -65,8 +69,10 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
                                float(heading @ GOAL_HEADING))
     assert position_error < POSITION_TOLERANCE
     assert heading_error < HEADING_TOLERANCE
-    assert len(list(out.glob('*.png'))) >= 3
-    assert {'position.png', 'frame.png', 'inputs_rates.png'} <= {p.name for p in out.glob('*.png')}
+    # The bridge ran: its torque and adhesion figures are there too.
+    assert {p.name for p in out.glob('*.png')} == {
+        'position.png', 'frame.png', 'inputs_rates.png', 'path3d.png', 'torques.png',
+        'adhesion.png'}
 
     capsys.readouterr()
     assert main(['analyze', str(bag), '--json', '--out', str(tmp_path / 'again')]) == 0
@@ -76,6 +82,67 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
     assert metrics['surface'] == {'kind': 'sphere', 'radius': 2.0, 'center': [0.0, 0.0, 0.0]}
     assert metrics['surface_source'] == 'topic surface_description'
     assert metrics['residuals']['max_distance_m'] < 1e-9
+    # The bridge's torques: the analysis's peaks are the bag's, and the wheel did work.
+    assert torques.shape[1] == 2 and np.max(np.abs(torques[:, 0])) > 0.0
+    assert list(metrics['peak_torques'].values()) == pytest.approx(
+        np.max(np.abs(torques), axis=0).tolist(), rel=1e-12)
     assert json.loads((out / 'metrics.json').read_text())['position_error_m'] == \
         pytest.approx(position_error, rel=1e-9, abs=1e-15)
     assert Path(metrics['bag']) == bag
+
+
+def _config_with_bridge_parameters(tmp_path, **parameters):
+    """config/sphere.yaml plus a /**/command_bridge section with these parameters."""
+    document = yaml.safe_load((CONFIG / 'sphere.yaml').read_text())
+    document['/**/command_bridge'] = {'ros__parameters': parameters}
+    path = tmp_path / 'sphere_bridge.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+def _run_demo(start_executable, *args):
+    demo = start_executable('rolling-disk', 'demo', '--fast', *args)
+    try:
+        code = demo.popen.wait(DEMO_TIMEOUT)
+    except Exception:  # noqa: B902 - TimeoutExpired: report with the demo's output
+        pytest.fail(f'demo did not finish in {DEMO_TIMEOUT} s\n{demo.describe()}\n'
+                    f'{demo.stdout()}')
+    reasons = [line for line in demo.stderr().splitlines() if line.startswith('rolling-disk')]
+    return code, reasons, demo
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('case', ['exits', 'silent'])
+def test_demo_fails_without_a_working_bridge(tmp_path, start_executable, case):
+    """A bridge refusing its parameters, or publishing its torques elsewhere: exit 1, one line."""
+    parameters = {'exits': {'publish_rate': 0.0}, 'silent': {'controller_name': 'elsewhere'}}
+    config = _config_with_bridge_parameters(tmp_path, **parameters[case])
+    code, reasons, demo = _run_demo(start_executable, '--example', str(config),
+                                    '--out', str(tmp_path / 'demo'))
+    assert code == 1, f'{demo.describe()}\n{demo.stdout()}'
+    assert len(reasons) == 1, demo.describe()
+    assert 'Traceback' not in demo.stderr() and '--no-bridge' in reasons[0]
+    expected = {'exits': 'bridge exited with code', 'silent':
+                'published no torque on /effort_controller/commands'}[case]
+    assert expected in reasons[0], reasons
+    assert 'SUCCEEDED' not in demo.stdout()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_demo_runs_without_the_bridge_when_told(tmp_path, start_executable):
+    out = tmp_path / 'demo'
+    code, reasons, demo = _run_demo(start_executable, '--example', 'sphere', '--no-bridge',
+                                    '--out', str(out))
+    assert code == 0, f'{demo.describe()}\n{demo.stdout()}'
+    assert reasons == [] and 'bridge not started (--no-bridge)' in demo.stdout()
+    with AnyReader([out / 'bag']) as reader:
+        # The demo's own node subscribes to the torques: the topic exists, with no message.
+        bridge_messages = sum(c.msgcount for c in reader.connections
+                              if c.topic in ('/effort_controller/commands', '/magnet/force'))
+        odom = [c for c in reader.connections if c.topic == '/odom']
+        last = max((reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(odom)),
+                   key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+    assert bridge_messages == 0
+    p = last.pose.pose.position
+    assert np.linalg.norm(np.array([p.x, p.y, p.z]) - GOAL_POSITION) < POSITION_TOLERANCE
