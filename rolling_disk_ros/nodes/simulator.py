@@ -31,7 +31,7 @@ from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, diagonal_covariance, \
-    joint_state_from_state, ns_to_time, odometry_from_state, pose_to_core
+    ns_to_time, pose_to_core, StateMessages
 from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.markers import MARKER_PARAMETERS, SimulatorMarkers
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
@@ -150,6 +150,8 @@ class SimulatorNode(Node):
             if self._publish_clock else None
         self._covariances = (diagonal_covariance(p['pose_covariance_diagonal']),
                              diagonal_covariance(p['twist_covariance_diagonal']))
+        self._messages = StateMessages(self._surface, self._radius, self._odom_frame,
+                                       self._base_frame, self._joint_names, *self._covariances)
         self._markers = SimulatorMarkers(self, self._surface, self._radius, x0, start_ns,
                                          self._odom_frame, p)
         self._tf = OdometryBroadcaster(self, bool(p['publish_tf']))
@@ -170,7 +172,12 @@ class SimulatorNode(Node):
                 else f'{self._real_time_factor:g} x real time'
             timing = f'sim time on /clock, {timing}'
         else:
-            self.create_timer(self._step_ns / NS_PER_S, self._on_real_tick)
+            # Between command switches the integration is exact whatever the step, and the
+            # schedule applies commands (and the timeout brakes) at their own times: in real
+            # time the node only needs to wake up when a state is due.
+            self.create_timer(self._publish_period_ns / NS_PER_S, self._catch_up)
+            if self._plant is not None:
+                self._plant.before_input = self._catch_up
             timing = 'real time'
         self.get_logger().info(
             f'{self._surface.describe()}, disk radius {self._radius:g} m, start '
@@ -185,8 +192,10 @@ class SimulatorNode(Node):
 
     # -- time ------------------------------------------------------------------------------
 
-    def _on_real_tick(self) -> None:
-        self._advance(self.get_clock().now().nanoseconds)
+    def _catch_up(self) -> None:
+        """In real time, advance to now (at publish times and before taking an input)."""
+        if not self._publish_clock:
+            self._advance(self.get_clock().now().nanoseconds)
 
     def _on_sim_tick(self) -> None:
         now = time.monotonic()
@@ -284,6 +293,7 @@ class SimulatorNode(Node):
                     f'cmd_accel in frame {msg.header.frame_id!r} ignored: commands are in '
                     f'{self._base_frame!r}')
             return
+        self._catch_up()
         now_ns = self._schedule.time_ns
         try:
             stamp_ns, u1, u2 = checked_command(msg, now_ns, self._limits, self._horizon_ns)
@@ -318,6 +328,7 @@ class SimulatorNode(Node):
             if self._throttle.due('initialpose'):
                 self.get_logger().error(f'initialpose ignored: {error}')
             return
+        self._catch_up()
         old = self._schedule.state
         self._schedule.reset(DiskState(x, gamma, 0.0, 0.0, old.roll_angle, old.steer_angle))
         self._timeout_handled = True
@@ -336,11 +347,11 @@ class SimulatorNode(Node):
                                             *self._covariances)
                 joints = self._plant.joint_state(stamp_ns, self._joint_names)
                 self._plant.publish_contact(stamp_ns)
+                pose = PoseStamped(header=odom.header, pose=odom.pose.pose)
             else:
-                odom = odometry_from_state(self._surface, self._radius, state, stamp_ns,
-                                           self._odom_frame, self._base_frame,
-                                           *self._covariances)
-                joints = joint_state_from_state(state, stamp_ns, self._joint_names)
+                self._messages.update(state, stamp_ns)
+                odom, pose, joints = self._messages.odom, self._messages.pose, \
+                    self._messages.joints
         except ValueError as error:
             if self._throttle.due('publish'):
                 self.get_logger().error(str(error))
@@ -348,7 +359,7 @@ class SimulatorNode(Node):
         self._odom_pub.publish(odom)
         self._tf.publish(odom)
         self._markers.publish(state, stamp_ns)
-        self._pose_pub.publish(PoseStamped(header=odom.header, pose=odom.pose.pose))
+        self._pose_pub.publish(pose)
         self._joint_pub.publish(joints)
 
 

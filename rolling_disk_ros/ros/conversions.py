@@ -372,3 +372,62 @@ def goal_pose(position: Sequence[float], heading: Sequence[float], frame_id: str
     msg.header.frame_id = frame_id
     msg.pose = pose_from_core(np.asarray(position, dtype=float), h, z / np.linalg.norm(z))
     return msg
+
+
+class StateMessages:
+    """
+    The simulator's ``odom``, ``pose`` and ``joint_states``, built once and updated in place.
+
+    What does not change (frames, covariances, joint names) is set once; the pose and twist
+    are recomputed only when the state's pose or rates changed (an idle disk costs a stamp).
+    ``pose`` shares ``odom``'s header and pose. The messages are the same objects on every
+    call: publish them before the next :meth:`update`.
+    """
+
+    def __init__(self, surface: Surface, radius: float, frame_id: str, child_frame_id: str,
+                 joint_names: Sequence[str], pose_covariance: np.ndarray,
+                 twist_covariance: np.ndarray) -> None:
+        self._surface = surface
+        self._radius = radius
+        self.odom = Odometry()
+        self.odom.header.frame_id = frame_id
+        self.odom.child_frame_id = child_frame_id
+        self.odom.pose.covariance = pose_covariance
+        self.odom.twist.covariance = twist_covariance
+        self.pose = PoseStamped(header=self.odom.header, pose=self.odom.pose.pose)
+        self.joints = JointState(name=list(joint_names))
+        self._key: Optional[Tuple[float, ...]] = None
+
+    def update(self, state: DiskState, stamp_ns: int) -> None:
+        """
+        Put ``state`` at ``stamp_ns`` [ns] into the messages (as :func:`odometry_from_state`).
+
+        Raises
+        ------
+        ValueError
+            A non-finite or absurd number in the state or in its twist (the messages are left
+            as they were).
+
+        """
+        _check_state(state)
+        key = (*state.position.tolist(), *state.heading.tolist(), state.rolling_rate,
+               state.steering_rate)
+        if key != self._key:
+            angular, linear = body_twist(self._surface, self._radius, state)
+            if not np.all(np.isfinite(np.concatenate((angular, linear)))):
+                raise ValueError(f'odometry not published: body twist {angular.tolist()}, '
+                                 f'{linear.tolist()} is not finite')
+            pose = self.odom.pose.pose
+            pose.position.x, pose.position.y, pose.position.z = key[:3]
+            q = pose_quaternion(state.heading, self._surface.normal(state.position))
+            pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = \
+                q.tolist()
+            twist = self.odom.twist.twist
+            twist.angular.x, twist.angular.y, twist.angular.z = angular.tolist()
+            twist.linear.x, twist.linear.y, twist.linear.z = linear.tolist()
+            self._key = key
+        stamp = ns_to_time(stamp_ns)
+        self.odom.header.stamp = stamp
+        self.joints.header.stamp = stamp
+        self.joints.position = [float(state.roll_angle), float(state.steer_angle)]
+        self.joints.velocity = [float(state.rolling_rate), float(state.steering_rate)]

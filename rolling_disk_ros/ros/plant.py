@@ -25,7 +25,7 @@ through the live graph is as exact as the bridge's rate allows.
 
 import dataclasses
 import time
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
@@ -138,6 +138,8 @@ class DynamicPlant:
         self._state = dynamic_state_from(state)
         self._time_ns = int(time_ns)
         self._inputs = DynamicInputs()
+        #: Called before an input changes (the real-time node advances to the arrival first).
+        self.before_input: Callable[[], None] = lambda: None
         self._received = [0, 0]                  # torque and current messages so far
         self._gate: Optional[Tuple[int, List[int], float]] = None  # (time, counts, wall)
         self._detached_note = ''
@@ -297,6 +299,7 @@ class DynamicPlant:
             self._node.get_logger().error(f'torques ignored: {error}; keeping the held ones',
                                           throttle_duration_sec=LOG_THROTTLE)
             return
+        self.before_input()
         self._inputs = dataclasses.replace(self._inputs, wheel_torque=wheel, steer_torque=steer)
         self._received[0] += 1
 
@@ -307,6 +310,7 @@ class DynamicPlant:
             self._node.get_logger().error(f'magnet/current ignored: {error}; keeping the held '
                                           'current', throttle_duration_sec=LOG_THROTTLE)
             return
+        self.before_input()
         self._inputs = dataclasses.replace(self._inputs,
                                            magnet_force=self.robot.magnet.force(current))
         self._received[1] += 1
@@ -324,4 +328,5 @@ class DynamicPlant:
             self._node.get_logger().error(f'disturbance ignored: {error}; keeping the held one',
                                           throttle_duration_sec=LOG_THROTTLE)
             return
+        self.before_input()
         self._inputs = dataclasses.replace(self._inputs, disturbance=force)
