@@ -69,8 +69,9 @@ PARAMETERS = (
                   'largest distance of initial_position or an initialpose from the surface '
                   'that is projected onto it', 'm', 0.0, 1e3, read_only=True),
     NodeParameter('update_rate', 1000.0,
-                  'physics rate: how often the state and /clock advance (the integration is '
-                  'exact between command switches whatever this is)', 'Hz', 1.0, 1e4,
+                  'physics rate: how often the state and /clock advance in sim time (the '
+                  'integration is exact between command switches whatever this is; in real '
+                  'time the node wakes only at publish times and inputs)', 'Hz', 1.0, 1e4,
                   read_only=True),
     NodeParameter('publish_rate', 100.0, 'rate of odom, pose and joint_states', 'Hz',
                   0.1, 1e4, read_only=True),
