@@ -166,6 +166,9 @@ class CommandSchedule:
                 f'the rates would go from w_r = {start[0]:.6g}, w_s = {start[1]:.6g} to '
                 f'{rates[0]:.6g}, {rates[1]:.6g} rad/s, beyond the {MAX_RATE:g} rad/s the '
                 'simulation supports')
+        if (u1, u2, self._state.rolling_rate, self._state.steering_rate) == (0.0, 0.0, 0.0, 0.0):
+            self._time_ns = time_ns  # at rest with no input: the state stays exactly as it is
+            return
         moved = integrate_segment(self._surface, self._radius, self._state, u1, u2, duration)
         if not all(abs(c) <= MAX_COORDINATE for c in moved.position.tolist()):
             raise StateDomainError(

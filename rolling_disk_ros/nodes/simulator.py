@@ -176,7 +176,7 @@ class SimulatorNode(Node):
             # Between command switches the integration is exact whatever the step, and the
             # schedule applies commands (and the timeout brakes) at their own times: in real
             # time the node only needs to wake up when a state is due.
-            self.create_timer(self._publish_period_ns / NS_PER_S, self._catch_up)
+            self.create_timer(self._publish_period_ns / NS_PER_S, self._on_real_tick)
             if self._plant is not None:
                 self._plant.before_input = self._catch_up
             timing = 'real time'
@@ -193,8 +193,12 @@ class SimulatorNode(Node):
 
     # -- time ------------------------------------------------------------------------------
 
+    def _on_real_tick(self) -> None:
+        # The states due by now; the state itself then waits for the next one (or an input).
+        self._publish_due(self.get_clock().now().nanoseconds)
+
     def _catch_up(self) -> None:
-        """In real time, advance to now (at publish times and before taking an input)."""
+        """In real time, advance to now (before taking in an input)."""
         if not self._publish_clock:
             self._advance(self.get_clock().now().nanoseconds)
 
@@ -240,11 +244,15 @@ class SimulatorNode(Node):
 
     def _advance(self, now_ns: int) -> None:
         """Integrate to ``now_ns``, publishing the state at every publish time on the way."""
+        self._publish_due(now_ns)
+        self._integrate_safely_to(now_ns)
+
+    def _publish_due(self, now_ns: int) -> None:
+        """Integrate to each publish time up to ``now_ns`` and publish the state there."""
         while self._next_publish_ns <= now_ns:
             self._integrate_safely_to(self._next_publish_ns)
             self._publish_state()
             self._next_publish_ns += self._publish_period_ns
-        self._integrate_safely_to(now_ns)
 
     def _integrate_to(self, t_ns: int) -> None:
         """Advance the schedule, braking to rest at the command timeout if it falls before."""
