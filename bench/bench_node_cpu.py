@@ -13,17 +13,19 @@ Run (nodes stay on this machine; use the sandbox where there is one)::
   actuating 100 Hz commands, the planner receiving odometry).
 - **Sim-time rate**: sim seconds per wall second of the simulator with ``publish_clock:=true,
   real_time_factor:=0.0`` on the sphere config (odometry every 10 ms of sim time), on
-  ``/clock``, idle and rolling and steering.
+  ``/clock``, idle and rolling and steering, with the ceiling of the core alone (the
+  integrator in the same 10 ms strides, no ROS).
 """
 
 import argparse
 import os
 import time
 
-from bench_graph import BEST_EFFORT, clock_factor, REPO, spin_until, start, STARTED, stop, \
-    TIMER
+from bench_graph import BEST_EFFORT, clock_factor, core_factor, REPO, spin_until, start, \
+    STARTED, stop, TIMER
 from geometry_msgs.msg import AccelStamped, PoseStamped
 import rclpy
+from rolling_disk_ros.core.units import NS_PER_S
 from rosgraph_msgs.msg import Clock
 
 FLAT = os.path.join(REPO, 'config', 'flat.yaml')
@@ -117,6 +119,8 @@ def main():
     stop(simulator)
     node.destroy_node()
     print(f'  idle {idle:.1f} x, rolling and steering {rolling:.1f} x real time')
+    print(f'  ceiling: the core alone (CommandSchedule in 10 ms strides, rolling and steering, '
+          f'no ROS) {core_factor(args.seconds, 10 * NS_PER_S // 1000):.1f} x real time')
     print('load average (1, 5, 15 min): ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
           + f' on {os.cpu_count()} CPUs')
     rclpy.try_shutdown()

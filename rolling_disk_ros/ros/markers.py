@@ -16,7 +16,7 @@ The simulator publishes the first three (:class:`SimulatorMarkers`), the planner
 (:func:`plan_markers`); every writer keeps its last message for late joiners (qos.MARKERS).
 """
 
-from typing import Dict, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
@@ -152,6 +152,8 @@ class SimulatorMarkers:
         rate = float(p['marker_rate'])
         self._period_ns = round(NS_PER_S / rate) if rate > 0.0 else 0
         self._next_ns = stamp_ns
+        # The last disk markers and the pose they show: a disk at rest only needs new stamps.
+        self._disk: Optional[Tuple[Tuple[float, ...], MarkerArray]] = None
         if not self._period_ns:
             return
         half_width, cell = float(p['marker_mesh_half_width']), float(p['marker_mesh_cell'])
@@ -171,5 +173,12 @@ class SimulatorMarkers:
         if not self._period_ns or stamp_ns < self._next_ns:
             return
         self._next_ns = stamp_ns + self._period_ns
-        self._publisher.publish(disk_markers(self._surface, self._radius, state, stamp_ns,
+        pose = (*state.position.tolist(), *state.heading.tolist())
+        if self._disk is None or self._disk[0] != pose:
+            self._disk = (pose, disk_markers(self._surface, self._radius, state, stamp_ns,
                                              self._frame_id))
+        else:
+            stamp = ns_to_time(stamp_ns)
+            for marker in self._disk[1].markers:
+                marker.header.stamp = stamp
+        self._publisher.publish(self._disk[1])
