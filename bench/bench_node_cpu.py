@@ -96,7 +96,7 @@ def main():
     goal.pose.orientation.w = 1.0
     goal_pub.publish(goal)
     cpu_window({}, 0.5, node)  # the planner plans and the maneuver starts
-    report(f'the paper\'s flat maneuver ({args.seconds:g} s)',
+    report(f"the paper's flat maneuver ({args.seconds:g} s)",
            cpu_window(processes, args.seconds, node))
     stop(*processes.values())
     node.destroy_node()
