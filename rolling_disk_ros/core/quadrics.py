@@ -73,6 +73,10 @@ class _CentredQuadric(Surface):
         """diag(2 w) at every point, shape (..., 3, 3)."""
         return np.broadcast_to(self._hessian, np.shape(x) + (3,)).copy()
 
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """v^T diag(2 w) v, shape (...)."""
+        return 2.0 * np.einsum('...i,i,...i->...', v, self.weights, v)
+
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n and N = (I - n n^T) H / |grad phi| with the constant H."""
         g = 2.0 * self.weights * (x - self.center)

@@ -123,6 +123,15 @@ class Surface(abc.ABC):
         flat = x.reshape(-1, 3)
         return np.array([self.hessian(p) for p in flat]).reshape(x.shape + (3,))
 
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """
+        Return v^T H(x) v at points x and vectors v of shape (..., 3), shape (...).
+
+        The numerical geodesic solver's hot path (its acceleration is -v^T H v grad phi /
+        |grad phi|^2); kinds with a cheaper formula than :meth:`hessians` override it.
+        """
+        return np.einsum('...i,...ij,...j->...', v, self.hessians(x), v)
+
     @abc.abstractmethod
     def describe(self) -> Dict[str, object]:
         """Return ``{'kind': ..., <parameter>: value, ...}`` as plain Python values."""

@@ -77,6 +77,15 @@ class Torus(Surface):
         h[..., 2, 2] = 2.0
         return h
 
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """2 [(u.v)^2 + (rho - R)/rho (|v_xy|^2 - (u.v)^2) + v_z^2], shape (...)."""
+        d = np.asarray(x, dtype=float) - self.center
+        v = np.asarray(v, dtype=float)
+        rho = np.hypot(d[..., 0], d[..., 1])
+        along = (d[..., 0] * v[..., 0] + d[..., 1] * v[..., 1]) / rho
+        across = v[..., 0] ** 2 + v[..., 1] ** 2 - along ** 2
+        return 2.0 * (along ** 2 + (rho - self.major_radius) / rho * across + v[..., 2] ** 2)
+
     def distance(self, x: np.ndarray) -> np.ndarray:
         """Exact distance |dist(x, core circle) - r|."""
         d = np.asarray(x) - self.center
