@@ -21,3 +21,11 @@ class PlanningError(ValueError):
 
 class InfeasiblePlanError(PlanningError):
     """No plan can stay within the robot's limits (actuation.shortest_feasible_phase_time)."""
+
+
+class IntegrationError(PlanningError):
+    """
+    A motion cannot be integrated within the integrator's step limits (absurd rates or inputs).
+
+    A PlanningError, so that callers who plan and simulate report it the same way.
+    """

@@ -33,7 +33,8 @@ The two-point problem x(0) = x0, x(s) = xf is solved in three stages:
    shot again, or it is discarded.
 
 The shortest verified geodesic is returned (ties, within :data:`TIE_TOLERANCE`, go to the start
-tangent nearest the current heading), sampled from its verification run; if there is none,
+tangent nearest the current heading), sampled from its verification run (cubic Hermite
+between its steps); if there is none,
 :class:`PlanningError` is raised; a wrong path is never returned. Every loop is bounded
 (:data:`MAX_FAN_STEPS`, :data:`FAN_LEVELS`, :data:`NEWTON_MAX_ITERATIONS`,
 :data:`FINE_ATTEMPTS`), and numerical failures inside (overflow, a degenerate point) end in a
@@ -70,7 +71,7 @@ MIN_STEPS = 16
 #: fraction are not refined; the fan stops at twice this fraction beyond its first candidate.
 PRUNE_FRACTION = 0.05
 #: Cells near xf are split until narrower than this over the largest |N| met [rad] ...
-CELL_SIZE = 0.3
+CELL_SIZE = 1.0
 #: ... into SPLIT_PARTS equal angles each, in at most this many levels of at most SPLIT_CELLS
 #: cells each (those nearest x0 first), the fan keeping at most MAX_RAYS rays: the angles
 #: between rays can shrink by SPLIT_PARTS ** FAN_LEVELS = 4096 (a level costs a whole march,
@@ -214,10 +215,32 @@ def _shoot(surface: Surface, x0: np.ndarray, directions: np.ndarray, lengths: np
     return states
 
 
-def _steps_for(length: float, curvature: float, step_angle: float, multiple: int = 1) -> int:
-    """Steps turning the tangent plane by at most ``step_angle``, a multiple of ``multiple``."""
-    steps = max(MIN_STEPS, int(math.ceil(length * curvature / step_angle)))
-    return -(-steps // multiple) * multiple
+def _steps_for(length: float, curvature: float, step_angle: float) -> int:
+    """Steps turning the tangent plane by at most ``step_angle`` over ``length`` [m]."""
+    return max(MIN_STEPS, int(math.ceil(length * curvature / step_angle)))
+
+
+def _samples(surface: Surface, states: np.ndarray, length: float, samples: int) -> np.ndarray:
+    """
+    Resample a geodesic of ``length`` [m] given at equal steps (``states``, (m + 1, 6)).
+
+    Cubic Hermite interpolation of x with its derivative v between steps at ``samples`` equal
+    steps, each point then projected onto M and its tangent onto the unit tangent vectors
+    there; the ends are the states themselves. Returns shape (samples, 6).
+    """
+    steps = len(states) - 1
+    h = length / steps
+    at = np.linspace(0.0, steps, samples)
+    i = np.minimum(at.astype(int), steps - 1)
+    t = (at - i)[:, None]
+    x0, v0, x1, v1 = states[i, :3], states[i, 3:], states[i + 1, :3], states[i + 1, 3:]
+    x = ((2 * t ** 3 - 3 * t ** 2 + 1) * x0 + (t ** 3 - 2 * t ** 2 + t) * h * v0
+         + (3 * t ** 2 - 2 * t ** 3) * x1 + (t ** 3 - t ** 2) * h * v1)
+    v = ((6 * t ** 2 - 6 * t) * (x0 - x1) / h + (3 * t ** 2 - 4 * t + 1) * v0
+         + (3 * t ** 2 - 2 * t) * v1)
+    out = _project(surface, _project(surface, np.concatenate((x, v), axis=1)))
+    out[0], out[-1] = states[0], states[-1]
+    return out
 
 
 def _march(surface: Surface, x0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
@@ -497,14 +520,13 @@ def _path_curvature(surface: Surface, states: np.ndarray) -> np.ndarray:
 
 
 def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
-            guesses: Sequence[_Candidate], best: float, multiple: int
-            ) -> Tuple[List[Tuple[float, float]], List[Tuple[_Shot, np.ndarray]]]:
+            guesses: Sequence[_Candidate], best: float) -> Tuple[List[Tuple[float, float]], List[Tuple[_Shot, np.ndarray]]]:
     """
     Shoot from first guesses, all at once: the coarse-converged and the verified geodesics.
 
     Gauss-Newton runs on the fan's coarse grid to :data:`COARSE_TOLERANCE`; the geodesics not
     longer than the shortest of them (and than ``best`` [m]) by more than COARSE_MARGIN go on
-    to a fine grid (steps a multiple of ``multiple``, sized from the curvature the fan met) to
+    to a fine grid (sized from the curvature the fan met) to
     :data:`NEWTON_TOLERANCE`, and are verified on a grid twice as fine, at most FINE_ATTEMPTS
     times with a finer grid each (also when the verification meets more curvature). Returns the (theta, length) of every coarse-converged
     geodesic and the verified shots with their verification states (2 steps + 1, 6).
@@ -530,7 +552,7 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
             break
         for shot in fine:
             shot.steps = max(shot.steps * 2, _steps_for(shot.length, shot.curvature,
-                                                        SHOOT_STEP_ANGLE, multiple))
+                                                        SHOOT_STEP_ANGLE))
         steps = max(s.steps for s in fine)
         done = _gauss_newton(surface, x0, xf, e1, e2, fine, steps, NEWTON_TOLERANCE * scale,
                              TRUST_TOLERANCE * scale if attempt == 0 else 0.0)
@@ -558,7 +580,6 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
 def _solve(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
            chord: float, samples: int) -> Geodesic:
     """Fan, shoot and verify (see the module docstring); PlanningError if nothing verifies."""
-    multiple = (samples - 1) // math.gcd(samples - 1, 2)
     verified: List[Tuple[_Shot, np.ndarray]] = []
     converged: List[Tuple[float, float]] = []
     for factor in FAN_LENGTHS:
@@ -571,7 +592,7 @@ def _solve(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2:
             if not batch:
                 break
             pending = [c for c in pending if c.length > bound]
-            found, good = _refine(surface, x0, xf, e1, e2, batch, best, multiple)
+            found, good = _refine(surface, x0, xf, e1, e2, batch, best)
             converged += found
             verified += good
             best = min([best] + [s.length for s, _ in good])
@@ -591,7 +612,7 @@ def _solve(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2:
                    and abs(length - other_length) < DUPLICATE_ANGLE * length
                    for other, other_length in distinct):
             distinct.append((theta, length))
-    path = states[::2 * shot.steps // (samples - 1)]
+    path = _samples(surface, states, shot.length, samples)
     points, tangents = path[:, :3].copy(), path[:, 3:].copy()
     points[-1] = xf
     method = f'{_METHOD.format(rays=FAN_RAYS)}, shortest of {len(distinct)} geodesics found'

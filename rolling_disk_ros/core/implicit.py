@@ -18,7 +18,7 @@ import ast
 import io
 import re
 import tokenize
-from typing import Callable, Dict, List, Tuple
+from typing import Callable, Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -176,6 +176,24 @@ class Implicit(Surface):
         """Hessians at points (..., 3), shape (..., 3, 3)."""
         h = _components(self._hessian, x, 9)
         return h.reshape(h.shape[:-1] + (3, 3))
+
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """v^T H v at points (..., 3) from the compiled Hessian entries, shape (...)."""
+        x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
+        h = self._hessian(x[..., 0], x[..., 1], x[..., 2])
+        total = np.zeros(np.broadcast(x[..., 0], v[..., 0]).shape)
+        for i in range(3):
+            for j in range(3):
+                total = total + h[3 * i + j] * v[..., i] * v[..., j]
+        return total
+
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """Return grad phi and v^T H v at one point, the compiled expressions on floats."""
+        g0, g1, g2 = self._gradient(x[0], x[1], x[2])
+        h = self._hessian(x[0], x[1], x[2])
+        q = sum(h[3 * i + j] * v[i] * v[j] for i in range(3) for j in range(3))
+        return float(g0), float(g1), float(g2), float(q)
 
     def project(self, x: np.ndarray) -> np.ndarray:
         """Newton projection onto M; PlanningError where grad phi vanishes."""

@@ -26,6 +26,7 @@ from typing import Iterable, List, Optional, Tuple
 import numpy as np
 from rolling_disk_ros.core.dynamics import (cross3, DiskState, max_invariant_residual,
                                             project_state)
+from rolling_disk_ros.core.errors import IntegrationError
 from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.surfaces import Surface
 
@@ -35,12 +36,24 @@ SINGLE_STEP_TIME = 2e-3
 SINGLE_STEP_ANGLE = 1e-2
 #: Longer segments take adaptive steps of the 8th-order Dormand-Prince pair, accepted when the
 #: embedded error estimate of x and gamma is below this (absolute, m and unit vectors); the
-#: global error of the paper's maneuvers is then below 1e-13 m.
+#: global error of the paper's maneuvers is then below 1e-12 m.
 STEP_TOLERANCE = 1e-12
-#: An upper bound on those steps: the body frame turns by at most this [rad] in one.
+#: The first step of a segment turns the body frame by at most this [rad] (from the bound
+#: |w_s| + |v| |N(x)|_F on its rotation rate); the error estimate sizes the later ones.
 STEP_ANGLE = 0.2
 #: Largest step [s], whatever the rates.
 MAX_STEP = 0.25
+#: Smallest step [s]: a segment that would need shorter steps (absurd rates or inputs) ends in
+#: an IntegrationError instead of a crawl ...
+MIN_STEP = 1e-9
+#: ... and so does one needing more than this many steps (accepted or rejected), or whose body
+#: frame would turn by more than MAX_STEPS * STEP_ANGLE [rad].
+MAX_STEPS = 100000
+#: Newton steps of the projection onto M longer than this [m] are followed by another one (a
+#: step of d leaves about |N| d^2, so one step ends below 1e-16 m after a step of 1e-8 m) ...
+PROJECTION_RESTEP = 1e-8
+#: ... at most this many times.
+PROJECTION_ITERATIONS = 8
 
 _RK4 = (np.array([[0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0],
                   [0.0, 0.0, 1.0, 0.0]]),
@@ -76,7 +89,7 @@ class Trajectory:
     inputs : ndarray, shape (k, 2)
         (u1, u2) applied from each sample on [rad/s^2].
     max_residual : float
-        Largest invariant residual seen at any integration step (distance in m).
+        Largest invariant residual at the samples (every segment end included; distance in m).
     final : DiskState
         The state at the last sample.
 
@@ -96,77 +109,143 @@ def _rotate_about(gamma: np.ndarray, n: np.ndarray, angle: float) -> np.ndarray:
     return math.cos(angle) * gamma + math.sin(angle) * cross3(n, gamma)
 
 
+def _project(surface: Surface, y: np.ndarray) -> np.ndarray:
+    """
+    Orthogonal projection of y = (x, gamma) onto the invariant set, shape (6,).
+
+    Newton steps along grad phi (one in the usual case, see PROJECTION_RESTEP), then gamma
+    onto the tangent plane at the projected point, unit length; in floats (the gradients from
+    :meth:`Surface.gradient_and_quadratic`). IntegrationError if the result is not finite.
+    """
+    x0, x1, x2, c0, c1, c2 = y.tolist()
+    terms = surface.gradient_and_quadratic
+    still = (0.0, 0.0, 0.0)
+    for _ in range(PROJECTION_ITERATIONS):
+        g0, g1, g2, _ = terms((x0, x1, x2), still)
+        gg = g0 * g0 + g1 * g1 + g2 * g2
+        step = float(surface.phi(np.array((x0, x1, x2)))) / gg
+        x0, x1, x2 = x0 - step * g0, x1 - step * g1, x2 - step * g2
+        if not abs(step) * math.sqrt(gg) > PROJECTION_RESTEP:
+            break
+    g0, g1, g2, _ = terms((x0, x1, x2), still)
+    along = (c0 * g0 + c1 * g1 + c2 * g2) / (g0 * g0 + g1 * g1 + g2 * g2)
+    c0, c1, c2 = c0 - along * g0, c1 - along * g1, c2 - along * g2
+    norm = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    out = np.array((x0, x1, x2, c0 / norm, c1 / norm, c2 / norm))
+    if not all(map(math.isfinite, out.tolist())):
+        raise IntegrationError(f'the state left the {surface.kind} (non-finite numbers) while '
+                               'integrating: the rates or inputs are out of range')
+    return out
+
+
 def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np.ndarray,
-                       w_r0: float, w_s0: float, u1: float, u2: float, duration: float,
-                       residuals: Optional[List[float]]) -> Tuple[np.ndarray, np.ndarray]:
+                       w_r0: float, w_s0: float, u1: float, u2: float,
+                       duration: float) -> Tuple[np.ndarray, np.ndarray]:
     """
     Projected explicit Runge-Kutta on y = (x, gamma) over one constant-input segment.
 
     A short segment (a simulator tick) takes one classical RK4 step. A longer one takes
     adaptive steps of the Dormand-Prince 8(5,3) pair: a step is accepted when its embedded
-    error estimate is below STEP_TOLERANCE, and is never longer than turning the body frame by
+    error estimate is below STEP_TOLERANCE; the first one turns the body frame by at most
     STEP_ANGLE (from the bound |w_s| + |v| |N(x)|_F on its rotation rate). Every accepted
-    step is followed by the projection onto the invariant set.
+    step is followed by the projection onto the invariant set, and the last stage is then
+    evaluated at the projected point, where it serves as the error estimate's stage and as the
+    first stage of the next step (first same as last).
+
+    The right-hand side is (5) with gamma^T N gamma = gamma^T H gamma / |grad phi| (equal on
+    the invariant set, where gamma . n = 0, so the exact flow is the same): one gradient and
+    one :meth:`Surface.gradient_and_quadratic` (floats) per stage. When the disk does not roll over the
+    segment (w_r0 = u1 = 0), x stays where it is and n(x) is evaluated once.
+
+    Raises IntegrationError if the steps would fall below MIN_STEP or exceed MAX_STEPS.
     """
     w_s_peak = max(abs(w_s0), abs(w_s0 + u2 * duration))
     v_peak = radius * max(abs(w_r0), abs(w_r0 + u1 * duration))
+    rolls = not (w_r0 == 0.0 and u1 == 0.0)
+    fixed_normal = None if rolls else tuple(surface.normal(x).tolist())
+
+    terms = surface.gradient_and_quadratic
 
     def rhs(y: np.ndarray, tau: float) -> np.ndarray:
-        xi, gi = y[:3], y[3:]
+        x0, x1, x2, c0, c1, c2 = y.tolist()
+        w_s = w_s0 + u2 * tau
+        if fixed_normal is not None:
+            n0, n1, n2 = fixed_normal
+            return np.array((0.0, 0.0, 0.0, w_s * (n1 * c2 - n2 * c1), w_s * (n2 * c0 - n0 * c2),
+                             w_s * (n0 * c1 - n1 * c0)))
         v = radius * (w_r0 + u1 * tau)
-        n, shape = surface.normal_and_shape_operator(xi)
-        out = np.empty(6)
-        out[:3] = v * gi
-        out[3:] = (w_s0 + u2 * tau) * cross3(n, gi) - v * float(gi @ shape @ gi) * n
-        return out
+        g0, g1, g2, q = terms((x0, x1, x2), (c0, c1, c2))
+        gg = g0 * g0 + g1 * g1 + g2 * g2
+        turn = w_s / math.sqrt(gg)
+        bend = v * q / gg
+        return np.array((v * c0, v * c1, v * c2, turn * (g1 * c2 - g2 * c1) - bend * g0,
+                         turn * (g2 * c0 - g0 * c2) - bend * g1,
+                         turn * (g0 * c1 - g1 * c0) - bend * g2))
 
-    def rate_bound(xi: np.ndarray) -> float:
-        return w_s_peak + v_peak * float(np.linalg.norm(surface.normal_and_shape_operator(xi)[1]))
-
-    def longest_step(xi: np.ndarray) -> float:
-        rate = rate_bound(xi)
-        return min(MAX_STEP, STEP_ANGLE / rate) if rate > 0.0 else MAX_STEP
-
-    def finish(y: np.ndarray) -> np.ndarray:
-        xi, gi = project_state(surface, y[:3], y[3:])
-        if residuals is not None:
-            residuals.append(max_invariant_residual(surface, xi, gi))
-        return np.concatenate((xi, gi))
-
+    rate = w_s_peak + v_peak * float(np.linalg.norm(surface.normal_and_shape_operator(x)[1]))
+    if not math.isfinite(rate) or rate * duration > MAX_STEPS * STEP_ANGLE:
+        raise IntegrationError(
+            f'a {duration:g} s segment turning the body frame at up to {rate:.3g} rad/s would '
+            f'take more than {MAX_STEPS} steps (w_r = {w_r0:.3g} rad/s, w_s = {w_s0:.3g} rad/s, '
+            f'u = ({u1:.3g}, {u2:.3g}) rad/s^2)')
     y = np.concatenate((x, gamma))
-    if duration <= SINGLE_STEP_TIME and rate_bound(x) * duration <= SINGLE_STEP_ANGLE:
+    if duration <= SINGLE_STEP_TIME and rate * duration <= SINGLE_STEP_ANGLE:
         a, b, c = _RK4
         k = np.empty((4, 6))
         for i in range(4):
             k[i] = rhs(y + duration * (a[i, :i] @ k[:i]), c[i] * duration)
-        y = finish(y + duration * (b @ k))
+        y = _project(surface, y + duration * (b @ k)) if rolls else _turned(y, fixed_normal,
+                                                                            duration, b @ k)
         return y[:3], y[3:]
     a, b, c, e5, e3 = _dop853()
     stages = len(b)
+    rows = [a[i, :i] for i in range(stages)]
+    error_rows = np.stack((e5, e3))
     k = np.empty((stages + 1, 6))
     tau = 0.0
-    h = longest_step(x)
-    while tau < duration:
-        h = min(h, duration - tau, longest_step(y[:3]))
+    h = min(MAX_STEP, STEP_ANGLE / rate) if rate > 0.0 else MAX_STEP
+    k[0] = rhs(y, 0.0)
+    for _ in range(MAX_STEPS):
+        if not tau < duration:
+            return y[:3], y[3:]
+        h = min(h, MAX_STEP, duration - tau)
         if duration - tau - h < 1e-3 * h:
             h = duration - tau
-        for i in range(stages):
-            k[i] = rhs(y + h * (a[i, :i] @ k[:i]), tau + c[i] * h)
-        y_new = y + h * (b @ k[:stages])
+        if h < MIN_STEP and h < duration - tau:
+            raise IntegrationError(
+                f'the integration step fell below {MIN_STEP:g} s at t = {tau:.6g} s of a '
+                f'{duration:g} s segment (w_r = {w_r0:.3g} rad/s, w_s = {w_s0:.3g} rad/s, '
+                f'u = ({u1:.3g}, {u2:.3g}) rad/s^2): the rates or inputs are out of range')
+        for i in range(1, stages):
+            k[i] = rhs(y + h * (rows[i] @ k[:i]), tau + c[i] * h)
+        increment = b @ k[:stages]
+        y_new = (_project(surface, y + h * increment) if rolls
+                 else _turned(y, fixed_normal, h, increment))
         k[stages] = rhs(y_new, tau + h)
         # Error estimate of the 8(5,3) pair (Hairer, Norsett and Wanner, section II.10).
-        err5, err3 = e5 @ k, e3 @ k
-        denominator = np.hypot(np.abs(err5), 0.1 * np.abs(err3))
-        scaled = np.divide(err5 * err5, denominator, out=np.zeros(6), where=denominator > 0.0)
-        error = h * float(np.max(np.abs(scaled))) / STEP_TOLERANCE
+        err5, err3 = (error_rows @ k).tolist()
+        error = h * max(a * a / math.hypot(a, 0.1 * b) if a else 0.0
+                        for a, b in zip(err5, err3)) / STEP_TOLERANCE
         factor = 10.0 if error == 0.0 else min(10.0, max(0.2, 0.9 * error ** -0.125))
-        if error > 1.0:
-            h *= factor
+        if not error <= 1.0:
+            h *= factor if math.isfinite(factor) else 0.2
             continue
-        y = finish(y_new)
+        y = y_new
+        k[0] = k[stages]
         tau += h
         h *= factor
+    if tau < duration:
+        raise IntegrationError(f'a {duration:g} s segment needed more than {MAX_STEPS} '
+                               f'integration steps (stopped at t = {tau:.6g} s)')
     return y[:3], y[3:]
+
+
+def _turned(y: np.ndarray, n: Tuple[float, float, float], h: float,
+            increment: np.ndarray) -> np.ndarray:
+    """A step in place: x unchanged, gamma + h increment made tangent (n fixed) and unit."""
+    gamma = y[3:] + h * increment[3:]
+    gamma = gamma - float(gamma @ n) * np.array(n)
+    return np.concatenate((y[:3], gamma / math.sqrt(float(gamma @ gamma))))
 
 
 def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: float, u2: float,
@@ -190,12 +269,19 @@ def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: flo
     closed_forms : bool
         Use the exact solutions for turning in place and for geodesic rolling where available.
     residuals : list of float, optional
-        If given, the invariant residual after every step is appended to it.
+        If given, the invariant residual at the end of the segment is appended to it.
 
     Returns
     -------
     DiskState
         The state at the end of the segment, projected onto the invariant set.
+
+    Raises
+    ------
+    IntegrationError
+        If the segment needs steps shorter than MIN_STEP or more than MAX_STEPS (absurd rates
+        or inputs), or the surface cannot be evaluated along the motion (overflow, a point
+        where grad phi vanishes); one line.
 
     """
     if duration <= 0.0:
@@ -215,11 +301,17 @@ def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: flo
             done = True
     if done:
         x, gamma = project_state(surface, x, gamma)
-        if residuals is not None:
-            residuals.append(max_invariant_residual(surface, x, gamma))
     else:
-        x, gamma = _explicit_rk_steps(surface, radius, x, gamma, w_r0, w_s0, u1, u2, duration,
-                                      residuals)
+        try:
+            x, gamma = _explicit_rk_steps(surface, radius, x, gamma, w_r0, w_s0, u1, u2,
+                                          duration)
+        except (ArithmeticError, ValueError) as error:
+            if isinstance(error, IntegrationError):
+                raise
+            raise IntegrationError(f'the {surface.kind} cannot be evaluated along the motion '
+                                   f'({type(error).__name__}: {error})') from None
+    if residuals is not None:
+        residuals.append(max_invariant_residual(surface, x, gamma))
     return DiskState(x, gamma, w_r0 + u1 * duration, w_s0 + u2 * duration,
                      state.roll_angle + roll, state.steer_angle + steer)
 

@@ -55,6 +55,8 @@ class _CentredQuadric(Surface):
         self.constant = float(constant)
         self.center = np.asarray(center, dtype=float)
         self._hessian = np.diag(2.0 * self.weights)
+        self._weights = tuple(self.weights.tolist())
+        self._center = tuple(self.center.tolist())
 
     def phi(self, x: np.ndarray) -> np.ndarray:
         """sum_i w_i d_i^2 - k."""
@@ -76,6 +78,14 @@ class _CentredQuadric(Surface):
     def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """v^T diag(2 w) v, shape (...)."""
         return 2.0 * np.einsum('...i,i,...i->...', v, self.weights, v)
+
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """Return 2 w * d and 2 sum_i w_i v_i^2 as floats."""
+        w0, w1, w2 = self._weights
+        c0, c1, c2 = self._center
+        return (2.0 * w0 * (x[0] - c0), 2.0 * w1 * (x[1] - c1), 2.0 * w2 * (x[2] - c2),
+                2.0 * (w0 * v[0] * v[0] + w1 * v[1] * v[1] + w2 * v[2] * v[2]))
 
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n and N = (I - n n^T) H / |grad phi| with the constant H."""

@@ -132,6 +132,19 @@ class Surface(abc.ABC):
         """
         return np.einsum('...i,...ij,...j->...', v, self.hessians(x), v)
 
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """
+        Return grad phi and v^T H v at one point as Python floats ``(g0, g1, g2, q)``.
+
+        The integrator's hot path (one point, many times): kinds override it with scalar
+        arithmetic, which costs a tenth of the numpy calls it replaces; this default calls
+        :meth:`gradient` and :meth:`hessian_quadratic`.
+        """
+        x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
+        g0, g1, g2 = self.gradient(x).tolist()
+        return g0, g1, g2, float(self.hessian_quadratic(x, v))
+
     @abc.abstractmethod
     def describe(self) -> Dict[str, object]:
         """Return ``{'kind': ..., <parameter>: value, ...}`` as plain Python values."""
@@ -328,6 +341,12 @@ class Plane(Surface):
         """Return n and N = 0."""
         return self.unit_normal, np.zeros((3, 3))
 
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """Return the unit normal and 0 (H = 0)."""
+        n0, n1, n2 = self.unit_normal.tolist()
+        return n0, n1, n2, 0.0
+
     def distance(self, x: np.ndarray) -> np.ndarray:
         """Exact distance |n.(x - p)|."""
         return np.abs(self.phi(x))
@@ -385,6 +404,13 @@ class Sphere(Surface):
     def hessian(self, x: np.ndarray) -> np.ndarray:
         """2 I."""
         return 2.0 * np.eye(3)
+
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """Return 2 (x - c) and 2 |v|^2."""
+        c0, c1, c2 = self.center.tolist()
+        return (2.0 * (x[0] - c0), 2.0 * (x[1] - c1), 2.0 * (x[2] - c2),
+                2.0 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
 
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n = (x - c)/|x - c| and N = (I - n n^T)/|x - c|."""

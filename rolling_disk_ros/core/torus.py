@@ -42,6 +42,7 @@ class Torus(Surface):
         self.major_radius = float(major_radius)
         self.minor_radius = float(minor_radius)
         self.center = np.asarray(center, dtype=float)
+        self._center = tuple(self.center.tolist())
 
     def describe(self) -> Dict[str, object]:
         """Return the kind and parameters as plain values."""
@@ -85,6 +86,18 @@ class Torus(Surface):
         along = (d[..., 0] * v[..., 0] + d[..., 1] * v[..., 1]) / rho
         across = v[..., 0] ** 2 + v[..., 1] ** 2 - along ** 2
         return 2.0 * (along ** 2 + (rho - self.major_radius) / rho * across + v[..., 2] ** 2)
+
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """Return grad phi and v^T H v at one point as floats (see :meth:`hessian_quadratic`)."""
+        c0, c1, c2 = self._center
+        d0, d1, d2 = x[0] - c0, x[1] - c1, x[2] - c2
+        rho = math.hypot(d0, d1)
+        ratio = (rho - self.major_radius) / rho
+        along = (d0 * v[0] + d1 * v[1]) / rho
+        across = v[0] * v[0] + v[1] * v[1] - along * along
+        return (2.0 * ratio * d0, 2.0 * ratio * d1, 2.0 * d2,
+                2.0 * (along * along + ratio * across + v[2] * v[2]))
 
     def distance(self, x: np.ndarray) -> np.ndarray:
         """Exact distance |dist(x, core circle) - r|."""
