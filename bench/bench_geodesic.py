@@ -6,7 +6,10 @@ a thin and a fat torus, a flat ellipsoid, a narrow-waisted hyperboloid, a quarti
 surface) it times ``plan_maneuver`` (the shortest geodesic: closed form on cylinder and cone,
 the numerical solver otherwise), then integrates the plan with the projected integrator and
 prints the path length, the solver's method, the final position and heading errors and the
-largest invariant residual. Acceptance: errors below 1e-6 m / 1e-6 rad, residual below 1e-9.
+largest invariant residual, then the median and largest plan time of the numerical solver
+beside the closed forms' (the floor). Times are CPU seconds of this process (the wall time is
+printed too; on a shared machine it also counts the other processes). Acceptance: errors
+below 1e-6 m / 1e-6 rad, residual below 1e-9; plans in a median of 50 ms, none over 0.3 s.
 
 Run: ``python bench/bench_geodesic.py`` (add ``--repeats N`` to average N plans, and
 ``--path plane_section`` for the paper's path, steered while rolling).
@@ -18,6 +21,8 @@ import time
 import numpy as np
 
 from rolling_disk_ros.config_files import config_path, read_parameters
+# Imported here so that the first plan does not count the import of scipy.integrate.
+import rolling_disk_ros.core.geodesic  # noqa: F401
 from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.planner import PATHS, plan_maneuver
@@ -56,15 +61,16 @@ def cases():
 
 
 def main() -> None:
-    """Print one line per case."""
+    """Print one line per case, then the median and largest numerical plan time."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument('--repeats', type=int, default=1, help='plans per case (mean time)')
     parser.add_argument('--path', choices=PATHS, default='geodesic', help='rolling path')
     args = parser.parse_args()
-    print(f'{"case":38s} {"plan [s]":>9s} {"length [m]":>11s} {"pos err [m]":>12s} '
-          f'{"head err":>9s} {"residual":>9s}  method')
+    print(f'{"case":38s} {"cpu [s]":>8s} {"wall [s]":>8s} {"length [m]":>11s} '
+          f'{"pos err [m]":>12s} {"head err":>9s} {"residual":>9s}  method')
+    numerical, closed = [], []
     for label, surface, radius, phase_time, start, heading, goal, goal_heading in cases():
-        begin = time.perf_counter()
+        begin, cpu = time.perf_counter(), time.process_time()
         try:
             for _ in range(args.repeats):
                 plan = plan_maneuver(surface, radius, start, heading, goal, goal_heading,
@@ -73,12 +79,20 @@ def main() -> None:
             print(f'{label:38s} no plan: {error}')
             continue
         elapsed = (time.perf_counter() - begin) / args.repeats
+        cpu = (time.process_time() - cpu) / args.repeats
+        (numerical if 'shooting' in plan.path.method else closed).append(cpu)
         trajectory = simulate(surface, radius, plan.start, plan.segments)
         final = trajectory.final
         position_error = float(np.linalg.norm(final.position - plan.goal_position))
         heading_error = float(np.linalg.norm(final.heading - plan.goal_heading))
-        print(f'{label:38s} {elapsed:9.3f} {plan.path.length:11.6f} {position_error:12.2e} '
-              f'{heading_error:9.2e} {trajectory.max_residual:9.2e}  {plan.path.method}')
+        print(f'{label:38s} {cpu:8.3f} {elapsed:8.3f} {plan.path.length:11.6f} '
+              f'{position_error:12.2e} {heading_error:9.2e} {trajectory.max_residual:9.2e}  '
+              f'{plan.path.method}')
+    if numerical:
+        print(f'numerical geodesics ({len(numerical)}): median {np.median(numerical):.3f} s, '
+              f'largest {max(numerical):.3f} s of CPU (target: median 0.050 s, largest 0.3 s)')
+    if closed:
+        print(f'closed forms ({len(closed)}, the floor): median {np.median(closed):.4f} s')
 
 
 if __name__ == '__main__':

@@ -30,12 +30,13 @@ The two-point problem x(0) = x0, x(s) = xf is solved in three stages:
    a fine grid (:data:`SHOOT_STEP_ANGLE`) sized from the curvature met along the path.
 3. verification: each geodesic is integrated again with twice the fine steps; its end must
    lie within :data:`VERIFY_TOLERANCE` of xf, otherwise the grid is refined and the geodesic
-   shot again, or it is discarded.
+   shot again, or it is discarded. A verified geodesic then takes one last Gauss-Newton step
+   from the verification run's residual (no new integration; see :func:`_correct`), which
+   puts its length and tangents at the finer grid's accuracy.
 
 The shortest verified geodesic is returned (ties, within :data:`TIE_TOLERANCE`, go to the start
-tangent nearest the current heading), sampled from its verification run (cubic Hermite
-between its steps); if there is none,
-:class:`PlanningError` is raised; a wrong path is never returned. Every loop is bounded
+tangent nearest the current heading), its points sampled from its verification run (cubic
+Hermite between steps); if there is none, :class:`PlanningError` is raised; a wrong path is never returned. Every loop is bounded
 (:data:`MAX_FAN_STEPS`, :data:`FAN_LEVELS`, :data:`NEWTON_MAX_ITERATIONS`,
 :data:`FINE_ATTEMPTS`), and numerical failures inside (overflow, a degenerate point) end in a
 :class:`PlanningError` with a one-line reason.
@@ -133,12 +134,19 @@ class _Candidate:
 
 @dataclass
 class _Shot:
-    """A geodesic being refined: angle [rad], length [m], |N| along it [1/m], fine steps."""
+    """
+    A geodesic being refined: angle [rad], length [m], |N| along it [1/m], fine steps.
+
+    ``sensitivity`` holds the last Gauss-Newton derivatives of the end point and end tangent
+    with respect to theta (shape (2, 3)); ``end_tangent`` is set once verified.
+    """
 
     theta: float
     length: float
     curvature: float
     steps: int = 0
+    sensitivity: Optional[np.ndarray] = None
+    end_tangent: Optional[np.ndarray] = None
 
 
 def _rates(surface: Surface, y: np.ndarray) -> np.ndarray:
@@ -489,8 +497,9 @@ def _gauss_newton(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarr
                 shot.theta = previous[0] + fraction[i] * float(previous[3][0])
                 shot.length = previous[1] + fraction[i] * float(previous[3][1])
                 continue
-            jacobian = np.column_stack(((ends[m + row, :3] - ends[2 * m + row, :3])
-                                        / (2.0 * ANGLE_INCREMENT), ends[row, 3:]))
+            shot.sensitivity = (ends[m + row] - ends[2 * m + row]).reshape(2, 3) / (
+                2.0 * ANGLE_INCREMENT)
+            jacobian = np.column_stack((shot.sensitivity[0], ends[row, 3:]))
             if not np.all(np.isfinite(jacobian)):
                 failed[i] = True
                 continue
@@ -509,6 +518,30 @@ def _gauss_newton(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarr
             if error <= trust:
                 done[i] = True
     return done
+
+
+def _correct(surface: Surface, shot: _Shot, end: np.ndarray, xf: np.ndarray) -> None:
+    """
+    Take one last Gauss-Newton step from the verification run's end state ``end`` (6,).
+
+    The verification grid is twice as fine, so its residual (at most VERIFY_TOLERANCE) is
+    mostly the fine grid's own error: correcting theta and the length by it (with the last
+    Jacobian, the end tangent as its length column) and the end tangent to first order (its
+    theta derivative and the geodesic's acceleration) gives the geodesic to about the
+    verification grid's accuracy, 1e-13 of the length instead of 1e-11.
+    """
+    jacobian = np.column_stack((shot.sensitivity[0], end[3:]))
+    delta = np.linalg.lstsq(jacobian, xf - end[:3], rcond=None)[0]
+    bend = _rates(surface, end[None])[0, 3:]
+    tangent = end[3:] + delta[0] * shot.sensitivity[1] + delta[1] * bend
+    g = surface.gradient(xf)
+    tangent = tangent - float(tangent @ g) / float(g @ g) * g
+    if np.all(np.isfinite(delta)) and np.all(np.isfinite(tangent)):
+        shot.theta += float(delta[0])
+        shot.length += float(delta[1])
+        shot.end_tangent = tangent / np.linalg.norm(tangent)
+    else:
+        shot.end_tangent = end[3:].copy()
 
 
 def _path_curvature(surface: Surface, states: np.ndarray) -> np.ndarray:
@@ -572,6 +605,7 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
                 shot.curvature = float(kappa[i])
                 retry.append(shot)
             else:
+                _correct(surface, shot, check[-1, i], xf)
                 verified.append((shot, check[:, i]))
         fine = retry
     return converged, verified
@@ -615,6 +649,8 @@ def _solve(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2:
     path = _samples(surface, states, shot.length, samples)
     points, tangents = path[:, :3].copy(), path[:, 3:].copy()
     points[-1] = xf
+    tangents[0] = _directions(e1, e2, np.array([shot.theta]))[0]
+    tangents[-1] = shot.end_tangent
     method = f'{_METHOD.format(rays=FAN_RAYS)}, shortest of {len(distinct)} geodesics found'
     return Geodesic(shot.length, tangents[0].copy(), tangents[-1].copy(), points, tangents,
                     method)
