@@ -81,8 +81,12 @@ FAN_LEVELS = 6
 SPLIT_PARTS = 4
 SPLIT_CELLS = 64
 MAX_RAYS = 1024
-#: Closest approaches of neighbouring rays at lengths within this fraction are compared.
+#: Closest approaches of neighbouring rays at lengths within this fraction are compared ...
 BRACKET_LENGTH = 0.25
+#: ... while the rays are at least this far apart [rad] (a fold of the wavefront, where rays
+#: cross past a conjugate point, would otherwise be split to the last level; the shortest
+#: geodesic never passes a conjugate point).
+BRACKET_ANGLE = 2e-3
 #: Barycentric slack of the point-in-cell test.
 CELL_MARGIN = 1e-9
 #: Candidates closer than this in angle [rad] and in relative length are one.
@@ -345,7 +349,7 @@ def _containing(points: np.ndarray, xf: np.ndarray, t1: np.ndarray, t2: np.ndarr
 
 
 def _to_split(surface: Surface, grid: np.ndarray, points: np.ndarray, curvature: np.ndarray,
-              xf: np.ndarray, contained: np.ndarray) -> np.ndarray:
+              xf: np.ndarray, contained: np.ndarray, gaps: np.ndarray) -> np.ndarray:
     """
     Rays j whose cells to ray j + 1 must be split, those nearest x0 first.
 
@@ -353,8 +357,8 @@ def _to_split(surface: Surface, grid: np.ndarray, points: np.ndarray, curvature:
     rays met so far (``curvature``, shape (m + 1, k)) near xf (xf within the cell's diameter
     of a corner), or if rays j and j + 1 pass xf on opposite sides at their closest
     approaches at similar lengths (within BRACKET_LENGTH) and none of their cells at such a
-    length contains xf (``contained``: rows and columns of the cells that do, shape (2, n)):
-    then the wavefront between them sweeps over xf, possibly in a spike narrower than the cell.
+    length contains xf (``contained``: rows and columns of the cells that do, shape (2, n)) and
+    the rays are BRACKET_ANGLE or more apart (``gaps``, shape (k,) [rad]): then the wavefront between them sweeps over xf, possibly in a spike narrower than the cell.
     Returns at most SPLIT_CELLS indices, ordered by the arc length of the first such cell.
     """
     a, b, c, d = _corners(points)
@@ -385,8 +389,9 @@ def _to_split(surface: Surface, grid: np.ndarray, points: np.ndarray, curvature:
             inside[j].append(float(grid[i]))
         for j in range(rays):
             for length, sign in by_ray[j]:
-                if any(abs(length - other) <= BRACKET_LENGTH * max(length, other)
-                       for other in inside[j]):
+                if gaps[j] < BRACKET_ANGLE or any(
+                        abs(length - other) <= BRACKET_LENGTH * max(length, other)
+                        for other in inside[j]):
                     continue
                 if any(abs(length - other) <= BRACKET_LENGTH * max(length, other) and
                        sign * other_sign <= 0.0 for other, other_sign in by_ray[(j + 1) % rays]):
@@ -423,11 +428,12 @@ def _candidates(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray
         return []
     for _ in range(FAN_LEVELS):
         contained = _containing(points, xf, t1, t2, CELL_MARGIN)[:2]
-        wide = np.sort(_to_split(surface, grid, points, curvature, xf, contained))
-        if len(wide) == 0 or len(theta) + (SPLIT_PARTS - 1) * len(wide) > MAX_RAYS:
-            break
         following = np.roll(theta, -1)
         following = np.where(following <= theta, following + 2.0 * math.pi, following)
+        wide = np.sort(_to_split(surface, grid, points, curvature, xf, contained,
+                                 following - theta))
+        if len(wide) == 0 or len(theta) + (SPLIT_PARTS - 1) * len(wide) > MAX_RAYS:
+            break
         parts = np.arange(1, SPLIT_PARTS) / SPLIT_PARTS
         middle = (theta[wide, None] + parts * (following[wide] - theta[wide])[:, None]).ravel()
         _, new_points, new_curvature = _march(surface, x0, e1, e2, middle, max_length, grid)

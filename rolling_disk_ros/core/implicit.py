@@ -182,9 +182,13 @@ class Implicit(Surface):
         x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
         h = self._hessian(x[..., 0], x[..., 1], x[..., 2])
         total = np.zeros(np.broadcast(x[..., 0], v[..., 0]).shape)
-        for i in range(3):
-            for j in range(3):
-                total = total + h[3 * i + j] * v[..., i] * v[..., j]
+        # The Hessian is symmetric: the diagonal once, the upper triangle twice; entries that
+        # are the constant 0 (lambdify returns them as numbers) are skipped.
+        for i, j, weight in ((0, 0, 1.0), (1, 1, 1.0), (2, 2, 1.0), (0, 1, 2.0), (0, 2, 2.0),
+                             (1, 2, 2.0)):
+            entry = h[3 * i + j]
+            if not (np.isscalar(entry) and entry == 0):
+                total = total + (weight * entry) * (v[..., i] * v[..., j])
         return total
 
     def gradient_and_quadratic(self, x: Sequence[float],
