@@ -8,10 +8,12 @@ the position by quadrature; the geodesic curvature w_s / (r w_r) from finite dif
 """
 
 import math
+import time
 
 import numpy as np
 import pytest
 from rolling_disk_ros.core.dynamics import DiskState, invariant_residuals, vector_field
+from rolling_disk_ros.core.errors import IntegrationError
 from rolling_disk_ros.core.integrator import integrate_segment, simulate
 from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.surfaces import make_surface
@@ -340,3 +342,42 @@ def test_vector_field_is_equations_4_to_7():
                                        - v * (gamma @ shape @ gamma) * n, [0.7, -0.2]))
             np.testing.assert_allclose(vector_field(surface, 0.3, z, 0.7, -0.2), expected,
                                        rtol=1e-13, atol=1e-14)
+
+
+@pytest.mark.parametrize('u1, u2', [(1e20, 0.0), (1e20, 1e20), (-1e308, 30.0), (0.0, 1e300)])
+def test_absurd_inputs_end_in_an_integration_error_not_a_crawl(u1, u2):
+    # Issue 13: u1 = 1e20 froze the simulator at 100 % CPU inside the integrator.
+    surface = make_surface(*OFF_CENTRE_SPHERE)
+    x0 = surface.project(surface.center + np.array([0.0, 0.0, 2.0]))
+    state = DiskState(x0, np.array([1.0, 0.0, 0.0]))
+    begin = time.process_time()
+    with pytest.raises(IntegrationError, match='more than 100000 steps'):
+        integrate_segment(surface, 0.2, state, u1, u2, 1.0, closed_forms=False)
+    with pytest.raises(IntegrationError):
+        simulate(surface, 0.2, state, [Segment(0.0, 1.0, u1, u2)], closed_forms=False)
+    # Refused up front: far from the crawl (generous bound for a loaded machine).
+    assert time.process_time() - begin < 5.0
+
+
+def test_curvature_singularity_ends_at_the_minimum_step():
+    # z = x log x has curvature 1/x: rolling towards x = 0 the steps shrink without bound.
+    surface = make_surface('implicit', {'phi': 'z - x*log(x)'})
+    x0 = surface.project(np.array([1.0, 0.0, 0.0]))
+    n = surface.normal(x0)
+    heading = np.array([-1.0, 0.0, 0.0]) + n[0] * n
+    state = DiskState(x0, heading / np.linalg.norm(heading), 10.0)
+    with pytest.raises(IntegrationError, match='step fell below') as caught:
+        integrate_segment(surface, 0.2, state, 0.0, 0.0, 1.0, closed_forms=False)
+    assert '\n' not in str(caught.value)
+
+
+def test_surface_that_turns_complex_is_an_integration_error():
+    # sqrt(x) of a negative x: Python floats turn complex, which must not escape as TypeError.
+    surface = make_surface('implicit', {'phi': 'z - sqrt(x)'})
+    x0 = surface.project(np.array([1.0, 0.0, 1.0]))
+    n = surface.normal(x0)
+    heading = np.array([-1.0, 0.0, 0.0]) + n[0] * n
+    state = DiskState(x0, heading / np.linalg.norm(heading), 10.0)
+    with np.errstate(invalid='ignore'), pytest.raises(IntegrationError,
+                                                      match='cannot be evaluated'):
+        integrate_segment(surface, 0.2, state, 0.0, 0.0, 1.0, closed_forms=False)

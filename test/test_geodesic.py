@@ -296,3 +296,32 @@ def test_degenerate_start_is_an_error():
     with pytest.raises(PlanningError, match='gradient'):
         geodesic.shortest_geodesic(cone, np.zeros(3), np.array([1.0, 0.0, 1.0]),
                                    np.array([1.0, 0.0, 0.0]))
+
+
+@pytest.mark.parametrize('phi, x0, xf', [
+    ('x**(10**10) + y**2 + z**2 - 1', (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    ('x**(10**10) + y + z', (1.0, 0.0, 0.0), (0.0, 0.5, -0.5)),
+])
+def test_overflowing_surface_is_a_planning_error(phi, x0, xf):
+    # Issue 13: an internal exception (_ShotFailed) escaped from `simulate` for this phi.
+    surface = make_surface('implicit', {'phi': phi})
+    x0, xf = surface.project(np.array(x0)), surface.project(np.array(xf))
+    with np.errstate(all='ignore'), pytest.raises(PlanningError) as caught:
+        geodesic.shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
+    assert '\n' not in str(caught.value)
+
+
+def test_thin_torus_finds_the_geodesic_past_the_inner_equator():
+    """Half way round a thin torus the shortest geodesic grazes the inner equator."""
+    torus = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 0.2})
+    x0 = np.array([2.2, 0.0, 0.0])
+    xf = torus.project(np.array([-2.2, 0.05, 0.0]))
+    path = torus.shortest_geodesic(x0, xf, np.array([0.0, 1.0, 0.0]))
+    # 60 segments keep the reference cheap; it then lies about 7e-7 above the true length.
+    reference = reference_length(torus_parametrisation(2.0, 0.2), x0, xf, segments=60)
+    assert path.length <= reference
+    assert path.length == pytest.approx(reference, rel=2e-6)
+    # The next geodesic (over the top of the tube, 6.553 m) is 7 % longer.
+    assert path.length < 0.95 * 6.5
+    end = roll_along(torus, path, x0)
+    np.testing.assert_allclose(end.position, xf, atol=1e-9)

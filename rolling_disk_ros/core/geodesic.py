@@ -424,7 +424,7 @@ def _candidates(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray
     theta = np.linspace(0.0, 2.0 * math.pi, FAN_RAYS, endpoint=False)
     grid, points, curvature = _march(surface, x0, e1, e2, theta, max_length,
                                      target=(xf, t1, t2))
-    if not np.any(np.isfinite(curvature)):
+    if len(grid) < 2 or not np.any(np.isfinite(curvature)):
         return []
     for _ in range(FAN_LEVELS):
         contained = _containing(points, xf, t1, t2, CELL_MARGIN)[:2]
@@ -536,6 +536,10 @@ def _correct(surface: Surface, shot: _Shot, end: np.ndarray, xf: np.ndarray) -> 
     theta derivative and the geodesic's acceleration) gives the geodesic to about the
     verification grid's accuracy, 1e-13 of the length instead of 1e-11.
     """
+    if shot.sensitivity is None:
+        # Converged at its first fine shot (no Jacobian needed): nothing to correct.
+        shot.end_tangent = end[3:].copy()
+        return
     jacobian = np.column_stack((shot.sensitivity[0], end[3:]))
     delta = np.linalg.lstsq(jacobian, xf - end[:3], rcond=None)[0]
     bend = _rates(surface, end[None])[0, 3:]

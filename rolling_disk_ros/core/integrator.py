@@ -215,7 +215,8 @@ def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np
             raise IntegrationError(
                 f'the integration step fell below {MIN_STEP:g} s at t = {tau:.6g} s of a '
                 f'{duration:g} s segment (w_r = {w_r0:.3g} rad/s, w_s = {w_s0:.3g} rad/s, '
-                f'u = ({u1:.3g}, {u2:.3g}) rad/s^2): the rates or inputs are out of range')
+                f'u = ({u1:.3g}, {u2:.3g}) rad/s^2): the rates, the inputs or the curvature '
+                'there are out of range')
         for i in range(1, stages):
             k[i] = rhs(y + h * (rows[i] @ k[:i]), tau + c[i] * h)
         increment = b @ k[:stages]
@@ -305,7 +306,8 @@ def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: flo
         try:
             x, gamma = _explicit_rk_steps(surface, radius, x, gamma, w_r0, w_s0, u1, u2,
                                           duration)
-        except (ArithmeticError, ValueError) as error:
+        except (ArithmeticError, TypeError, ValueError) as error:
+            # A user's phi may overflow, divide by zero or turn complex (Python floats).
             if isinstance(error, IntegrationError):
                 raise
             raise IntegrationError(f'the {surface.kind} cannot be evaluated along the motion '
