@@ -21,9 +21,9 @@ import time
 import numpy as np
 
 from rolling_disk_ros.config_files import config_path, read_parameters
-# Imported here so that the first plan does not count the import of scipy.integrate.
-import rolling_disk_ros.core.geodesic  # noqa: F401
 from rolling_disk_ros.core.errors import PlanningError
+# Imported here so that the first plan does not count the import of scipy.integrate.
+import rolling_disk_ros.core.geodesic  # noqa: F401, I100
 from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.planner import PATHS, plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface

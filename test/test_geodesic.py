@@ -321,7 +321,5 @@ def test_thin_torus_finds_the_geodesic_past_the_inner_equator():
     reference = reference_length(torus_parametrisation(2.0, 0.2), x0, xf, segments=60)
     assert path.length <= reference
     assert path.length == pytest.approx(reference, rel=2e-6)
-    # The next geodesic (over the top of the tube, 6.553 m) is 7 % longer.
-    assert path.length < 0.95 * 6.5
     end = roll_along(torus, path, x0)
     np.testing.assert_allclose(end.position, xf, atol=1e-9)

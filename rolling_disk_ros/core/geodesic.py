@@ -35,9 +35,9 @@ The two-point problem x(0) = x0, x(s) = xf is solved in three stages:
    puts its length and tangents at the finer grid's accuracy.
 
 The shortest verified geodesic is returned (ties, within :data:`TIE_TOLERANCE`, go to the start
-tangent nearest the current heading), its points sampled from its verification run (cubic
-Hermite between steps); if there is none, :class:`PlanningError` is raised; a wrong path is never returned. Every loop is bounded
-(:data:`MAX_FAN_STEPS`, :data:`FAN_LEVELS`, :data:`NEWTON_MAX_ITERATIONS`,
+tangent nearest the current heading), its points sampled from its verification run (cubic Hermite
+between steps); if there is none, :class:`PlanningError` is raised; a wrong path is never returned.
+Every loop is bounded (:data:`MAX_FAN_STEPS`, :data:`FAN_LEVELS`, :data:`NEWTON_MAX_ITERATIONS`,
 :data:`FINE_ATTEMPTS`), and numerical failures inside (overflow, a degenerate point) end in a
 :class:`PlanningError` with a one-line reason.
 """
@@ -228,7 +228,7 @@ def _shoot(surface: Surface, x0: np.ndarray, directions: np.ndarray, lengths: np
 
 
 def _steps_for(length: float, curvature: float, step_angle: float) -> int:
-    """Steps turning the tangent plane by at most ``step_angle`` over ``length`` [m]."""
+    """Return the steps turning the tangent plane by at most ``step_angle`` over ``length``."""
     return max(MIN_STEPS, int(math.ceil(length * curvature / step_angle)))
 
 
@@ -353,13 +353,14 @@ def _to_split(surface: Surface, grid: np.ndarray, points: np.ndarray, curvature:
     """
     Rays j whose cells to ray j + 1 must be split, those nearest x0 first.
 
-    A cell is split if it is wider across the rays than CELL_SIZE over the largest |N| its
-    rays met so far (``curvature``, shape (m + 1, k)) near xf (xf within the cell's diameter
-    of a corner), or if rays j and j + 1 pass xf on opposite sides at their closest
-    approaches at similar lengths (within BRACKET_LENGTH) and none of their cells at such a
-    length contains xf (``contained``: rows and columns of the cells that do, shape (2, n)) and
-    the rays are BRACKET_ANGLE or more apart (``gaps``, shape (k,) [rad]): then the wavefront between them sweeps over xf, possibly in a spike narrower than the cell.
-    Returns at most SPLIT_CELLS indices, ordered by the arc length of the first such cell.
+    A cell is split if it is wider across the rays than CELL_SIZE over the largest |N| its rays met
+    so far (``curvature``, shape (m + 1, k)) near xf (xf within the cell's diameter of a corner),
+    or if rays j and j + 1 pass xf on opposite sides at their closest approaches at similar lengths
+    (within BRACKET_LENGTH) and none of their cells at such a length contains xf (``contained``:
+    rows and columns of the cells that do, shape (2, n)) and the rays are BRACKET_ANGLE or more
+    apart (``gaps``, shape (k,) [rad]): then the wavefront between them sweeps over xf, possibly in
+    a spike narrower than the cell. Returns at most SPLIT_CELLS indices, ordered by the arc length
+    of the first such cell.
     """
     a, b, c, d = _corners(points)
     diameter = np.maximum(np.linalg.norm(a - c, axis=-1), np.linalg.norm(b - d, axis=-1))
@@ -412,13 +413,12 @@ def _candidates(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray
     """
     First guesses from an adaptive fan of geodesics of length ``max_length`` from x0.
 
-    FAN_RAYS rays on one arc-length grid form cells (the image of (theta, s) under the
-    exponential map); the grid ends shortly after the first cell containing xf (see
-    :func:`_march`). Cells near xf wider than CELL_SIZE / |N|, or whose rays pass xf on
-    opposite sides (see :func:`_to_split`), are split by SPLIT_PARTS - 1 rays evenly
-    spaced in their angle, level after level (at most FAN_LEVELS levels and MAX_RAYS rays), so that the cells
-    around xf are small where the geodesics spread. Every cell that contains xf gives
-    (theta, s) interpolated at xf. Sorted by length.
+    FAN_RAYS rays on one arc-length grid form cells (the image of (theta, s) under the exponential
+    map); the grid ends shortly after the first cell containing xf (see :func:`_march`). Cells near
+    xf wider than CELL_SIZE / |N|, or whose rays pass xf on opposite sides (see :func:`_to_split`),
+    are split by SPLIT_PARTS - 1 rays evenly spaced in their angle, level after level (at most
+    FAN_LEVELS levels and MAX_RAYS rays), so that the cells around xf are small where the geodesics
+    spread. Every cell that contains xf gives (theta, s) interpolated at xf. Sorted by length.
     """
     t1, t2 = _tangent_basis(surface, xf)
     theta = np.linspace(0.0, 2.0 * math.pi, FAN_RAYS, endpoint=False)
@@ -563,15 +563,16 @@ def _path_curvature(surface: Surface, states: np.ndarray) -> np.ndarray:
 
 
 def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
-            guesses: Sequence[_Candidate], best: float) -> Tuple[List[Tuple[float, float]], List[Tuple[_Shot, np.ndarray]]]:
+            guesses: Sequence[_Candidate], best: float
+            ) -> Tuple[List[Tuple[float, float]], List[Tuple[_Shot, np.ndarray]]]:
     """
     Shoot from first guesses, all at once: the coarse-converged and the verified geodesics.
 
     Gauss-Newton runs on the fan's coarse grid to :data:`COARSE_TOLERANCE`; the geodesics not
-    longer than the shortest of them (and than ``best`` [m]) by more than COARSE_MARGIN go on
-    to a fine grid (sized from the curvature the fan met) to
-    :data:`NEWTON_TOLERANCE`, and are verified on a grid twice as fine, at most FINE_ATTEMPTS
-    times with a finer grid each (also when the verification meets more curvature). Returns the (theta, length) of every coarse-converged
+    longer than the shortest of them (and than ``best`` [m]) by more than COARSE_MARGIN go on to a
+    fine grid (sized from the curvature the fan met) to :data:`NEWTON_TOLERANCE`, and are verified
+    on a grid twice as fine, at most FINE_ATTEMPTS times with a finer grid each (also when the
+    verification meets more curvature). Returns the (theta, length) of every coarse-converged
     geodesic and the verified shots with their verification states (2 steps + 1, 6).
     """
     scale = 1.0 + float(np.linalg.norm(xf))

@@ -152,9 +152,9 @@ def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np
     evaluated at the projected point, where it serves as the error estimate's stage and as the
     first stage of the next step (first same as last).
 
-    The right-hand side is (5) with gamma^T N gamma = gamma^T H gamma / |grad phi| (equal on
-    the invariant set, where gamma . n = 0, so the exact flow is the same): one gradient and
-    one :meth:`Surface.gradient_and_quadratic` (floats) per stage. When the disk does not roll over the
+    The right-hand side is (5) with gamma^T N gamma = gamma^T H gamma / |grad phi| (equal on the
+    invariant set, where gamma . n = 0, so the exact flow is the same): one gradient and one
+    :meth:`Surface.gradient_and_quadratic` (floats) per stage. When the disk does not roll over the
     segment (w_r0 = u1 = 0), x stays where it is and n(x) is evaluated once.
 
     Raises IntegrationError if the steps would fall below MIN_STEP or exceed MAX_STEPS.
@@ -243,7 +243,7 @@ def _explicit_rk_steps(surface: Surface, radius: float, x: np.ndarray, gamma: np
 
 def _turned(y: np.ndarray, n: Tuple[float, float, float], h: float,
             increment: np.ndarray) -> np.ndarray:
-    """A step in place: x unchanged, gamma + h increment made tangent (n fixed) and unit."""
+    """Step in place: x unchanged, gamma + h increment made tangent (n fixed) and unit."""
     gamma = y[3:] + h * increment[3:]
     gamma = gamma - float(gamma @ n) * np.array(n)
     return np.concatenate((y[:3], gamma / math.sqrt(float(gamma @ gamma))))
