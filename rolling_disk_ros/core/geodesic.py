@@ -265,8 +265,9 @@ def _march(surface: Surface, x0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
     Without ``grid`` the steps are the smallest FAN_STEP_ANGLE / |N| over the rays (at most
     max_length / MIN_STEPS) up to ``max_length``, or, with ``target`` = (xf, t1, t2), up to
     PRUNE_FRACTION twice beyond the first cell containing xf; with ``grid``, the grid's steps.
-    A ray ends (NaN from then on) at a degenerate point or where it would need steps shorter
-    than max_length / MAX_FAN_STEPS (near a singularity such as a cone's apex). Returns the
+    On the first march a ray ends (NaN from then on) at a degenerate point or where it would
+    need steps shorter than max_length / MAX_FAN_STEPS (near a singularity such as a cone's
+    apex); rays marched on a ``grid`` end only at degenerate points (NaN). Returns the
     grid (shape (m + 1,), from 0), the points (m + 1, k, 3) and the largest |N| so far
     (m + 1, k).
     """
@@ -279,28 +280,35 @@ def _march(surface: Surface, x0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
     end = max_length
     while len(lengths) <= MAX_FAN_STEPS and ((lengths[-1] < end) if grid is None
                                              else (len(lengths) < len(grid))):
-        kappa = _curvature(surface, y[:, :3])
-        reach = FAN_STEP_ANGLE / kappa
-        y[~(reach >= floor)] = np.nan
         if grid is None:
+            kappa = _curvature(surface, y[:, :3])
+            reach = FAN_STEP_ANGLE / kappa
+            y[~(reach >= floor)] = np.nan
             if not np.any(reach >= floor):
                 break
             h = min(max_length / MIN_STEPS, float(np.min(reach[reach >= floor])),
                     end - lengths[-1])
+            curvature.append(np.fmax(curvature[-1], kappa))
         else:
             h = float(grid[len(lengths)] - grid[len(lengths) - 1])
         y = _step(surface, y, np.full((rays, 1), h))
         lengths.append(lengths[-1] + h)
         points.append(y[:, :3])
-        curvature.append(np.fmax(curvature[-1], kappa))
         if target is not None and end == max_length and len(_containing(
                 np.array(points[-2:]), *target, CELL_MARGIN)[0]):
             end = min(max_length, lengths[-1] * (1.0 + 2.0 * PRUNE_FRACTION))
     rows = len(grid) if grid is not None else len(lengths)
     points_out = np.full((rows, rays, 3), np.nan)
-    curvature_out = np.full((rows, rays), np.nan)
     points_out[:len(points)] = points
-    curvature_out[:len(curvature)] = curvature
+    curvature_out = np.full((rows, rays), np.nan)
+    if grid is None:
+        curvature_out[:len(curvature)] = curvature[:len(points)]
+    else:
+        # Rays between the first march's: |N| at all their points at once, then the running
+        # maximum along each ray (as the first march records it).
+        kappa = _curvature(surface, points_out[:-1].reshape(-1, 3)).reshape(rows - 1, rays)
+        curvature_out[0] = 0.0
+        curvature_out[1:] = np.fmax.accumulate(kappa, axis=0)
     return (np.array(lengths) if grid is None else grid), points_out, curvature_out
 
 
