@@ -380,6 +380,16 @@ class InsideSurface(Surface):
         n, shape = self.outside.normal_and_shape_operator(x)
         return -n, -shape
 
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Minus v^T H v of ``outside``."""
+        return -self.outside.hessian_quadratic(x, v)
+
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """Minus grad phi and v^T H v of ``outside``, as floats."""
+        g0, g1, g2, q = self.outside.gradient_and_quadratic(x, v)
+        return -g0, -g1, -g2, -q
+
     def normal_curvature(self, x: np.ndarray, gamma: np.ndarray) -> float:
         """Return -kappa_n of ``outside``."""
         return -self.outside.normal_curvature(x, gamma)
