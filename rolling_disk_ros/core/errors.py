@@ -29,3 +29,13 @@ class IntegrationError(PlanningError):
 
     A PlanningError, so that callers who plan and simulate report it the same way.
     """
+
+
+class StateDomainError(ValueError):
+    """
+    A state or input outside the physical domain the core integrates.
+
+    Rates beyond :data:`~rolling_disk_ros.core.limits.MAX_RATE`, coordinates beyond
+    :data:`~rolling_disk_ros.core.limits.MAX_COORDINATE`, non-finite numbers: raised before any
+    arithmetic that would overflow or take forever, so the caller can fall back to a safe state.
+    """
