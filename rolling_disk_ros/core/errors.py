@@ -23,14 +23,6 @@ class InfeasiblePlanError(PlanningError):
     """No plan can stay within the robot's limits (feasibility.shortest_feasible_phase_time)."""
 
 
-class IntegrationError(PlanningError):
-    """
-    A motion cannot be integrated within the integrator's step limits (absurd rates or inputs).
-
-    A PlanningError, so that callers who plan and simulate report it the same way.
-    """
-
-
 class StateDomainError(ValueError):
     """
     A state or input outside the physical domain the core integrates.
@@ -38,4 +30,13 @@ class StateDomainError(ValueError):
     Rates beyond :data:`~rolling_disk_ros.core.limits.MAX_RATE`, coordinates beyond
     :data:`~rolling_disk_ros.core.limits.MAX_COORDINATE`, non-finite numbers: raised before any
     arithmetic that would overflow or take forever, so the caller can fall back to a safe state.
+    """
+
+
+class IntegrationError(StateDomainError, PlanningError):
+    """
+    A motion cannot be integrated within the integrator's step limits (absurd rates or inputs).
+
+    Also a StateDomainError (the simulator then stops the disk at rest, as for any state out of
+    the domain) and a PlanningError (callers who plan and simulate report it the same way).
     """
