@@ -59,8 +59,9 @@ class Torus(Surface):
         """2 ((rho - R) d_xy / rho, dz), shape (..., 3)."""
         d = np.asarray(x) - self.center
         rho = np.hypot(d[..., 0], d[..., 1])
-        scale = 2.0 * (rho - self.major_radius) / rho
-        return np.stack((scale * d[..., 0], scale * d[..., 1], 2.0 * d[..., 2]), axis=-1)
+        out = 2.0 * d
+        out[..., :2] *= ((rho - self.major_radius) / rho)[..., None]
+        return out
 
     def hessian(self, x: np.ndarray) -> np.ndarray:
         """Return the Hessian at one point, shape (3, 3)."""
@@ -83,9 +84,10 @@ class Torus(Surface):
         d = np.asarray(x, dtype=float) - self.center
         v = np.asarray(v, dtype=float)
         rho = np.hypot(d[..., 0], d[..., 1])
-        along = (d[..., 0] * v[..., 0] + d[..., 1] * v[..., 1]) / rho
-        across = v[..., 0] ** 2 + v[..., 1] ** 2 - along ** 2
-        return 2.0 * (along ** 2 + (rho - self.major_radius) / rho * across + v[..., 2] ** 2)
+        along = np.einsum('...i,...i->...', d[..., :2], v[..., :2]) / rho
+        along *= along
+        flat = np.einsum('...i,...i->...', v[..., :2], v[..., :2])
+        return 2.0 * (along + (rho - self.major_radius) / rho * (flat - along) + v[..., 2] ** 2)
 
     def gradient_and_quadratic(self, x: Sequence[float],
                                v: Sequence[float]) -> Tuple[float, float, float, float]:
