@@ -298,14 +298,22 @@ def test_degenerate_start_is_an_error():
                                    np.array([1.0, 0.0, 0.0]))
 
 
-@pytest.mark.parametrize('phi, x0, xf', [
-    ('x**(10**10) + y**2 + z**2 - 1', (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
-    ('x**(10**10) + y + z', (1.0, 0.0, 0.0), (0.0, 0.5, -0.5)),
-])
-def test_overflowing_surface_is_a_planning_error(phi, x0, xf):
-    # Issue 13: an internal exception (_ShotFailed) escaped from `simulate` for this phi.
-    surface = make_surface('implicit', {'phi': phi})
-    x0, xf = surface.project(np.array(x0)), surface.project(np.array(xf))
+def test_rays_leaving_the_domain_of_phi_are_dropped_not_raised():
+    # Issue 13: an internal exception (_ShotFailed) escaped from `simulate` when a shot met
+    # non-finite numbers. Here half of the fan leaves the domain of sqrt(x) (NaN from there).
+    surface = make_surface('implicit', {'phi': 'sqrt(x) - 1 + y**2'})
+    x0 = surface.project(np.array([0.25, 0.8, 0.0]))
+    xf = surface.project(np.array([0.25, -0.8, 0.3]))
+    with np.errstate(invalid='ignore'):
+        path = geodesic.shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
+    end = roll_along(surface, path, x0)
+    np.testing.assert_allclose(end.position, xf, atol=1e-9)
+
+
+def test_steep_surface_without_a_geodesic_is_one_line_planning_error():
+    surface = make_surface('implicit', {'phi': 'exp(exp(x**2)) - 20 + y'})
+    x0 = surface.project(np.array([1.0, 0.0, 0.0]))
+    xf = surface.project(np.array([-1.0, 0.0, 0.5]))
     with np.errstate(all='ignore'), pytest.raises(PlanningError) as caught:
         geodesic.shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
     assert '\n' not in str(caught.value)
