@@ -57,7 +57,9 @@ def probe():
 
 def start_planner(start_executable, probe, *params):
     """Start the planner (flat example, T = 0.5 s) with extra ``-p`` params."""
-    args = ['--ros-args', '-p', 'disk_radius:=0.2', '-p', f'phase_time:={T}']
+    # T = 0.5 s peaks at w_r = 224 rad/s on the flat example: above the default max_roll_rate.
+    args = ['--ros-args', '-p', 'disk_radius:=0.2', '-p', f'phase_time:={T}', '-p',
+            'max_roll_rate:=1000.0']
     for param in params:
         args += ['-p', param]
     planner = start_executable('planner', *args)

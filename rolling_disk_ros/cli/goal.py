@@ -9,15 +9,16 @@ With ``--wait`` it follows this goal on ``goal_result`` (matched by the goal's h
 and prints the outcome and the final errors.
 
 Exit codes: 0 published (or, with ``--wait``, SUCCEEDED); 1 rejected, aborted or canceled;
-2 bad arguments; 3 timeout (no planner listening, or no outcome in time).
+2 bad arguments (also bad ``--ros-args``); 3 timeout (no planner listening, or no outcome in
+time); 4 with ``--wait``, the planner went away before the goal ended (its ``goal_status``
+publisher not alive for :data:`~rolling_disk_ros.ros.qos.ORPHAN_TIME` s: killed, crashed or
+stopped).
 """
 
 import argparse
-import json
 import math
 import sys
 import time
-from typing import Optional
 
 from rolling_disk_ros.cli.arguments import finite_float, positive_float
 
@@ -25,10 +26,13 @@ EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_TIMEOUT = 3
-#: Terminal statuses in goal_result.
-TERMINAL = ('SUCCEEDED', 'ABORTED', 'CANCELED')
+EXIT_ORPHANED = 4
 #: How long to wait for the goal to be delivered without --wait [s].
 ACK_TIMEOUT = 5.0
+#: How long to wait for a planner to subscribe to goal_pose without --timeout [s].
+SUBSCRIBER_TIMEOUT = 10.0
+#: Spin period while waiting [s].
+SPIN_PERIOD = 0.05
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,73 +73,70 @@ def _print_outcome(result: dict) -> None:
               flush=True)
 
 
+def _fail(code: int, message: str) -> int:
+    print(f'rolling-disk goal: {message}', file=sys.stderr, flush=True)
+    return code
+
+
 def run(args: argparse.Namespace) -> int:
     """Publish the goal, optionally wait for its outcome; return the exit code."""
     if args.extra and args.extra[0] != '--ros-args':
-        print(f'rolling-disk goal: unrecognized arguments: {" ".join(args.extra)}',
-              file=sys.stderr)
-        return EXIT_USAGE
+        return _fail(EXIT_USAGE, f'unrecognized arguments: {" ".join(args.extra)}')
     heading = _heading(args)
-    if not any(heading):
-        print('rolling-disk goal: --heading must not be the zero vector', file=sys.stderr)
-        return EXIT_USAGE
 
     import rclpy
-    from rclpy.clock import Clock, ClockType
     from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
-    from geometry_msgs.msg import PoseStamped
-    from std_msgs.msg import String
 
-    from rolling_disk_ros.ros import qos
     from rolling_disk_ros.ros.conversions import goal_pose
+    from rolling_disk_ros.ros.goal_client import GoalClient
+    from rolling_disk_ros.ros.qos import ORPHAN_TIME
+    from rolling_disk_ros.ros.runner import create_node, init, RosArgumentsError
 
-    rclpy.init(args=['rolling-disk-goal', *args.extra])
-    node: Optional[Node] = None
     try:
-        node = Node('rolling_disk_goal')
+        goal_pose([args.x, args.y, args.z], heading, args.frame, 0)
+    except ValueError as error:
+        return _fail(EXIT_USAGE, f'--heading: {error}')
+    try:
+        init(['rolling-disk-goal', *args.extra])
+    except RosArgumentsError as error:
+        return _fail(EXIT_USAGE, str(error))
+    node = None
+    try:
+        node = create_node(lambda: Node('rolling_disk_goal'))
+        client = GoalClient(node)
         start = time.monotonic()
-        results = []
-        if args.wait:
-            node.create_subscription(String, 'goal_result',
-                                     lambda msg: results.append(msg.data), qos.RESULTS)
-        publisher = node.create_publisher(PoseStamped, 'goal_pose', qos.STREAM)
-        topic = publisher.topic_name
-        subscriber_timeout = args.timeout if args.timeout is not None else 10.0
-        while publisher.get_subscription_count() == 0:
+        subscriber_timeout = args.timeout if args.timeout is not None else SUBSCRIBER_TIMEOUT
+        while client.publisher.get_subscription_count() == 0:
             if time.monotonic() - start > subscriber_timeout:
-                print(f'rolling-disk goal: no subscriber on {topic} after '
-                      f'{subscriber_timeout:g} s (is the planner running in this namespace?)',
-                      file=sys.stderr)
-                return EXIT_TIMEOUT
-            rclpy.spin_once(node, timeout_sec=0.05)
-        # The stamp identifies the goal in goal_result; wall time keeps it unique and non-zero.
-        stamp_ns = Clock(clock_type=ClockType.SYSTEM_TIME).now().nanoseconds
-        publisher.publish(goal_pose([args.x, args.y, args.z], heading, args.frame, stamp_ns))
+                return _fail(EXIT_TIMEOUT, f'no subscriber on {client.topic} after '
+                             f'{subscriber_timeout:g} s (is the planner running in this '
+                             'namespace?)')
+            rclpy.spin_once(node, timeout_sec=SPIN_PERIOD)
+        client.send([args.x, args.y, args.z], heading, args.frame)
         print(f'published goal ({args.x:g}, {args.y:g}, {args.z:g}) heading '
               f'({heading[0]:.6g}, {heading[1]:.6g}, {heading[2]:.6g}) in {args.frame!r} on '
-              f'{topic}', flush=True)
+              f'{client.topic}', flush=True)
         if not args.wait:
-            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+            client.publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
             return EXIT_OK
-        stamp = {'sec': stamp_ns // 1_000_000_000, 'nanosec': stamp_ns % 1_000_000_000}
         while True:
-            while results:
-                result = json.loads(results.pop(0))
-                if result.get('goal_stamp') != stamp:
-                    continue
-                if result['status'] not in TERMINAL:
-                    print(f'goal {result["goal_id"]}: {result["status"]}, '
-                          f'{result.get("plan_duration", 0.0):g} s', flush=True)
-                    continue
-                _print_outcome(result)
-                return EXIT_OK if result['status'] == 'SUCCEEDED' else EXIT_FAILED
+            for result in client.take_progress():
+                print(f'goal {result["goal_id"]}: {result["status"]}, '
+                      f'{result.get("plan_duration", 0.0):g} s', flush=True)
+            outcome = client.outcome
+            if outcome is not None:
+                _print_outcome(outcome)
+                return EXIT_OK if outcome['status'] == 'SUCCEEDED' else EXIT_FAILED
+            if client.planner_gone:
+                return _fail(EXIT_ORPHANED, f'the planner went away before the goal ended (no '
+                             f'live publisher on goal_status for {ORPHAN_TIME:g} s)')
             if args.timeout is not None and time.monotonic() - start > args.timeout:
-                print(f'rolling-disk goal: no outcome after {args.timeout:g} s',
-                      file=sys.stderr)
-                return EXIT_TIMEOUT
-            rclpy.spin_once(node, timeout_sec=0.05)
+                return _fail(EXIT_TIMEOUT, f'no outcome after {args.timeout:g} s')
+            rclpy.spin_once(node, timeout_sec=SPIN_PERIOD)
+    except RosArgumentsError as error:
+        return _fail(EXIT_USAGE, str(error))
     except (KeyboardInterrupt, ExternalShutdownException):
         return EXIT_FAILED
     finally:

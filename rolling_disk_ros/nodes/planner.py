@@ -11,6 +11,7 @@ and the goal's progress on ``goal_status`` (action_msgs/GoalStatusArray) and ``g
 """
 
 from dataclasses import dataclass, field
+import itertools
 import json
 import math
 import sys
@@ -29,6 +30,8 @@ from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
+from rolling_disk_ros.core.limits import check_plan, check_position, MotionLimits, \
+    PlanLimitError
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
 from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \
     predict
@@ -36,8 +39,10 @@ from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
     joint_trajectory_from_plan, path_from_samples, pose_to_core, state_from_odometry, \
     time_to_ns
-from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameter, \
-    declare_parameters, declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.goal_client import stamp_key, STATUS_NAMES
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
+    declare_parameter, declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, \
+    MAX_ROLL_RATE, MAX_STEER_RATE, NodeParameter, ODOM_FRAME_ID
 from rolling_disk_ros.ros.robot import declare_phase_time, declare_robot, PHASE_TIME_MARGIN
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import String
@@ -53,10 +58,11 @@ RATE_WINDOW = 0.3
 MAX_REAL_TIME_FACTOR = 1e3
 #: Period of the steady-clock watchdog (odometry timeout, goals waiting for odometry) [s].
 WATCHDOG_PERIOD = 0.05
-
-STATUS_NAMES = {GoalStatus.STATUS_EXECUTING: 'EXECUTING', GoalStatus.STATUS_SUCCEEDED:
-                'SUCCEEDED', GoalStatus.STATUS_ABORTED: 'ABORTED',
-                GoalStatus.STATUS_CANCELED: 'CANCELED'}
+#: Longest span of odometry time [s] over which the disk's motion is predicted for a braking
+#: (the prediction integrates (4)-(7); its cost grows with the span times the rates). Past it,
+#: or from odometry that is stale, off the surface or faster than the motion limits, the state
+#: counts as unknown and a zero command replaces the schedule instead of a braking.
+MAX_PREDICTION_TIME = 10.0
 
 PARAMETERS = (
     DISK_RADIUS,
@@ -90,6 +96,10 @@ PARAMETERS = (
                   'with path plane_section: commands per half of the rolling phase (the end '
                   'error falls as their number squared: 7e-5 m on the cylinder example at 200)',
                   '', 1, 2000, read_only=True),
+    MAX_ROLL_RATE,
+    MAX_STEER_RATE,
+    MAX_ACCELERATION,
+    COMMAND_HORIZON,
     ODOM_FRAME_ID,
     BASE_FRAME_ID,
 )
@@ -158,7 +168,8 @@ class PlannerNode(Node):
         self._path_pub = self.create_publisher(Path, 'plan', qos.LATCHED)
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'plan_trajectory',
                                                      qos.LATCHED)
-        self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status', qos.LATCHED)
+        self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status',
+                                                 qos.GOAL_STATUS)
         self._result_pub = self.create_publisher(String, 'goal_result', qos.RESULTS)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos.STREAM)
@@ -180,6 +191,9 @@ class PlannerNode(Node):
         self._settle_ns = round(float(p['settle_time']) * NS_PER_S)
         self._lead_ns = round(float(p['command_lead_time']) * NS_PER_S)
         self._brake_deceleration = float(p['brake_deceleration'])
+        self._limits = MotionLimits(float(p['max_roll_rate']), float(p['max_steer_rate']),
+                                    float(p['max_acceleration']))
+        self._horizon_ns = round(float(p['command_horizon']) * NS_PER_S)
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -190,15 +204,24 @@ class PlannerNode(Node):
             self.get_logger().error(f'odom ignored: {error}', throttle_duration_sec=1.0)
             return
         stamp_ns = time_to_ns(msg.header.stamp)
-        if self._odom is not None and stamp_ns < self._odom[1]:
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns > 0 and stamp_ns - now_ns > self._horizon_ns:
+            self.get_logger().error(
+                f'odom ignored: stamped {(stamp_ns - now_ns) / NS_PER_S:.6g} s ahead of the '
+                'clock of this node, more than command_horizon', throttle_duration_sec=1.0)
+            return
+        restarted = self._odom is not None and stamp_ns < self._odom[1]
+        self._odom = (state, stamp_ns)
+        self._odom_wall = time.monotonic()
+        if restarted:
             self.get_logger().warning('odom time went backwards: the simulator restarted')
+            # The new simulator does not run the schedule sent (an executor still running it,
+            # a command bridge, gets the replacement when the goal is aborted).
             self._sent = []
             if self._active is not None and self._active.commands:
                 self._finish(self._active, GoalStatus.STATUS_ABORTED,
                              'odometry time went backwards during the maneuver (the '
                              'simulator restarted)')
-        self._odom = (state, stamp_ns)
-        self._odom_wall = time.monotonic()
         self._estimate_real_time_factor(self._odom_wall, stamp_ns)
         self._update()
 
@@ -226,22 +249,25 @@ class PlannerNode(Node):
             return
         try:
             position, heading = pose_to_core(msg.pose)
+            check_position('goal position', position)
             goal.position, goal.heading = project_pose(
                 self._surface, position, heading, 'goal', self._surface_tolerance)
         except (ValueError, PlanningError) as error:
             self._reject(goal, str(error))
             return
         previous = self._active
+        braking = previous is not None and (previous.commands or self._pending(previous))
         if previous is not None:
+            # The new goal's braking replaces what is pending of the old one's schedule.
             self._finish(previous, GoalStatus.STATUS_CANCELED,
-                         f'preempted by goal {goal.id_hex}')
+                         f'preempted by goal {goal.id_hex}', replace=False)
             goal.rest_after_ns = previous.rest_after_ns  # a braking under way goes on
         self._active = goal
         self._history[goal.uuid] = goal
         self.get_logger().info(
             f'goal {goal.id_hex}: {goal.position.round(6).tolist()} heading '
             f'{goal.heading.round(6).tolist()}')
-        if previous is not None and previous.commands:
+        if braking:
             self._brake(goal)
         self._publish_status()
         self._update()
@@ -288,16 +314,85 @@ class PlannerNode(Node):
         return max(self.get_clock().now().nanoseconds, odom_ns) + round(
             self._lead_ns * (self._real_time_factor or 1.0))
 
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _pending(self, goal: Goal) -> bool:
+        """Whether commands of the goal's schedule (or of the last sent) are still to come."""
+        now_ns = self._now_ns()
+        return any(c[0] > now_ns for c in itertools.chain(goal.commands, self._sent))
+
     def _brake(self, goal: Goal) -> None:
-        """Bring the disk to rest: cancel the schedule sent from t_b on, decelerate to zero."""
-        if self._odom is None:
-            return
+        """Bring the disk to rest before ``goal`` (see :meth:`_replace_schedule`)."""
+        goal.brakings += 1
+        rest_ns = self._replace_schedule(f'before goal {goal.id_hex}')
+        if rest_ns is not None:
+            goal.rest_after_ns = rest_ns
+
+    def _replace_schedule(self, why: str) -> Optional[int]:
+        """
+        Replace whatever is pending of the schedule sent, by the replacement rule.
+
+        From a known state: brake to rest from the state predicted at t_b = now + lead (one
+        command stamped t_b cancels everything sent from t_b on, then a zero command). From an
+        unknown state: one zero command stamped now, which cancels every pending command.
+
+        Returns
+        -------
+        int or None
+            The stamp [ns] from which the disk is at rest; None when the state is unknown.
+
+        """
+        commands, unknown = self._braking_commands()
+        if commands is None:
+            now_ns = self._now_ns()
+            self._send([(now_ns, 0.0, 0.0)])
+            self._sent = []  # nothing to predict from: the state is unknown
+            self.get_logger().warning(f'zero command from t = {now_ns / NS_PER_S:.3f} s '
+                                      f'{why}: {unknown}')
+            return None
+        self._send(commands)
+        return commands[-1][0]
+
+    def _braking_commands(self) -> Tuple[Optional[List[Command]], str]:
+        """
+        Commands braking the disk to rest from its predicted state, or (None, why not).
+
+        Both rates decelerate uniformly to zero together (:mod:`rolling_disk_ros.core.braking`),
+        at most ``brake_deceleration`` (and ``max_acceleration``), slower if needed so that the
+        braking ends within ``command_horizon``.
+        """
+        if self._odom is None or self._odom_wall is None:
+            return None, 'no odometry'
+        if time.monotonic() - self._odom_wall > self._odom_timeout:
+            return None, f'no odometry for more than {self._odom_timeout:g} s'
         state, stamp_ns = self._odom
         brake_ns = self._command_base_ns()
+        span = (brake_ns - stamp_ns) / NS_PER_S
+        if not 0.0 <= span <= MAX_PREDICTION_TIME:
+            return None, (f'the latest odometry is {span:.6g} s from the braking time, more '
+                          f'than {MAX_PREDICTION_TIME:g} s of prediction')
+        if abs(state.rolling_rate) > self._limits.max_roll_rate or \
+                abs(state.steering_rate) > self._limits.max_steer_rate:
+            return None, (f'odometry rates {state.rolling_rate:.6g}, {state.steering_rate:.6g} '
+                          'rad/s exceed max_roll_rate / max_steer_rate')
+        try:
+            project_pose(self._surface, state.position, state.heading, 'odometry',
+                         self._surface_tolerance)
+        except (ValueError, PlanningError) as error:
+            return None, str(error)
         predicted = predict(self._surface, self._radius, state, stamp_ns, self._sent, brake_ns)
-        goal.brakings += 1
-        duration = braking_time(predicted.rolling_rate, predicted.steering_rate,
-                                self._brake_deceleration, self._brake_deceleration)
+        if not (math.isfinite(predicted.rolling_rate) and
+                math.isfinite(predicted.steering_rate)):
+            return None, 'the predicted rates are not finite'
+        deceleration = min(self._brake_deceleration, self._limits.max_acceleration)
+        duration = braking_time(predicted.rolling_rate, predicted.steering_rate, deceleration,
+                                deceleration)
+        room = max((self._horizon_ns - (brake_ns - self._now_ns())) / NS_PER_S, 1e-3)
+        if duration > room:
+            self.get_logger().warning(f'braking in {room:.6g} s (faster than '
+                                      f'brake_deceleration) to end within command_horizon')
+            duration = room
         if duration == 0.0:
             commands = [(brake_ns, 0.0, 0.0)]
         else:
@@ -305,11 +400,10 @@ class PlannerNode(Node):
             u1, u2 = braking_accelerations(predicted.rolling_rate, predicted.steering_rate,
                                            duration_ns / NS_PER_S)
             commands = [(brake_ns, u1, u2), (brake_ns + duration_ns, 0.0, 0.0)]
-        self._send(commands)
-        goal.rest_after_ns = commands[-1][0]
         self.get_logger().info(
             f'braking from {predicted.rolling_rate:.6g}, {predicted.steering_rate:.6g} rad/s '
-            f'in {duration:.3g} s before goal {goal.id_hex}')
+            f'in {duration:.3g} s')
+        return commands, ''
 
     def _plan(self, goal: Goal, state: DiskState) -> None:
         """
@@ -336,7 +430,15 @@ class PlannerNode(Node):
                     f'phase_time auto: T = {phase_time:.6g} s (margin {load.min_margin:.3g}, '
                     f'peak torques {load.peak_wheel_torque:.4g} / '
                     f'{load.peak_steer_torque:.4g} N m, magnet {load.peak_magnet_force:.4g} N)')
+            check_plan(plan.segments, self._limits)
+            lead = self._lead_ns * (self._real_time_factor or 1.0) / NS_PER_S
+            if plan.duration + lead > self._horizon_ns / NS_PER_S:
+                raise PlanLimitError(
+                    f'the plan lasts {plan.duration:.6g} s, which with the command lead '
+                    f'({lead:.3g} s) is more than command_horizon = '
+                    f'{self._horizon_ns / NS_PER_S:g} s')
         except (ValueError, PlanningError) as error:
+            self._busy_until = time.monotonic()
             self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {error}')
             return
         self._busy_until = time.monotonic()
@@ -367,7 +469,13 @@ class PlannerNode(Node):
     def _send(self, commands: List[Command]) -> None:
         """Publish timed commands in time order; the first replaces what was sent from then."""
         first = commands[0][0]
-        self._sent = [c for c in self._sent if c[0] < first] + list(commands)
+        kept = [c for c in self._sent if c[0] < first]
+        if self._odom is not None:
+            # Of the commands before the latest odometry only the one in force matters.
+            odom_ns = self._odom[1]
+            before = [c for c in kept if c[0] <= odom_ns]
+            kept = before[-1:] + [c for c in kept if c[0] > odom_ns]
+        self._sent = kept + list(commands)
         for stamp_ns, u1, u2 in commands:
             self._cmd_pub.publish(accel_command(u1, u2, stamp_ns, self._base_frame))
 
@@ -379,8 +487,8 @@ class PlannerNode(Node):
         since = max(self._odom_wall or 0.0, goal.received_wall, self._busy_until)
         if time.monotonic() - since > self._odom_timeout:
             what = 'during the maneuver' if goal.plan is not None else 'before the start'
-            # Whatever ran the schedule sent is gone: do not predict from it any more.
-            self._sent = []
+            # The state is unknown: a zero command replaces what is pending of the schedule
+            # (an executor still running it, a command bridge, must not carry it out).
             self._finish(goal, GoalStatus.STATUS_ABORTED,
                          f'no odometry on odom for {self._odom_timeout:g} s {what} '
                          '(simulator or robot stopped?)')
@@ -392,10 +500,23 @@ class PlannerNode(Node):
         self._finish(goal, GoalStatus.STATUS_ABORTED, f'rejected: {reason}')
 
     def _finish(self, goal: Goal, status: int, reason: str,
-                errors: Optional[GoalErrors] = None, state: Optional[DiskState] = None) -> None:
+                errors: Optional[GoalErrors] = None, state: Optional[DiskState] = None,
+                replace: bool = True) -> None:
+        """
+        End a goal: status, result, log; replace its pending schedule unless it succeeded.
+
+        A goal that ends ABORTED or CANCELED while commands of its schedule are still to come
+        (a dead plan) gets them replaced (:meth:`_replace_schedule`), so that neither the
+        simulator nor a command bridge carries them out; ``replace=False`` when the caller
+        brakes instead (preemption).
+        """
         goal.status = status
-        if self._active is goal:
+        active = self._active is goal
+        if active:
             self._active = None
+        if active and replace and status != GoalStatus.STATUS_SUCCEEDED and \
+                self._pending(goal):
+            self._replace_schedule(f'for the dead plan of goal {goal.id_hex}')
         detail = ''
         if errors is not None:
             detail = (f': position error {errors.position:.3e} m, heading error '
@@ -419,12 +540,18 @@ class PlannerNode(Node):
     def _publish_result(self, goal: Goal, reason: str,
                         extra: Optional[Dict[str, object]] = None) -> None:
         result: Dict[str, object] = {
-            'goal_id': goal.id_hex,
-            'goal_stamp': {'sec': goal.stamp_ns // NS_PER_S, 'nanosec': goal.stamp_ns % NS_PER_S},
+            'goal_id': goal.id_hex, 'goal_stamp': stamp_key(goal.stamp_ns),
             'status': STATUS_NAMES[goal.status], 'reason': reason,
             'goal_position': goal.position.tolist(), 'goal_heading': goal.heading.tolist()}
         result.update(extra or {})
-        self._result_pub.publish(String(data=json.dumps(result)))
+        try:
+            text = json.dumps(result, allow_nan=False)
+        except ValueError:  # never a NaN or inf on a topic: keep the fields that are finite
+            text = json.dumps({k: v for k, v in result.items() if k in (
+                'goal_id', 'goal_stamp', 'status', 'reason')})
+            self.get_logger().error(f'goal {goal.id_hex}: non-finite numbers left out of '
+                                    'goal_result')
+        self._result_pub.publish(String(data=text))
 
     def _publish_status(self) -> None:
         recent = list(self._history.values())[-STATUS_HISTORY:]

@@ -29,11 +29,16 @@ import numpy as np
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.frames import heading_from_quaternion, pose_quaternion
 from rolling_disk_ros.core.kinematics import body_twist
+from rolling_disk_ros.core.limits import MAX_COORDINATE
 from rolling_disk_ros.core.planner import Plan
 from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.core.surfaces import Surface
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+#: Largest |w_r| and |w_s| [rad/s] an odometry message may report (95 000 rpm, the highest
+#: ``max_roll_rate`` a node accepts): beyond it the message is refused as no measurement.
+MAX_ODOMETRY_RATE = 1e4
 
 #: Virtual joint names of ``plan_trajectory``: the wheel's rolling angle and the steering angle.
 PLAN_JOINTS = ('roll', 'steer')
@@ -103,16 +108,25 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
     Raises
     ------
     ValueError
-        Non-finite numbers or a zero quaternion.
+        Non-finite numbers, a zero quaternion, a coordinate beyond
+        :data:`~rolling_disk_ros.core.limits.MAX_COORDINATE` or a rate beyond
+        :data:`MAX_ODOMETRY_RATE`.
 
     """
     position, heading = pose_to_core(msg.pose.pose)
+    if not np.all(np.abs(position) <= MAX_COORDINATE):
+        raise ValueError(f'odometry position {position.tolist()} is outside the working range '
+                         f'(+-{MAX_COORDINATE:g} m)')
     speed = float(msg.twist.twist.linear.x)
     steering_rate = float(msg.twist.twist.angular.z)
     if not (math.isfinite(speed) and math.isfinite(steering_rate)):
         raise ValueError(f'odometry twist is not finite: linear.x {speed}, '
                          f'angular.z {steering_rate}')
-    return DiskState(position, heading, speed / radius, steering_rate)
+    rolling_rate = speed / radius
+    if not max(abs(rolling_rate), abs(steering_rate)) <= MAX_ODOMETRY_RATE:
+        raise ValueError(f'odometry rates w_r = {rolling_rate:.6g}, w_s = {steering_rate:.6g} '
+                         f'rad/s exceed {MAX_ODOMETRY_RATE:g} rad/s')
+    return DiskState(position, heading, rolling_rate, steering_rate)
 
 
 def odometry_from_state(surface: Surface, radius: float, state: DiskState, stamp_ns: int,

@@ -11,14 +11,16 @@ The surface parameters are ``surface.kind`` (read-only string) plus ``surface.<n
 :class:`~rolling_disk_ros.core.surfaces.ParameterSpec` of that kind (a double or a double[3]),
 the names ``rolling-disk simulate --param`` uses. New kinds registered in
 :mod:`rolling_disk_ros.core.surfaces` need no change here. Overrides naming a ``surface.*``
-parameter that the kind does not have (a typo) are refused.
+parameter that the kind does not have (a typo) are refused; other overrides addressed to a node
+that it does not declare are named in one warning (:func:`warn_undeclared`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import difflib
 import math
-from typing import Callable, Dict, Iterable, List, Optional, Tuple
+from typing import Callable, Dict, Iterable, List, Optional, Sequence, Set, Tuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
     SetParametersResult
@@ -31,6 +33,7 @@ from rolling_disk_ros.core.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_AC
     DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, \
     surface_parameters
+import yaml
 
 #: Prefix of the surface parameters.
 SURFACE_PREFIX = 'surface.'
@@ -289,3 +292,80 @@ MAX_ROLL_RATE = NodeParameter('max_roll_rate', DEFAULT_MAX_ROLL_RATE,
 MAX_STEER_RATE = NodeParameter('max_steer_rate', DEFAULT_MAX_STEER_RATE,
                                'largest steering rate |w_s| a plan may reach (beyond: the goal '
                                'is refused)', 'rad/s', 1e-3, 1e4)
+
+
+def _flatten(values: object, prefix: str = '') -> List[str]:
+    """Return the dotted parameter names of a ``ros__parameters`` mapping."""
+    if not isinstance(values, dict):
+        return [prefix[:-1]]
+    names: List[str] = []
+    for key, value in values.items():
+        names += _flatten(value, f'{prefix}{key}.')
+    return names
+
+
+def addressed_parameters(argv: Sequence[str], node_name: str) -> Set[str]:
+    """
+    Return the parameter names a command line addresses to the node ``node_name``.
+
+    These are the names of ``-p`` / ``--param NAME:=VALUE`` rules in ``--ros-args`` and those
+    of the params-file sections naming the node (``planner``, ``/**/planner``,
+    ``/robot1/planner``); a ``/**`` section is for every node (one file serves them all), so
+    its names are not counted: a node does not declare most of them.
+    """
+    names: Set[str] = set()
+    ros = False
+    tokens = list(argv)
+    for index, token in enumerate(tokens):
+        if token == '--ros-args':
+            ros = True
+        elif token == '--':
+            ros = False
+        elif ros and index + 1 < len(tokens):
+            value = tokens[index + 1]
+            if token in ('-p', '--param') and ':=' in value:
+                names.add(value.split(':=', 1)[0])
+            elif token == '--params-file':
+                names |= _file_parameters(value, node_name)
+    return names
+
+
+def _file_parameters(path: str, node_name: str) -> Set[str]:
+    try:
+        with open(path, encoding='utf-8') as stream:
+            content = yaml.safe_load(stream)
+    except (OSError, yaml.YAMLError):
+        return set()  # rcl reads the file itself and refuses what it cannot parse
+    names: Set[str] = set()
+    for key, section in (content.items() if isinstance(content, dict) else ()):
+        if str(key).rstrip('/').split('/')[-1] == node_name and isinstance(section, dict):
+            names |= set(_flatten(section.get('ros__parameters', {})))
+    return names
+
+
+def warn_undeclared(node: Node, argv: Sequence[str]) -> List[str]:
+    """
+    Warn once, in one line, about overrides addressed to ``node`` that it does not declare.
+
+    Call it once the node has declared its parameters. Each unknown name comes with the
+    closest declared one when there is one (``modle (did you mean model?)``).
+
+    Returns
+    -------
+    list of str
+        The unknown names, sorted ([] when there is nothing to warn about).
+
+    """
+    overrides = node._parameter_overrides  # noqa: SLF001 - see _override
+    unknown = sorted(name for name in addressed_parameters(argv, node.get_name())
+                     if name in overrides and not node.has_parameter(name))
+    if unknown:
+        declared = list(node.list_parameters([], 0).names)
+        hints = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, declared, n=1)
+            hints.append(f'{name} (did you mean {close[0]}?)' if close else name)
+        node.get_logger().warning(
+            f'ignoring parameter overrides that {node.get_name()} does not declare: '
+            + ', '.join(hints))
+    return unknown

@@ -6,7 +6,9 @@ reliable by default) connect; status topics are also transient-local ("latched")
 late subscriber gets the last one.
 """
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, \
+    ReliabilityPolicy
 
 #: Streams: odom, pose, joint_states, cmd_accel, goal_pose, initialpose.
 STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -29,3 +31,21 @@ RESULTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                    reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
+#: Liveliness lease the planner offers on goal_status [s]: the middleware asserts it on its own
+#: threads, so a long planning computation does not interrupt it.
+PLANNER_LEASE = 1.0
+#: Lease a goal client requests on goal_status [s] (not shorter than PLANNER_LEASE): a planner
+#: whose goal_status is not alive for this long is gone (killed, or its machine lost).
+ORPHAN_TIME = 3.0
+#: goal_status as the planner offers it: latched, with a liveliness lease.
+GOAL_STATUS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         liveliness=LivelinessPolicy.AUTOMATIC,
+                         liveliness_lease_duration=Duration(seconds=PLANNER_LEASE))
+#: goal_status as a goal client follows it: told when the planner stops being alive.
+GOAL_STATUS_WATCH = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                               liveliness=LivelinessPolicy.AUTOMATIC,
+                               liveliness_lease_duration=Duration(seconds=ORPHAN_TIME))
