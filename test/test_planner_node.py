@@ -37,10 +37,11 @@ class FakeSimulator:
         o = self.msg.pose.pose.orientation
         o.x, o.y, o.z, o.w = (float(c) for c in quaternion_with_axes(heading, [0.0, 0.0, 1.0]))
         self.msg.twist.twist.linear.x = R * rolling_rate
+        self.stamp_offset = 0  # [ns] added to the wall-clock stamps
         self.timer = probe.node.create_timer(0.01, self.publish)
 
     def publish(self):
-        set_stamp(self.msg.header, time.time_ns())
+        set_stamp(self.msg.header, time.time_ns() + self.stamp_offset)
         self.probe.odom_pub.publish(self.msg)
 
     def stop(self):
@@ -176,3 +177,102 @@ def test_parameters_change_while_running_and_bad_values_are_refused(start_execut
     accepted = probe.result(probe.send_goal((1.0, 0.0, 0.3), (1.0, 0.0, 0.0)), ('EXECUTING',))
     np.testing.assert_allclose(accepted['goal_position'], [1.0, 0.0, 0.0], atol=1e-15)
     assert planner.poll() is None
+
+
+def _finite_commands(probe, max_acceleration):
+    """Assert every cmd_accel so far is finite and within max_acceleration; return (u1, u2)s."""
+    got = [(c.accel.angular.y, c.accel.angular.z) for c in probe.commands]
+    assert all(math.isfinite(u) and abs(u) <= max_acceleration for pair in got for u in pair), got
+    return got
+
+
+def test_goals_beyond_the_physical_domain_are_rejected(start_executable, probe):
+    planner = start_planner(start_executable, probe, 'max_roll_rate:=300.0',
+                            'command_horizon:=600.0')
+    FakeSimulator(probe, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    # Far away: beyond the working range of 1e6 m (the plane goes on, the robot does not).
+    for distance in (1e15, 1e20, 1e308):
+        result = probe.result(probe.send_goal((distance, 0.0, 0.0), (1.0, 0.0, 0.0)))
+        assert result['status'] == 'ABORTED' and 'working range' in result['reason'], result
+    # Within range, but the plan would roll faster than max_roll_rate: here with T = 0.5 s
+    # the peak rolling rate is w* = 2 (L / r) / T = 20 L rad/s, 2000 rad/s at L = 100 m.
+    result = probe.result(probe.send_goal((100.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
+    assert result['status'] == 'ABORTED' and 'max_roll_rate' in result['reason'], result
+    assert '2000' in result['reason'], result
+    assert probe.commands == [] and planner.poll() is None
+    # A goal within the limits still runs (L = 5 m: 100 rad/s).
+    result = probe.result(probe.send_goal((0.0, 5.0, 0.0), (0.0, 1.0, 0.0)), ('EXECUTING',))
+    assert result['plan_duration'] == pytest.approx(T)
+
+
+def test_a_plan_longer_than_the_command_horizon_is_refused(start_executable, probe):
+    # Three phases of T = 0.5 s plus the 0.5 s lead: 2 s, more than a horizon of 1.5 s.
+    start_planner(start_executable, probe, 'command_horizon:=1.5')
+    FakeSimulator(probe, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    result = probe.result(probe.send_goal((1.0, 1.0, 0.0), (1.0, 0.0, 0.0)))
+    assert result['status'] == 'ABORTED' and 'command_horizon' in result['reason'], result
+    assert probe.commands == []
+    # A turn in place (one phase, 0.5 s + 0.5 s) fits.
+    result = probe.result(probe.send_goal((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)), ('EXECUTING',))
+    assert result['plan_duration'] == pytest.approx(T)
+
+
+def test_preempting_goals_brakes_with_finite_commands(start_executable, probe):
+    planner = start_planner(start_executable, probe, f'phase_time:={4 * T}',
+                            'brake_deceleration:=1e6')
+    FakeSimulator(probe, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    first = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
+    executing = probe.result(first, ('EXECUTING',))
+    probe.spin_for(0.5 * T)
+    count = len(probe.commands)
+    second = probe.send_goal((1.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+    assert probe.result(first)['status'] == 'CANCELED'
+    probe.spin_until(lambda: len(probe.commands) > count, 'the braking')
+    # brake_deceleration 1e6 is beyond max_acceleration (1000 rad/s^2): the braking keeps to
+    # the latter, and stops before the rest of the first schedule would have run.
+    got = _finite_commands(probe, 1000.0)
+    brake = probe.commands[count]
+    brake_ns = stamp_ns(brake.header.stamp)
+    end_ns = round((executing['plan_start'] + executing['plan_duration']) * NS)
+    assert brake_ns < end_ns and got[count] != (0.0, 0.0), got
+    # The second goal starts once the (fake, never moving) disk is at rest: it is.
+    probe.result(second, ('EXECUTING',))
+    assert planner.poll() is None
+
+
+def test_a_dead_plan_is_replaced_by_a_zero_command(start_executable, probe):
+    # The odometry stops mid-maneuver: the goal is aborted and, the state being unknown, one
+    # zero command stamped at the abort replaces what is left of the schedule.
+    start_planner(start_executable, probe, 'odom_timeout:=0.3', f'phase_time:={10 * T}')
+    simulator = FakeSimulator(probe, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    goal = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
+    executing = probe.result(goal, ('EXECUTING',))
+    probe.spin_until(lambda: len(probe.commands) >= 7, 'the whole schedule')
+    simulator.stop()
+    stopped_ns = time.time_ns()
+    assert probe.result(goal)['status'] == 'ABORTED'
+    probe.spin_until(lambda: len(probe.commands) >= 8, 'the replacement')
+    assert len(probe.commands) == 8
+    last = probe.commands[-1]
+    assert (last.accel.angular.y, last.accel.angular.z) == (0.0, 0.0)
+    end_ns = round((executing['plan_start'] + executing['plan_duration']) * NS)
+    assert stopped_ns < stamp_ns(last.header.stamp) < end_ns
+
+
+@pytest.mark.parametrize('field, value, why', [
+    ('position', 1e7, 'working range'),
+    ('rate', 1e5, 'exceed'),
+    ('stamp', 10 ** 6 * NS, 'ahead'),
+])
+def test_implausible_odometry_is_ignored(start_executable, probe, field, value, why):
+    planner = start_planner(start_executable, probe, 'odom_timeout:=0.5')
+    simulator = FakeSimulator(probe, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    if field == 'position':
+        simulator.msg.pose.pose.position.x = value
+    elif field == 'rate':
+        simulator.msg.twist.twist.linear.x = R * value
+    else:
+        simulator.stamp_offset = value
+    result = probe.result(probe.send_goal((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
+    assert result['status'] == 'ABORTED' and 'no odometry' in result['reason'], result
+    assert 'odom ignored' in planner.stderr() and why in planner.stderr()

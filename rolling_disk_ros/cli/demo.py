@@ -29,11 +29,8 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-from action_msgs.msg import GoalStatusArray
-from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry
 import rclpy
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS, MATCHED_TOPIC, \
@@ -41,7 +38,7 @@ from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS, MATCHED_TOPIC, \
 from rolling_disk_ros.cli.arguments import finite_float
 from rolling_disk_ros.config_files import config_path, example_names, read_parameters
 from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.conversions import goal_pose
+from rolling_disk_ros.ros.goal_client import GoalClient
 from std_msgs.msg import Float64MultiArray, String
 import yaml
 
@@ -72,10 +69,6 @@ BRIDGE_WAIT = 15.0
 #: Environment variables that would send discovery elsewhere than this machine.
 UNSAFE_VARIABLES = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
                     'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
-#: GoalStatus codes (action_msgs/GoalStatus).
-STATUS_SUCCEEDED, STATUS_CANCELED, STATUS_ABORTED = 4, 5, 6
-TERMINAL = {STATUS_SUCCEEDED: 'SUCCEEDED', STATUS_CANCELED: 'CANCELED',
-            STATUS_ABORTED: 'ABORTED'}
 
 
 class DemoError(RuntimeError):
@@ -418,17 +411,10 @@ class DemoNode(Node):
             Parameter('use_sim_time', value=sim_time)])
         self.odom_count = 0
         self.torque_count = 0
-        self.outcome: Optional[dict] = None
-        self.plan_start_ns: Optional[int] = None
-        self._goal_stamp: Optional[Dict[str, int]] = None
-        self._results: Dict[str, dict] = {}
+        self._goals = GoalClient(self)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
-        self.create_subscription(GoalStatusArray, 'goal_status', self._on_status, qos.LATCHED)
-        self.create_subscription(String, 'goal_result', self._on_result, qos.RESULTS)
-        self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
         self.create_subscription(Float64MultiArray, 'effort_controller/commands',
                                  self._on_torque, qos.STREAM)
-        self._goal_pub = self.create_publisher(PoseStamped, 'goal_pose', qos.STREAM)
         self._recorder_matched: Dict[str, int] = {}
         self.create_subscription(String, f'/{RECORDER_NODE}/{MATCHED_TOPIC[2:]}',
                                  self._on_matched, qos.LATCHED)
@@ -445,33 +431,15 @@ class DemoNode(Node):
     def _on_torque(self, msg: Float64MultiArray) -> None:
         self.torque_count += 1
 
-    def _on_command(self, msg: AccelStamped) -> None:
-        if self._goal_stamp is None:
-            return
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if self.plan_start_ns is None or stamp < self.plan_start_ns:
-            self.plan_start_ns = stamp
+    @property
+    def outcome(self) -> Optional[dict]:
+        """Return the goal's final result (goal_result JSON), None while it runs."""
+        return self._goals.outcome
 
-    def _on_result(self, msg: String) -> None:
-        try:
-            result = json.loads(msg.data)
-        except ValueError:
-            return
-        if self._goal_stamp is not None and result.get('goal_stamp') == self._goal_stamp:
-            self._results[result.get('status', '')] = result
-            if self.outcome is not None and self.outcome['status'] in self._results:
-                self.outcome.update(self._results[self.outcome['status']])
-
-    def _on_status(self, msg: GoalStatusArray) -> None:
-        if self._goal_stamp is None or self.outcome is not None:
-            return
-        for status in msg.status_list:
-            stamp = {'sec': status.goal_info.stamp.sec,
-                     'nanosec': status.goal_info.stamp.nanosec}
-            if stamp == self._goal_stamp and status.status in TERMINAL:
-                name = TERMINAL[status.status]
-                self.outcome = {'status': name, 'reason': ''}
-                self.outcome.update(self._results.get(name, {}))
+    @property
+    def plan_start_ns(self) -> Optional[int]:
+        """Return the start of the goal's plan [ns], once it executes."""
+        return self._goals.plan_start_ns
 
     def _recorded(self, topic: str) -> bool:
         """Whether the recorder's subscription has matched every publisher of the topic."""
@@ -485,8 +453,8 @@ class DemoNode(Node):
         if self.odom_count == 0:
             lacking.append('no odometry from the simulator')
         if not any(info.node_name == 'planner' for info in
-                   self.get_subscriptions_info_by_topic(self._goal_pub.topic_name)) \
-                or self._goal_pub.get_subscription_count() < 2:
+                   self.get_subscriptions_info_by_topic(self._goals.topic)) \
+                or self._goals.publisher.get_subscription_count() < 2:
             lacking.append('planner and recorder not both matched on goal_pose')
         unrecorded = [t for t in topics if not self._recorded(t)]
         if unrecorded:
@@ -495,10 +463,7 @@ class DemoNode(Node):
 
     def send_goal(self, position, heading) -> None:
         """Publish the goal, stamped with the wall time that identifies it in the results."""
-        stamp_ns = Clock(clock_type=ClockType.SYSTEM_TIME).now().nanoseconds
-        self._goal_stamp = {'sec': stamp_ns // 1_000_000_000,
-                            'nanosec': stamp_ns % 1_000_000_000}
-        self._goal_pub.publish(goal_pose(position, heading, 'odom', stamp_ns))
+        self._goals.send(position, heading)
 
     def now_ns(self) -> int:
         """Return the node's time (sim time with --fast) [ns]."""
