@@ -265,13 +265,15 @@ def goal_pose(position: Sequence[float], heading: Sequence[float], frame_id: str
     Raises
     ------
     ValueError
-        A zero or non-finite heading.
+        A zero heading, or one whose length is not finite.
 
     """
     h = np.asarray(heading, dtype=float)
-    norm = float(np.linalg.norm(h))
+    with np.errstate(over='ignore', invalid='ignore'):
+        norm = float(np.linalg.norm(h))
     if not (math.isfinite(norm) and norm > 0.0):
-        raise ValueError(f'heading {h.tolist()} must be a finite non-zero vector')
+        raise ValueError(f'heading {h.tolist()} must be a finite non-zero vector (of finite '
+                         'length)')
     h = h / norm
     reference = np.array([0.0, 0.0, 1.0]) if abs(h[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
     z = reference - float(reference @ h) * h
