@@ -63,6 +63,8 @@ WATCHDOG_PERIOD = 0.05
 #: or from odometry that is stale, off the surface or faster than the motion limits, the state
 #: counts as unknown and a zero command replaces the schedule instead of a braking.
 MAX_PREDICTION_TIME = 10.0
+#: Longest part of a foreign frame_id shown in a rejection [characters].
+MAX_FRAME_SHOWN = 40
 
 PARAMETERS = (
     DISK_RADIUS,
@@ -244,7 +246,8 @@ class PlannerNode(Node):
             self.get_logger().warning(f'goal_pose has an empty frame_id: taken as '
                                       f'{self._odom_frame!r}')
         elif frame != self._odom_frame:
-            self._reject(goal, f'unknown frame {frame!r}: goals must be in '
+            shown = frame if len(frame) <= MAX_FRAME_SHOWN else frame[:MAX_FRAME_SHOWN] + '...'
+            self._reject(goal, f'unknown frame {shown!r}: goals must be in '
                                f'{self._odom_frame!r}')
             return
         try:

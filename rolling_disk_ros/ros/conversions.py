@@ -81,7 +81,8 @@ def pose_to_core(pose: Pose) -> Tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
         raise ValueError(f'pose has non-finite numbers: position {position.tolist()}, '
                          f'orientation {quaternion.tolist()}')
-    return position, heading_from_quaternion(quaternion)
+    with np.errstate(over='ignore', invalid='ignore'):  # 1e308: refused below, quietly
+        return position, heading_from_quaternion(quaternion)
 
 
 def pose_from_core(position: np.ndarray, heading: np.ndarray, normal: np.ndarray) -> Pose:
