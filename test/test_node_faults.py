@@ -128,7 +128,7 @@ def test_killed_planner_ends_goal_wait_with_its_own_code(start_executable, ros_e
 
 
 @pytest.mark.parametrize('args, named', [
-    (['--ros-args', '-r', '__ns:=//bad'], "__ns:=//bad"),
+    (['--ros-args', '-r', '__ns:=//bad'], '__ns:=//bad'),
     (['--heading', '1e308', '1e308', '0'], 'finite non-zero'),
     (['--heading', '0', '0', '0'], 'finite non-zero'),
 ])

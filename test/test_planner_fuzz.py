@@ -17,8 +17,7 @@ import time
 
 from geometry_msgs.msg import PoseStamped
 from graph_probe import heading_error, Probe
-from hypothesis import HealthCheck, Phase, settings
-from hypothesis import given, strategies as st
+from hypothesis import given, HealthCheck, Phase, settings, strategies as st
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
