@@ -234,7 +234,7 @@ def test_two_robots_in_two_namespaces(start_executable):
         for namespace in goals:
             probes[namespace] = Probe(namespace=namespace, name='probe_' + namespace[1:])
             probes[namespace].watch(*start_graph(start_executable, 'flat', 'real',
-                                                 '-p', 'phase_time:=1.0', namespace=namespace))
+                                                 '-p', 'phase_time:=1.5', namespace=namespace))
         stamps = {}
         for namespace, (position, heading) in goals.items():
             probes[namespace].wait_odom()
