@@ -327,7 +327,7 @@ def _example_goal(name):
 @pytest.mark.slow
 @pytest.mark.parametrize('example, path', [('torus', 'geodesic'), ('cylinder', 'plane_section')])
 def test_maneuver_on_other_surfaces(start_executable, probe, example, path):
-    # The torus: a long path round the tube, a numerical geodesic planned in the callback; the
+    # The torus: a long path round the tube, a numerical geodesic planned on the worker; the
     # cylinder: the paper's plane section, steered while rolling (thousands of commands).
     goal, heading = _example_goal(example)
     probe.watch(*start_graph(start_executable, example, 'sim', '-p', f'path:={path}',

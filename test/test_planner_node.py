@@ -276,3 +276,36 @@ def test_implausible_odometry_is_ignored(start_executable, probe, field, value, 
     result = probe.result(probe.send_goal((1.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
     assert result['status'] == 'ABORTED' and 'no odometry' in result['reason'], result
     assert 'odom ignored' in planner.stderr() and why in planner.stderr()
+
+
+def test_planning_runs_off_the_executor_and_a_new_goal_drops_it(start_executable, probe):
+    # On the torus (R 2, r 0.5) half way round the outer equator is a numerical geodesic,
+    # seconds of computation; meanwhile the planner must answer goals, and a new goal cancels
+    # the one whose plan is still computing (its plan is dropped when it comes).
+    planner = start_planner(start_executable, probe, 'surface.kind:=torus',
+                            'surface.major_radius:=2.0', 'surface.minor_radius:=0.5',
+                            'phase_time:=2.0')
+    FakeSimulator(probe, (2.5, 0.0, 0.0), (0.0, 1.0, 0.0))
+    slow = probe.send_goal((-2.5, 0.0, 0.0), (0.0, 0.0, 1.0), normal=(1.0, 0.0, 0.0))
+
+    def accepted():
+        key = (slow // NS, slow % NS)
+        return any((s.goal_info.stamp.sec, s.goal_info.stamp.nanosec) == key
+                   for status in probe.statuses for s in status.status_list)
+
+    probe.spin_until(accepted, 'the slow goal accepted on goal_status')
+    sent = time.monotonic()
+    rejected = probe.result(probe.send_goal((2.5, 0.0, 0.0), (0.0, 1.0, 0.0), frame='map'))
+    answered = time.monotonic() - sent
+    assert rejected['status'] == 'ABORTED' and 'unknown frame' in rejected['reason']
+    # A turn in place preempts the slow goal at once, while its plan is still computing.
+    turn = probe.send_goal((2.5, 0.0, 0.0), (0.0, 0.0, 1.0), normal=(1.0, 0.0, 0.0))
+    canceled = probe.result(slow)
+    assert canceled['status'] == 'CANCELED', canceled
+    assert not [r for r in probe.results if r['status'] == 'EXECUTING' and
+                r['goal_stamp'] == {'sec': slow // NS, 'nanosec': slow % NS}]
+    assert answered < 2.0, answered  # while the plan took longer (its log line follows)
+    executing = probe.result(turn, ('EXECUTING',), timeout=120.0)
+    assert [p['kind'] for p in executing['phases']] == ['steer']
+    probe.spin_until(lambda: 'dropped' in planner.stderr(), 'the dropped plan in the log')
+    assert f'plan of goal {canceled["goal_id"]} dropped' in planner.stderr()

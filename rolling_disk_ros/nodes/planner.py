@@ -10,13 +10,15 @@ and the goal's progress on ``goal_status`` (action_msgs/GoalStatusArray) and ``g
 (std_msgs/String, JSON). docs/planner.md has the full contract.
 """
 
+from collections import deque
 from dataclasses import dataclass, field
 import itertools
 import json
 import math
 import sys
+import threading
 import time
-from typing import Dict, List, Optional, Tuple
+from typing import Callable, Deque, Dict, List, Optional, Tuple
 import uuid
 
 from action_msgs.msg import GoalStatus, GoalStatusArray
@@ -123,6 +125,7 @@ class Goal:
     commands: List[Command] = field(default_factory=list)
     rest_after_ns: int = 0
     brakings: int = 0
+    planning: bool = False
 
     @property
     def id_hex(self) -> str:
@@ -154,8 +157,12 @@ class PlannerNode(Node):
 
         self._odom: Optional[Tuple[DiskState, int]] = None
         self._odom_wall: Optional[float] = None
-        # Steady-clock time at which the last long computation (planning) ended.
-        self._busy_until = 0.0
+        # Planning runs on a worker thread (one at a time), off the executor: odometry, /clock,
+        # goals and status are served meanwhile. Its results come back through a guard
+        # condition, and every goal and node state is only touched on the executor's thread.
+        self._worker: Optional[threading.Thread] = None
+        self._planned: Deque[Tuple[Goal, Optional[Plan], str, Optional[Exception]]] = deque()
+        self._planned_signal = self.create_guard_condition(self._on_planned)
         # Real-time factor seen on odom: (wall time, stamp) of a reference message, estimate
         # (None until measured; in real time it is 1 by definition).
         self._rate_reference: Optional[Tuple[float, int]] = None
@@ -288,8 +295,12 @@ class PlannerNode(Node):
                 return  # braking, or sim time whose pace is not measured yet
             if self._odom_wall < goal.received_wall:
                 return  # odometry from before the goal may be stale (a stopped simulator)
+            if goal.planning:
+                return  # its plan is being computed
             if max(abs(state.rolling_rate), abs(state.steering_rate)) <= self._rest_tolerance:
-                self._plan(goal, state)
+                if self._worker is None or not self._worker.is_alive():
+                    self._plan(goal, state)
+                # else: the plan of an ended goal is still computing; this one starts after
             elif goal.brakings >= MAX_BRAKINGS:
                 self._finish(goal, GoalStatus.STATUS_ABORTED,
                              f'the disk does not come to rest after {goal.brakings} brakings '
@@ -297,8 +308,6 @@ class PlannerNode(Node):
                              'rad/s)')
             else:
                 self._brake(goal)
-        elif goal.start_ns == 0:
-            self._execute(goal)
         elif stamp_ns >= goal.end_ns + self._settle_ns:
             errors = goal_errors(state, goal.position, goal.heading)
             if errors.within(self._position_tolerance, self._heading_tolerance,
@@ -410,44 +419,84 @@ class PlannerNode(Node):
 
     def _plan(self, goal: Goal, state: DiskState) -> None:
         """
-        Plan the goal from ``state`` (at rest) and send it with :meth:`_execute`.
+        Plan the goal from ``state`` (at rest) on the worker thread; :meth:`_on_planned` goes on.
 
-        Planning can take long (a numerical geodesic); meanwhile odom and /clock wait in their
-        queues, so this node's time is stale until the next message. A plan that took more
-        than half the command lead is therefore sent at the next odom, stamped from then.
+        Planning can take seconds (a numerical geodesic on a torus). A goal that ends meanwhile
+        (preempted by a new goal, or aborted) has its plan dropped when it arrives; Python
+        cannot stop the computation, so the next goal's planning starts after it.
         """
-        started = time.monotonic()
-        try:
-            if self._robot is None:
-                plan = plan_maneuver(self._surface, self._radius, state.position,
-                                     state.heading, goal.position, goal.heading,
-                                     self._phase_time, self._surface_tolerance, self._path,
-                                     self._section_segments)
-            else:
+        goal.planning = True
+        # What the worker reads, taken now (parameters may change meanwhile).
+        surface, radius, tolerance, path, segments = (
+            self._surface, self._radius, self._surface_tolerance, self._path,
+            self._section_segments)
+        if self._robot is None:
+            phase_time = self._phase_time
+
+            def compute() -> Tuple[Plan, str]:
+                return plan_maneuver(surface, radius, state.position, state.heading,
+                                     goal.position, goal.heading, phase_time, tolerance, path,
+                                     segments), ''
+        else:
+            robot, margin = self._robot, self._phase_time_margin
+
+            def compute() -> Tuple[Plan, str]:
                 phase_time, plan, load = shortest_feasible_phase_time(
-                    self._robot, self._surface, state.position, state.heading, goal.position,
-                    goal.heading, self._phase_time_margin,
-                    surface_tolerance=self._surface_tolerance, path=self._path,
-                    section_segments=self._section_segments)
-                self.get_logger().info(
-                    f'phase_time auto: T = {phase_time:.6g} s (margin {load.min_margin:.3g}, '
-                    f'peak torques {load.peak_wheel_torque:.4g} / '
-                    f'{load.peak_steer_torque:.4g} N m, magnet {load.peak_magnet_force:.4g} N)')
-            check_plan(plan.segments, self._limits)
-            lead = self._lead_ns * (self._real_time_factor or 1.0) / NS_PER_S
-            if plan.duration + lead > self._horizon_ns / NS_PER_S:
-                raise PlanLimitError(
-                    f'the plan lasts {plan.duration:.6g} s, which with the command lead '
-                    f'({lead:.3g} s) is more than command_horizon = '
-                    f'{self._horizon_ns / NS_PER_S:g} s')
-        except (ValueError, PlanningError) as error:
-            self._busy_until = time.monotonic()
-            self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {error}')
-            return
-        self._busy_until = time.monotonic()
-        goal.plan = plan
-        if self._busy_until - started < 0.5 * self._lead_ns / NS_PER_S:
+                    robot, surface, state.position, state.heading, goal.position,
+                    goal.heading, margin, surface_tolerance=tolerance, path=path,
+                    section_segments=segments)
+                return plan, (f'phase_time auto: T = {phase_time:.6g} s (margin '
+                              f'{load.min_margin:.3g}, peak torques '
+                              f'{load.peak_wheel_torque:.4g} / {load.peak_steer_torque:.4g} '
+                              f'N m, magnet {load.peak_magnet_force:.4g} N)')
+        self._worker = threading.Thread(target=self._plan_on_worker, args=(goal, compute),
+                                        name=f'plan {goal.id_hex}', daemon=True)
+        self._worker.start()
+
+    def _plan_on_worker(self, goal: Goal, compute: Callable[[], Tuple[Plan, str]]) -> None:
+        """Run on the worker thread: compute, queue the outcome, wake the executor."""
+        try:
+            plan, note = compute()
+            self._planned.append((goal, plan, note, None))
+        except Exception as error:  # noqa: B902 - every failure becomes the goal's reason
+            self._planned.append((goal, None, '', error))
+        try:
+            self._planned_signal.trigger()
+        except Exception:  # noqa: B902 - the node was destroyed meanwhile (shutdown)
+            pass
+
+    def _on_planned(self) -> None:
+        """Take the plans computed on the worker thread: check and send, or abort, or drop."""
+        while self._planned:
+            goal, plan, note, error = self._planned.popleft()
+            goal.planning = False
+            if goal is not self._active:
+                self.get_logger().info(f'plan of goal {goal.id_hex} dropped: the goal ended '
+                                       'while it was computed')
+                continue
+            if note:
+                self.get_logger().info(note)
+            try:
+                if error is not None:
+                    raise error
+                check_plan(plan.segments, self._limits)
+                lead = self._lead_ns * (self._real_time_factor or 1.0) / NS_PER_S
+                if plan.duration + lead > self._horizon_ns / NS_PER_S:
+                    raise PlanLimitError(
+                        f'the plan lasts {plan.duration:.6g} s, which with the command lead '
+                        f'({lead:.3g} s) is more than command_horizon = '
+                        f'{self._horizon_ns / NS_PER_S:g} s')
+            except (ValueError, PlanningError) as failure:
+                self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {failure}')
+                continue
+            except Exception as failure:  # noqa: B902 - a bug in the core: say it, go on
+                self._finish(goal, GoalStatus.STATUS_ABORTED,
+                             f'cannot plan: internal error {type(failure).__name__}: '
+                             f'{failure}')
+                continue
+            goal.plan = plan
             self._execute(goal)
+        self._update()  # a goal that waited for the worker starts now
 
     def _execute(self, goal: Goal) -> None:
         """Send the planned schedule, the plan messages and EXECUTING."""
@@ -486,8 +535,7 @@ class PlannerNode(Node):
         goal = self._active
         if goal is None:
             return
-        # Odometry that queued up while this node was busy planning is not lost.
-        since = max(self._odom_wall or 0.0, goal.received_wall, self._busy_until)
+        since = max(self._odom_wall or 0.0, goal.received_wall)
         if time.monotonic() - since > self._odom_timeout:
             what = 'during the maneuver' if goal.plan is not None else 'before the start'
             # The state is unknown: a zero command replaces what is pending of the schedule
