@@ -49,3 +49,10 @@ GOAL_STATUS_WATCH = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                durability=DurabilityPolicy.TRANSIENT_LOCAL,
                                liveliness=LivelinessPolicy.AUTOMATIC,
                                liveliness_lease_duration=Duration(seconds=ORPHAN_TIME))
+#: /tf as tf2_ros's TransformBroadcaster publishes it (DynamicBroadcasterQoS).
+TF = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.VOLATILE)
+#: markers: every writer keeps its last MarkerArray (the surface mesh, the disk, the plan) for
+#: late joiners such as an RViz started afterwards (its display set to Transient Local).
+MARKERS = LATCHED
