@@ -120,7 +120,8 @@ def test_killed_planner_ends_goal_wait_with_its_own_code(start_executable, ros_e
     assert len(errors) == 1 and 'planner went away' in errors[0], errors
     # A restarted planner serves a new goal: it brakes the disk (still running the old plan
     # in the simulator) to rest, then plans.
-    start_executable('planner', *node_args('phase_time:=3.0'))
+    # odom_timeout: a new planner may take seconds to discover the simulator's odometry.
+    start_executable('planner', *node_args('phase_time:=3.0', 'odom_timeout:=10.0'))
     code, out, err = run_cli(ros_env, 'goal', '0', '1', '0', '--yaw', '90', '--wait',
                              '--timeout', '90')
     assert code == 0 and 'SUCCEEDED' in out, out + err
