@@ -8,7 +8,8 @@ AccelStamped per input switch, stamped with its switch time, then a zero command
 motion on ``plan`` (nav_msgs/Path), ``plan_trajectory`` (trajectory_msgs/JointTrajectory) and
 ``markers`` (the path and the goal, visualization_msgs/MarkerArray), and the goal's progress
 on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result`` (std_msgs/String, JSON).
-docs/planner.md has the full contract.
+Plans are computed on a worker thread, so that the executor keeps serving odometry, /clock and
+new goals meanwhile. docs/planner.md has the full contract.
 """
 
 from collections import deque
