@@ -29,9 +29,9 @@ GOAL = (5.0, 10.0, 0.0)
 ZERO_TORQUE = 1e-9
 #: The goal client's exit code for an orphaned goal (README, docs/planner.md).
 EXIT_ORPHANED = 4
-#: How long `goal --wait` may take to notice a killed planner [s]: the planner's 1 s
-#: liveliness lease (noticed in 1.8 to 3 s here) plus a generous margin for two loaded cores;
-#: without the lease, Fast DDS notices a killed participant only after 20 s.
+#: How long `goal --wait` may take to notice a killed planner [s]: the planner's 2 s
+#: liveliness lease plus a generous margin for two loaded cores; without the lease, Fast DDS
+#: notices a killed participant only after 20 s.
 ORPHAN_DEADLINE = 12.0
 
 
@@ -120,7 +120,7 @@ def test_killed_planner_ends_goal_wait_with_its_own_code(start_executable, ros_e
     print(f'goal --wait ended {waited:.2f} s after the planner was killed')
     assert code == EXIT_ORPHANED, errors
     assert waited < ORPHAN_DEADLINE, waited
-    assert len(errors) == 1 and 'planner went away' in errors[0], errors
+    assert len(errors) == 1 and 'planner went away' in errors[0] and 'lease' in errors[0], errors
     # A restarted planner serves a new goal: it brakes the disk (still running the old plan
     # in the simulator) to rest, then plans.
     # odom_timeout: a new planner may take seconds to discover the simulator's odometry; a

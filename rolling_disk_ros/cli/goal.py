@@ -11,8 +11,8 @@ and prints the outcome and the final errors.
 Exit codes: 0 published (or, with ``--wait``, SUCCEEDED); 1 rejected, aborted or canceled;
 2 bad arguments (also bad ``--ros-args``); 3 timeout (no planner listening, or no outcome in
 time); 4 with ``--wait``, the planner went away before the goal ended (its ``goal_status``
-publisher not alive for :data:`~rolling_disk_ros.ros.qos.ORPHAN_TIME` s: killed, crashed or
-stopped).
+publisher missed its liveliness lease of :data:`~rolling_disk_ros.ros.qos.PLANNER_LEASE` s, or
+is gone: killed, crashed or stopped).
 """
 
 import argparse
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
 
     from rolling_disk_ros.ros.conversions import goal_pose
     from rolling_disk_ros.ros.goal_client import GoalClient
-    from rolling_disk_ros.ros.qos import ORPHAN_TIME
+    from rolling_disk_ros.ros.qos import PLANNER_LEASE
     from rolling_disk_ros.ros.runner import create_node, init, RosArgumentsError
 
     try:
@@ -130,8 +130,8 @@ def run(args: argparse.Namespace) -> int:
                 _print_outcome(outcome)
                 return EXIT_OK if outcome['status'] == 'SUCCEEDED' else EXIT_FAILED
             if client.planner_gone:
-                return _fail(EXIT_ORPHANED, f'the planner went away before the goal ended (no '
-                             f'live publisher on goal_status for {ORPHAN_TIME:g} s)')
+                return _fail(EXIT_ORPHANED, f'the planner went away before the goal ended (its '
+                             f'goal_status missed its liveliness lease of {PLANNER_LEASE:g} s)')
             if args.timeout is not None and time.monotonic() - start > args.timeout:
                 return _fail(EXIT_TIMEOUT, f'no outcome after {args.timeout:g} s')
             rclpy.spin_once(node, timeout_sec=SPIN_PERIOD)

@@ -69,6 +69,10 @@ WATCHDOG_PERIOD = 0.05
 #: or from odometry that is stale, off the surface or faster than the motion limits, the state
 #: counts as unknown and a zero command replaces the schedule instead of a braking.
 MAX_PREDICTION_TIME = 10.0
+#: Consecutive odometry messages (distinct stamps) at rest before a goal starts: a single one
+#: may be the instant a bang-bang phase of another schedule passes through zero (the dead plan
+#: of a killed planner still running in the simulator).
+REST_SAMPLES = 2
 #: Longest part of a foreign frame_id shown in a rejection [characters].
 MAX_FRAME_SHOWN = 40
 
@@ -161,6 +165,7 @@ class PlannerNode(Node):
 
         self._odom: Optional[Tuple[DiskState, int]] = None
         self._odom_wall: Optional[float] = None
+        self._rest_samples = 0  # consecutive odometry messages at rest, up to now
         # Planning runs on a worker thread (one at a time), off the executor: odometry, /clock,
         # goals and status are served meanwhile. Its results come back through a guard
         # condition, and every goal and node state is only touched on the executor's thread.
@@ -225,6 +230,10 @@ class PlannerNode(Node):
                 'clock of this node, more than command_horizon', throttle_duration_sec=1.0)
             return
         restarted = self._odom is not None and stamp_ns < self._odom[1]
+        if max(abs(state.rolling_rate), abs(state.steering_rate)) > self._rest_tolerance:
+            self._rest_samples = 0
+        elif self._odom is None or stamp_ns != self._odom[1]:
+            self._rest_samples += 1
         self._odom = (state, stamp_ns)
         self._odom_wall = time.monotonic()
         if restarted:
@@ -303,6 +312,8 @@ class PlannerNode(Node):
             if goal.planning:
                 return  # its plan is being computed
             if max(abs(state.rolling_rate), abs(state.steering_rate)) <= self._rest_tolerance:
+                if self._rest_samples < REST_SAMPLES:
+                    return  # at rest for a moment only, maybe
                 if self._worker is None or not self._worker.is_alive():
                     self._plan(goal, state)
                 # else: the plan of an ended goal is still computing; this one starts after

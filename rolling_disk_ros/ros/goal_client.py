@@ -9,10 +9,9 @@ those with :data:`STATUS_NAMES` and :func:`stamp_key` from here, and ``rolling-d
 ``rolling-disk demo`` follow goals with :class:`GoalClient`.
 
 Orphaned goals: the planner offers ``goal_status`` with automatic liveliness and a lease of
-:data:`~rolling_disk_ros.ros.qos.PLANNER_LEASE`; the client requests
-:data:`~rolling_disk_ros.ros.qos.ORPHAN_TIME`. When the planner process dies
-(even by SIGKILL) the middleware reports the publisher not alive within that time, and the
-client says the goal is orphaned (:attr:`GoalClient.planner_gone`) instead of waiting forever.
+:data:`~rolling_disk_ros.ros.qos.PLANNER_LEASE`. When the planner process dies (even by
+SIGKILL) the middleware reports the publisher not alive about one lease later, and the client
+says the goal is orphaned (:attr:`GoalClient.planner_gone`) instead of waiting forever.
 """
 
 import json
@@ -122,8 +121,8 @@ class GoalClient:
         """
         Whether the planner that was there has gone.
 
-        Gone: its goal_status publisher is no longer alive (a lease of ``qos.ORPHAN_TIME``
-        missed, or the publisher destroyed) and none other is.
+        Gone: its goal_status publisher is no longer alive (its liveliness lease missed, or the
+        publisher destroyed) and none other is.
         """
         publishers = self._node.count_publishers(self._status_sub.topic_name)
         if self._planner_alive > 0 or (publishers > 0 and not self._liveliness_lost):

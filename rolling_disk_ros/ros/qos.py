@@ -31,24 +31,24 @@ RESULTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                    reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
-#: Liveliness lease the planner offers on goal_status [s]: the middleware asserts it on its own
-#: threads, so a long planning computation does not interrupt it.
-PLANNER_LEASE = 1.0
-#: Lease a goal client requests on goal_status [s] (not shorter than PLANNER_LEASE): a planner
-#: whose goal_status is not alive for this long is gone (killed, or its machine lost).
-ORPHAN_TIME = 3.0
+#: Liveliness lease of goal_status [s]: the middleware asserts it for the planner on its own
+#: threads (so a long planning computation does not interrupt it), and a goal client is told
+#: when it is missed: the planner is gone (killed, or its machine lost). Long enough that a
+#: loaded machine does not miss it while the planner runs.
+PLANNER_LEASE = 2.0
 #: goal_status as the planner offers it: latched, with a liveliness lease.
 GOAL_STATUS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          liveliness=LivelinessPolicy.AUTOMATIC,
                          liveliness_lease_duration=Duration(seconds=PLANNER_LEASE))
-#: goal_status as a goal client follows it: told when the planner stops being alive.
+#: goal_status as a goal client follows it: told when the planner stops being alive (the lease
+#: it requests must not be shorter than the one offered).
 GOAL_STATUS_WATCH = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.TRANSIENT_LOCAL,
                                liveliness=LivelinessPolicy.AUTOMATIC,
-                               liveliness_lease_duration=Duration(seconds=ORPHAN_TIME))
+                               liveliness_lease_duration=Duration(seconds=PLANNER_LEASE))
 #: /tf as tf2_ros's TransformBroadcaster publishes it (DynamicBroadcasterQoS).
 TF = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                 reliability=ReliabilityPolicy.RELIABLE,
