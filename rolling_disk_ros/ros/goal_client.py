@@ -34,6 +34,9 @@ STATUS_NAMES = {GoalStatus.STATUS_EXECUTING: 'EXECUTING',
                 GoalStatus.STATUS_ABORTED: 'ABORTED'}
 #: The statuses that end a goal.
 TERMINAL = ('SUCCEEDED', 'ABORTED', 'CANCELED')
+#: How long the planner must stay not alive after its lease was missed before it counts as gone
+#: [s] (a lease missed on a starved machine comes back with the next assertion).
+ORPHAN_CONFIRM = 1.0
 #: How long a final status on goal_status waits for its goal_result (which carries the reason
 #: and the errors) before it is taken alone [s].
 RESULT_GRACE = 1.0
@@ -67,6 +70,7 @@ class GoalClient:
         self._planner_seen = False
         self._planner_alive = 0
         self._liveliness_lost = False
+        self._lost_wall = 0.0
         self.plan_start_ns: Optional[int] = None
 
     @property
@@ -122,16 +126,19 @@ class GoalClient:
         Whether the planner that was there has gone.
 
         Gone: its goal_status publisher is no longer alive (its liveliness lease missed, or the
-        publisher destroyed) and none other is.
+        publisher destroyed) and none other is, for :data:`ORPHAN_CONFIRM` s.
         """
         publishers = self._node.count_publishers(self._status_sub.topic_name)
         if self._planner_alive > 0 or (publishers > 0 and not self._liveliness_lost):
             self._planner_seen = True
             return False
-        return self._planner_seen
+        return self._planner_seen and (publishers == 0 or
+                                       self._wall() - self._lost_wall >= ORPHAN_CONFIRM)
 
     def _on_liveliness(self, event) -> None:
         self._planner_alive = int(event.alive_count)
+        if self._planner_alive == 0 and not self._liveliness_lost:
+            self._lost_wall = self._wall()
         self._liveliness_lost = self._planner_alive == 0
 
     def _on_result(self, msg: String) -> None:
