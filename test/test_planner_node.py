@@ -261,7 +261,7 @@ def test_a_dead_plan_is_replaced_by_a_zero_command(start_executable, probe):
 
 @pytest.mark.parametrize('field, value, why', [
     ('position', 1e7, 'working range'),
-    ('rate', 1e5, 'exceed'),
+    ('rate', 1e5, 'beyond'),
     ('stamp', 10 ** 6 * NS, 'ahead'),
 ])
 def test_implausible_odometry_is_ignored(start_executable, probe, field, value, why):

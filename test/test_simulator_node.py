@@ -9,6 +9,8 @@ body twist (0, r w_r / R, w_s).
 
 import json
 import math
+import os
+import signal
 import time
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -21,10 +23,13 @@ from std_msgs.msg import String
 pytestmark = pytest.mark.ros
 
 R = 0.2
+TEST_DIR = os.path.dirname(os.path.abspath(__file__))
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Lead of the test's commands over the current time [s]: transport margin on busy machines.
 LEAD = 0.5
+#: How late [s] a busy machine may take in the last commands of a source that died.
+LAG = 2.0
 
 
 def now_ns():
@@ -137,6 +142,87 @@ def test_command_timeout_brakes_to_rest(start_executable, probe):
     # 0.5 s of 1 rad/s^2 before the timeout, so the rate never exceeded 0.5 rad/s.
     peak = max(s.rolling_rate for s in probe.odom)
     assert 0.45 < peak <= 0.5 + 1e-9
+
+
+def test_absurd_commands_are_refused_and_the_simulator_keeps_serving(start_executable, probe):
+    # The reported cases: 1e308 killed the simulator (OverflowError in the braking), (1e20,
+    # 1e20) and (-1e308, 30) froze it in the integrator, 1e20 braked "in 2.5e+18 s".
+    simulator = start(start_executable, probe, 'max_acceleration:=50.0')
+    for u1, u2 in ((1e308, 0.0), (1e20, 1e20), (-1e308, 30.0), (1e20, 0.0)):
+        probe.send_command(u1, u2)
+    probe.spin_until(lambda: '|u1| = 1e+308 rad/s^2 exceeds max_acceleration = 50 rad/s^2'
+                     in simulator.stderr(), 'the refusal naming the value and the limit')
+    probe.wait_odom(10, 'odometry after the refusals')
+    # The log is throttled to a line a second; the count goes on: a fifth one shows it.
+    probe.spin_for(1.2)
+    probe.send_command(0.0, -60.0)
+    probe.spin_until(lambda: '5 refused so far' in simulator.stderr(), 'the count')
+    assert '|u2| = 60 rad/s^2 exceeds' in simulator.stderr()
+    assert all(s.at_rest(0.0) and np.all(s.position == 0.0) for s in probe.odom)
+    # The node still takes a command within the limit: 40 rad/s^2 from its arrival.
+    probe.send_command(40.0, 0.0)
+    probe.spin_until(lambda: probe.odom[-1].rolling_rate > 1.0, 'rolling after the refusals')
+    probe.final_rest(0, 'rest after the timeout')
+    assert 'braking to rest' in simulator.stderr()
+    # 0.5 s (cmd_timeout) of 40 rad/s^2: never faster than 20 rad/s.
+    assert all(np.isfinite(s.position).all() and abs(s.rolling_rate) <= 20.0 + 1e-9
+               for s in probe.odom)
+
+
+def test_a_far_future_stamp_cannot_keep_the_watchdog_from_firing(start_executable, probe):
+    # u1 = 2 stamped now, then u1 = 0 stamped at the last second a stamp can hold: that one
+    # is refused (beyond command_horizon), so after cmd_timeout the disk brakes to rest. Had
+    # it been queued, it would have kept the watchdog quiet for 68 years of acceleration.
+    simulator = start(start_executable, probe, 'cmd_timeout:=0.5', 'brake_deceleration:=4.0',
+                      'command_horizon:=10.0')
+    probe.send_command(2.0, 0.0)
+    probe.send_command(0.0, 0.0, (2 ** 31 - 1) * NS)
+    probe.spin_until(lambda: 'more than command_horizon = 10 s' in simulator.stderr(),
+                     'the refusal of the far-future stamp')
+    probe.spin_until(lambda: probe.odom[-1].rolling_rate > 0.5, 'rolling')
+    probe.spin_until(lambda: probe.odom[-1].at_rest(1e-12), 'rest after the timeout')
+    assert 'braking to rest' in simulator.stderr()
+    # 0.5 s of 2 rad/s^2 before the timeout: the rate never went beyond 1 rad/s.
+    assert max(s.rolling_rate for s in probe.odom) <= 1.0 + 1e-9
+
+
+def test_rates_beyond_the_domain_stop_the_disk_and_it_keeps_publishing(
+        start_executable, probe):
+    # Without a watchdog, u1 = 500 rad/s^2 (allowed) would reach MAX_RATE = 1000 rad/s after
+    # 2 s: the simulator stops the disk at rest there instead of integrating on.
+    simulator = start(start_executable, probe, 'cmd_timeout:=0.0')
+    probe.send_command(500.0, 0.0)
+    probe.spin_until(lambda: 'stopped at rest' in simulator.stderr(), 'the domain stop')
+    probe.wait_odom(10, 'odometry after the stop')
+    last = probe.odom[-1]
+    assert last.at_rest(0.0)
+    # Stopped before 2 s of 500 rad/s^2: at most r u1 t^2 / 2 = 200 m along the heading.
+    assert 100.0 < last.position[0] <= 200.0 + 1e-6
+    assert all(np.isfinite(s.position).all() and abs(s.rolling_rate) <= 1000.0
+               for s in probe.odom)
+
+
+def test_the_disk_brakes_to_rest_when_its_command_source_dies(start_executable, probe, ros_env):
+    # A teleop keeps sending u1 = 1 rad/s^2 on arrival (nothing queued ahead); killed with
+    # SIGKILL while the disk rolls, it sends nothing more: after cmd_timeout the disk brakes.
+    simulator = start(start_executable, probe, 'cmd_timeout:=0.5', 'brake_deceleration:=4.0')
+    env = dict(ros_env, PYTHONPATH=os.pathsep.join((TEST_DIR, ros_env['PYTHONPATH'])))
+    source = start_executable('command_source', '1.0', '0.0', '20.0', env=env)
+    probe.spin_until(lambda: probe.odom[-1].rolling_rate > 0.5, 'rolling under the teleop')
+    os.kill(source.popen.pid, signal.SIGKILL)
+    killed_ns = time.time_ns()
+    source.popen.wait(60)
+    probe.spin_until(lambda: probe.odom[-1].at_rest(1e-12), 'rest after the source died')
+    assert 'braking to rest' in simulator.stderr()
+    # The stamps are the simulator's real time. Braking starts cmd_timeout after the last
+    # command was taken in (a busy machine may take the source's last ones in a little late),
+    # and 4 rad/s^2 takes the peak rate to zero in peak / 4 s (odom every 10 ms: the peak
+    # sample and the first one at rest are each within 10 ms of those instants).
+    peak = max(s.rolling_rate for s in probe.odom)
+    peak_ns = max(s.stamp_ns for s in probe.odom if s.rolling_rate == peak)
+    assert peak_ns - killed_ns <= (0.5 + LAG) * NS
+    rest = next(s for s in probe.odom if s.stamp_ns > peak_ns and s.at_rest(1e-12))
+    assert rest.stamp_ns - peak_ns == pytest.approx(peak / 4.0 * NS, abs=0.021 * NS)
 
 
 def test_initialpose_resets_onto_the_surface(start_executable, probe):

@@ -42,8 +42,9 @@ from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, pla
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
     joint_trajectory_from_plan, path_from_samples, pose_to_core, state_from_odometry, \
-    time_to_ns
+    valid_stamp_ns
 from rolling_disk_ros.ros.goal_client import stamp_key, STATUS_NAMES
+from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.markers import MARKERS_TOPIC, plan_markers
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
     declare_parameter, declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, \
@@ -165,6 +166,7 @@ class PlannerNode(Node):
 
         self._odom: Optional[Tuple[DiskState, int]] = None
         self._odom_wall: Optional[float] = None
+        self._throttle = LogThrottle()
         self._rest_samples = 0  # consecutive odometry messages at rest, up to now
         # Planning runs on a worker thread (one at a time), off the executor: odometry, /clock,
         # goals and status are served meanwhile. Its results come back through a guard
@@ -219,15 +221,17 @@ class PlannerNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         try:
             state = state_from_odometry(msg, self._radius)
+            stamp_ns = valid_stamp_ns(msg.header.stamp)
         except ValueError as error:
-            self.get_logger().error(f'odom ignored: {error}', throttle_duration_sec=1.0)
+            if self._throttle.due('odom'):
+                self.get_logger().error(f'odom ignored: {error}')
             return
-        stamp_ns = time_to_ns(msg.header.stamp)
         now_ns = self.get_clock().now().nanoseconds
         if now_ns > 0 and stamp_ns - now_ns > self._horizon_ns:
-            self.get_logger().error(
-                f'odom ignored: stamped {(stamp_ns - now_ns) / NS_PER_S:.6g} s ahead of the '
-                'clock of this node, more than command_horizon', throttle_duration_sec=1.0)
+            if self._throttle.due('odom stamp'):
+                self.get_logger().error(
+                    f'odom ignored: stamped {(stamp_ns - now_ns) / NS_PER_S:.6g} s ahead of the '
+                    'clock of this node, more than command_horizon')
             return
         restarted = self._odom is not None and stamp_ns < self._odom[1]
         if max(abs(state.rolling_rate), abs(state.steering_rate)) > self._rest_tolerance:
@@ -260,8 +264,15 @@ class PlannerNode(Node):
             self._rate_reference = (wall, stamp_ns)
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        stamp_ns = time_to_ns(msg.header.stamp) or self.get_clock().now().nanoseconds
+        try:
+            stamp_ns, bad_stamp = valid_stamp_ns(msg.header.stamp), ''
+        except ValueError as error:  # the goal is known by its arrival time then
+            stamp_ns, bad_stamp = 0, str(error)
+        stamp_ns = stamp_ns or self.get_clock().now().nanoseconds
         goal = Goal(uuid.uuid4().bytes, stamp_ns, np.zeros(3), np.zeros(3), time.monotonic())
+        if bad_stamp:
+            self._reject(goal, bad_stamp)
+            return
         frame = msg.header.frame_id
         if frame == '':
             self.get_logger().warning(f'goal_pose has an empty frame_id: taken as '
