@@ -304,6 +304,7 @@ def test_planning_runs_off_the_executor_and_a_new_goal_drops_it(start_executable
     assert canceled['status'] == 'CANCELED', canceled
     assert not [r for r in probe.results if r['status'] == 'EXECUTING' and
                 r['goal_stamp'] == {'sec': slow // NS, 'nanosec': slow % NS}]
+    print(f'a goal answered in {answered:.3f} s while the torus plan computed')
     assert answered < 2.0, answered  # while the plan took longer (its log line follows)
     executing = probe.result(turn, ('EXECUTING',), timeout=120.0)
     assert [p['kind'] for p in executing['phases']] == ['steer']
