@@ -22,6 +22,7 @@ import signal
 import subprocess
 import sys
 
+from hypothesis import settings
 import pytest
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -37,6 +38,11 @@ _UNSAFE_VARIABLES = (
     'FASTRTPS_DEFAULT_PROFILES_FILE',
     'FASTDDS_DEFAULT_PROFILES_FILE',
 )
+
+# Property-based and fuzz tests are reproducible everywhere: a fixed seed and no example
+# database, so CI runs exactly the examples a developer ran (tests may lower max_examples).
+settings.register_profile('reproducible', derandomize=True, database=None, deadline=None)
+settings.load_profile('reproducible')
 
 RCLPY_IMPORTED_BEFORE_CONFTEST = 'rclpy' in sys.modules
 os.environ.update(ROS_TEST_ENV)

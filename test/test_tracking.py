@@ -275,7 +275,8 @@ def test_small_perturbations_on_the_plane_decay(along, cross, turn):
     initial = tracker.error(0.0, start)
     run = run_tracking(tracker, kinematic_plant(plane, R_DISK), start, PERIOD, 9.0)
     final = run.errors[-1]
-    assert math.hypot(*final[:2]) <= 1e-3 * initial.position + 1e-9
+    # A heading error alone turns into cross-track error on the way: 1 m per rad of scale.
+    assert math.hypot(*final[:2]) <= 1e-3 * (initial.position + abs(initial.heading)) + 1e-9
     assert abs(final[2]) <= 1e-3 * abs(initial.heading) + 1e-9 + 1e-3 * initial.position
 
 
