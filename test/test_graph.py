@@ -234,7 +234,7 @@ def test_two_robots_in_two_namespaces(start_executable):
         for namespace in goals:
             probes[namespace] = Probe(namespace=namespace, name='probe_' + namespace[1:])
             probes[namespace].watch(*start_graph(start_executable, 'flat', 'real',
-                                                 '-p', 'phase_time:=1.0', namespace=namespace))
+                                                 '-p', 'phase_time:=1.5', namespace=namespace))
         stamps = {}
         for namespace, (position, heading) in goals.items():
             probes[namespace].wait_odom()
@@ -327,7 +327,7 @@ def _example_goal(name):
 @pytest.mark.slow
 @pytest.mark.parametrize('example, path', [('torus', 'geodesic'), ('cylinder', 'plane_section')])
 def test_maneuver_on_other_surfaces(start_executable, probe, example, path):
-    # The torus: a long path round the tube, a numerical geodesic planned in the callback; the
+    # The torus: a long path round the tube, a numerical geodesic planned on the worker; the
     # cylinder: the paper's plane section, steered while rolling (thousands of commands).
     goal, heading = _example_goal(example)
     probe.watch(*start_graph(start_executable, example, 'sim', '-p', f'path:={path}',

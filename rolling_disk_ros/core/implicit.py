@@ -30,7 +30,7 @@ import io
 import math
 import re
 import tokenize
-from typing import Callable, Dict, List, Tuple
+from typing import Callable, Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -319,6 +319,28 @@ class Implicit(Surface):
         """Hessians at points (..., 3), shape (..., 3, 3)."""
         h = _components(self._hessian, x, 9)
         return h.reshape(h.shape[:-1] + (3, 3))
+
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """v^T H v at points (..., 3) from the compiled Hessian entries, shape (...)."""
+        x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
+        h = self._hessian(x[..., 0], x[..., 1], x[..., 2])
+        total = np.zeros(np.broadcast(x[..., 0], v[..., 0]).shape)
+        # The Hessian is symmetric: the diagonal once, the upper triangle twice; entries that
+        # are the constant 0 (lambdify returns them as numbers) are skipped.
+        for i, j, weight in ((0, 0, 1.0), (1, 1, 1.0), (2, 2, 1.0), (0, 1, 2.0), (0, 2, 2.0),
+                             (1, 2, 2.0)):
+            entry = h[3 * i + j]
+            if not (np.isscalar(entry) and entry == 0):
+                total = total + (weight * entry) * (v[..., i] * v[..., j])
+        return total
+
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """Return grad phi and v^T H v at one point, the compiled expressions on floats."""
+        g0, g1, g2 = self._gradient(x[0], x[1], x[2])
+        h = self._hessian(x[0], x[1], x[2])
+        q = sum(h[3 * i + j] * v[i] * v[j] for i in range(3) for j in range(3))
+        return float(g0), float(g1), float(g2), float(q)
 
     def project(self, x: np.ndarray) -> np.ndarray:
         """Newton projection onto M; PlanningError where grad phi vanishes."""
