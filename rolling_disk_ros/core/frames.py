@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from rolling_disk_ros.core.dynamics import cross3
 
 
 def body_frame(gamma: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -19,7 +20,7 @@ def body_frame(gamma: np.ndarray, n: np.ndarray) -> np.ndarray:
 
     ``gamma`` must be a unit tangent at the point whose unit normal is ``n``.
     """
-    return np.column_stack((gamma, np.cross(n, gamma), n))
+    return np.array((gamma, cross3(n, gamma), n)).T
 
 
 def quaternion_from_matrix(rotation: np.ndarray) -> np.ndarray:
