@@ -20,6 +20,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Set, Tuple
 
 import numpy as np
 
+from rolling_disk_ros.bags.contact import contact_data, contact_sample, ContactData
 from rolling_disk_ros.bags.reader import Bag, BagError
 from rolling_disk_ros.bags.surface_json import (CUSTOM_DATA_KEY, surface_from_json,
                                                 SURFACE_TOPIC)
@@ -94,6 +95,8 @@ class RunData:
         Where the run took place (from the bag or the caller).
     topics : dict
         Per-topic statistics: type, count, rate [Hz], largest gap [s] (receive times).
+    contact : ContactData or None
+        The dynamic simulator's contact mode, forces and slip speed over time.
 
     """
 
@@ -118,6 +121,7 @@ class RunData:
     surface_source: str = ''
     disk_radius: Optional[float] = None
     topics: Dict[str, dict] = field(default_factory=dict)
+    contact: Optional[ContactData] = None
 
 
 def _vector(v) -> np.ndarray:
@@ -228,6 +232,8 @@ class _Collected:
     commands: List[Sample] = field(default_factory=list)
     torques: List[Tuple[int, List[float]]] = field(default_factory=list)
     scalars: Dict[str, List[Sample]] = field(default_factory=dict)
+    contacts: List[Tuple[Optional[int], int, Tuple[int, Dict[str, float]]]] = field(
+        default_factory=list)
     goal: object = None
     plan: object = None
     surface_text: Optional[str] = None
@@ -263,6 +269,9 @@ def _take(data: _Collected, key: Optional[str], topic: str, stamp: int, message,
     elif topic in diagnostics:
         for label, value in _diagnostic_values(message):
             data.scalars.setdefault(label, []).append((_stamp_ns(message.header), stamp, value))
+        sample = contact_sample(message)
+        if sample is not None:
+            data.contacts.append((_stamp_ns(message.header), stamp, sample))
     else:
         sample = _scalar(message)
         if sample is not None:
@@ -397,6 +406,8 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     _add_torques(run, data.torques, seconds)
     _add_scalars(run, data.scalars, to_clock, seconds)
     run.surface, run.surface_source = _resolve_surface(bag, data.surface_text, surface)
+    run.contact = contact_data([seconds(s, r) for s, r, _ in data.contacts],
+                               [sample for _, _, sample in data.contacts])
     radius = bag.custom_data.get(DISK_RADIUS_KEY)
     run.disk_radius = float(radius) if radius else None
     run.topics = _topic_statistics(data.receive, bag)
@@ -461,7 +472,9 @@ def compute_metrics(run: RunData) -> Dict[str, object]:
     the surface [m], | |gamma| - 1 |, |gamma . n(x)|, and the angle between the body z axis
     and n(x) [rad], over every recorded pose), ``peak_torques`` [N m] by joint,
     ``peak_magnet`` by quantity, ``min_adhesion_margin``, ``topics`` (count, rate [Hz],
-    largest gap [s] per topic).
+    largest gap [s] per topic), ``contact_events`` (time [s], mode of every change of the
+    dynamic simulator's contact mode; None without one) and ``slip_events`` (how many start a
+    slip).
     """
     final_heading = run.headings[-1]
     metrics: Dict[str, object] = {
@@ -507,4 +520,8 @@ def compute_metrics(run: RunData) -> Dict[str, object]:
     margins = [float(np.min(series.values)) for series in run.margins.values()]
     metrics['min_adhesion_margin'] = min(margins) if margins else None
     metrics['topics'] = run.topics
+    events = None if run.contact is None else run.contact.events()
+    metrics['contact_events'] = events
+    metrics['slip_events'] = None if events is None else \
+        sum(1 for event in events if event['mode'] == 'slip')
     return metrics
