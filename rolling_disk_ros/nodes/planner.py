@@ -24,7 +24,7 @@ from typing import Callable, Deque, Dict, List, Optional, Tuple
 import uuid
 
 from action_msgs.msg import GoalStatus, GoalStatusArray
-from geometry_msgs.msg import AccelStamped, PoseStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -33,12 +33,15 @@ from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
+from rolling_disk_ros.core.feedback_schedule import feedback_commands
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
 from rolling_disk_ros.core.limits import check_plan, check_position, MotionLimits, \
     PlanLimitError
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
 from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \
     predict
+from rolling_disk_ros.core.tracking import Tracker
+from rolling_disk_ros.core.tracking_errors import TrackingError
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
     joint_trajectory_from_plan, path_from_samples, pose_to_core, state_from_odometry, \
@@ -51,6 +54,7 @@ from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
     MAX_ROLL_RATE, MAX_STEER_RATE, NodeParameter, ODOM_FRAME_ID
 from rolling_disk_ros.ros.robot import declare_phase_time, declare_robot, PHASE_TIME_MARGIN
 from rolling_disk_ros.ros.runner import run_node
+from rolling_disk_ros.ros.tracking_conversions import tracking_error_message
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -76,6 +80,12 @@ MAX_PREDICTION_TIME = 10.0
 REST_SAMPLES = 2
 #: Longest part of a foreign frame_id shown in a rejection [characters].
 MAX_FRAME_SHOWN = 40
+#: The values of the ``control`` parameter.
+FEEDBACK = 'feedback'
+OPEN_LOOP = 'open_loop'
+CONTROLS = (FEEDBACK, OPEN_LOOP)
+#: Most control periods one feedback tick catches up on (a node stalled longer skips ahead).
+MAX_TICKS_PER_CALL = 10
 
 PARAMETERS = (
     DISK_RADIUS,
@@ -109,6 +119,20 @@ PARAMETERS = (
                   'with path plane_section: commands per half of the rolling phase (the end '
                   'error falls as their number squared: 7e-5 m on the cylinder example at 200)',
                   '', 1, 2000, read_only=True),
+    NodeParameter('control', OPEN_LOOP,
+                  "open_loop: the paper's schedule, sent once; feedback: corrected commands at "
+                  'control_rate towards the plan, then final corrections', read_only=True),
+    NodeParameter('control_rate', 50.0, 'rate of the feedback commands', 'Hz', 1.0, 1e3,
+                  read_only=True),
+    NodeParameter('control_lead_time', 0.2,
+                  'feedback: wall-clock margin from computing a command to its taking effect '
+                  '(scaled by the real-time factor under sim time)', 's', 0.0, 10.0),
+    NodeParameter('control_settle_time', 2.0,
+                  "feedback: how long the loop keeps regulating towards the goal after the "
+                  "plan's end, before braking to rest", 's', 0.0, 60.0),
+    NodeParameter('max_corrections', 2,
+                  'feedback: new maneuvers planned from where the disk rests outside the goal '
+                  'tolerances, at most', '', 0, 100),
     MAX_ROLL_RATE,
     MAX_STEER_RATE,
     MAX_ACCELERATION,
@@ -135,6 +159,13 @@ class Goal:
     rest_after_ns: int = 0
     brakings: int = 0
     planning: bool = False
+    tracker: Optional[Tracker] = None
+    next_tick_ns: int = 0
+    control_end_ns: int = 0
+    corrections: int = 0
+    peak_position_error: float = 0.0
+    peak_heading_error: float = 0.0
+    last_error: Optional[TrackingError] = None
 
     @property
     def id_hex(self) -> str:
@@ -154,6 +185,10 @@ class PlannerNode(Node):
         self._section_segments = int(p['section_segments'])
         if self._path not in PATHS:
             raise InvalidParameterError('path', self._path, ' | '.join(PATHS))
+        self._control = str(p['control'])
+        if self._control not in CONTROLS:
+            raise InvalidParameterError('control', self._control, ' | '.join(CONTROLS))
+        self._control_period_ns = max(1, round(NS_PER_S / float(p['control_rate'])))
         # None: phase_time auto, the shortest T the robot's limits allow (docs/command_bridge.md).
         self._phase_time = declare_phase_time(self)
         self._robot = None if self._phase_time is not None \
@@ -172,7 +207,8 @@ class PlannerNode(Node):
         # goals and status are served meanwhile. Its results come back through a guard
         # condition, and every goal and node state is only touched on the executor's thread.
         self._worker: Optional[threading.Thread] = None
-        self._planned: Deque[Tuple[Goal, Optional[Plan], str, Optional[Exception]]] = deque()
+        self._planned: Deque[Tuple[Goal, Optional[Plan], Optional[Tracker], str,
+                                   Optional[Exception]]] = deque()
         self._planned_signal = self.create_guard_condition(self._on_planned)
         # Real-time factor seen on odom: (wall time, stamp) of a reference message, estimate
         # (None until measured; in real time it is 1 by definition).
@@ -192,6 +228,11 @@ class PlannerNode(Node):
         self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status',
                                                  qos.GOAL_STATUS)
         self._result_pub = self.create_publisher(String, 'goal_result', qos.RESULTS)
+        self._error_pub = None
+        if self._control == FEEDBACK:
+            self._error_pub = self.create_publisher(Vector3Stamped, 'tracking_error',
+                                                    qos.STREAM)
+            self.create_timer(self._control_period_ns / NS_PER_S, self._on_control)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos.STREAM)
         self.create_timer(WATCHDOG_PERIOD, self._on_watchdog,
@@ -200,7 +241,7 @@ class PlannerNode(Node):
             f'{self._surface.describe()}, disk radius {self._radius:g} m, phase time '
             + (f'{self._phase_time:g} s' if self._phase_time is not None else
                f'auto (margin {self._phase_time_margin:g})')
-            + '; waiting for goals on goal_pose')
+            + f', control {self._control}; waiting for goals on goal_pose')
 
     def _apply_parameters(self, p: Dict[str, object]) -> None:
         """Take the parameters that may change while the node runs (``ros2 param set``)."""
@@ -215,6 +256,9 @@ class PlannerNode(Node):
         self._limits = MotionLimits(float(p['max_roll_rate']), float(p['max_steer_rate']),
                                     float(p['max_acceleration']))
         self._horizon_ns = round(float(p['command_horizon']) * NS_PER_S)
+        self._control_lead_ns = round(float(p['control_lead_time']) * NS_PER_S)
+        self._control_settle_ns = round(float(p['control_settle_time']) * NS_PER_S)
+        self._max_corrections = int(p['max_corrections'])
 
     # -- inputs ----------------------------------------------------------------------------
 
@@ -335,6 +379,8 @@ class PlannerNode(Node):
                              'rad/s)')
             else:
                 self._brake(goal)
+        elif goal.tracker is not None:
+            self._update_feedback(goal, state, stamp_ns)
         elif stamp_ns >= goal.end_ns + self._settle_ns:
             errors = goal_errors(state, goal.position, goal.heading)
             if errors.within(self._position_tolerance, self._heading_tolerance,
@@ -346,6 +392,88 @@ class PlannerNode(Node):
                              'ended outside the goal tolerances '
                              f'({self._position_tolerance:g} m, {self._heading_tolerance:g} '
                              f'rad, {self._rest_tolerance:g} rad/s)', errors, state)
+
+    def _update_feedback(self, goal: Goal, state: DiskState, stamp_ns: int) -> None:
+        """Feedback: after the loop's end and a braking, succeed, correct or abort at rest."""
+        if goal.next_tick_ns <= goal.control_end_ns:
+            return  # the loop still runs (:meth:`_on_control`)
+        if stamp_ns < goal.rest_after_ns:
+            return  # braking
+        if max(abs(state.rolling_rate), abs(state.steering_rate)) > self._rest_tolerance or \
+                self._rest_samples < REST_SAMPLES:
+            if stamp_ns > goal.rest_after_ns + self._settle_ns and \
+                    goal.brakings < MAX_BRAKINGS:
+                self._brake(goal)
+            elif goal.brakings >= MAX_BRAKINGS:
+                self._finish(goal, GoalStatus.STATUS_ABORTED,
+                             f'the disk does not come to rest after {goal.brakings} brakings '
+                             f'(rates {state.rolling_rate:.3g}, {state.steering_rate:.3g} '
+                             'rad/s)')
+            return
+        errors = goal_errors(state, goal.position, goal.heading)
+        if errors.within(self._position_tolerance, self._heading_tolerance,
+                         self._rest_tolerance):
+            self._finish(goal, GoalStatus.STATUS_SUCCEEDED, 'reached the goal', errors, state)
+            return
+        outside = (f'ended outside the goal tolerances ({self._position_tolerance:g} m, '
+                   f'{self._heading_tolerance:g} rad, {self._rest_tolerance:g} rad/s)')
+        if goal.corrections >= self._max_corrections:
+            reason = outside + (f' after {goal.corrections} corrections'
+                                if goal.corrections else '')
+            self._finish(goal, GoalStatus.STATUS_ABORTED, reason, errors, state)
+            return
+        goal.corrections += 1
+        self._publish_result(goal, f'correction {goal.corrections} of at most '
+                             f'{self._max_corrections}: {outside}',
+                             self._result_errors(goal, errors, state))
+        self.get_logger().info(f'goal {goal.id_hex}: correction {goal.corrections}, '
+                               f'position error {errors.position:.3e} m, heading error '
+                               f'{errors.heading:.3e} rad')
+        # The next odometry at rest plans it (:meth:`_update`), from where the disk is.
+        goal.plan, goal.tracker, goal.commands, goal.brakings = None, None, [], 0
+
+    def _on_control(self) -> None:
+        """Feedback tick: send the corrected commands of every period now within reach."""
+        goal = self._active
+        if goal is None or goal.tracker is None or self._odom is None or \
+                goal.next_tick_ns > goal.control_end_ns:
+            return
+        now_ns = self._now_ns()
+        reach_ns = max(now_ns, self._odom[1]) + round(
+            self._control_lead_ns * (self._real_time_factor or 1.0))
+        late_ns = max(now_ns, self._odom[1]) - goal.next_tick_ns
+        if late_ns > 0:  # stalled: the periods already begun are lost (the next tick's
+            # command carries the plan's input in force then, so a missed switch heals)
+            goal.next_tick_ns += -(-late_ns // self._control_period_ns) * \
+                self._control_period_ns
+        for _ in range(MAX_TICKS_PER_CALL):
+            if goal.next_tick_ns > reach_ns or goal.next_tick_ns > goal.control_end_ns:
+                break
+            state, state_ns = self._odom
+            tick_ns = goal.next_tick_ns
+            try:
+                tick = feedback_commands(goal.tracker, self._surface, self._radius, state,
+                                         state_ns, self._sent, goal.start_ns,
+                                         tick_ns, self._control_period_ns)
+            except (ValueError, FloatingPointError) as error:
+                self._finish(goal, GoalStatus.STATUS_ABORTED, f'feedback failed: {error}')
+                return
+            self._send(tick.commands)
+            goal.next_tick_ns += self._control_period_ns
+            self._record_error(goal, tick.error, tick_ns)
+        if goal.next_tick_ns > goal.control_end_ns:
+            self._brake(goal)  # the loop ends: rest, then the end check (_update_feedback)
+
+    def _record_error(self, goal: Goal, error: TrackingError, stamp_ns: int) -> None:
+        """Publish the tracking error and keep its peak and latest for goal_result."""
+        goal.last_error = error
+        goal.peak_position_error = max(goal.peak_position_error, error.position)
+        goal.peak_heading_error = max(goal.peak_heading_error, abs(error.heading))
+        try:
+            self._error_pub.publish(tracking_error_message(error, stamp_ns, self._base_frame))
+        except ValueError as failure:
+            if self._throttle.due('tracking_error'):
+                self.get_logger().error(f'tracking_error not published: {failure}')
 
     def _command_base_ns(self) -> int:
         """Return the stamp for new commands: now (or the latest odom) + the lead."""
@@ -484,9 +612,12 @@ class PlannerNode(Node):
         """Run on the worker thread: compute, queue the outcome, wake the executor."""
         try:
             plan, note = compute()
-            self._planned.append((goal, plan, note, None))
+            # The tracker integrates the plan's reference (0.1 to 0.4 s): here, off the executor.
+            tracker = Tracker(self._surface, self._radius, plan, limits=self._limits) \
+                if self._control == FEEDBACK else None
+            self._planned.append((goal, plan, tracker, note, None))
         except Exception as error:  # noqa: B902 - every failure becomes the goal's reason
-            self._planned.append((goal, None, '', error))
+            self._planned.append((goal, None, None, '', error))
         try:
             self._planned_signal.trigger()
         except Exception:  # noqa: B902 - the node was destroyed meanwhile (shutdown)
@@ -495,7 +626,7 @@ class PlannerNode(Node):
     def _on_planned(self) -> None:
         """Take the plans computed on the worker thread: check and send, or abort, or drop."""
         while self._planned:
-            goal, plan, note, error = self._planned.popleft()
+            goal, plan, tracker, note, error = self._planned.popleft()
             goal.planning = False
             if goal is not self._active:
                 self.get_logger().info(f'plan of goal {goal.id_hex} dropped: the goal ended '
@@ -521,7 +652,7 @@ class PlannerNode(Node):
                              f'cannot plan: internal error {type(failure).__name__}: '
                              f'{failure}')
                 continue
-            goal.plan = plan
+            goal.plan, goal.tracker = plan, tracker
             self._execute(goal)
         self._update()  # a goal that waited for the worker starts now
 
@@ -531,7 +662,12 @@ class PlannerNode(Node):
         goal.start_ns = self._command_base_ns()
         goal.end_ns = goal.start_ns + round(plan.duration * NS_PER_S)
         goal.commands = plan_commands(plan.segments, goal.start_ns)
-        if goal.commands:
+        if goal.tracker is not None:
+            # Feedback: the commands go out period by period (_on_control), from the start.
+            goal.next_tick_ns = goal.start_ns
+            goal.control_end_ns = goal.end_ns + self._control_settle_ns
+            goal.rest_after_ns = goal.control_end_ns
+        elif goal.commands:
             self._send(goal.commands)
         path = path_from_samples(self._surface, *plan_path(plan), goal.start_ns,
                                  self._odom_frame)
@@ -544,6 +680,7 @@ class PlannerNode(Node):
         self.get_logger().info(f'goal {goal.id_hex}: {len(plan.phases)} phases ({phases}), '
                                f'{plan.duration:g} s from t = {goal.start_ns / NS_PER_S:.3f} s')
         self._publish_result(goal, 'executing', extra={
+            'control': self._control, 'corrections': goal.corrections,
             'plan_start': goal.start_ns / NS_PER_S, 'plan_duration': plan.duration,
             'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
                         'angle': p.angle, 'peak_rate': p.peak_rate} for p in plan.phases]})
@@ -608,6 +745,12 @@ class PlannerNode(Node):
             self.get_logger().info(text)
         else:
             self.get_logger().warning(text)
+        self._publish_result(goal, reason, self._result_errors(goal, errors, state))
+        self._publish_status()
+
+    def _result_errors(self, goal: Goal, errors: Optional[GoalErrors],
+                       state: Optional[DiskState]) -> Dict[str, object]:
+        """The goal_result fields of the end errors and, in feedback, the tracking errors."""
         extra: Dict[str, object] = {}
         if errors is not None and state is not None:
             extra = {'position_error': errors.position, 'heading_error': errors.heading,
@@ -615,8 +758,17 @@ class PlannerNode(Node):
                      'rolling_rate': state.rolling_rate, 'steering_rate': state.steering_rate,
                      'final_position': state.position.tolist(),
                      'final_heading': state.heading.tolist()}
-        self._publish_result(goal, reason, extra)
-        self._publish_status()
+        if self._control == FEEDBACK:
+            extra['control'] = FEEDBACK
+            extra['corrections'] = goal.corrections
+            extra['peak_tracking_error'] = {'position': goal.peak_position_error,
+                                            'heading': goal.peak_heading_error}
+            error = goal.last_error
+            if error is not None:
+                extra['last_tracking_error'] = {'along': error.along, 'cross': error.cross,
+                                                'position': error.position,
+                                                'heading': error.heading}
+        return extra
 
     def _publish_result(self, goal: Goal, reason: str,
                         extra: Optional[Dict[str, object]] = None) -> None:

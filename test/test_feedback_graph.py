@@ -1,0 +1,90 @@
+"""
+The planner's feedback mode through the live graph (simulator and planner processes).
+
+On the nominal model (the kinematic simulator integrates exactly what the planner predicts)
+the feedback's corrections vanish: the disk must end where the open loop ends, within 1e-6 m
+and 1e-6 rad, on the paper's flat and sphere examples. The reference is the open-loop run of
+the same graph, a second process pair; the tracking errors the planner publishes must vanish
+too (the state it predicts is the plan's own).
+"""
+
+import math
+import os
+
+from geometry_msgs.msg import Vector3Stamped
+from graph_probe import heading_error, Probe, RELIABLE
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: Feedback and open loop on the nominal model end this close [m, rad] (issue 10).
+SAME_END_TOLERANCE = 1e-6
+#: Largest tracking error published on the nominal model [m, rad]: the prediction is exact
+#: to the integrator's accuracy.
+NOMINAL_TRACKING_ERROR = 1e-6
+#: Sim seconds per wall second: 50 Hz of feedback at 2 x is 100 ticks per wall second.
+REAL_TIME_FACTOR = 2.0
+#: The planner's control_lead_time here [s, wall clock]: generous, so that a loaded machine
+#: never makes a command arrive after its stamp (it would then act late, off the nominal run).
+CONTROL_LEAD_TIME = 0.5
+#: Wall time allowed for one maneuver, feedback settling included [s].
+TIMEOUT = 240.0
+SQRT2 = math.sqrt(2.0)
+EXAMPLES = {
+    'flat': {'goal': (5.0, 10.0, 0.0), 'heading': (1.0, 0.0, 0.0), 'normal': (0.0, 0.0, 1.0)},
+    'sphere': {'goal': (SQRT2, -SQRT2, 0.0), 'heading': (1.0 / SQRT2, 1.0 / SQRT2, 0.0),
+               'normal': (SQRT2 / 2.0, -SQRT2 / 2.0, 0.0)},
+}
+
+
+def config(name):
+    """Return the path of config/<name>.yaml in this source tree."""
+    return os.path.join(REPO_ROOT, 'config', f'{name}.yaml')
+
+
+def run_mode(start_executable, example, control, namespace):
+    """Run the example's goal with ``control``; return (goal_result, tracking errors)."""
+    spec = EXAMPLES[example]
+    common = ['--ros-args', '--params-file', config(example), '-r', f'__ns:={namespace}']
+    simulator = start_executable('simulator', *common, '-p', 'publish_clock:=true', '-p',
+                                 f'real_time_factor:={REAL_TIME_FACTOR}')
+    planner = start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
+                               'odom_timeout:=30.0', '-p', f'control:={control}', '-p',
+                               f'control_lead_time:={CONTROL_LEAD_TIME}')
+    probe = Probe(namespace=namespace, name=f'probe_{control}')
+    errors = []
+    probe.node.create_subscription(Vector3Stamped, 'tracking_error', errors.append, RELIABLE)
+    try:
+        probe.watch(simulator, planner)
+        probe.wait_odom(what='odometry from the simulator')
+        stamp = probe.send_goal(spec['goal'], spec['heading'], normal=spec['normal'])
+        result = probe.result(stamp, timeout=TIMEOUT)
+        assert result['status'] == 'SUCCEEDED', (result, probe.describe())
+    finally:
+        probe.close()
+        simulator.stop()
+        planner.stop()
+    return result, errors
+
+
+@pytest.mark.parametrize('example', ['flat', 'sphere'])
+def test_feedback_ends_with_the_open_loop_on_the_nominal_model(start_executable, example):
+    open_loop, none = run_mode(start_executable, example, 'open_loop', '/open')
+    feedback, errors = run_mode(start_executable, example, 'feedback', '/closed')
+    assert none == []  # open loop publishes no tracking error
+    gap = float(np.linalg.norm(np.subtract(feedback['final_position'],
+                                           open_loop['final_position'])))
+    turn = heading_error(feedback['final_heading'], open_loop['final_heading'])
+    print(f'{example}: feedback - open loop end {gap:.3e} m, {turn:.3e} rad; '
+          f'{len(errors)} tracking errors')
+    assert gap <= SAME_END_TOLERANCE
+    assert turn <= SAME_END_TOLERANCE
+    # 50 Hz over the plan (3 T = 6 s) and the settling (2 s), every tick published.
+    assert len(errors) >= 0.9 * 50 * 8
+    peak = max(max(abs(e.vector.x), abs(e.vector.y), abs(e.vector.z)) for e in errors)
+    assert peak <= NOMINAL_TRACKING_ERROR
+    assert all(e.header.frame_id == 'base_link' for e in errors)
+    assert feedback['control'] == 'feedback' and feedback['corrections'] == 0
+    assert feedback['peak_tracking_error']['position'] <= NOMINAL_TRACKING_ERROR
