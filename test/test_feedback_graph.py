@@ -24,11 +24,14 @@ SAME_END_TOLERANCE = 1e-6
 #: Largest tracking error published on the nominal model [m, rad]: the prediction is exact
 #: to the integrator's accuracy.
 NOMINAL_TRACKING_ERROR = 1e-6
-#: Sim seconds per wall second: 50 Hz of feedback at 2 x is 100 ticks per wall second.
-REAL_TIME_FACTOR = 2.0
 #: The planner's control_lead_time here [s, wall clock]: generous, so that a loaded machine
-#: never makes a command arrive after its stamp (it would then act late, off the nominal run).
-CONTROL_LEAD_TIME = 0.5
+#: never makes a command arrive after its stamp (it would then act late, off the nominal run:
+#: on two shared cores the planner was seen 0.8 s behind the simulator at 0.5 s).
+CONTROL_LEAD_TIME = 1.0
+#: Sim seconds per wall second: slower than real time, so that the planner, its odometry and
+#: its 50 Hz of feedback keep up with the simulator on a loaded machine (the planner counts
+#: its lead in sim time as if the factor were 1: twice the margin in wall time).
+REAL_TIME_FACTOR = 0.5
 #: Wall time allowed for one maneuver, feedback settling included [s].
 TIMEOUT = 240.0
 SQRT2 = math.sqrt(2.0)

@@ -39,6 +39,8 @@ from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
     ODOM_FRAME_ID, POSE_COVARIANCE, TWIST_COVARIANCE
 from rolling_disk_ros.ros.plant import DYNAMIC, DynamicPlant, KINEMATIC, MODEL
 from rolling_disk_ros.ros.runner import run_node
+from rolling_disk_ros.ros.tracking_conversions import noisy_odometry, ODOMETRY_NOISE, \
+    odometry_noise
 from rolling_disk_ros.ros.transforms import OdometryBroadcaster, PUBLISH_TF
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -94,7 +96,7 @@ PARAMETERS = (
     PUBLISH_TF,
     POSE_COVARIANCE,
     TWIST_COVARIANCE,
-) + MARKER_PARAMETERS
+) + MARKER_PARAMETERS + ODOMETRY_NOISE
 
 
 class SimulatorNode(Node):
@@ -144,6 +146,10 @@ class SimulatorNode(Node):
         self._throttle = LogThrottle()
 
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM)
+        # With odometry noise, odom is measured and ground_truth the state itself.
+        self._noise = odometry_noise(p)
+        self._truth_pub = self.create_publisher(Odometry, 'ground_truth', qos.STREAM) \
+            if self._noise is not None else None
         self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM)
         self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK) \
@@ -341,10 +347,13 @@ class SimulatorNode(Node):
                                            self._odom_frame, self._base_frame,
                                            *self._covariances)
                 joints = joint_state_from_state(state, stamp_ns, self._joint_names)
+            truth, odom = odom, odom if self._noise is None else noisy_odometry(odom, self._noise)
         except ValueError as error:
             if self._throttle.due('publish'):
                 self.get_logger().error(str(error))
             return
+        if self._truth_pub is not None:
+            self._truth_pub.publish(truth)
         self._odom_pub.publish(odom)
         self._tf.publish(odom)
         self._markers.publish(state, stamp_ns)
