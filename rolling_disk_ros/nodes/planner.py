@@ -124,7 +124,7 @@ PARAMETERS = (
                   'control_rate towards the plan, then final corrections', read_only=True),
     NodeParameter('control_rate', 50.0, 'rate of the feedback commands', 'Hz', 1.0, 1e3,
                   read_only=True),
-    NodeParameter('control_lead_time', 0.2,
+    NodeParameter('control_lead_time', 0.05,
                   'feedback: wall-clock margin from computing a command to its taking effect '
                   '(scaled by the real-time factor under sim time)', 's', 0.0, 10.0),
     NodeParameter('control_settle_time', 2.0,
