@@ -52,6 +52,9 @@ FLAT_OUT_BUDGET = 0.005
 #: With publish_clock, the paced simulator wakes up this often [s, wall clock]; each wake-up
 #: advances sim time by whole physics steps to where the real-time factor puts it.
 SIM_TICK = 0.002
+#: While a lockstep waits for the bridge, /clock is repeated this often [s, wall clock], so that
+#: a node that joined late (and missed it) gets the time and can answer.
+CLOCK_REPEAT = 0.05
 #: Paced mode gives up catching up (and re-anchors its wall clock) when behind by this [s] of
 #: wall time; the real-time factor achieved is then below the one asked for.
 MAX_LAG = 0.1
@@ -163,6 +166,10 @@ class SimulatorNode(Node):
         if self._publish_clock:
             self._wall_origin = time.monotonic()
             self._sim_origin_ns = start_ns
+            if self._plant is not None:
+                # The state at the start, before the clock: a lockstep waits at t = 0 for
+                # inputs the bridge computes from it.
+                self._advance(start_ns)
             self._publish_time(start_ns)
             period = 1e-4 if self._real_time_factor == 0.0 else SIM_TICK
             self.create_timer(period, self._on_sim_tick)
@@ -199,6 +206,7 @@ class SimulatorNode(Node):
             while time.monotonic() < deadline:
                 limit = self._lockstep_limit(sim_ns)
                 if limit is not None and limit <= sim_ns:
+                    self._repeat_time(sim_ns, now)
                     return
                 sim_ns = sim_ns + stride if limit is None else min(sim_ns + stride, limit)
                 self._advance(sim_ns)
@@ -209,6 +217,8 @@ class SimulatorNode(Node):
         limit = self._lockstep_limit(sim_ns)
         if limit is not None:
             target = min(target, limit)
+            if limit <= sim_ns:
+                self._repeat_time(sim_ns, now)
         steps = (target - sim_ns) // self._step_ns
         if steps <= 0:
             return
@@ -227,6 +237,13 @@ class SimulatorNode(Node):
 
     def _publish_time(self, stamp_ns: int) -> None:
         self._clock_pub.publish(Clock(clock=ns_to_time(stamp_ns)))
+        self._clock_wall = time.monotonic()
+
+    def _repeat_time(self, stamp_ns: int, now: float) -> None:
+        """Repeat /clock (and the state) while a lockstep waits, for late joiners."""
+        if now - self._clock_wall >= CLOCK_REPEAT:
+            self._publish_state()
+            self._publish_time(stamp_ns)
 
     def _advance(self, now_ns: int) -> None:
         """Integrate to ``now_ns``, publishing the state at every publish time on the way."""
