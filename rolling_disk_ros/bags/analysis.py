@@ -232,8 +232,8 @@ class _Collected:
     commands: List[Sample] = field(default_factory=list)
     torques: List[Tuple[int, List[float]]] = field(default_factory=list)
     scalars: Dict[str, List[Sample]] = field(default_factory=dict)
-    contacts: List[Tuple[Optional[int], int, Tuple[int, Dict[str, float]]]] = field(
-        default_factory=list)
+    contacts: List[Tuple[Optional[int], int, Tuple[int, Dict[str, float]]]] = \
+        field(default_factory=list)
     goal: object = None
     plan: object = None
     surface_text: Optional[str] = None
@@ -269,9 +269,9 @@ def _take(data: _Collected, key: Optional[str], topic: str, stamp: int, message,
     elif topic in diagnostics:
         for label, value in _diagnostic_values(message):
             data.scalars.setdefault(label, []).append((_stamp_ns(message.header), stamp, value))
-        sample = contact_sample(message)
-        if sample is not None:
-            data.contacts.append((_stamp_ns(message.header), stamp, sample))
+        contact = contact_sample(message)
+        if contact is not None:
+            data.contacts.append((_stamp_ns(message.header), stamp, contact))
     else:
         sample = _scalar(message)
         if sample is not None:
@@ -405,9 +405,9 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     _add_goal_and_plan(run, data.goal, data.plan)
     _add_torques(run, data.torques, seconds)
     _add_scalars(run, data.scalars, to_clock, seconds)
-    run.surface, run.surface_source = _resolve_surface(bag, data.surface_text, surface)
     run.contact = contact_data([seconds(s, r) for s, r, _ in data.contacts],
-                               [sample for _, _, sample in data.contacts])
+                               [contact for _, _, contact in data.contacts])
+    run.surface, run.surface_source = _resolve_surface(bag, data.surface_text, surface)
     radius = bag.custom_data.get(DISK_RADIUS_KEY)
     run.disk_radius = float(radius) if radius else None
     run.topics = _topic_statistics(data.receive, bag)
