@@ -296,3 +296,38 @@ def test_degenerate_start_is_an_error():
     with pytest.raises(PlanningError, match='gradient'):
         geodesic.shortest_geodesic(cone, np.zeros(3), np.array([1.0, 0.0, 1.0]),
                                    np.array([1.0, 0.0, 0.0]))
+
+
+def test_rays_leaving_the_domain_of_phi_are_dropped_not_raised():
+    # Issue 13: an internal exception (_ShotFailed) escaped from `simulate` when a shot met
+    # non-finite numbers. Here half of the fan leaves the domain of sqrt(x) (NaN from there).
+    surface = make_surface('implicit', {'phi': 'sqrt(x) - 1 + y**2'})
+    x0 = surface.project(np.array([0.25, 0.8, 0.0]))
+    xf = surface.project(np.array([0.25, -0.8, 0.3]))
+    with np.errstate(invalid='ignore'):
+        path = geodesic.shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
+    end = roll_along(surface, path, x0)
+    np.testing.assert_allclose(end.position, xf, atol=1e-9)
+
+
+def test_steep_surface_without_a_geodesic_is_one_line_planning_error():
+    surface = make_surface('implicit', {'phi': 'exp(exp(x**2)) - 20 + y'})
+    x0 = surface.project(np.array([1.0, 0.0, 0.0]))
+    xf = surface.project(np.array([-1.0, 0.0, 0.5]))
+    with np.errstate(all='ignore'), pytest.raises(PlanningError) as caught:
+        geodesic.shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
+    assert '\n' not in str(caught.value)
+
+
+def test_thin_torus_finds_the_geodesic_past_the_inner_equator():
+    """Half way round a thin torus the shortest geodesic grazes the inner equator."""
+    torus = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 0.2})
+    x0 = np.array([2.2, 0.0, 0.0])
+    xf = torus.project(np.array([-2.2, 0.05, 0.0]))
+    path = torus.shortest_geodesic(x0, xf, np.array([0.0, 1.0, 0.0]))
+    # 60 segments keep the reference cheap; it then lies about 7e-7 above the true length.
+    reference = reference_length(torus_parametrisation(2.0, 0.2), x0, xf, segments=60)
+    assert path.length <= reference
+    assert path.length == pytest.approx(reference, rel=2e-6)
+    end = roll_along(torus, path, x0)
+    np.testing.assert_allclose(end.position, xf, atol=1e-9)
