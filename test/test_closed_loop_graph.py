@@ -32,7 +32,7 @@ CONTROL_RATE = 100.0
 #: Wall time the simulator waits for the bridge at a tick [s].
 LOCKSTEP_TIMEOUT = 60.0
 #: Sim seconds per wall second asked for: slow, so that the planner keeps up on two cores.
-REAL_TIME_FACTOR = 0.5
+REAL_TIME_FACTOR = 2.0
 #: Wall time allowed for a goal, corrections included [s].
 TIMEOUT = 400.0
 #: Acceptance (issue 10).

@@ -9,7 +9,11 @@ motion on ``plan`` (nav_msgs/Path), ``plan_trajectory`` (trajectory_msgs/JointTr
 ``markers`` (the path and the goal, visualization_msgs/MarkerArray), and the goal's progress
 on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result`` (std_msgs/String, JSON).
 Plans are computed on a worker thread, so that the executor keeps serving odometry, /clock and
-new goals meanwhile. docs/planner.md has the full contract.
+new goals meanwhile. With ``control: feedback`` the schedule goes out period by period at
+``control_rate`` instead, corrected towards the plan by
+:func:`rolling_disk_ros.core.feedback_schedule.feedback_commands` (the tracking error on
+``tracking_error``, geometry_msgs/Vector3Stamped), with final corrections at rest.
+docs/planner.md has the full contract.
 """
 
 from collections import deque
