@@ -1,6 +1,8 @@
 """
-Closed loop through the live graph: planner (feedback or open loop), command bridge and the
-dynamic simulator (``model: dynamic``, lockstep with the bridge), config/closed_loop_flat.yaml.
+Closed loop through the live graph with the bridge and the dynamic simulator.
+
+Planner (feedback or open loop), command bridge and the dynamic simulator (``model: dynamic``,
+lockstep with the bridge), on config/closed_loop_flat.yaml.
 
 Scenarios (issue 10): the robot weighs 2.5 kg while the bridge believes 2.0 kg; a 3 N
 sideways push for 1 s in the middle of the roll (the simulator's ``disturbance``); odometry

@@ -34,7 +34,7 @@ from rolling_disk_ros.core.units import NS_PER_S
 TOPICS = {
     'odom': 'odom', 'joint_states': 'joint_states', 'cmd_accel': 'cmd_accel',
     'goal_pose': 'goal_pose', 'plan': 'plan', 'torques': 'effort_controller/commands',
-    'surface': SURFACE_TOPIC,
+    'surface': SURFACE_TOPIC, 'tracking_error': 'tracking_error', 'ground_truth': 'ground_truth',
 }
 #: Key of the disk radius [m] in a bag's custom_data (written by ``rolling-disk record``).
 DISK_RADIUS_KEY = 'rolling_disk_ros.disk_radius'
@@ -97,6 +97,10 @@ class RunData:
         Per-topic statistics: type, count, rate [Hz], largest gap [s] (receive times).
     contact : ContactData or None
         The dynamic simulator's contact mode, forces and slip speed over time.
+    tracking_errors : Series or None
+        The planner's ``tracking_error`` (feedback mode): along, cross [m], heading [rad].
+    true_final : (position, heading) or None
+        The last ``ground_truth`` pose (the simulator's true state under odometry noise).
 
     """
 
@@ -122,6 +126,8 @@ class RunData:
     disk_radius: Optional[float] = None
     topics: Dict[str, dict] = field(default_factory=dict)
     contact: Optional[ContactData] = None
+    tracking_errors: Optional[Series] = None
+    true_final: Optional[Tuple[np.ndarray, np.ndarray]] = None
 
 
 def _vector(v) -> np.ndarray:
@@ -237,6 +243,8 @@ class _Collected:
     goal: object = None
     plan: object = None
     surface_text: Optional[str] = None
+    tracking: List[Sample] = field(default_factory=list)
+    truth: object = None
 
 
 def _scalar_topics(bag: Bag, ns: str) -> Set[str]:
@@ -262,6 +270,10 @@ def _take(data: _Collected, key: Optional[str], topic: str, stamp: int, message,
         data.goal = message
     elif key == 'plan':
         data.plan = message
+    elif key == 'tracking_error':
+        data.tracking.append((_stamp_ns(message.header), stamp, message))
+    elif key == 'ground_truth':
+        data.truth = message
     elif key == 'torques':
         data.torques.append((stamp, list(message.data)))
     elif key == 'surface':
@@ -405,6 +417,15 @@ def load_run(bag: Bag, surface: Optional[Surface] = None, namespace: Optional[st
     _add_goal_and_plan(run, data.goal, data.plan)
     _add_torques(run, data.torques, seconds)
     _add_scalars(run, data.scalars, to_clock, seconds)
+    if data.tracking:
+        tracking = sorted(data.tracking, key=lambda item: to_clock(item[0], item[1]))
+        run.tracking_errors = Series(
+            np.array([seconds(s, r) for s, r, _ in tracking]),
+            np.array([[m.vector.x, m.vector.y, m.vector.z] for _, _, m in tracking]), 'm, rad')
+    if data.truth is not None:
+        q = data.truth.pose.pose.orientation
+        run.true_final = (_vector(data.truth.pose.pose.position),
+                          matrix_from_quaternion(np.array([q.x, q.y, q.z, q.w]))[:, 0])
     run.contact = contact_data([seconds(s, r) for s, r, _ in data.contacts],
                                [contact for _, _, contact in data.contacts])
     run.surface, run.surface_source = _resolve_surface(bag, data.surface_text, surface)
@@ -473,8 +494,11 @@ def compute_metrics(run: RunData) -> Dict[str, object]:
     and n(x) [rad], over every recorded pose), ``peak_torques`` [N m] by joint,
     ``peak_magnet`` by quantity, ``min_adhesion_margin``, ``topics`` (count, rate [Hz],
     largest gap [s] per topic), ``contact_events`` (time [s], mode of every change of the
-    dynamic simulator's contact mode; None without one) and ``slip_events`` (how many start a
-    slip).
+    dynamic simulator's contact mode; None without one), ``slip_events`` (how many start a
+    slip), ``tracking_error`` (from a recorded ``tracking_error``: ``max_position_m``,
+    ``max_heading_rad``, ``final`` along / cross [m] and heading [rad]; None without one) and
+    ``true_position_error_m`` / ``true_heading_error_rad`` (the last ``ground_truth`` against the
+    goal; None without both).
     """
     final_heading = run.headings[-1]
     metrics: Dict[str, object] = {
@@ -522,6 +546,19 @@ def compute_metrics(run: RunData) -> Dict[str, object]:
     metrics['topics'] = run.topics
     events = None if run.contact is None else run.contact.events()
     metrics['contact_events'] = events
+    metrics['tracking_error'] = None
+    if run.tracking_errors is not None:
+        values = run.tracking_errors.values
+        metrics['tracking_error'] = {
+            'samples': int(len(values)),
+            'max_position_m': float(np.max(np.hypot(values[:, 0], values[:, 1]))),
+            'max_heading_rad': float(np.max(np.abs(values[:, 2]))),
+            'final': {'along_m': float(values[-1, 0]), 'cross_m': float(values[-1, 1]),
+                      'heading_rad': float(values[-1, 2])}}
+    metrics['true_position_error_m'] = metrics['true_heading_error_rad'] = None
+    if run.true_final is not None and run.goal is not None:
+        metrics['true_position_error_m'] = float(np.linalg.norm(run.true_final[0] - run.goal[0]))
+        metrics['true_heading_error_rad'] = _angle_between(run.true_final[1], run.goal[1])
     metrics['slip_events'] = None if events is None else \
         sum(1 for event in events if event['mode'] == 'slip')
     return metrics

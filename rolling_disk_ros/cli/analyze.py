@@ -16,6 +16,7 @@ stderr.
 
 import argparse
 import json
+import math
 from pathlib import Path
 import sys
 
@@ -63,6 +64,19 @@ def summary_lines(metrics: dict) -> list:
                      f'heading error {_fmt(metrics["heading_error_deg"], "deg")}')
     else:
         lines.append('no goal_pose in the bag: no final error')
+    if metrics.get('true_position_error_m') is not None:
+        lines.append(f'true final error (ground_truth) '
+                     f'{_fmt(metrics["true_position_error_m"], "mm", 1e3)}, heading '
+                     f'{_fmt(math.degrees(metrics["true_heading_error_rad"]), "deg")}')
+    tracking = metrics.get('tracking_error')
+    if tracking is not None:
+        final = tracking['final']
+        lines.append(f'tracking error ({tracking["samples"]} ticks): max '
+                     f'{_fmt(tracking["max_position_m"], "mm", 1e3)}, '
+                     f'{_fmt(math.degrees(tracking["max_heading_rad"]), "deg")}; final along '
+                     f'{_fmt(final["along_m"], "mm", 1e3)}, cross '
+                     f'{_fmt(final["cross_m"], "mm", 1e3)}, heading '
+                     f'{_fmt(math.degrees(final["heading_rad"]), "deg")}')
     residuals = metrics['residuals']
     if residuals is None:
         lines.append('no surface known: no invariant residuals (use --surface/--param)')

@@ -27,6 +27,7 @@ figures include the contact mode, slip speed and traction against the friction l
 
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 import signal
@@ -74,6 +75,8 @@ PLANNER_ODOM_TIMEOUT = 10.0
 BRIDGE_WAIT = 30.0
 #: The simulator models ``--model`` chooses from.
 MODELS = ('kinematic', 'dynamic')
+#: The planner's control modes ``--control`` chooses from.
+CONTROLS = ('open_loop', 'feedback')
 #: Bridge output rate with --model dynamic [Hz]: also the simulator's lockstep with --fast.
 DYNAMIC_CONTROL_RATE = 100.0
 #: With --model dynamic --fast, how long sim time waits for the bridge [s, wall clock]: at
@@ -105,6 +108,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--model', choices=MODELS, default='kinematic',
                         help="simulator model: 'dynamic' is driven by the bridge's torques and "
                         'magnet current, and can slip and fall (default %(default)s)')
+    parser.add_argument('--control', choices=CONTROLS, default='open_loop',
+                        help="planner: 'feedback' corrects the commands at 50 Hz towards the "
+                        'plan and plans final corrections (default %(default)s)')
 
 
 def demo_environment() -> Dict[str, str]:
@@ -241,6 +247,7 @@ class Demo:
                                             real_time_factor=float(self.args.rate))
             overlay['/**/planner']['use_sim_time'] = True
             overlay['/**/command_bridge']['use_sim_time'] = True
+        overlay['/**/planner']['control'] = self.args.control
         if self.args.model == 'dynamic':
             overlay['/**/simulator']['model'] = 'dynamic'
             overlay['/**/command_bridge']['publish_rate'] = DYNAMIC_CONTROL_RATE
@@ -397,6 +404,12 @@ class Demo:
                                        outcome.get('reason') else ''))
         _say(f'  final position error {_mm(metrics["position_error_m"])}, heading error '
              f'{_deg(metrics["heading_error_deg"])} (last odometry in the bag vs the goal)')
+        tracking = metrics['tracking_error']
+        if tracking is not None:
+            _say(f'  tracking error: max {_mm(tracking["max_position_m"])}, '
+                 f'{_deg(math.degrees(tracking["max_heading_rad"]))}; final '
+                 f'{_mm(math.hypot(tracking["final"]["along_m"], tracking["final"]["cross_m"]))}'
+                 f', {_deg(math.degrees(tracking["final"]["heading_rad"]))}')
         residuals = metrics['residuals']
         if residuals is not None:
             _say(f'  largest distance from the surface {residuals["max_distance_m"]:.2e} m, '

@@ -132,7 +132,7 @@ PARAMETERS = (
                   'feedback: wall-clock margin from computing a command to its taking effect '
                   '(scaled by the real-time factor under sim time)', 's', 0.0, 10.0),
     NodeParameter('control_settle_time', 2.0,
-                  "feedback: how long the loop keeps regulating towards the goal after the "
+                  'feedback: how long the loop keeps regulating towards the goal after the '
                   "plan's end, before braking to rest", 's', 0.0, 60.0),
     NodeParameter('max_corrections', 2,
                   'feedback: new maneuvers planned from where the disk rests outside the goal '
@@ -754,7 +754,7 @@ class PlannerNode(Node):
 
     def _result_errors(self, goal: Goal, errors: Optional[GoalErrors],
                        state: Optional[DiskState]) -> Dict[str, object]:
-        """The goal_result fields of the end errors and, in feedback, the tracking errors."""
+        """Return the goal_result fields of the end errors and, in feedback, of tracking."""
         extra: Dict[str, object] = {}
         if errors is not None and state is not None:
             extra = {'position_error': errors.position, 'heading_error': errors.heading,
