@@ -12,7 +12,7 @@ import math
 import os
 
 from geometry_msgs.msg import Vector3Stamped
-from graph_probe import heading_error, Probe, RELIABLE
+from graph_probe import heading_error, Probe, refusal_line, RELIABLE
 import numpy as np
 import pytest
 
@@ -91,3 +91,14 @@ def test_feedback_ends_with_the_open_loop_on_the_nominal_model(start_executable,
     assert all(e.header.frame_id == 'base_link' for e in errors)
     assert feedback['control'] == 'feedback' and feedback['corrections'] == 0
     assert feedback['peak_tracking_error']['position'] <= NOMINAL_TRACKING_ERROR
+
+
+@pytest.mark.parametrize('params, named', [
+    (['control:=closed'], 'control'),
+    (['control_rate:=0.5'], 'control_rate'),
+    (['max_corrections:=-1'], 'max_corrections'),
+    (['control_lead_time:=20.0'], 'control_lead_time'),
+])
+def test_bad_feedback_parameters_stop_the_planner_with_one_line(ros_env, params, named):
+    line = refusal_line(ros_env, 'planner', params)
+    assert named in line and 'allowed' in line, line
