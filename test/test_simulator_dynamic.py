@@ -146,6 +146,7 @@ def test_released_heading_down_the_wall_it_rolls_at_two_thirds_g(start_executabl
     simulator = plant.start(start_executable, *WALL, 'initial_position:=[0.0, 0.0, 0.0]',
                             'initial_heading:=[0.0, 0.0, -1.0]',
                             f'publish_clock:={clock == "sim"}'.lower())
+    plant.probe.spin_until(lambda: 'disk radius' in simulator.stderr(), 'the start-up log')
     assert ('sim time on /clock' in simulator.stderr()) == (clock == 'sim')
     # Rolling at 2/3 g needs the traction m g / 3 = 6.5 N: 40 N of pull (mu_s F = 20 N) is ample.
     plant.send(force=40.0)
