@@ -11,6 +11,10 @@ Examples::
 With ``--model dynamic`` the plan is carried out by the command bridge's torque law and magnet
 setpoint driving the dynamic model (stick, slip, lift-off; docs/dynamics.md) instead of the
 kinematic model (4)-(7).
+
+Every input is checked against its documented range (README, "Simulate offline"): an invalid
+one, a plan beyond the motion limits or a result that is not finite ends with exit code 2, one
+line on stderr and nothing on stdout.
 """
 
 import argparse
@@ -18,7 +22,7 @@ from dataclasses import dataclass, field
 import json
 import math
 import sys
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -26,8 +30,10 @@ from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment, p
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.bridge_loop import DEFAULT_MAGNET_LOOKAHEAD, run_with_bridge
 from rolling_disk_ros.core.dynamics import max_invariant_residual
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.integrator import simulate
+from rolling_disk_ros.core.limits import check_plan, DEFAULT_MAX_ACCELERATION, \
+    DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MotionLimits
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, SURFACE_TOLERANCE
 from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds
@@ -63,6 +69,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='rolling path: the shortest geodesic (no steering while rolling) '
                         'or the plane section of the paper (steering w_s = kappa_g v while '
                         'rolling, in short segments); default %(default)s')
+    parser.add_argument('--max-roll-rate', type=positive_float, default=DEFAULT_MAX_ROLL_RATE,
+                        help='largest |w_r| the plan may reach [rad/s] (default %(default)s)')
+    parser.add_argument('--max-steer-rate', type=positive_float,
+                        default=DEFAULT_MAX_STEER_RATE,
+                        help='largest |w_s| the plan may reach [rad/s] (default %(default)s)')
+    parser.add_argument('--max-acceleration', type=positive_float,
+                        default=DEFAULT_MAX_ACCELERATION,
+                        help='largest |u1|, |u2| of the plan [rad/s^2] (default %(default)s)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     add_dynamic_arguments(parser)
 
@@ -153,11 +167,23 @@ def _angle_between(a: np.ndarray, b: np.ndarray) -> float:
 
 def run_simulation(surface: Surface, radius: float, start: Sequence[float],
                    goal: Sequence[float], phase_time: float, surface_tolerance: float,
-                   closed_forms: bool, path: str = 'geodesic') -> Dict[str, Any]:
-    """Plan, integrate and summarise one maneuver as a JSON-ready dict."""
+                   closed_forms: bool, path: str = 'geodesic',
+                   limits: Optional[MotionLimits] = None) -> Dict[str, Any]:
+    """
+    Plan, integrate and summarise one maneuver as a JSON-ready dict.
+
+    Raises
+    ------
+    ValueError
+        The domain errors of the core: InvalidParameterError for a value out of range,
+        PlanningError for a pose that cannot be planned, PlanLimitError for a plan beyond
+        ``limits`` (default :class:`MotionLimits`).
+
+    """
     plan: Plan = plan_maneuver(surface, radius, np.array(start[:3]), np.array(start[3:]),
                                np.array(goal[:3]), np.array(goal[3:]), phase_time,
                                surface_tolerance, path)
+    check_plan(plan.segments, limits or MotionLimits())
     trajectory = simulate(surface, radius, plan.start, plan.segments, closed_forms=closed_forms)
     final = trajectory.final
     phase_ends: List[Dict[str, Any]] = []
@@ -213,11 +239,16 @@ def run_dynamic(surface: Surface, radius: float, start: Sequence[float],
                 goal: Sequence[float], phase_time: float, surface_tolerance: float,
                 path: str, robot: RobotParameters, plant: RobotParameters,
                 control_period: float, magnet_lookahead: float,
-                lead: float = 0.0) -> Dict[str, Any]:
-    """Plan, run through the bridge and the dynamic model, and summarise as a JSON-ready dict."""
+                limits: Optional[MotionLimits] = None, lead: float = 0.0) -> Dict[str, Any]:
+    """
+    Plan, run through the bridge and the dynamic model, and summarise as a JSON-ready dict.
+
+    Raises the domain errors of :func:`run_simulation`.
+    """
     plan: Plan = plan_maneuver(surface, radius, np.array(start[:3]), np.array(start[3:]),
                                np.array(goal[:3]), np.array(goal[3:]), phase_time,
                                surface_tolerance, path)
+    check_plan(plan.segments, limits or MotionLimits())
     run = run_with_bridge(surface, robot, plan, control_period, magnet_lookahead, plant, lead)
     final = run.final
     phase_ends: List[Dict[str, Any]] = []
@@ -295,26 +326,61 @@ def _summary(result: Dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def first_non_finite(value: object, where: str = 'result') -> Optional[str]:
+    """
+    Return where the first non-finite number of a JSON-ready value is, or None.
+
+    ``where`` names the value; the answer reads like ``result['final_position'][0] = nan``.
+    """
+    if isinstance(value, float):
+        return None if math.isfinite(value) else f'{where} = {value!r}'
+    if isinstance(value, dict):
+        items = ((f'{where}[{key!r}]', item) for key, item in value.items())
+    elif isinstance(value, (list, tuple)):
+        items = ((f'{where}[{i}]', item) for i, item in enumerate(value))
+    else:
+        return None
+    return next((found for found in (first_non_finite(item, name) for name, item in items)
+                 if found), None)
+
+
+def _fail(message: str) -> int:
+    print('rolling-disk simulate: error: ' + ' '.join(message.splitlines()), file=sys.stderr)
+    return 2
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run ``simulate``; exit 2 with one line on stderr for any invalid input."""
+    """Run ``simulate``; exit 2 with one line on stderr for any invalid input or result."""
     try:
         settings = _settings(args)
         surface = make_surface(settings.surface, settings.surface_params)
-        if args.model == 'dynamic':
-            robot = _robot(settings.robot_params, settings.disk_radius, args.robot_param,
-                           '--robot-param')
-            plant = _robot(settings.robot_params, settings.disk_radius,
-                           list(args.robot_param) + list(args.plant_param), '--plant-param')
-            result = run_dynamic(surface, settings.disk_radius, settings.start, settings.goal,
-                                 settings.phase_time, args.surface_tolerance, args.path,
-                                 robot, plant, 1.0 / args.control_rate,
-                                 args.magnet_lookahead, args.bridge_lead)
-        else:
-            result = run_simulation(surface, settings.disk_radius, settings.start,
-                                    settings.goal, settings.phase_time,
-                                    args.surface_tolerance, not args.no_closed_forms, args.path)
-    except (InvalidParameterError, PlanningError, UsageError, FileNotFoundError) as error:
-        print(f'rolling-disk simulate: error: {error}', file=sys.stderr)
-        return 2
-    print(json.dumps(result) if args.json else _summary(result))
+        limits = MotionLimits(args.max_roll_rate, args.max_steer_rate, args.max_acceleration)
+        # Over- and underflow that the input ranges do not exclude end in the finiteness check
+        # below, not in warnings on stderr.
+        with np.errstate(all='ignore'):
+            if args.model == 'dynamic':
+                robot = _robot(settings.robot_params, settings.disk_radius, args.robot_param,
+                               '--robot-param')
+                plant = _robot(settings.robot_params, settings.disk_radius,
+                               list(args.robot_param) + list(args.plant_param), '--plant-param')
+                result = run_dynamic(surface, settings.disk_radius, settings.start,
+                                     settings.goal, settings.phase_time, args.surface_tolerance,
+                                     args.path, robot, plant, 1.0 / args.control_rate,
+                                     args.magnet_lookahead, limits, args.bridge_lead)
+            else:
+                result = run_simulation(surface, settings.disk_radius, settings.start,
+                                        settings.goal, settings.phase_time,
+                                        args.surface_tolerance, not args.no_closed_forms,
+                                        args.path, limits)
+    except (ValueError, TypeError, OSError) as error:
+        # The core's domain errors are ValueErrors (core/errors.py); TypeError and OSError
+        # come from a malformed or missing example file.
+        return _fail(str(error))
+    except ArithmeticError as error:
+        return _fail(f'numerical failure ({type(error).__name__}: {error}); the inputs are '
+                     'too extreme for this maneuver')
+    bad = first_non_finite(result)
+    if bad:
+        return _fail(f'the simulation gave a non-finite number ({bad}); nothing is printed')
+    print(json.dumps(result, allow_nan=False) if args.json else _summary(result))
     return 0

@@ -31,3 +31,12 @@ class StateDomainError(ValueError):
     :data:`~rolling_disk_ros.core.limits.MAX_COORDINATE`, non-finite numbers: raised before any
     arithmetic that would overflow or take forever, so the caller can fall back to a safe state.
     """
+
+
+class IntegrationError(StateDomainError, PlanningError):
+    """
+    A motion cannot be integrated within the integrator's step limits (absurd rates or inputs).
+
+    Also a StateDomainError (the simulator then stops the disk at rest, as for any state out of
+    the domain) and a PlanningError (callers who plan and simulate report it the same way).
+    """

@@ -15,7 +15,8 @@ from typing import Dict, Sequence, Tuple
 import numpy as np
 
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.surfaces import ParameterSpec, register_surface, Surface
+from rolling_disk_ros.core.surfaces import LENGTH_RANGE, length_spec, position_spec, \
+    register_surface, Surface
 
 #: Points closer than this [m] to the z axis or to the core circle cannot be projected.
 CORE_TOLERANCE = 1e-12
@@ -27,21 +28,25 @@ class Torus(Surface):
 
     kind = 'torus'
     parameters = (
-        ParameterSpec('major_radius', 2.0, 'radius R of the core circle', positive=True),
-        ParameterSpec('minor_radius', 0.5, 'tube radius r, 0 < r < R', positive=True),
-        ParameterSpec('center', (0.0, 0.0, 0.0), 'centre (the axis is along z)'),
+        length_spec('major_radius', 2.0, 'radius R of the core circle'),
+        length_spec('minor_radius', 0.5, 'tube radius r < R'),
+        position_spec('center', (0.0, 0.0, 0.0), 'centre (the axis is along z)'),
     )
 
     def __init__(self, major_radius: float = 2.0, minor_radius: float = 0.5,
                  center: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
-        if not (math.isfinite(major_radius) and major_radius > 0.0):
-            raise InvalidParameterError('major_radius', major_radius, 'a number > 0')
-        if not (math.isfinite(minor_radius) and 0.0 < minor_radius < major_radius):
+        low, high = LENGTH_RANGE
+        if not (math.isfinite(major_radius) and low <= major_radius <= high):
+            raise InvalidParameterError('major_radius', major_radius,
+                                        f'a number in [{low:g}, {high:g}] m')
+        if not (math.isfinite(minor_radius) and low <= minor_radius < major_radius):
             raise InvalidParameterError('minor_radius', minor_radius,
-                                        f'a number in (0, major_radius = {major_radius:g})')
+                                        f'a number in [{low:g}, major_radius = '
+                                        f'{major_radius:g}) m')
         self.major_radius = float(major_radius)
         self.minor_radius = float(minor_radius)
         self.center = np.asarray(center, dtype=float)
+        self._center = tuple(self.center.tolist())
 
     def describe(self) -> Dict[str, object]:
         """Return the kind and parameters as plain values."""
@@ -58,8 +63,9 @@ class Torus(Surface):
         """2 ((rho - R) d_xy / rho, dz), shape (..., 3)."""
         d = np.asarray(x) - self.center
         rho = np.hypot(d[..., 0], d[..., 1])
-        scale = 2.0 * (rho - self.major_radius) / rho
-        return np.stack((scale * d[..., 0], scale * d[..., 1], 2.0 * d[..., 2]), axis=-1)
+        out = 2.0 * d
+        out[..., :2] *= ((rho - self.major_radius) / rho)[..., None]
+        return out
 
     def hessian(self, x: np.ndarray) -> np.ndarray:
         """Return the Hessian at one point, shape (3, 3)."""
@@ -76,6 +82,28 @@ class Torus(Surface):
         h[..., :2, :2] = 2.0 * (uu + ratio[..., None, None] * (np.eye(2) - uu))
         h[..., 2, 2] = 2.0
         return h
+
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """2 [(u.v)^2 + (rho - R)/rho (|v_xy|^2 - (u.v)^2) + v_z^2], shape (...)."""
+        d = np.asarray(x, dtype=float) - self.center
+        v = np.asarray(v, dtype=float)
+        rho = np.hypot(d[..., 0], d[..., 1])
+        along = np.einsum('...i,...i->...', d[..., :2], v[..., :2]) / rho
+        along *= along
+        flat = np.einsum('...i,...i->...', v[..., :2], v[..., :2])
+        return 2.0 * (along + (rho - self.major_radius) / rho * (flat - along) + v[..., 2] ** 2)
+
+    def gradient_and_quadratic(self, x: Sequence[float],
+                               v: Sequence[float]) -> Tuple[float, float, float, float]:
+        """Return grad phi and v^T H v at one point as floats (see :meth:`hessian_quadratic`)."""
+        c0, c1, c2 = self._center
+        d0, d1, d2 = x[0] - c0, x[1] - c1, x[2] - c2
+        rho = math.hypot(d0, d1)
+        ratio = (rho - self.major_radius) / rho
+        along = (d0 * v[0] + d1 * v[1]) / rho
+        across = v[0] * v[0] + v[1] * v[1] - along * along
+        return (2.0 * ratio * d0, 2.0 * ratio * d1, 2.0 * d2,
+                2.0 * (along * along + ratio * across + v[2] * v[2]))
 
     def distance(self, x: np.ndarray) -> np.ndarray:
         """Exact distance |dist(x, core circle) - r|."""
