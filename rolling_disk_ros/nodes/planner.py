@@ -71,6 +71,9 @@ MAX_BRAKINGS = 3
 RATE_WINDOW = 0.3
 #: The real-time factor estimate is clamped to [1, this].
 MAX_REAL_TIME_FACTOR = 1e3
+#: Wall time [s] a receiver needs per command of a schedule published at once (it takes in a
+#: few hundred messages a second on a busy machine): added to command_lead_time per command.
+COMMAND_INTAKE_TIME = 0.005
 #: Period of the steady-clock watchdog (odometry timeout, goals waiting for odometry) [s].
 WATCHDOG_PERIOD = 0.05
 #: Longest span of odometry time [s] over which the disk's motion is predicted for a braking
@@ -479,11 +482,18 @@ class PlannerNode(Node):
             if self._throttle.due('tracking_error'):
                 self.get_logger().error(f'tracking_error not published: {failure}')
 
-    def _command_base_ns(self) -> int:
-        """Return the stamp for new commands: now (or the latest odom) + the lead."""
+    def _command_base_ns(self, count: int = 1) -> int:
+        """
+        Return the stamp for ``count`` new commands: now (or the latest odom) + the lead.
+
+        The lead grows by COMMAND_INTAKE_TIME per command beyond the first: a receiver takes in
+        a few hundred messages a second, so a long schedule (a plane section has hundreds of
+        commands) must start late enough for its last commands to arrive before their stamps.
+        """
         odom_ns = self._odom[1] if self._odom is not None else 0
+        lead_ns = self._lead_ns + round(max(count - 1, 0) * COMMAND_INTAKE_TIME * NS_PER_S)
         return max(self.get_clock().now().nanoseconds, odom_ns) + round(
-            self._lead_ns * (self._real_time_factor or 1.0))
+            lead_ns * (self._real_time_factor or 1.0))
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -663,7 +673,8 @@ class PlannerNode(Node):
     def _execute(self, goal: Goal) -> None:
         """Send the planned schedule, the plan messages and EXECUTING."""
         plan = goal.plan
-        goal.start_ns = self._command_base_ns()
+        goal.start_ns = self._command_base_ns(1 if goal.tracker is not None
+                                              else len(plan.segments) + 1)
         goal.end_ns = goal.start_ns + round(plan.duration * NS_PER_S)
         goal.commands = plan_commands(plan.segments, goal.start_ns)
         if goal.tracker is not None:
