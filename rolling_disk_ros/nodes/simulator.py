@@ -39,6 +39,8 @@ from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
     ODOM_FRAME_ID, POSE_COVARIANCE, TWIST_COVARIANCE
 from rolling_disk_ros.ros.plant import DYNAMIC, DynamicPlant, KINEMATIC, MODEL
 from rolling_disk_ros.ros.runner import run_node
+from rolling_disk_ros.ros.tracking_conversions import noisy_odometry, ODOMETRY_NOISE, \
+    odometry_noise
 from rolling_disk_ros.ros.transforms import OdometryBroadcaster, PUBLISH_TF
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -52,6 +54,9 @@ FLAT_OUT_BUDGET = 0.005
 #: With publish_clock, the paced simulator wakes up this often [s, wall clock]; each wake-up
 #: advances sim time by whole physics steps to where the real-time factor puts it.
 SIM_TICK = 0.002
+#: While a lockstep waits for the bridge, /clock is repeated this often [s, wall clock], so that
+#: a node that joined late (and missed it) gets the time and can answer.
+CLOCK_REPEAT = 0.05
 #: Paced mode gives up catching up (and re-anchors its wall clock) when behind by this [s] of
 #: wall time; the real-time factor achieved is then below the one asked for.
 MAX_LAG = 0.1
@@ -95,7 +100,7 @@ PARAMETERS = (
     PUBLISH_TF,
     POSE_COVARIANCE,
     TWIST_COVARIANCE,
-) + MARKER_PARAMETERS
+) + MARKER_PARAMETERS + ODOMETRY_NOISE
 
 
 class SimulatorNode(Node):
@@ -145,6 +150,10 @@ class SimulatorNode(Node):
         self._throttle = LogThrottle()
 
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM)
+        # With odometry noise, odom is measured and ground_truth the state itself.
+        self._noise = odometry_noise(p)
+        self._truth_pub = self.create_publisher(Odometry, 'ground_truth', qos.STREAM) \
+            if self._noise is not None else None
         self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM)
         self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM)
         self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK) \
@@ -166,6 +175,10 @@ class SimulatorNode(Node):
         if self._publish_clock:
             self._wall_origin = time.monotonic()
             self._sim_origin_ns = start_ns
+            if self._plant is not None:
+                # The state at the start, before the clock: a lockstep waits at t = 0 for
+                # inputs the bridge computes from it.
+                self._advance(start_ns)
             self._publish_time(start_ns)
             period = 1e-4 if self._real_time_factor == 0.0 else SIM_TICK
             self.create_timer(period, self._on_sim_tick)
@@ -213,6 +226,7 @@ class SimulatorNode(Node):
             while time.monotonic() < deadline:
                 limit = self._lockstep_limit(sim_ns)
                 if limit is not None and limit <= sim_ns:
+                    self._repeat_time(sim_ns, now)
                     return
                 sim_ns = sim_ns + stride if limit is None else min(sim_ns + stride, limit)
                 self._advance(sim_ns)
@@ -223,6 +237,8 @@ class SimulatorNode(Node):
         limit = self._lockstep_limit(sim_ns)
         if limit is not None:
             target = min(target, limit)
+            if limit <= sim_ns:
+                self._repeat_time(sim_ns, now)
         steps = (target - sim_ns) // self._step_ns
         if steps <= 0:
             return
@@ -241,6 +257,13 @@ class SimulatorNode(Node):
 
     def _publish_time(self, stamp_ns: int) -> None:
         self._clock_pub.publish(Clock(clock=ns_to_time(stamp_ns)))
+        self._clock_wall = time.monotonic()
+
+    def _repeat_time(self, stamp_ns: int, now: float) -> None:
+        """Repeat /clock (and the state) while a lockstep waits, for late joiners."""
+        if now - self._clock_wall >= CLOCK_REPEAT:
+            self._publish_state()
+            self._publish_time(stamp_ns)
 
     def _advance(self, now_ns: int) -> None:
         """Integrate to ``now_ns``, publishing the state at every publish time on the way."""
@@ -356,19 +379,20 @@ class SimulatorNode(Node):
                                             *self._covariances)
                 joints = self._plant.joint_state(stamp_ns, self._joint_names)
                 self._plant.publish_contact(stamp_ns)
-                pose = PoseStamped(header=odom.header, pose=odom.pose.pose)
             else:
                 self._messages.update(state, stamp_ns)
-                odom, pose, joints = self._messages.odom, self._messages.pose, \
-                    self._messages.joints
+                odom, joints = self._messages.odom, self._messages.joints
+            truth, odom = odom, odom if self._noise is None else noisy_odometry(odom, self._noise)
         except ValueError as error:
             if self._throttle.due('publish'):
                 self.get_logger().error(str(error))
             return
+        if self._truth_pub is not None:
+            self._truth_pub.publish(truth)
         self._odom_pub.publish(odom)
         self._tf.publish(odom)
         self._markers.publish(state, stamp_ns)
-        self._pose_pub.publish(pose)
+        self._pose_pub.publish(PoseStamped(header=odom.header, pose=odom.pose.pose))
         self._joint_pub.publish(joints)
 
 

@@ -382,12 +382,12 @@ def goal_pose(position: Sequence[float], heading: Sequence[float], frame_id: str
 
 class StateMessages:
     """
-    The simulator's ``odom``, ``pose`` and ``joint_states``, built once and updated in place.
+    The simulator's ``odom`` and ``joint_states``, built once and updated in place.
 
     What does not change (frames, covariances, joint names) is set once; the pose and twist
     are recomputed only when the state's pose or rates changed (an idle disk costs a stamp).
-    ``pose`` shares ``odom``'s header and pose. The messages are the same objects on every
-    call: publish them before the next :meth:`update`.
+    The messages are the same objects on every call: publish them before the next
+    :meth:`update`.
     """
 
     def __init__(self, surface: Surface, radius: float, frame_id: str, child_frame_id: str,
@@ -400,7 +400,6 @@ class StateMessages:
         self.odom.child_frame_id = child_frame_id
         self.odom.pose.covariance = pose_covariance
         self.odom.twist.covariance = twist_covariance
-        self.pose = PoseStamped(header=self.odom.header, pose=self.odom.pose.pose)
         self.joints = JointState(name=list(joint_names))
         self._key: Optional[Tuple[float, ...]] = None
 
