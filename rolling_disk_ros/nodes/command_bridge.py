@@ -3,14 +3,21 @@ The command bridge node: from timed (u1, u2) commands to motor torques and a mag
 
 Subscribes ``cmd_accel`` (geometry_msgs/AccelStamped: u1 = accel.angular.y, u2 =
 accel.angular.z, each from its header.stamp), ``odom`` (nav_msgs/Odometry: the state) and
-``e_stop`` (std_msgs/Bool, reliable + transient local). Publishes at ``publish_rate``, always:
-``<controller_name>/commands`` (std_msgs/Float64MultiArray, [wheel torque, steering torque]
-in N m, in ``joints`` order, for ros2_control's JointGroupEffortController),
+``e_stop`` (std_msgs/Bool, reliable + transient local). Publishes at ``publish_rate`` while
+configured: ``<controller_name>/commands`` (std_msgs/Float64MultiArray, [wheel torque,
+steering torque] in N m, in ``joints`` order, for ros2_control's JointGroupEffortController),
 ``magnet/current`` (std_msgs/Float64, A), ``magnet/force`` (geometry_msgs/WrenchStamped in
 base_link, force.z = -F: the pull towards the surface; stamped with the odometry it was
 computed from) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, on every change of
 status and every ``diagnostic_period``). The physics is :mod:`rolling_disk_ros.core.actuation`;
 docs/command_bridge.md has the full contract and the fail-safe behaviour.
+
+A managed (lifecycle) node: every parameter is declared and checked at construction (a bad
+one stops the node at start-up); ``on_configure`` creates the topics and the output timer,
+``on_cleanup`` destroys them (unconfigured: nothing is published). Inactive, it publishes zero
+torque and the holding magnet setpoint for the current orientation and refuses commands;
+active, it drives. With ``autostart`` (the default) it configures and activates itself at
+start-up. Transitions come through the standard ``~/change_state`` service.
 """
 
 import math
@@ -20,7 +27,10 @@ from typing import Dict, List, Optional, Sequence, Tuple
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, hold, hold_without_state
 from rolling_disk_ros.core.command_queue import CommandQueue
 from rolling_disk_ros.core.dynamics import DiskState
@@ -31,15 +41,22 @@ from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
     state_from_odometry, valid_stamp_ns
+from rolling_disk_ros.ros.lifecycle import refuse_unavailable_transitions
 from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
-    declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, NodeParameter, \
-    ODOM_FRAME_ID
+    declare_parameter, declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, \
+    NodeParameter, ODOM_FRAME_ID
 from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import Bool, Float64, Float64MultiArray
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
+SUCCESS = TransitionCallbackReturn.SUCCESS
+
+#: Configure and activate at start-up (false: wait for ``change_state``, unconfigured).
+AUTOSTART = NodeParameter('autostart', True,
+                          'configure and activate at start-up (false: start unconfigured and '
+                          'wait for the lifecycle change_state service)', read_only=True)
 
 PARAMETERS = (
     DISK_RADIUS,
@@ -75,11 +92,12 @@ PARAMETERS = (
 LIMIT_PARAMETERS = (MAX_ACCELERATION, COMMAND_HORIZON)
 
 
-class CommandBridgeNode(Node):
+class CommandBridgeNode(LifecycleNode):
     """Turns (u1, u2) into torques and a magnet setpoint, saturating, reporting, failing safe."""
 
     def __init__(self) -> None:
         super().__init__('command_bridge')
+        autostart = declare_parameter(self, AUTOSTART)
         self._surface = declare_surface(self)
         p = declare_parameters(self, PARAMETERS)
         self._apply_limits(declare_parameters(self, LIMIT_PARAMETERS,
@@ -100,7 +118,23 @@ class CommandBridgeNode(Node):
         self._diagnostic_period_ns = round(float(p['diagnostic_period']) * NS_PER_S)
         self._odom_frame = str(p['odom_frame_id'])
         self._base_frame = str(p['base_frame_id'])
+        self._controller = controller
+        self._period = 1.0 / float(p['publish_rate'])
+        self._active = False
+        self._throttle = LogThrottle()
+        # While configured: the publishers, the subscriptions and the output timer.
+        self._outputs: List[Publisher] = []
+        self._inputs: List[Subscription] = []
+        self._timer: Optional[Timer] = None
+        refuse_unavailable_transitions(self)
+        if autostart and (self.trigger_configure() != SUCCESS
+                          or self.trigger_activate() != SUCCESS):
+            raise RuntimeError('command_bridge: the autostart transitions failed')
 
+    # -- lifecycle -------------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Create the topics and the output timer; start with no command and no state."""
         self._queue = CommandQueue()
         self._deadline_ns: Optional[int] = None      # commands are fresh until then
         self._state: Optional[DiskState] = None
@@ -108,28 +142,79 @@ class CommandBridgeNode(Node):
         self._state_arrival_ns = 0
         self._e_stop = False
         self._rejected = 0
-        self._throttle = LogThrottle()
         self._last_status: Optional[Tuple[int, Tuple[str, ...]]] = None
         self._last_diagnostic_ns: Optional[int] = None
         self._warned_zero_stamp = False
 
-        self._torque_pub = self.create_publisher(Float64MultiArray, f'{controller}/commands',
-                                                 qos.STREAM)
+        self._torque_pub = self.create_publisher(Float64MultiArray,
+                                                 f'{self._controller}/commands', qos.STREAM)
         self._current_pub = self.create_publisher(Float64, 'magnet/current', qos.STREAM)
         self._force_pub = self.create_publisher(WrenchStamped, 'magnet/force', qos.STREAM)
         self._diagnostic_pub = self.create_publisher(DiagnosticArray, '/diagnostics',
                                                      qos.STREAM)
-        self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
-        self.create_subscription(Odometry, 'odom', self._on_odometry, qos.STREAM)
-        self.create_subscription(Bool, 'e_stop', self._on_e_stop, qos.LATCHED)
-        self.create_timer(1.0 / float(p['publish_rate']), self._on_tick)
+        self._outputs = [self._torque_pub, self._current_pub, self._force_pub,
+                         self._diagnostic_pub]
+        self._inputs = [
+            self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS),
+            self.create_subscription(Odometry, 'odom', self._on_odometry, qos.STREAM),
+            self.create_subscription(Bool, 'e_stop', self._on_e_stop, qos.LATCHED)]
+        self._timer = self.create_timer(self._period, self._on_tick)
         robot = self._robot
         self.get_logger().info(
-            f'{self._surface.describe()}; m {robot.mass:g} kg, r {robot.disk_radius:g} m, mu '
-            f'{robot.friction_coefficient:g}, gravity {robot.gravity.tolist()} m/s^2, limits '
-            f'{robot.max_wheel_torque:g} / {robot.max_steer_torque:g} N m, magnet '
-            f'{robot.max_magnet_force:g} N; torques on {self._torque_pub.topic_name} as '
-            f'{list(self._joints)}')
+            f'configured: {self._surface.describe()}; m {robot.mass:g} kg, r '
+            f'{robot.disk_radius:g} m, mu {robot.friction_coefficient:g}, gravity '
+            f'{robot.gravity.tolist()} m/s^2, limits {robot.max_wheel_torque:g} / '
+            f'{robot.max_steer_torque:g} N m, magnet {robot.max_magnet_force:g} N; torques on '
+            f'{self._torque_pub.topic_name} as {list(self._joints)}')
+        return SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Drive: commands are taken from now on."""
+        self._active = True
+        self.get_logger().info('active: torques follow cmd_accel')
+        return SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Hold: zero torque, holding magnet, queued commands dropped, new ones refused."""
+        self._active = False
+        self._queue.clear()
+        self._deadline_ns = None
+        self.get_logger().warning('inactive: zero torque, magnet holding, commands refused '
+                                  'until activated')
+        self._on_tick()
+        return SUCCESS
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Destroy the topics and the timer: an unconfigured bridge publishes nothing."""
+        self._destroy_entities()
+        self.get_logger().info('unconfigured: nothing published')
+        return SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Leave zero torque and the holding magnet as the last outputs, then stop."""
+        if self._timer is not None:
+            self._active = False
+            self._queue.clear()
+            self._deadline_ns = None
+            self._on_tick()
+        self._destroy_entities()
+        self.get_logger().info('finalized: nothing published')
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Back to unconfigured after a failed transition (nothing published)."""
+        self._active = False
+        self._destroy_entities()
+        return SUCCESS
+
+    def _destroy_entities(self) -> None:
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        for subscription in self._inputs:
+            self.destroy_subscription(subscription)
+        for publisher in self._outputs:
+            self.destroy_publisher(publisher)
+        self._outputs, self._inputs, self._timer = [], [], None
 
     def _apply_limits(self, p: Dict[str, object]) -> None:
         """Take ``max_acceleration`` and ``command_horizon`` (at start-up and when set)."""
@@ -155,6 +240,9 @@ class CommandBridgeNode(Node):
             stamp_ns, u1, u2 = checked_command(msg, now_ns, self._limits, self._horizon_ns)
         except ValueError as error:
             self._reject(str(error))
+            return
+        if not self._active:
+            self._reject('the bridge is inactive (lifecycle): activate it with change_state')
             return
         if self._e_stop:
             self._reject('e-stop engaged (publish false on e_stop to release)')
@@ -219,7 +307,7 @@ class CommandBridgeNode(Node):
         now_ns = self._now_ns()
         state_age_ns = now_ns - self._state_arrival_ns
         have_state = self._state is not None and state_age_ns <= self._state_timeout_ns
-        running = not self._e_stop and self._deadline_ns is not None \
+        running = self._active and not self._e_stop and self._deadline_ns is not None \
             and now_ns <= self._deadline_ns
         if running and not have_state and self._state is not None:
             # The state was lost mid-maneuver (the estimator died): what is queued was planned
@@ -310,6 +398,8 @@ class CommandBridgeNode(Node):
         status.values += [KeyValue(key='time_since_command', value=since),
                           KeyValue(key='time_since_state', value=state_age),
                           KeyValue(key='e_stop', value=str(self._e_stop).lower()),
+                          KeyValue(key='lifecycle',
+                                   value='active' if self._active else 'inactive'),
                           KeyValue(key='rejected_commands', value=str(self._rejected))]
         array = DiagnosticArray(status=[status])
         array.header.stamp = ns_to_time(max(now_ns, 0))
@@ -342,7 +432,10 @@ class CommandBridgeNode(Node):
                           f'torque saturated: demand {out.wheel_torque_demand:.4g} / '
                           f'{out.steer_torque_demand:.4g} N m, limits '
                           f'{robot.max_wheel_torque:.4g} / {robot.max_steer_torque:.4g}'))
-        if not running and not self._e_stop:
+        if not self._active:
+            found.append((WARN, 'inactive', 'inactive (lifecycle): zero torque, magnet holding, '
+                          'commands refused'))
+        elif not running and not self._e_stop:
             if self._deadline_ns is None:
                 found.append((OK, 'idle', 'idle: no command yet, zero torque, magnet holding'))
             else:
