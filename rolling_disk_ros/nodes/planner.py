@@ -8,15 +8,19 @@ AccelStamped per input switch, stamped with its switch time, then a zero command
 motion on ``plan`` (nav_msgs/Path), ``plan_trajectory`` (trajectory_msgs/JointTrajectory) and
 ``markers`` (the path and the goal, visualization_msgs/MarkerArray), and the goal's progress
 on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result`` (std_msgs/String, JSON).
-docs/planner.md has the full contract.
+Plans are computed on a worker thread, so that the executor keeps serving odometry, /clock and
+new goals meanwhile. docs/planner.md has the full contract.
 """
 
+from collections import deque
 from dataclasses import dataclass, field
+import itertools
 import json
 import math
 import sys
+import threading
 import time
-from typing import Dict, List, Optional, Tuple
+from typing import Callable, Deque, Dict, List, Optional, Tuple
 import uuid
 
 from action_msgs.msg import GoalStatus, GoalStatusArray
@@ -30,16 +34,21 @@ from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
+from rolling_disk_ros.core.limits import check_plan, check_position, MotionLimits, \
+    PlanLimitError
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
 from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \
     predict
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
     joint_trajectory_from_plan, path_from_samples, pose_to_core, state_from_odometry, \
-    time_to_ns
+    valid_stamp_ns
+from rolling_disk_ros.ros.goal_client import stamp_key, STATUS_NAMES
+from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.markers import MARKERS_TOPIC, plan_markers
-from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, declare_parameter, \
-    declare_parameters, declare_surface, DISK_RADIUS, NodeParameter, ODOM_FRAME_ID
+from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
+    declare_parameter, declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, \
+    MAX_ROLL_RATE, MAX_STEER_RATE, NodeParameter, ODOM_FRAME_ID
 from rolling_disk_ros.ros.robot import declare_phase_time, declare_robot, PHASE_TIME_MARGIN
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import String
@@ -56,10 +65,17 @@ RATE_WINDOW = 0.3
 MAX_REAL_TIME_FACTOR = 1e3
 #: Period of the steady-clock watchdog (odometry timeout, goals waiting for odometry) [s].
 WATCHDOG_PERIOD = 0.05
-
-STATUS_NAMES = {GoalStatus.STATUS_EXECUTING: 'EXECUTING', GoalStatus.STATUS_SUCCEEDED:
-                'SUCCEEDED', GoalStatus.STATUS_ABORTED: 'ABORTED',
-                GoalStatus.STATUS_CANCELED: 'CANCELED'}
+#: Longest span of odometry time [s] over which the disk's motion is predicted for a braking
+#: (the prediction integrates (4)-(7); its cost grows with the span times the rates). Past it,
+#: or from odometry that is stale, off the surface or faster than the motion limits, the state
+#: counts as unknown and a zero command replaces the schedule instead of a braking.
+MAX_PREDICTION_TIME = 10.0
+#: Consecutive odometry messages (distinct stamps) at rest before a goal starts: a single one
+#: may be the instant a bang-bang phase of another schedule passes through zero (the dead plan
+#: of a killed planner still running in the simulator).
+REST_SAMPLES = 2
+#: Longest part of a foreign frame_id shown in a rejection [characters].
+MAX_FRAME_SHOWN = 40
 
 PARAMETERS = (
     DISK_RADIUS,
@@ -93,6 +109,10 @@ PARAMETERS = (
                   'with path plane_section: commands per half of the rolling phase (the end '
                   'error falls as their number squared: 7e-5 m on the cylinder example at 200)',
                   '', 1, 2000, read_only=True),
+    MAX_ROLL_RATE,
+    MAX_STEER_RATE,
+    MAX_ACCELERATION,
+    COMMAND_HORIZON,
     ODOM_FRAME_ID,
     BASE_FRAME_ID,
 )
@@ -114,6 +134,7 @@ class Goal:
     commands: List[Command] = field(default_factory=list)
     rest_after_ns: int = 0
     brakings: int = 0
+    planning: bool = False
 
     @property
     def id_hex(self) -> str:
@@ -145,8 +166,14 @@ class PlannerNode(Node):
 
         self._odom: Optional[Tuple[DiskState, int]] = None
         self._odom_wall: Optional[float] = None
-        # Steady-clock time at which the last long computation (planning) ended.
-        self._busy_until = 0.0
+        self._throttle = LogThrottle()
+        self._rest_samples = 0  # consecutive odometry messages at rest, up to now
+        # Planning runs on a worker thread (one at a time), off the executor: odometry, /clock,
+        # goals and status are served meanwhile. Its results come back through a guard
+        # condition, and every goal and node state is only touched on the executor's thread.
+        self._worker: Optional[threading.Thread] = None
+        self._planned: Deque[Tuple[Goal, Optional[Plan], str, Optional[Exception]]] = deque()
+        self._planned_signal = self.create_guard_condition(self._on_planned)
         # Real-time factor seen on odom: (wall time, stamp) of a reference message, estimate
         # (None until measured; in real time it is 1 by definition).
         self._rate_reference: Optional[Tuple[float, int]] = None
@@ -162,7 +189,8 @@ class PlannerNode(Node):
         self._markers_pub = self.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS)
         self._trajectory_pub = self.create_publisher(JointTrajectory, 'plan_trajectory',
                                                      qos.LATCHED)
-        self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status', qos.LATCHED)
+        self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status',
+                                                 qos.GOAL_STATUS)
         self._result_pub = self.create_publisher(String, 'goal_result', qos.RESULTS)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos.STREAM)
@@ -184,25 +212,43 @@ class PlannerNode(Node):
         self._settle_ns = round(float(p['settle_time']) * NS_PER_S)
         self._lead_ns = round(float(p['command_lead_time']) * NS_PER_S)
         self._brake_deceleration = float(p['brake_deceleration'])
+        self._limits = MotionLimits(float(p['max_roll_rate']), float(p['max_steer_rate']),
+                                    float(p['max_acceleration']))
+        self._horizon_ns = round(float(p['command_horizon']) * NS_PER_S)
 
     # -- inputs ----------------------------------------------------------------------------
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
             state = state_from_odometry(msg, self._radius)
+            stamp_ns = valid_stamp_ns(msg.header.stamp)
         except ValueError as error:
-            self.get_logger().error(f'odom ignored: {error}', throttle_duration_sec=1.0)
+            if self._throttle.due('odom'):
+                self.get_logger().error(f'odom ignored: {error}')
             return
-        stamp_ns = time_to_ns(msg.header.stamp)
-        if self._odom is not None and stamp_ns < self._odom[1]:
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns > 0 and stamp_ns - now_ns > self._horizon_ns:
+            if self._throttle.due('odom stamp'):
+                self.get_logger().error(
+                    f'odom ignored: stamped {(stamp_ns - now_ns) / NS_PER_S:.6g} s ahead of the '
+                    'clock of this node, more than command_horizon')
+            return
+        restarted = self._odom is not None and stamp_ns < self._odom[1]
+        if max(abs(state.rolling_rate), abs(state.steering_rate)) > self._rest_tolerance:
+            self._rest_samples = 0
+        elif self._odom is None or stamp_ns != self._odom[1]:
+            self._rest_samples += 1
+        self._odom = (state, stamp_ns)
+        self._odom_wall = time.monotonic()
+        if restarted:
             self.get_logger().warning('odom time went backwards: the simulator restarted')
+            # The new simulator does not run the schedule sent (an executor still running it,
+            # a command bridge, gets the replacement when the goal is aborted).
             self._sent = []
             if self._active is not None and self._active.commands:
                 self._finish(self._active, GoalStatus.STATUS_ABORTED,
                              'odometry time went backwards during the maneuver (the '
                              'simulator restarted)')
-        self._odom = (state, stamp_ns)
-        self._odom_wall = time.monotonic()
         self._estimate_real_time_factor(self._odom_wall, stamp_ns)
         self._update()
 
@@ -218,34 +264,45 @@ class PlannerNode(Node):
             self._rate_reference = (wall, stamp_ns)
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        stamp_ns = time_to_ns(msg.header.stamp) or self.get_clock().now().nanoseconds
+        try:
+            stamp_ns, bad_stamp = valid_stamp_ns(msg.header.stamp), ''
+        except ValueError as error:  # the goal is known by its arrival time then
+            stamp_ns, bad_stamp = 0, str(error)
+        stamp_ns = stamp_ns or self.get_clock().now().nanoseconds
         goal = Goal(uuid.uuid4().bytes, stamp_ns, np.zeros(3), np.zeros(3), time.monotonic())
+        if bad_stamp:
+            self._reject(goal, bad_stamp)
+            return
         frame = msg.header.frame_id
         if frame == '':
             self.get_logger().warning(f'goal_pose has an empty frame_id: taken as '
                                       f'{self._odom_frame!r}')
         elif frame != self._odom_frame:
-            self._reject(goal, f'unknown frame {frame!r}: goals must be in '
+            shown = frame if len(frame) <= MAX_FRAME_SHOWN else frame[:MAX_FRAME_SHOWN] + '...'
+            self._reject(goal, f'unknown frame {shown!r}: goals must be in '
                                f'{self._odom_frame!r}')
             return
         try:
             position, heading = pose_to_core(msg.pose)
+            check_position('goal position', position)
             goal.position, goal.heading = project_pose(
                 self._surface, position, heading, 'goal', self._surface_tolerance)
         except (ValueError, PlanningError) as error:
             self._reject(goal, str(error))
             return
         previous = self._active
+        braking = previous is not None and (previous.commands or self._pending(previous))
         if previous is not None:
+            # The new goal's braking replaces what is pending of the old one's schedule.
             self._finish(previous, GoalStatus.STATUS_CANCELED,
-                         f'preempted by goal {goal.id_hex}')
+                         f'preempted by goal {goal.id_hex}', replace=False)
             goal.rest_after_ns = previous.rest_after_ns  # a braking under way goes on
         self._active = goal
         self._history[goal.uuid] = goal
         self.get_logger().info(
             f'goal {goal.id_hex}: {goal.position.round(6).tolist()} heading '
             f'{goal.heading.round(6).tolist()}')
-        if previous is not None and previous.commands:
+        if braking:
             self._brake(goal)
         self._publish_status()
         self._update()
@@ -263,8 +320,14 @@ class PlannerNode(Node):
                 return  # braking, or sim time whose pace is not measured yet
             if self._odom_wall < goal.received_wall:
                 return  # odometry from before the goal may be stale (a stopped simulator)
+            if goal.planning:
+                return  # its plan is being computed
             if max(abs(state.rolling_rate), abs(state.steering_rate)) <= self._rest_tolerance:
-                self._plan(goal, state)
+                if self._rest_samples < REST_SAMPLES:
+                    return  # at rest for a moment only, maybe
+                if self._worker is None or not self._worker.is_alive():
+                    self._plan(goal, state)
+                # else: the plan of an ended goal is still computing; this one starts after
             elif goal.brakings >= MAX_BRAKINGS:
                 self._finish(goal, GoalStatus.STATUS_ABORTED,
                              f'the disk does not come to rest after {goal.brakings} brakings '
@@ -272,8 +335,6 @@ class PlannerNode(Node):
                              'rad/s)')
             else:
                 self._brake(goal)
-        elif goal.start_ns == 0:
-            self._execute(goal)
         elif stamp_ns >= goal.end_ns + self._settle_ns:
             errors = goal_errors(state, goal.position, goal.heading)
             if errors.within(self._position_tolerance, self._heading_tolerance,
@@ -292,16 +353,85 @@ class PlannerNode(Node):
         return max(self.get_clock().now().nanoseconds, odom_ns) + round(
             self._lead_ns * (self._real_time_factor or 1.0))
 
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _pending(self, goal: Goal) -> bool:
+        """Whether commands of the goal's schedule (or of the last sent) are still to come."""
+        now_ns = self._now_ns()
+        return any(c[0] > now_ns for c in itertools.chain(goal.commands, self._sent))
+
     def _brake(self, goal: Goal) -> None:
-        """Bring the disk to rest: cancel the schedule sent from t_b on, decelerate to zero."""
-        if self._odom is None:
-            return
+        """Bring the disk to rest before ``goal`` (see :meth:`_replace_schedule`)."""
+        goal.brakings += 1
+        rest_ns = self._replace_schedule(f'before goal {goal.id_hex}')
+        if rest_ns is not None:
+            goal.rest_after_ns = rest_ns
+
+    def _replace_schedule(self, why: str) -> Optional[int]:
+        """
+        Replace whatever is pending of the schedule sent, by the replacement rule.
+
+        From a known state: brake to rest from the state predicted at t_b = now + lead (one
+        command stamped t_b cancels everything sent from t_b on, then a zero command). From an
+        unknown state: one zero command stamped now, which cancels every pending command.
+
+        Returns
+        -------
+        int or None
+            The stamp [ns] from which the disk is at rest; None when the state is unknown.
+
+        """
+        commands, unknown = self._braking_commands()
+        if commands is None:
+            now_ns = self._now_ns()
+            self._send([(now_ns, 0.0, 0.0)])
+            self._sent = []  # nothing to predict from: the state is unknown
+            self.get_logger().warning(f'zero command from t = {now_ns / NS_PER_S:.3f} s '
+                                      f'{why}: {unknown}')
+            return None
+        self._send(commands)
+        return commands[-1][0]
+
+    def _braking_commands(self) -> Tuple[Optional[List[Command]], str]:
+        """
+        Commands braking the disk to rest from its predicted state, or (None, why not).
+
+        Both rates decelerate uniformly to zero together (:mod:`rolling_disk_ros.core.braking`),
+        at most ``brake_deceleration`` (and ``max_acceleration``), slower if needed so that the
+        braking ends within ``command_horizon``.
+        """
+        if self._odom is None or self._odom_wall is None:
+            return None, 'no odometry'
+        if time.monotonic() - self._odom_wall > self._odom_timeout:
+            return None, f'no odometry for more than {self._odom_timeout:g} s'
         state, stamp_ns = self._odom
         brake_ns = self._command_base_ns()
+        span = (brake_ns - stamp_ns) / NS_PER_S
+        if not 0.0 <= span <= MAX_PREDICTION_TIME:
+            return None, (f'the latest odometry is {span:.6g} s from the braking time, more '
+                          f'than {MAX_PREDICTION_TIME:g} s of prediction')
+        if abs(state.rolling_rate) > self._limits.max_roll_rate or \
+                abs(state.steering_rate) > self._limits.max_steer_rate:
+            return None, (f'odometry rates {state.rolling_rate:.6g}, {state.steering_rate:.6g} '
+                          'rad/s exceed max_roll_rate / max_steer_rate')
+        try:
+            project_pose(self._surface, state.position, state.heading, 'odometry',
+                         self._surface_tolerance)
+        except (ValueError, PlanningError) as error:
+            return None, str(error)
         predicted = predict(self._surface, self._radius, state, stamp_ns, self._sent, brake_ns)
-        goal.brakings += 1
-        duration = braking_time(predicted.rolling_rate, predicted.steering_rate,
-                                self._brake_deceleration, self._brake_deceleration)
+        if not (math.isfinite(predicted.rolling_rate) and
+                math.isfinite(predicted.steering_rate)):
+            return None, 'the predicted rates are not finite'
+        deceleration = min(self._brake_deceleration, self._limits.max_acceleration)
+        duration = braking_time(predicted.rolling_rate, predicted.steering_rate, deceleration,
+                                deceleration)
+        room = max((self._horizon_ns - (brake_ns - self._now_ns())) / NS_PER_S, 1e-3)
+        if duration > room:
+            self.get_logger().warning(f'braking in {room:.6g} s (faster than '
+                                      f'brake_deceleration) to end within command_horizon')
+            duration = room
         if duration == 0.0:
             commands = [(brake_ns, 0.0, 0.0)]
         else:
@@ -309,44 +439,91 @@ class PlannerNode(Node):
             u1, u2 = braking_accelerations(predicted.rolling_rate, predicted.steering_rate,
                                            duration_ns / NS_PER_S)
             commands = [(brake_ns, u1, u2), (brake_ns + duration_ns, 0.0, 0.0)]
-        self._send(commands)
-        goal.rest_after_ns = commands[-1][0]
         self.get_logger().info(
             f'braking from {predicted.rolling_rate:.6g}, {predicted.steering_rate:.6g} rad/s '
-            f'in {duration:.3g} s before goal {goal.id_hex}')
+            f'in {duration:.3g} s')
+        return commands, ''
 
     def _plan(self, goal: Goal, state: DiskState) -> None:
         """
-        Plan the goal from ``state`` (at rest) and send it with :meth:`_execute`.
+        Plan the goal from ``state`` (at rest) on the worker thread; :meth:`_on_planned` goes on.
 
-        Planning can take long (a numerical geodesic); meanwhile odom and /clock wait in their
-        queues, so this node's time is stale until the next message. A plan that took more
-        than half the command lead is therefore sent at the next odom, stamped from then.
+        Planning can take seconds (a numerical geodesic on a torus). A goal that ends meanwhile
+        (preempted by a new goal, or aborted) has its plan dropped when it arrives; Python
+        cannot stop the computation, so the next goal's planning starts after it.
         """
-        started = time.monotonic()
-        try:
-            if self._robot is None:
-                plan = plan_maneuver(self._surface, self._radius, state.position,
-                                     state.heading, goal.position, goal.heading,
-                                     self._phase_time, self._surface_tolerance, self._path,
-                                     self._section_segments)
-            else:
+        goal.planning = True
+        # What the worker reads, taken now (parameters may change meanwhile).
+        surface, radius, tolerance, path, segments = (
+            self._surface, self._radius, self._surface_tolerance, self._path,
+            self._section_segments)
+        if self._robot is None:
+            phase_time = self._phase_time
+
+            def compute() -> Tuple[Plan, str]:
+                return plan_maneuver(surface, radius, state.position, state.heading,
+                                     goal.position, goal.heading, phase_time, tolerance, path,
+                                     segments), ''
+        else:
+            robot, margin = self._robot, self._phase_time_margin
+
+            def compute() -> Tuple[Plan, str]:
                 phase_time, plan, load = shortest_feasible_phase_time(
-                    self._robot, self._surface, state.position, state.heading, goal.position,
-                    goal.heading, self._phase_time_margin,
-                    surface_tolerance=self._surface_tolerance, path=self._path,
-                    section_segments=self._section_segments)
-                self.get_logger().info(
-                    f'phase_time auto: T = {phase_time:.6g} s (margin {load.min_margin:.3g}, '
-                    f'peak torques {load.peak_wheel_torque:.4g} / '
-                    f'{load.peak_steer_torque:.4g} N m, magnet {load.peak_magnet_force:.4g} N)')
-        except (ValueError, PlanningError) as error:
-            self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {error}')
-            return
-        self._busy_until = time.monotonic()
-        goal.plan = plan
-        if self._busy_until - started < 0.5 * self._lead_ns / NS_PER_S:
+                    robot, surface, state.position, state.heading, goal.position,
+                    goal.heading, margin, surface_tolerance=tolerance, path=path,
+                    section_segments=segments)
+                return plan, (f'phase_time auto: T = {phase_time:.6g} s (margin '
+                              f'{load.min_margin:.3g}, peak torques '
+                              f'{load.peak_wheel_torque:.4g} / {load.peak_steer_torque:.4g} '
+                              f'N m, magnet {load.peak_magnet_force:.4g} N)')
+        self._worker = threading.Thread(target=self._plan_on_worker, args=(goal, compute),
+                                        name=f'plan {goal.id_hex}', daemon=True)
+        self._worker.start()
+
+    def _plan_on_worker(self, goal: Goal, compute: Callable[[], Tuple[Plan, str]]) -> None:
+        """Run on the worker thread: compute, queue the outcome, wake the executor."""
+        try:
+            plan, note = compute()
+            self._planned.append((goal, plan, note, None))
+        except Exception as error:  # noqa: B902 - every failure becomes the goal's reason
+            self._planned.append((goal, None, '', error))
+        try:
+            self._planned_signal.trigger()
+        except Exception:  # noqa: B902 - the node was destroyed meanwhile (shutdown)
+            pass
+
+    def _on_planned(self) -> None:
+        """Take the plans computed on the worker thread: check and send, or abort, or drop."""
+        while self._planned:
+            goal, plan, note, error = self._planned.popleft()
+            goal.planning = False
+            if goal is not self._active:
+                self.get_logger().info(f'plan of goal {goal.id_hex} dropped: the goal ended '
+                                       'while it was computed')
+                continue
+            if note:
+                self.get_logger().info(note)
+            try:
+                if error is not None:
+                    raise error
+                check_plan(plan.segments, self._limits)
+                lead = self._lead_ns * (self._real_time_factor or 1.0) / NS_PER_S
+                if plan.duration + lead > self._horizon_ns / NS_PER_S:
+                    raise PlanLimitError(
+                        f'the plan lasts {plan.duration:.6g} s, which with the command lead '
+                        f'({lead:.3g} s) is more than command_horizon = '
+                        f'{self._horizon_ns / NS_PER_S:g} s')
+            except (ValueError, PlanningError) as failure:
+                self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {failure}')
+                continue
+            except Exception as failure:  # noqa: B902 - a bug in the core: say it, go on
+                self._finish(goal, GoalStatus.STATUS_ABORTED,
+                             f'cannot plan: internal error {type(failure).__name__}: '
+                             f'{failure}')
+                continue
+            goal.plan = plan
             self._execute(goal)
+        self._update()  # a goal that waited for the worker starts now
 
     def _execute(self, goal: Goal) -> None:
         """Send the planned schedule, the plan messages and EXECUTING."""
@@ -374,7 +551,13 @@ class PlannerNode(Node):
     def _send(self, commands: List[Command]) -> None:
         """Publish timed commands in time order; the first replaces what was sent from then."""
         first = commands[0][0]
-        self._sent = [c for c in self._sent if c[0] < first] + list(commands)
+        kept = [c for c in self._sent if c[0] < first]
+        if self._odom is not None:
+            # Of the commands before the latest odometry only the one in force matters.
+            odom_ns = self._odom[1]
+            before = [c for c in kept if c[0] <= odom_ns]
+            kept = before[-1:] + [c for c in kept if c[0] > odom_ns]
+        self._sent = kept + list(commands)
         for stamp_ns, u1, u2 in commands:
             self._cmd_pub.publish(accel_command(u1, u2, stamp_ns, self._base_frame))
 
@@ -382,12 +565,11 @@ class PlannerNode(Node):
         goal = self._active
         if goal is None:
             return
-        # Odometry that queued up while this node was busy planning is not lost.
-        since = max(self._odom_wall or 0.0, goal.received_wall, self._busy_until)
+        since = max(self._odom_wall or 0.0, goal.received_wall)
         if time.monotonic() - since > self._odom_timeout:
             what = 'during the maneuver' if goal.plan is not None else 'before the start'
-            # Whatever ran the schedule sent is gone: do not predict from it any more.
-            self._sent = []
+            # The state is unknown: a zero command replaces what is pending of the schedule
+            # (an executor still running it, a command bridge, must not carry it out).
             self._finish(goal, GoalStatus.STATUS_ABORTED,
                          f'no odometry on odom for {self._odom_timeout:g} s {what} '
                          '(simulator or robot stopped?)')
@@ -399,10 +581,23 @@ class PlannerNode(Node):
         self._finish(goal, GoalStatus.STATUS_ABORTED, f'rejected: {reason}')
 
     def _finish(self, goal: Goal, status: int, reason: str,
-                errors: Optional[GoalErrors] = None, state: Optional[DiskState] = None) -> None:
+                errors: Optional[GoalErrors] = None, state: Optional[DiskState] = None,
+                replace: bool = True) -> None:
+        """
+        End a goal: status, result, log; replace its pending schedule unless it succeeded.
+
+        A goal that ends ABORTED or CANCELED while commands of its schedule are still to come
+        (a dead plan) gets them replaced (:meth:`_replace_schedule`), so that neither the
+        simulator nor a command bridge carries them out; ``replace=False`` when the caller
+        brakes instead (preemption).
+        """
         goal.status = status
-        if self._active is goal:
+        active = self._active is goal
+        if active:
             self._active = None
+        if active and replace and status != GoalStatus.STATUS_SUCCEEDED and \
+                self._pending(goal):
+            self._replace_schedule(f'for the dead plan of goal {goal.id_hex}')
         detail = ''
         if errors is not None:
             detail = (f': position error {errors.position:.3e} m, heading error '
@@ -426,12 +621,18 @@ class PlannerNode(Node):
     def _publish_result(self, goal: Goal, reason: str,
                         extra: Optional[Dict[str, object]] = None) -> None:
         result: Dict[str, object] = {
-            'goal_id': goal.id_hex,
-            'goal_stamp': {'sec': goal.stamp_ns // NS_PER_S, 'nanosec': goal.stamp_ns % NS_PER_S},
+            'goal_id': goal.id_hex, 'goal_stamp': stamp_key(goal.stamp_ns),
             'status': STATUS_NAMES[goal.status], 'reason': reason,
             'goal_position': goal.position.tolist(), 'goal_heading': goal.heading.tolist()}
         result.update(extra or {})
-        self._result_pub.publish(String(data=json.dumps(result)))
+        try:
+            text = json.dumps(result, allow_nan=False)
+        except ValueError:  # never a NaN or inf on a topic: keep the fields that are finite
+            text = json.dumps({k: v for k, v in result.items() if k in (
+                'goal_id', 'goal_stamp', 'status', 'reason')})
+            self.get_logger().error(f'goal {goal.id_hex}: non-finite numbers left out of '
+                                    'goal_result')
+        self._result_pub.publish(String(data=text))
 
     def _publish_status(self) -> None:
         recent = list(self._history.values())[-STATUS_HISTORY:]

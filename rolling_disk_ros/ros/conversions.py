@@ -99,7 +99,8 @@ def pose_to_core(pose: Pose) -> Tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
         raise ValueError(f'pose has non-finite numbers: position {position.tolist()}, '
                          f'orientation {quaternion.tolist()}')
-    return position, heading_from_quaternion(quaternion)
+    with np.errstate(over='ignore', invalid='ignore'):  # 1e308: refused below, quietly
+        return position, heading_from_quaternion(quaternion)
 
 
 def pose_from_core(position: np.ndarray, heading: np.ndarray, normal: np.ndarray) -> Pose:
@@ -131,6 +132,9 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
 
     """
     position, heading = pose_to_core(msg.pose.pose)
+    if not np.all(np.abs(position) <= MAX_COORDINATE):
+        raise ValueError(f'odometry position {position.tolist()} is outside the working range '
+                         f'(+-{MAX_COORDINATE:g} m)')
     speed = float(msg.twist.twist.linear.x)
     steering_rate = float(msg.twist.twist.angular.z)
     if not (math.isfinite(speed) and math.isfinite(steering_rate)):
@@ -357,13 +361,15 @@ def goal_pose(position: Sequence[float], heading: Sequence[float], frame_id: str
     Raises
     ------
     ValueError
-        A zero or non-finite heading.
+        A zero heading, or one whose length is not finite.
 
     """
     h = np.asarray(heading, dtype=float)
-    norm = float(np.linalg.norm(h))
+    with np.errstate(over='ignore', invalid='ignore'):
+        norm = float(np.linalg.norm(h))
     if not (math.isfinite(norm) and norm > 0.0):
-        raise ValueError(f'heading {h.tolist()} must be a finite non-zero vector')
+        raise ValueError(f'heading {h.tolist()} must be a finite non-zero vector (of finite '
+                         'length)')
     h = h / norm
     reference = np.array([0.0, 0.0, 1.0]) if abs(h[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
     z = reference - float(reference @ h) * h
