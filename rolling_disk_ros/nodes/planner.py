@@ -26,7 +26,9 @@ import uuid
 from action_msgs.msg import GoalStatus, GoalStatusArray
 from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry, Path
+from nav_msgs.srv import GetPlan
 import numpy as np
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rolling_disk_ros.core.braking import braking_accelerations, braking_time
@@ -41,8 +43,8 @@ from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, pla
     predict
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
-    joint_trajectory_from_plan, path_from_samples, pose_to_core, state_from_odometry, \
-    valid_stamp_ns
+    joint_trajectory_from_plan, ns_to_time, path_from_samples, pose_to_core, \
+    state_from_odometry, valid_stamp_ns
 from rolling_disk_ros.ros.goal_client import stamp_key, STATUS_NAMES
 from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.markers import MARKERS_TOPIC, plan_markers
@@ -76,6 +78,8 @@ MAX_PREDICTION_TIME = 10.0
 REST_SAMPLES = 2
 #: Longest part of a foreign frame_id shown in a rejection [characters].
 MAX_FRAME_SHOWN = 40
+#: Executor threads: the default callback group (everything but get_plan) and get_plan's.
+EXECUTOR_THREADS = 2
 
 PARAMETERS = (
     DISK_RADIUS,
@@ -194,6 +198,11 @@ class PlannerNode(Node):
         self._result_pub = self.create_publisher(String, 'goal_result', qos.RESULTS)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos.STREAM)
+        # get_plan plans in its own callback group, on the executor's second thread: a slow
+        # query holds up the next query, never odometry or goals (whose plans are computed on
+        # the worker thread).
+        self.create_service(GetPlan, 'get_plan', self._on_get_plan,
+                            callback_group=MutuallyExclusiveCallbackGroup())
         self.create_timer(WATCHDOG_PERIOD, self._on_watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
@@ -306,6 +315,68 @@ class PlannerNode(Node):
             self._brake(goal)
         self._publish_status()
         self._update()
+
+    def _on_get_plan(self, request: GetPlan.Request,
+                     response: GetPlan.Response) -> GetPlan.Response:
+        """
+        Plan from ``start`` to ``goal`` without executing: the path the goal would follow.
+
+        An empty start (frame_id '' and a zero quaternion) is the latest odometry. The
+        tolerance is the largest distance of start and goal from the surface that is
+        projected (0: ``surface_tolerance``). The path is stamped as if the plan started now
+        (with the command lead); a request that cannot be planned gets an empty path, and the
+        reason is logged.
+        """
+        response.plan.header.frame_id = self._odom_frame
+        response.plan.header.stamp = ns_to_time(max(self._now_ns(), 0))
+        try:
+            tolerance = float(request.tolerance)
+            if not (math.isfinite(tolerance) and tolerance >= 0.0):
+                raise ValueError(f'tolerance {tolerance!r} m: a finite number >= 0')
+            tolerance = tolerance or self._surface_tolerance
+            x0, gamma0 = self._query_start(request.start, tolerance)
+            xf, gammaf = self._query_pose(request.goal, 'goal', tolerance)
+            plan, note = self._planning(x0, gamma0, xf, gammaf, tolerance)()
+            self._check_plan(plan)
+        except (ValueError, PlanningError) as error:
+            self.get_logger().error(f'get_plan: no plan: {error}')
+            return response
+        except Exception as error:  # noqa: B902 - a bug in the core: say it, answer empty
+            self.get_logger().error(f'get_plan: no plan: internal error '
+                                    f'{type(error).__name__}: {error}')
+            return response
+        response.plan = path_from_samples(self._surface, *plan_path(plan),
+                                          self._command_base_ns(), self._odom_frame)
+        phases = ', '.join(f'{p.kind} {p.angle:.6g} rad' for p in plan.phases) or 'none'
+        self.get_logger().info(f'get_plan: {len(plan.phases)} phases ({phases}), '
+                               f'{plan.duration:g} s' + (f'; {note}' if note else ''))
+        return response
+
+    def _query_start(self, start: PoseStamped,
+                     tolerance: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Return a query's start: the latest odometry for an empty one, else the pose."""
+        q = start.pose.orientation
+        if start.header.frame_id or any((q.x, q.y, q.z, q.w)):
+            return self._query_pose(start, 'start', tolerance)
+        odom, odom_wall = self._odom, self._odom_wall
+        if odom is None or odom_wall is None:
+            raise ValueError('an empty start is the latest odometry, and none has arrived')
+        if time.monotonic() - odom_wall > self._odom_timeout:
+            raise ValueError(f'an empty start is the latest odometry, and none has arrived '
+                             f'for {self._odom_timeout:g} s (odom_timeout)')
+        return odom[0].position, odom[0].heading
+
+    def _query_pose(self, msg: PoseStamped, what: str,
+                    tolerance: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Return a query's pose on the surface (frame odom or empty); ValueError if not."""
+        frame = msg.header.frame_id
+        if frame not in ('', self._odom_frame):
+            shown = frame if len(frame) <= MAX_FRAME_SHOWN else frame[:MAX_FRAME_SHOWN] + '...'
+            raise ValueError(f'{what} in unknown frame {shown!r}: poses must be in '
+                             f'{self._odom_frame!r}')
+        position, heading = pose_to_core(msg.pose)
+        check_position(f'{what} position', position)
+        return project_pose(self._surface, position, heading, what, tolerance)
 
     # -- goal life -------------------------------------------------------------------------
 
@@ -453,32 +524,58 @@ class PlannerNode(Node):
         cannot stop the computation, so the next goal's planning starts after it.
         """
         goal.planning = True
-        # What the worker reads, taken now (parameters may change meanwhile).
-        surface, radius, tolerance, path, segments = (
-            self._surface, self._radius, self._surface_tolerance, self._path,
-            self._section_segments)
+        compute = self._planning(state.position, state.heading, goal.position, goal.heading,
+                                 self._surface_tolerance)
+        self._worker = threading.Thread(target=self._plan_on_worker, args=(goal, compute),
+                                        name=f'plan {goal.id_hex}', daemon=True)
+        self._worker.start()
+
+    def _planning(self, x0: np.ndarray, gamma0: np.ndarray, xf: np.ndarray, gammaf: np.ndarray,
+                  tolerance: float) -> Callable[[], Tuple[Plan, str]]:
+        """
+        Return the planning of a maneuver, to be run later: ``() -> (plan, note)``.
+
+        Goals (on the worker) and ``get_plan`` queries plan with it, so a query gives the plan
+        the goal would execute. What it reads is taken now (parameters may change meanwhile).
+        """
+        surface, radius, path, segments = (self._surface, self._radius, self._path,
+                                           self._section_segments)
         if self._robot is None:
             phase_time = self._phase_time
 
             def compute() -> Tuple[Plan, str]:
-                return plan_maneuver(surface, radius, state.position, state.heading,
-                                     goal.position, goal.heading, phase_time, tolerance, path,
-                                     segments), ''
-        else:
-            robot, margin = self._robot, self._phase_time_margin
+                return plan_maneuver(surface, radius, x0, gamma0, xf, gammaf, phase_time,
+                                     tolerance, path, segments), ''
+            return compute
+        robot, margin = self._robot, self._phase_time_margin
 
-            def compute() -> Tuple[Plan, str]:
-                phase_time, plan, load = shortest_feasible_phase_time(
-                    robot, surface, state.position, state.heading, goal.position,
-                    goal.heading, margin, surface_tolerance=tolerance, path=path,
-                    section_segments=segments)
-                return plan, (f'phase_time auto: T = {phase_time:.6g} s (margin '
-                              f'{load.min_margin:.3g}, peak torques '
-                              f'{load.peak_wheel_torque:.4g} / {load.peak_steer_torque:.4g} '
-                              f'N m, magnet {load.peak_magnet_force:.4g} N)')
-        self._worker = threading.Thread(target=self._plan_on_worker, args=(goal, compute),
-                                        name=f'plan {goal.id_hex}', daemon=True)
-        self._worker.start()
+        def compute_auto() -> Tuple[Plan, str]:
+            phase_time, plan, load = shortest_feasible_phase_time(
+                robot, surface, x0, gamma0, xf, gammaf, margin, surface_tolerance=tolerance,
+                path=path, section_segments=segments)
+            return plan, (f'phase_time auto: T = {phase_time:.6g} s (margin '
+                          f'{load.min_margin:.3g}, peak torques '
+                          f'{load.peak_wheel_torque:.4g} / {load.peak_steer_torque:.4g} '
+                          f'N m, magnet {load.peak_magnet_force:.4g} N)')
+        return compute_auto
+
+    def _check_plan(self, plan: Plan) -> None:
+        """
+        Refuse a plan beyond the motion limits or the command horizon.
+
+        Raises
+        ------
+        PlanLimitError
+            With the limit and the plan's value.
+
+        """
+        check_plan(plan.segments, self._limits)
+        lead = self._lead_ns * (self._real_time_factor or 1.0) / NS_PER_S
+        if plan.duration + lead > self._horizon_ns / NS_PER_S:
+            raise PlanLimitError(
+                f'the plan lasts {plan.duration:.6g} s, which with the command lead '
+                f'({lead:.3g} s) is more than command_horizon = '
+                f'{self._horizon_ns / NS_PER_S:g} s')
 
     def _plan_on_worker(self, goal: Goal, compute: Callable[[], Tuple[Plan, str]]) -> None:
         """Run on the worker thread: compute, queue the outcome, wake the executor."""
@@ -506,13 +603,7 @@ class PlannerNode(Node):
             try:
                 if error is not None:
                     raise error
-                check_plan(plan.segments, self._limits)
-                lead = self._lead_ns * (self._real_time_factor or 1.0) / NS_PER_S
-                if plan.duration + lead > self._horizon_ns / NS_PER_S:
-                    raise PlanLimitError(
-                        f'the plan lasts {plan.duration:.6g} s, which with the command lead '
-                        f'({lead:.3g} s) is more than command_horizon = '
-                        f'{self._horizon_ns / NS_PER_S:g} s')
+                self._check_plan(plan)
             except (ValueError, PlanningError) as failure:
                 self._finish(goal, GoalStatus.STATUS_ABORTED, f'cannot plan: {failure}')
                 continue
@@ -643,7 +734,7 @@ class PlannerNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the planner node (``ros2 run rolling_disk_ros planner``)."""
-    return run_node(PlannerNode, 'planner', args)
+    return run_node(PlannerNode, 'planner', args, threads=EXECUTOR_THREADS)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,201 @@
+"""
+The planner's ``get_plan`` service (nav_msgs/srv/GetPlan) over real DDS, beside the simulator.
+
+A query plans without executing: its path must be the one the planner then publishes on
+``plan`` when the same goal is sent (flat, sphere and torus examples); it must end at the goal;
+bad requests get an empty path and a logged reason; and while a slow goal plans on the torus,
+a query for a turn in place is answered at once.
+"""
+
+import math
+import os
+import time
+
+from geometry_msgs.msg import PoseStamped
+from graph_probe import NS, Probe, quaternion_with_axes, quaternion_x_axis, stamp_ns
+from nav_msgs.srv import GetPlan
+import numpy as np
+import pytest
+from rolling_disk_ros.core.surfaces import make_surface
+import yaml
+
+pytestmark = pytest.mark.ros
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: Same computation, same numbers: the query's path and the executed one agree to round-off.
+SAME_PATH = 1e-9
+#: The path ends at the goal, which lies on the surface: to round-off [m] and [1].
+AT_GOAL = 1e-9
+#: The turn in place must be answered this fast while a slow plan computes [s] (issue 11).
+QUICK_ANSWER = 0.05
+#: Time for the slow goal's odometry at rest to start its planning [s] (odometry at 50 Hz
+#: or more; two samples at rest are needed).
+PLANNING_STARTED = 0.5
+
+
+def example(name):
+    """Return (surface, goal position, goal heading) of the example config/<name>.yaml."""
+    with open(os.path.join(REPO, 'config', f'{name}.yaml')) as f:
+        p = yaml.safe_load(f)['/**']['ros__parameters']
+    s = dict(p['surface'])
+    kind = s.pop('kind')
+    return (make_surface(kind, s), np.array(p['example']['goal_position'], float),
+            np.array(p['example']['goal_heading'], float))
+
+
+def pose(surface, position, heading, frame='odom'):
+    """Return a PoseStamped at ``position`` with x along ``heading`` and z the normal."""
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(c) for c in position)
+    n = surface.normal(np.asarray(position, float))
+    h = np.asarray(heading, float)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in quaternion_with_axes(h - (h @ n) * n, n))
+    return msg
+
+
+def empty_start():
+    """The start meaning 'the latest odometry': frame_id '' and a zero quaternion."""
+    msg = PoseStamped()
+    msg.pose.orientation.w = 0.0
+    return msg
+
+
+class PlanProbe(Probe):
+    """A Probe with a get_plan client."""
+
+    def __init__(self):
+        super().__init__(topics=('odom', 'plan', 'goal_result', 'goal_status'))
+        self.client = self.node.create_client(GetPlan, 'get_plan')
+
+    def get_plan(self, goal, start=None, tolerance=0.0):
+        """Call get_plan; return (response path, wall seconds from request to response)."""
+        self.spin_until(self.client.service_is_ready, 'the get_plan service')
+        request = GetPlan.Request(start=start or empty_start(), goal=goal,
+                                  tolerance=float(tolerance))
+        sent = time.monotonic()
+        future = self.client.call_async(request)
+        self.spin_until(future.done, 'the get_plan response')
+        return future.result().plan, time.monotonic() - sent
+
+
+@pytest.fixture
+def probe():
+    """Return a PlanProbe."""
+    p = PlanProbe()
+    yield p
+    p.close()
+
+
+def start_graph(start_executable, probe, name):
+    """Start simulator and planner on config/<name>.yaml; wait for odometry."""
+    config = os.path.join(REPO, 'config', f'{name}.yaml')
+    simulator = start_executable('simulator', '--ros-args', '--params-file', config)
+    planner = start_executable('planner', '--ros-args', '--params-file', config)
+    probe.watch(simulator, planner)
+    probe.wait_odom(what='odometry from the simulator')
+    return planner
+
+
+def relative_times(path):
+    """Return the poses' stamps relative to the path's header stamp [ns]."""
+    start = stamp_ns(path.header.stamp)
+    return [stamp_ns(p.header.stamp) - start for p in path.poses]
+
+
+def positions(path):
+    """Return the poses' positions, shape (k, 3)."""
+    return np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                     for p in path.poses])
+
+
+@pytest.mark.parametrize('name', ['flat', 'sphere', 'torus'])
+def test_get_plan_gives_the_path_the_planner_then_executes(start_executable, probe, name):
+    surface, goal_position, goal_heading = example(name)
+    start_graph(start_executable, probe, name)
+    goal = pose(surface, goal_position, goal_heading)
+    queried, _ = probe.get_plan(goal)
+    assert queried.header.frame_id == 'odom' and len(queried.poses) >= 2
+    # It ends at the goal, stamped with non-decreasing planned times.
+    assert np.linalg.norm(positions(queried)[-1] - goal_position) <= AT_GOAL
+    final = quaternion_x_axis(queried.poses[-1].pose.orientation)
+    assert np.linalg.norm(final - goal_heading / np.linalg.norm(goal_heading)) <= AT_GOAL
+    times = relative_times(queried)
+    assert times[0] == 0 and all(b >= a for a, b in zip(times, times[1:])) and times[-1] > 0
+    # The same goal, executed: the same path, the same times from the start.
+    assert probe.paths == []
+    probe.send_goal(goal_position, goal_heading, normal=surface.normal(goal_position))
+    probe.spin_until(lambda: probe.paths, 'the executed plan', timeout=120.0)
+    executed = probe.paths[-1]
+    assert len(executed.poses) == len(queried.poses)
+    assert np.max(np.linalg.norm(positions(executed) - positions(queried), axis=1)) <= SAME_PATH
+    assert relative_times(executed) == times
+    for a, b in zip(executed.poses, queried.poses):
+        qa, qb = a.pose.orientation, b.pose.orientation
+        assert abs(qa.x * qb.x + qa.y * qb.y + qa.z * qb.z + qa.w * qb.w) == \
+            pytest.approx(1.0, abs=SAME_PATH)
+
+
+def test_bad_requests_get_an_empty_path_and_a_reason(start_executable, probe):
+    surface, goal_position, goal_heading = example('flat')
+    planner = start_graph(start_executable, probe, 'flat')
+    cases = [
+        (pose(surface, goal_position, goal_heading, frame='map'), None, 0.0,
+         "goal in unknown frame 'map'"),
+        (pose(surface, (5.0, 10.0, 1.0), goal_heading), None, 0.0, 'goal'),
+        (pose(surface, goal_position, goal_heading), pose(surface, (0.0, 0.0, 0.0), (0, 1, 0),
+                                                          frame='base'), 0.0,
+         "start in unknown frame 'base'"),
+        (pose(surface, goal_position, goal_heading), None, math.nan, 'tolerance nan'),
+        (pose(surface, (1e9, 0.0, 0.0), goal_heading), None, 0.0, 'goal position'),
+    ]
+    for goal, start, tolerance, why in cases:
+        path, _ = probe.get_plan(goal, start, tolerance)
+        assert path.poses == [], why
+        probe.spin_until(lambda: f'get_plan: no plan: {why}' in planner.stderr(), why)
+    # 1 m off the plane is refused at the default tolerance (0.01 m), projected at 2 m.
+    off = pose(surface, (5.0, 10.0, 1.0), goal_heading)
+    path, _ = probe.get_plan(off, tolerance=2.0)
+    assert np.linalg.norm(positions(path)[-1] - goal_position) <= AT_GOAL
+    # A given start: the plan starts there (not at the odometry), nothing is executed.
+    start = pose(surface, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    path, _ = probe.get_plan(pose(surface, goal_position, goal_heading), start)
+    assert np.linalg.norm(positions(path)[0] - (1.0, 0.0, 0.0)) <= AT_GOAL
+    probe.spin_for(0.5)
+    assert probe.paths == [] and probe.results == []
+
+
+def test_a_turn_in_place_is_answered_while_a_slow_torus_goal_plans(start_executable, probe):
+    # Half way round the outer equator of the torus (R 2, r 0.5): a numerical geodesic,
+    # seconds of computation on the planner's worker thread.
+    surface = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 0.5,
+                                     'center': [0.0, 0.0, 0.0]})
+    planner = start_graph(start_executable, probe, 'torus')
+    here = probe.odom[-1].position
+    turn = pose(surface, here, (0.0, 0.0, 1.0))
+    probe.get_plan(turn)  # the first call: discovery of the service done
+    slow = probe.send_goal((-2.5, 0.0, 0.0), (0.0, 0.0, 1.0), normal=(-1.0, 0.0, 0.0))
+    sent = time.monotonic()
+    answers = []
+    while not probe.paths:
+        path, seconds = probe.get_plan(turn)
+        answers.append((time.monotonic() - seconds, seconds, path))
+    planned = time.monotonic()
+    during = [a for a in answers if a[0] >= sent + PLANNING_STARTED]
+    seconds = sorted(a[1] for a in during)
+    median = seconds[len(seconds) // 2] if seconds else math.inf
+    print(f'slow plan: {planned - sent:.2f} s; {len(during)} turn-in-place queries during '
+          f'it, answered in {seconds[0] * 1e3:.1f} to {seconds[-1] * 1e3:.1f} ms, median '
+          f'{median * 1e3:.1f} ms')
+    assert planned - sent > PLANNING_STARTED + 0.5, 'the plan was not slow: nothing shown'
+    assert len(during) >= 5
+    for _, seconds, path in during:
+        # Two poses, both here: a steering phase only, the planned time of one phase.
+        assert len(path.poses) == 2
+        assert np.max(np.linalg.norm(positions(path) - here, axis=1)) <= AT_GOAL
+        assert relative_times(path)[-1] == 2 * NS   # phase_time 2 s in config/torus.yaml
+    # The median: a loaded machine may hold up a few answers.
+    assert median <= QUICK_ANSWER, median
+    assert probe.result(slow, ('EXECUTING', 'SUCCEEDED', 'ABORTED'))['status'] != 'ABORTED'
+    assert 'get_plan: 1 phases (steer' in planner.stderr()
