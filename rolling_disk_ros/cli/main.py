@@ -16,6 +16,7 @@ SUBCOMMANDS = {
     'simulate': ('simulate', 'simulate a maneuver offline, without a ROS graph'),
     'node': ('node', 'start a node (simulator, planner, command_bridge) as ros2 run does'),
     'goal': ('goal', 'publish a goal pose on goal_pose and optionally wait for the outcome'),
+    'plan': ('plan', 'plan a goal offline: phases, duration, path length, peak loads'),
     'record': ('record', 'record topics into a rosbag2 bag (MCAP)'),
     'analyze': ('analyze', 'figures and metrics from a bag'),
     'demo': ('demo', 'run the paper maneuver through the live graph, with bag and figures'),
