@@ -9,7 +9,9 @@ motion on ``plan`` (nav_msgs/Path), ``plan_trajectory`` (trajectory_msgs/JointTr
 ``markers`` (the path and the goal, visualization_msgs/MarkerArray), and the goal's progress
 on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result`` (std_msgs/String, JSON).
 Plans are computed on a worker thread, so that the executor keeps serving odometry, /clock and
-new goals meanwhile. docs/planner.md has the full contract.
+new goals meanwhile. The ``get_plan`` service (nav_msgs/srv/GetPlan) plans with the same
+function without executing, in a callback group of its own (``main`` spins the node on two
+threads). docs/planner.md has the full contract.
 """
 
 from collections import deque
