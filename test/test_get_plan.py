@@ -56,7 +56,7 @@ def pose(surface, position, heading, frame='odom'):
 
 
 def empty_start():
-    """The start meaning 'the latest odometry': frame_id '' and a zero quaternion."""
+    """Return the start meaning 'the latest odometry': frame_id '' and a zero quaternion."""
     msg = PoseStamped()
     msg.pose.orientation.w = 0.0
     return msg
