@@ -10,8 +10,8 @@ motion on ``plan`` (nav_msgs/Path), ``plan_trajectory`` (trajectory_msgs/JointTr
 on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result`` (std_msgs/String, JSON).
 Plans are computed on a worker thread, so that the executor keeps serving odometry, /clock and
 new goals meanwhile. The ``get_plan`` service (nav_msgs/srv/GetPlan) plans with the same
-function without executing, in a callback group of its own (``main`` spins the node on two
-threads). docs/planner.md has the full contract.
+function without executing, served by a node of its own (``planner_get_plan``) on a thread of
+its own. docs/planner.md has the full contract.
 """
 
 from collections import deque
@@ -30,8 +30,8 @@ from geometry_msgs.msg import AccelStamped, PoseStamped
 from nav_msgs.msg import Odometry, Path
 from nav_msgs.srv import GetPlan
 import numpy as np
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
@@ -80,8 +80,8 @@ MAX_PREDICTION_TIME = 10.0
 REST_SAMPLES = 2
 #: Longest part of a foreign frame_id shown in a rejection [characters].
 MAX_FRAME_SHOWN = 40
-#: Executor threads: the default callback group (everything but get_plan) and get_plan's.
-EXECUTOR_THREADS = 2
+#: Longest wait for a get_plan query under way when the node is destroyed [s].
+QUERY_STOP_TIMEOUT = 5.0
 
 PARAMETERS = (
     DISK_RADIUS,
@@ -200,11 +200,19 @@ class PlannerNode(Node):
         self._result_pub = self.create_publisher(String, 'goal_result', qos.RESULTS)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos.STREAM)
-        # get_plan plans in its own callback group, on the executor's second thread: a slow
-        # query holds up the next query, never odometry or goals (whose plans are computed on
-        # the worker thread).
-        self.create_service(GetPlan, 'get_plan', self._on_get_plan,
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        # get_plan is served by a node of its own (same namespace, no parameters) spun on a
+        # thread of its own: a query, even a slow one, never holds up odometry or goals (whose
+        # plans are computed on the worker thread), and the planner keeps the single-threaded
+        # executor (a MultiThreadedExecutor costs it 3.7 times the CPU, with odom at 100 Hz).
+        self._query_node = Node(f'{self.get_name()}_get_plan', namespace=self.get_namespace(),
+                                context=self.context, use_global_arguments=False,
+                                start_parameter_services=False)
+        self._query_node.create_service(GetPlan, 'get_plan', self._on_get_plan)
+        self._query_executor = SingleThreadedExecutor(context=self.context)
+        self._query_executor.add_node(self._query_node)
+        self._query_thread = threading.Thread(target=self._serve_queries, name='get_plan',
+                                              daemon=True)
+        self._query_thread.start()
         self.create_timer(WATCHDOG_PERIOD, self._on_watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
@@ -353,6 +361,21 @@ class PlannerNode(Node):
         self.get_logger().info(f'get_plan: {len(plan.phases)} phases ({phases}), '
                                f'{plan.duration:g} s' + (f'; {note}' if note else ''))
         return response
+
+    def _serve_queries(self) -> None:
+        """Run on the query thread: spin the get_plan node until shutdown."""
+        try:
+            self._query_executor.spin()
+        except Exception:  # noqa: B902 - a signal shut the context down: the process stops
+            if self.context.ok():
+                raise
+
+    def destroy_node(self) -> None:
+        """Stop the get_plan thread and node, then destroy the planner."""
+        self._query_executor.shutdown()
+        self._query_thread.join(QUERY_STOP_TIMEOUT)
+        self._query_node.destroy_node()
+        super().destroy_node()
 
     def _query_start(self, start: PoseStamped,
                      tolerance: float) -> Tuple[np.ndarray, np.ndarray]:
@@ -736,7 +759,7 @@ class PlannerNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the planner node (``ros2 run rolling_disk_ros planner``)."""
-    return run_node(PlannerNode, 'planner', args, threads=EXECUTOR_THREADS)
+    return run_node(PlannerNode, 'planner', args)
 
 
 if __name__ == '__main__':

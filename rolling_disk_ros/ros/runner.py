@@ -25,7 +25,7 @@ from typing import Callable, List, Optional
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import InvalidNamespaceException, InvalidNodeNameException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger_level, LoggingSeverity, set_logger_level
 from rclpy.node import Node
 
@@ -87,13 +87,8 @@ def create_node(factory: Callable[[], Node]) -> Node:
 
 
 def run_node(factory: Callable[[], Node], program: str,
-             args: Optional[List[str]] = None, threads: int = 1) -> int:
-    """
-    Initialise rclpy, build ``factory()``, spin it; return the process exit code.
-
-    ``threads`` > 1 spins a MultiThreadedExecutor of that many threads (for a node whose
-    callback groups may run side by side); 1, the default, the single-threaded executor.
-    """
+             args: Optional[List[str]] = None) -> int:
+    """Initialise rclpy, build ``factory()``, spin it; return the process exit code."""
     command_line = list(sys.argv if args is None else args)
     try:
         init(args)
@@ -101,12 +96,10 @@ def run_node(factory: Callable[[], Node], program: str,
         print(f'{program}: {error}', file=sys.stderr)
         return EXIT_BAD_ARGUMENTS
     node = None
-    executor = None
     try:
         node = create_node(factory)
         warn_undeclared(node, command_line)
-        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else None
-        rclpy.spin(node, executor)
+        rclpy.spin(node)
     except InvalidParameterError as error:
         print(f'{program}: {error}', file=sys.stderr)
         return EXIT_BAD_PARAMETER
@@ -121,8 +114,6 @@ def run_node(factory: Callable[[], Node], program: str,
         if rclpy.ok():
             raise
     finally:
-        if executor is not None:
-            executor.shutdown()
         _close(node)
     return 0
 
