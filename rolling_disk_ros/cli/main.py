@@ -8,6 +8,7 @@ subcommand runs, so ``rolling-disk simulate`` works without ROS installed.
 
 import argparse
 import importlib
+import re
 import sys
 from typing import List, NoReturn, Optional
 
@@ -23,17 +24,29 @@ SUBCOMMANDS = {
 }
 
 
+#: Negative numbers, with exponents too: argparse before Python 3.13 takes '-1e3' for an option.
+NEGATIVE_NUMBER = re.compile(r'^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$')
+
+
 class OneLineErrorParser(argparse.ArgumentParser):
     """ArgumentParser whose usage errors are one line on stderr with exit code 2."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message: str) -> NoReturn:
         """Print ``<prog>: error: <message>`` and exit 2."""
         self.exit(2, f'{self.prog}: error: {message}\n')
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    """Run ``rolling-disk`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
-    argv = sys.argv[1:] if argv is None else argv
+def parse_arguments(argv: List[str]) -> argparse.Namespace:
+    """
+    Parse ``rolling-disk`` arguments; ``args.run(args)`` then runs the subcommand.
+
+    Only the chosen subcommand's module is imported; nothing starts (no node, no file).
+    A usage error prints one line on stderr and raises SystemExit(2).
+    """
     parser = OneLineErrorParser(
         prog='rolling-disk',
         description='Rolling disk on a smooth surface (Rehan and Reyhanoglu, IEEE L-CSS 2018).')
@@ -53,6 +66,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     if extra and not getattr(args, 'accepts_extra', False):
         parser.error(f'unrecognized arguments: {" ".join(extra)}')
     args.extra = extra
+    return args
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run ``rolling-disk`` with ``argv`` (default: sys.argv[1:]); return the exit code."""
+    args = parse_arguments(sys.argv[1:] if argv is None else argv)
     return int(args.run(args))
 
 
