@@ -35,9 +35,16 @@ def options(verb):
                    if o not in ('-h', '--help')})
 
 
+#: Valid positionals, put in front half the time for a verb whose parser rarely accepts
+#: random words otherwise (three required numbers and no extra arguments).
+POSITIONALS = {'plan': ['5', '10', '0']}
+
+
 def argv_strategy(verb):
     words = st.sampled_from(options(verb) + list(VALUES))
-    return st.lists(words, max_size=14).map(lambda rest: [verb] + rest)
+    prefixes = st.sampled_from([[], POSITIONALS.get(verb, [])])
+    return st.tuples(prefixes, st.lists(words, max_size=14)).map(
+        lambda drawn: [verb] + drawn[0] + drawn[1])
 
 
 @pytest.mark.parametrize('verb', sorted(SUBCOMMANDS))
