@@ -167,15 +167,22 @@ def test_bad_requests_get_an_empty_path_and_a_reason(start_executable, probe):
 
 
 def test_a_turn_in_place_is_answered_while_a_slow_torus_goal_plans(start_executable, probe):
-    # Half way round the outer equator of the torus (R 2, r 0.5): a numerical geodesic,
-    # seconds of computation on the planner's worker thread.
-    surface = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 0.5,
+    # Across a fat torus (R 2, r 1.9), outer equator to the opposite side: a numerical
+    # geodesic of seconds (11 s unloaded) on the planner's worker thread.
+    params = {'surface.kind': 'torus', 'surface.major_radius': '2.0',
+              'surface.minor_radius': '1.9', 'initial_position': '[3.9, 0.0, 0.0]',
+              'initial_heading': '[0.0, 1.0, 0.0]', 'phase_time': '2.0'}
+    surface = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 1.9,
                                      'center': [0.0, 0.0, 0.0]})
-    planner = start_graph(start_executable, probe, 'torus')
+    args = ['--ros-args'] + [w for k, v in params.items() for w in ('-p', f'{k}:={v}')]
+    simulator = start_executable('simulator', *args)
+    planner = start_executable('planner', *args)
+    probe.watch(simulator, planner)
+    probe.wait_odom(what='odometry from the simulator')
     here = probe.odom[-1].position
     turn = pose(surface, here, (0.0, 0.0, 1.0))
     probe.get_plan(turn)  # the first call: discovery of the service done
-    slow = probe.send_goal((-2.5, 0.0, 0.0), (0.0, 0.0, 1.0), normal=(-1.0, 0.0, 0.0))
+    slow = probe.send_goal((-3.9, 0.0, 0.0), (0.0, 0.0, 1.0), normal=(-1.0, 0.0, 0.0))
     sent = time.monotonic()
     answers = []
     while not probe.paths:
@@ -194,7 +201,7 @@ def test_a_turn_in_place_is_answered_while_a_slow_torus_goal_plans(start_executa
         # Two poses, both here: a steering phase only, the planned time of one phase.
         assert len(path.poses) == 2
         assert np.max(np.linalg.norm(positions(path) - here, axis=1)) <= AT_GOAL
-        assert relative_times(path)[-1] == 2 * NS   # phase_time 2 s in config/torus.yaml
+        assert relative_times(path)[-1] == 2 * NS   # one phase of phase_time 2 s
     # The median: a loaded machine may hold up a few answers.
     assert median <= QUICK_ANSWER, median
     assert probe.result(slow, ('EXECUTING', 'SUCCEEDED', 'ABORTED'))['status'] != 'ABORTED'
