@@ -28,6 +28,8 @@ SAME_PATH = 1e-9
 AT_GOAL = 1e-9
 #: The turn in place must be answered this fast while a slow plan computes [s] (issue 11).
 QUICK_ANSWER = 0.05
+#: Longest wait for the slow goal's plan [s] (11 s unloaded).
+SLOW_PLAN_TIMEOUT = 120.0
 #: Time for the slow goal's odometry at rest to start its planning [s] (odometry at 50 Hz
 #: or more; two samples at rest are needed).
 PLANNING_STARTED = 0.5
@@ -185,7 +187,10 @@ def test_a_turn_in_place_is_answered_while_a_slow_torus_goal_plans(start_executa
     slow = probe.send_goal((-3.9, 0.0, 0.0), (0.0, 0.0, 1.0), normal=(-1.0, 0.0, 0.0))
     sent = time.monotonic()
     answers = []
+    deadline = sent + SLOW_PLAN_TIMEOUT
     while not probe.paths:
+        assert time.monotonic() < deadline and not probe.results, \
+            'no plan for the slow goal\n' + probe.describe()
         path, seconds = probe.get_plan(turn)
         answers.append((time.monotonic() - seconds, seconds, path))
     planned = time.monotonic()
