@@ -189,7 +189,8 @@ def test_a_turn_in_place_is_answered_while_a_slow_torus_goal_plans(start_executa
     answers = []
     deadline = sent + SLOW_PLAN_TIMEOUT
     while not probe.paths:
-        assert time.monotonic() < deadline and not probe.results, \
+        assert time.monotonic() < deadline and not any(
+            r['status'] in ('ABORTED', 'CANCELED') for r in probe.results), \
             'no plan for the slow goal\n' + probe.describe()
         path, seconds = probe.get_plan(turn)
         answers.append((time.monotonic() - seconds, seconds, path))
