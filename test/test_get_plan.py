@@ -100,6 +100,20 @@ def start_graph(start_executable, probe, name):
     return planner
 
 
+def query_when_the_planner_has_odometry(probe, goal, timeout=60.0):
+    """
+    Ask get_plan with an empty start until the planner has odometry (it refuses before).
+
+    The probe's first odometry does not mean the planner's subscription has matched yet.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        path, _ = probe.get_plan(goal)
+        if path.poses or time.monotonic() > deadline:
+            return path
+        time.sleep(0.2)
+
+
 def relative_times(path):
     """Return the poses' stamps relative to the path's header stamp [ns]."""
     start = stamp_ns(path.header.stamp)
@@ -117,7 +131,7 @@ def test_get_plan_gives_the_path_the_planner_then_executes(start_executable, pro
     surface, goal_position, goal_heading = example(name)
     start_graph(start_executable, probe, name)
     goal = pose(surface, goal_position, goal_heading)
-    queried, _ = probe.get_plan(goal)
+    queried = query_when_the_planner_has_odometry(probe, goal)
     assert queried.header.frame_id == 'odom' and len(queried.poses) >= 2
     # It ends at the goal, stamped with non-decreasing planned times.
     assert np.linalg.norm(positions(queried)[-1] - goal_position) <= AT_GOAL
