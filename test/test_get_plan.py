@@ -156,6 +156,9 @@ def test_get_plan_gives_the_path_the_planner_then_executes(start_executable, pro
 def test_bad_requests_get_an_empty_path_and_a_reason(start_executable, probe):
     surface, goal_position, goal_heading = example('flat')
     planner = start_graph(start_executable, probe, 'flat')
+    # Every case below would also be refused without odometry, for that reason instead.
+    assert query_when_the_planner_has_odometry(
+        probe, pose(surface, goal_position, goal_heading)).poses
     cases = [
         (pose(surface, goal_position, goal_heading, frame='map'), None, 0.0,
          "goal in unknown frame 'map'"),
