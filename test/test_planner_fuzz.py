@@ -148,7 +148,9 @@ def test_fuzzed_goals_and_odometry_harm_nothing(start_executable):
 
         publish_batch()
         probe.spin_for(1.0)
-        assert len(sent) > 800 and {'goal', 'odom'} <= set(sent), len(sent)
+        # Hundreds of messages of both kinds went out (50 batches of 5 to BATCH_SIZE; the
+        # derandomized draw gives about 800).
+        assert len(sent) > 600 and {'goal', 'odom'} <= set(sent), len(sent)
         assert planner.poll() is None, planner.describe()
         # The planner took the goals (a reply to most), some were accepted and preempted.
         statuses = [json.loads(text)['status'] for text in raw_results]
