@@ -1,7 +1,7 @@
 """
 The actuation model against hand computations, and ``phase_time: auto`` on a wall climb.
 
-Every expected value is derived here from the physics (DESIGN.md section 6), written out with
+Every expected value is derived here from the physics (docs/command_bridge.md), written out with
 plain floats for each case: contact geometry, the point-mass force balance, the torque
 expressions. None is copied from the code under test.
 """

@@ -39,7 +39,7 @@ def assert_reached(result: dict, goal_position, goal_heading) -> None:
 def test_flat_example(generic):
     result = simulate_json('--example', 'flat', *(['--no-closed-forms'] if generic else []))
     assert_reached(result, (5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
-    # DESIGN.md section 3: atan2 angles of the paper's steps.
+    # The paper, section III: atan2 angles of the paper's steps.
     angles = [p['angle'] for p in result['phases']]
     expected = [math.atan2(-1.0, 2.0), math.sqrt(125.0) / 0.2, -math.atan2(2.0, 1.0)]
     np.testing.assert_allclose(angles, expected, rtol=0, atol=1e-12)

@@ -149,7 +149,7 @@ def test_plan_messages_of_the_flat_example():
     # A switch every T/2 = 1 s, and a final point at 3T.
     assert [time_to_ns(p.time_from_start) for p in trajectory.points] == \
         [k * NS for k in range(7)]
-    # The paper's angles (DESIGN.md section 3): steer -atan(1/2), roll sqrt(125)/r,
+    # The paper's angles (section III): steer -atan(1/2), roll sqrt(125)/r,
     # steer -atan2(2, 1); the final point holds their sums, at rest, with zero input.
     last = trajectory.points[-1]
     assert last.positions[0] == pytest.approx(math.sqrt(125.0) / R, rel=1e-12)

@@ -3,7 +3,7 @@ Integration of (4)-(7): invariants, a second method, closed forms and the geomet
 
 The references are independent of the code under test: (4)-(7) written out again here and
 integrated with scipy's solve_ivp (DOP853, rtol = atol = 1e-12) segment by segment; the small
-circle on the sphere (math_numerics.md section 0.2); on a plane the heading in closed form and
+circle on the sphere (cot rho = R w_s / v); on a plane the heading in closed form and
 the position by quadrature; the geodesic curvature w_s / (r w_r) from finite differences.
 """
 

@@ -1,4 +1,4 @@
-"""rolling_disk_ros.core must import and run without ROS 2 (DESIGN.md section 4)."""
+"""rolling_disk_ros.core must import and run without ROS 2 (README, Layout)."""
 
 import ast
 import json

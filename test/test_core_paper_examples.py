@@ -1,5 +1,5 @@
 """
-The paper's two examples (DESIGN.md section 3; math_numerics.md section 0.1) end to end.
+The paper's two examples (the paper, section III and its figures) end to end.
 
 Every expected number is derived here from the geometry: the phase angles from the headings,
 the rolling angle from the path length, the triangular rates from w* = 2 angle / T, and the

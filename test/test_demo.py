@@ -2,7 +2,7 @@
 ``rolling-disk demo --example sphere --fast`` end to end: exit code, bag, figures, metrics.
 
 The bag is read back with rosbags' AnyReader (not the package's reader), the goal is taken from
-the paper (DESIGN.md section 3), and the final errors are recomputed here from the last
+the paper (section III), and the final errors are recomputed here from the last
 odometry message: position distance, and the angle between the pose's x axis (from the
 quaternion, by the standard formula written out here) and the goal heading.
 """

@@ -2,7 +2,7 @@
 The live graph end to end: simulator and planner as separate processes, measured on odom.
 
 The test's own node (graph_probe.Probe) sends goals and measures the outcome on ``odom``.
-Expected values are the paper's (DESIGN.md section 3, computed here from the closed forms),
+Expected values are the paper's (section III, computed here from the closed forms),
 never taken from the planner: the goal pose itself, the peak rolling rate
 w_r* = 2 * (path length / r) / T and the heading at the end of the rolling phase.
 """

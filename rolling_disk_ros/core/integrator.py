@@ -8,12 +8,14 @@ step for the simulator's short ticks) with steps bounded by a rotation angle of 
 each step followed by the orthogonal projection onto {phi = 0, |gamma| = 1, gamma . n = 0}
 (Hairer, BIT 41, 2001:
 projection keeps the order of the base method). A segment is always integrated up to its end
-and never across it (the reference notes measure RK4 falling to first order otherwise).
+and never across it (RK4 falls to first order when a step crosses a switch: millimetres of
+error on the paper's maneuvers).
 
 Two motions have closed forms on every surface or on surfaces that offer them, and are used
 when ``closed_forms`` is on: turning in place (w_r = 0: gamma rotates about n by the exact
 steering angle) and rolling without steering (w_s = 0: the contact point follows a geodesic,
-DESIGN.md section 2, given exactly by :meth:`Surface.geodesic_flow` where it exists).
+its geodesic curvature w_s / (r w_r) being zero; given exactly by
+:meth:`Surface.geodesic_flow` where it exists).
 """
 
 from __future__ import annotations

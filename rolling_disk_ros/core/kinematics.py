@@ -4,7 +4,7 @@ The disk's body twist: angular and linear velocity of ``base_link`` in ``base_li
 The body frame (gamma, sigma, n), sigma = n x gamma, moves with the contact point. With
 v = r w_r the forward speed, kappa_n = gamma^T N gamma the normal curvature along gamma and
 tau_g = sigma^T N gamma the geodesic torsion, its angular velocity in body coordinates is
-(DESIGN.md section 2; reference/math_numerics.md section 4)::
+(differentiate the frame along (4)-(5): d gamma/dt = w_s sigma - v kappa_n n)::
 
     omega = (-v tau_g, v kappa_n, w_s)
 

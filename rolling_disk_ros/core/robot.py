@@ -37,7 +37,7 @@ class MagnetModel:
     Electromagnet force as a function of coil current, F(I) = F_sat tanh(k I^2 / F_sat).
 
     For small currents F = k I^2 (pole flux proportional to the current, force to its square;
-    reference/math_numerics.md section 5.2 gives k = mu0 N^2 A / (4 g^2) for a U-core with pole
+    B = mu0 N I / (2 g) and F = B^2 A / mu0 give k = mu0 N^2 A / (4 g^2) for a U-core with pole
     area A and air gap g); the iron saturates and the force levels off at F_sat.
 
     Attributes

@@ -1,7 +1,7 @@
 """
 The one module converting ROS messages to core types and back.
 
-Conventions (DESIGN.md section 4, documented in docs/simulator.md and docs/planner.md):
+Conventions (documented in docs/simulator.md and docs/planner.md):
 
 - Poses live in the ``odom`` frame; a pose's orientation is the body frame
   (x = heading gamma, y = n x gamma, z = surface normal n), so the goal heading is the

@@ -1,5 +1,5 @@
 """
-QoS profiles of the package's topics (reference/ros2_ecosystem.md, section 4).
+QoS profiles of the package's topics (the ROS 2 tools' defaults: reliable, depth 10).
 
 Everything is reliable, so rviz, rqt, ``ros2 topic echo`` and ``ros2 bag record`` (all
 reliable by default) connect; status topics are also transient-local ("latched") so that a
