@@ -165,6 +165,28 @@ def _angle_between(a: np.ndarray, b: np.ndarray) -> float:
     return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b))
 
 
+def _plan_summary(plan: Plan, phase_ends: List[Dict[str, Any]],
+                  final: Any) -> Dict[str, Any]:
+    """Return the JSON fields both models share: the plan, its phases, the final errors."""
+    return {
+        'start_position': plan.start.position.tolist(),
+        'start_heading': plan.start.heading.tolist(),
+        'goal_position': plan.goal_position.tolist(),
+        'goal_heading': plan.goal_heading.tolist(),
+        'path_length': plan.path.length,
+        'path_method': plan.path.method,
+        'duration': plan.duration,
+        'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
+                    'angle': p.angle, 'peak_rate': p.peak_rate, 'end': e}
+                   for p, e in zip(plan.phases, phase_ends)],
+        'final_position': final.position.tolist(),
+        'final_heading': final.heading.tolist(),
+        'final_rates': [final.rolling_rate, final.steering_rate],
+        'position_error': float(np.linalg.norm(final.position - plan.goal_position)),
+        'heading_error': _angle_between(final.heading, plan.goal_heading),
+    }
+
+
 def run_simulation(surface: Surface, radius: float, start: Sequence[float],
                    goal: Sequence[float], phase_time: float, surface_tolerance: float,
                    closed_forms: bool, path: str = 'geodesic',
@@ -196,21 +218,7 @@ def run_simulation(surface: Surface, radius: float, start: Sequence[float],
         'surface': surface.describe(),
         'disk_radius': radius,
         'phase_time': phase_time,
-        'start_position': plan.start.position.tolist(),
-        'start_heading': plan.start.heading.tolist(),
-        'goal_position': plan.goal_position.tolist(),
-        'goal_heading': plan.goal_heading.tolist(),
-        'path_length': plan.path.length,
-        'path_method': plan.path.method,
-        'duration': plan.duration,
-        'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
-                    'angle': p.angle, 'peak_rate': p.peak_rate, 'end': e}
-                   for p, e in zip(plan.phases, phase_ends)],
-        'final_position': final.position.tolist(),
-        'final_heading': final.heading.tolist(),
-        'final_rates': [final.rolling_rate, final.steering_rate],
-        'position_error': float(np.linalg.norm(final.position - plan.goal_position)),
-        'heading_error': _angle_between(final.heading, plan.goal_heading),
+        **_plan_summary(plan, phase_ends, final),
         'max_residual': trajectory.max_residual,
         'integration': 'closed forms where exact, else projected Runge-Kutta' if closed_forms
         else 'projected Runge-Kutta',
@@ -266,21 +274,7 @@ def run_dynamic(surface: Surface, radius: float, start: Sequence[float],
         'phase_time': phase_time,
         'control_period': control_period,
         'bridge_lead': lead,
-        'start_position': plan.start.position.tolist(),
-        'start_heading': plan.start.heading.tolist(),
-        'goal_position': plan.goal_position.tolist(),
-        'goal_heading': plan.goal_heading.tolist(),
-        'path_length': plan.path.length,
-        'path_method': plan.path.method,
-        'duration': plan.duration,
-        'phases': [{'kind': p.kind, 'start': p.start, 'duration': p.duration,
-                    'angle': p.angle, 'peak_rate': p.peak_rate, 'end': e}
-                   for p, e in zip(plan.phases, phase_ends)],
-        'final_position': final.position.tolist(),
-        'final_heading': final.heading.tolist(),
-        'final_rates': [final.rolling_rate, final.steering_rate],
-        'position_error': float(np.linalg.norm(final.position - plan.goal_position)),
-        'heading_error': _angle_between(final.heading, plan.goal_heading),
+        **_plan_summary(plan, phase_ends, final),
         'max_residual': max(max_invariant_residual(surface, s.position, s.heading)
                             for s in run.states),
         'contact_events': [{'time': t, 'mode': mode} for t, mode in run.events],
