@@ -41,3 +41,16 @@ def positive_float(text: str) -> float:
     if value <= 0.0:
         raise argparse.ArgumentTypeError(f'not a positive number: {text!r}')
     return value
+
+
+def add_goal_pose_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the goal pose: positionals X Y Z and either --heading HX HY HZ or --yaw DEG."""
+    for axis in 'xyz':
+        parser.add_argument(axis, type=finite_float, metavar=axis.upper(),
+                            help=f'goal contact point {axis} [m] in the odom frame')
+    heading = parser.add_mutually_exclusive_group()
+    heading.add_argument('--heading', nargs=3, type=finite_float, metavar=('HX', 'HY', 'HZ'),
+                         help='goal heading (the pose x axis); projected onto the tangent plane')
+    heading.add_argument('--yaw', type=finite_float, metavar='DEG',
+                         help='goal heading (cos yaw, sin yaw, 0), projected onto the tangent '
+                              'plane (default 0: +x)')

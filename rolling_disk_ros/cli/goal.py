@@ -20,7 +20,7 @@ import math
 import sys
 import time
 
-from rolling_disk_ros.cli.arguments import finite_float, positive_float
+from rolling_disk_ros.cli.arguments import add_goal_pose_arguments, positive_float
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -37,15 +37,7 @@ SPIN_PERIOD = 0.05
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the goal position, heading options, frame, --wait and --timeout."""
-    for axis in 'xyz':
-        parser.add_argument(axis, type=finite_float, metavar=axis.upper(),
-                            help=f'goal contact point {axis} [m] in the odom frame')
-    heading = parser.add_mutually_exclusive_group()
-    heading.add_argument('--heading', nargs=3, type=finite_float, metavar=('HX', 'HY', 'HZ'),
-                         help='goal heading (the pose x axis); projected onto the tangent plane')
-    heading.add_argument('--yaw', type=finite_float, metavar='DEG',
-                         help='goal heading (cos yaw, sin yaw, 0), projected onto the tangent '
-                              'plane (default 0: +x)')
+    add_goal_pose_arguments(parser)
     parser.add_argument('--frame', default='odom', help='header.frame_id (default: odom)')
     parser.add_argument('--wait', action='store_true',
                         help='wait for the outcome; exit 0 only if the goal succeeds')

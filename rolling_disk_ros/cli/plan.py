@@ -30,7 +30,8 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-from rolling_disk_ros.cli.arguments import finite_float, positive_float
+from rolling_disk_ros.cli.arguments import add_goal_pose_arguments, finite_float, \
+    positive_float
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, plan_load, \
@@ -51,15 +52,7 @@ class UsageError(ValueError):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the goal, the heading options, the config source, --start, --phase-time, --json."""
-    for axis in 'xyz':
-        parser.add_argument(axis, type=finite_float, metavar=axis.upper(),
-                            help=f'goal contact point {axis} [m] in the odom frame')
-    heading = parser.add_mutually_exclusive_group()
-    heading.add_argument('--heading', nargs=3, type=finite_float, metavar=('HX', 'HY', 'HZ'),
-                         help='goal heading; projected onto the tangent plane')
-    heading.add_argument('--yaw', type=finite_float, metavar='DEG',
-                         help='goal heading (cos yaw, sin yaw, 0), projected onto the tangent '
-                              'plane (default 0: +x)')
+    add_goal_pose_arguments(parser)
     source = parser.add_mutually_exclusive_group()
     source.add_argument('--example', metavar='NAME',
                         help='parameters of config/<NAME>.yaml (flat, sphere, torus, ...)')
