@@ -248,7 +248,7 @@ def shortest_feasible_phase_time(
 
     static = _load(robot, samples, 0.0, 0.0)
     if static.min_margin < margin:
-        raise InfeasiblePlanError(_static_reason(robot, static, margin))
+        raise InfeasiblePlanError(static_reason(robot, static, margin))
     hi = t0
     steps = 0
     shortest, longest = PHASE_TIME_RANGE
@@ -285,7 +285,8 @@ def shortest_feasible_phase_time(
     return hi, make(hi), load(hi)
 
 
-def _static_reason(robot: RobotParameters, static: PlanLoad, margin: float) -> str:
+def static_reason(robot: RobotParameters, static: PlanLoad, margin: float) -> str:
+    """Say why no phase time can keep ``margin``, from the loads ``static`` at rest (k = 0)."""
     where = ', '.join(f'{c:.6g}' for c in static.min_margin_position)
     keep = 1.0 - margin
     if static.peak_magnet_force > keep * robot.max_magnet_force:

@@ -514,6 +514,10 @@ class Plane(Surface):
         """Zero."""
         return np.zeros((3, 3))
 
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Zero (H = 0), shape (...)."""
+        return np.zeros(np.shape(v)[:-1])
+
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n and N = 0."""
         return self.unit_normal, np.zeros((3, 3))
@@ -588,6 +592,10 @@ class Sphere(Surface):
         c0, c1, c2 = self.center.tolist()
         return (2.0 * (x[0] - c0), 2.0 * (x[1] - c1), 2.0 * (x[2] - c2),
                 2.0 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
+
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Return 2 |v|^2 (H = 2 I), shape (...)."""
+        return 2.0 * np.einsum('...i,...i->...', v, v)
 
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n = (x - c)/|x - c| and N = (I - n n^T)/|x - c|."""
