@@ -21,13 +21,12 @@ from pathlib import Path
 import sys
 
 from rolling_disk_ros.cli.arguments import parameter_assignment
+from rolling_disk_ros.cli.progress import progress_bar
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.surfaces import surface_kinds
 
 #: Bags with fewer messages get no progress bar.
 PROGRESS_MIN_MESSAGES = 20000
-#: Width of the progress bar [characters].
-PROGRESS_WIDTH = 30
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,13 +41,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--param', type=parameter_assignment, action='append', default=[],
                         metavar='NAME=VALUE', help='surface parameter, repeatable')
     parser.add_argument('--params-file', help='ROS 2 parameter file with surface.* parameters')
-
-
-def _progress_bar(done: int, total: int) -> None:
-    filled = int(PROGRESS_WIDTH * done / total) if total else PROGRESS_WIDTH
-    end = '\n' if done >= total else ''
-    print(f'\rreading bag [{"#" * filled}{"." * (PROGRESS_WIDTH - filled)}] {done}/{total}',
-          end=end, file=sys.stderr, flush=True)
 
 
 def _fmt(value, unit: str, scale: float = 1.0, digits: int = 3) -> str:
@@ -117,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
                 print(f'rolling-disk analyze: {bag_path} was not closed (recorder killed?): '
                       f'{what}', file=sys.stderr)
             show = sys.stderr.isatty() and bag.message_count >= PROGRESS_MIN_MESSAGES
-            run_data = load_run(bag, surface, args.namespace, _progress_bar if show else None)
+            run_data = load_run(bag, surface, args.namespace,
+                                progress_bar('reading bag') if show else None)
             metrics = compute_metrics(run_data)
             metrics.update({'bag': str(bag_path), 'storage': bag.storage,
                             'bag_version': bag.version,

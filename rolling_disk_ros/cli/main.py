@@ -18,6 +18,7 @@ SUBCOMMANDS = {
     'node': ('node', 'start a node (simulator, planner, command_bridge) as ros2 run does'),
     'goal': ('goal', 'publish a goal pose on goal_pose and optionally wait for the outcome'),
     'plan': ('plan', 'plan a goal offline: phases, duration, path length, peak loads'),
+    'reach': ('reach', 'map the goals the robot can reach: shortest phase time, adhesion margin'),
     'record': ('record', 'record topics into a rosbag2 bag (MCAP)'),
     'analyze': ('analyze', 'figures and metrics from a bag'),
     'demo': ('demo', 'run the paper maneuver through the live graph, with bag and figures'),

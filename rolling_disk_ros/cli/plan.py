@@ -78,7 +78,8 @@ def _heading(args: argparse.Namespace) -> List[float]:
     return [math.cos(yaw), math.sin(yaw), 0.0]
 
 
-def _parameters(args: argparse.Namespace) -> Dict[str, object]:
+def read_source(args: argparse.Namespace) -> Dict[str, object]:
+    """The parameters of ``--example NAME`` or ``--params-file F`` (none: empty)."""
     if args.example:
         return read_parameters(config_path(args.example))
     if args.params_file:
@@ -179,7 +180,7 @@ def _summary(result: Dict[str, Any]) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; exit 2 with one line on stderr for any invalid input."""
     try:
-        values = _parameters(args)
+        values = read_source(args)
         result = plan_goal(values, args.start, [args.x, args.y, args.z] + _heading(args),
                            args.phase_time, args.surface_tolerance)
     except (InvalidParameterError, PlanningError, UsageError, OSError) as error:

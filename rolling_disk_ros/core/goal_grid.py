@@ -51,6 +51,8 @@ class GoalGrid:
         Names (with units) of u and v, for figure axes.
     planar : bool
         The surface is a plane: (u, v) are its own Cartesian coordinates [m].
+    periodic : tuple of bool
+        Whether u, v go once round (the last row or column neighbours the first).
 
     """
 
@@ -59,6 +61,7 @@ class GoalGrid:
     v: np.ndarray
     labels: Tuple[str, str]
     planar: bool = False
+    periodic: Tuple[bool, bool] = (False, False)
 
 
 def _cells(low: float, high: float, count: int) -> np.ndarray:
@@ -129,14 +132,15 @@ def goal_grid(surface: Surface, start: Sequence[float], start_heading: Sequence[
         lo, la = np.meshgrid(lon, lat, indexing='ij')
         unit = np.stack((np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)), axis=-1)
         return GoalGrid(geometry.center + axes * unit, lon, lat,
-                        ('longitude [rad]', 'latitude [rad]'))
+                        ('longitude [rad]', 'latitude [rad]'), periodic=(True, False))
     if isinstance(geometry, Torus):
         theta = _periodic(size)
         azimuth, tube = np.meshgrid(theta, theta, indexing='ij')
         rho = geometry.major_radius + geometry.minor_radius * np.cos(tube)
         points = geometry.center + np.stack((rho * np.cos(azimuth), rho * np.sin(azimuth),
                                              geometry.minor_radius * np.sin(tube)), axis=-1)
-        return GoalGrid(points, theta, theta.copy(), ('azimuth [rad]', 'tube angle [rad]'))
+        return GoalGrid(points, theta, theta.copy(), ('azimuth [rad]', 'tube angle [rad]'),
+                        periodic=(True, True))
     if isinstance(geometry, (Cylinder, Hyperboloid)):
         z0 = float(x0[2] - geometry.center[2])
         theta, z = _periodic(size), np.linspace(z0 - extent, z0 + extent, size)
@@ -149,7 +153,8 @@ def goal_grid(surface: Surface, start: Sequence[float], start_heading: Sequence[
             scale = np.sqrt(1.0 + (height / c) ** 2)
         points = geometry.center + np.stack((a * scale * np.cos(azimuth),
                                              b * scale * np.sin(azimuth), height), axis=-1)
-        return GoalGrid(points, theta, z, ('azimuth [rad]', 'height above the centre [m]'))
+        return GoalGrid(points, theta, z, ('azimuth [rad]', 'height above the centre [m]'),
+                        periodic=(True, False))
     if isinstance(geometry, Cone):
         d = x0 - geometry.center
         slant0 = float(np.linalg.norm(d))
@@ -161,7 +166,8 @@ def goal_grid(surface: Surface, start: Sequence[float], start_heading: Sequence[
         points = geometry.center + s[..., None] * np.stack(
             (sin * np.cos(azimuth), sin * np.sin(azimuth), np.full(s.shape, sign * cos)),
             axis=-1)
-        return GoalGrid(points, theta, slant, ('azimuth [rad]', 'slant distance [m]'))
+        return GoalGrid(points, theta, slant, ('azimuth [rad]', 'slant distance [m]'),
+                        periodic=(True, False))
     return _radial_grid(surface, x0, size, extent)
 
 
@@ -182,4 +188,4 @@ def _radial_grid(surface: Surface, x0: np.ndarray, size: int, extent: float) -> 
             except (PlanningError, ValueError, ArithmeticError):
                 continue
     return GoalGrid(points, lon, lat, ('longitude from the centroid [rad]',
-                                       'latitude from the centroid [rad]'))
+                                       'latitude from the centroid [rad]'), periodic=(True, False))
