@@ -10,6 +10,7 @@ goals are grey and crossed, goals the planner refuses (motion limits) crossed in
 is a black star. matplotlib runs with the Agg backend: no display is needed.
 """
 
+import math
 from pathlib import Path
 from typing import Sequence
 
@@ -34,8 +35,9 @@ UNREACHABLE = (0.75, 0.75, 0.75, 1.0)
 TIME_MAP, MARGIN_MAP, HOLD_MAP = 'viridis_r', 'magma', 'RdYlGn'
 #: The holding margin's colour scale reaches at least this far below zero.
 HOLD_FLOOR = 0.25
-#: Largest elevation of the 3-D view [deg] (it looks at the start from above it).
-VIEW_ELEVATION = 60.0
+#: Smallest and largest elevation of the 3-D view [deg] (it looks at the start from its side
+#: of the surface, from above or below).
+VIEW_ELEVATION = (20.0, 60.0)
 #: Unreachable goals beyond this many are not crossed one by one (the grey says it).
 MAX_MARKERS = 300
 
@@ -153,8 +155,9 @@ def _curved(ax, grid: GoalGrid, values: np.ndarray, norm: Normalize, name: str,
         ax.set_box_aspect(np.maximum(high - low, 1e-3 * float(np.max(high - low))))
     middle = 0.5 * (low + high) if finite.size else start
     d = start - middle
-    ax.view_init(elev=float(np.clip(np.degrees(np.arctan2(d[2], np.hypot(d[0], d[1]))),
-                                    -VIEW_ELEVATION, VIEW_ELEVATION)),
+    elevation = float(np.degrees(np.arctan2(d[2], np.hypot(d[0], d[1]))))
+    ax.view_init(elev=math.copysign(min(max(abs(elevation), VIEW_ELEVATION[0]),
+                                        VIEW_ELEVATION[1]), elevation),
                  azim=float(np.degrees(np.arctan2(d[1], d[0]))))
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')

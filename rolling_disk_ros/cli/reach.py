@@ -183,7 +183,7 @@ def _summary(mapped: Dict[str, Any], name: str) -> Dict[str, Any]:
             reasons[key] = reasons.get(key, 0) + 1
 
     def extreme(values: np.ndarray, pick) -> Any:
-        finite = values[ok & np.isfinite(values)]
+        finite = values[ok & np.isfinite(values) & (result.phases > 0)]
         return float(pick(finite)) if finite.size else None
 
     return {
@@ -193,6 +193,7 @@ def _summary(mapped: Dict[str, Any], name: str) -> Dict[str, Any]:
         'start_heading': mapped['maneuvers'].start_heading.tolist(),
         'grid': list(mapped['grid'].points.shape[:2]), 'extent': mapped['extent'],
         'goals': int(ok.size), 'reachable': int(ok.sum()),
+        # Over the goals with something to do (not the start pose itself).
         'phase_time_min': extreme(result.phase_time, np.min),
         'phase_time_max': extreme(result.phase_time, np.max),
         'duration_max': extreme(result.duration, np.max),

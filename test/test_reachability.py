@@ -1,0 +1,219 @@
+"""
+The reachability search on arrays of maneuvers (core/reachability.py, core/goal_grid.py).
+
+Checked against a second method, the scalar planner and search
+(:func:`~rolling_disk_ros.core.feasibility.shortest_feasible_phase_time`, which integrates each
+plan and samples it 200 times per phase), on random goals of a grid on the plane and the sphere,
+and on a small grid of the torus (numerical geodesics); against a closed form on a floor; and
+for the reasons of unreachable goals.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from rolling_disk_ros.core.errors import PlanningError
+from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, plan_load, \
+    PHASE_TIME_TOLERANCE, shortest_feasible_phase_time
+from rolling_disk_ros.core.goal_grid import goal_grid
+from rolling_disk_ros.core.limits import check_plan, MotionLimits
+from rolling_disk_ros.core.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.surfaces import make_surface
+
+#: Both searches stop within PHASE_TIME_TOLERANCE above the true shortest T, so they agree to
+#: twice that (relative).
+SAME_PHASE_TIME = 2.0 * PHASE_TIME_TOLERANCE
+#: Margins where the loads are monotone between the sampled instants (a plane): round-off.
+SAME_MARGIN_PLANE = 1e-9
+#: Margins on a curved surface: the scalar samples 200 times per phase in time, the arrays 64
+#: times per roll in arc length, and each search stops anywhere in its last bracket.
+SAME_MARGIN_CURVED = 2e-3
+#: Random goals compared with the scalar search per surface (about 40 ms of CPU each).
+SAMPLES = 12
+G = 9.81
+
+
+def robot(mass=1.0, radius=0.2, max_wheel_torque=6.0, max_magnet_force=60.0,
+          gravity=(0.0, 0.0, -G), resistances=True):
+    """The command bridge's default robot (config/flat.yaml: 1 kg), with the given changes."""
+    return RobotParameters(
+        mass=mass, disk_radius=radius, friction_coefficient=0.5, gravity=np.array(gravity),
+        max_wheel_torque=max_wheel_torque, max_steer_torque=2.0,
+        max_magnet_force=max_magnet_force, magnet=MagnetModel(20.0, 100.0),
+        rolling_resistance_arm=0.002 if resistances else 0.0,
+        contact_patch_radius=0.005 if resistances else 0.0)
+
+
+def compare_with_scalar(surface, bot, x0, gamma0, extent, heading=None, samples=SAMPLES,
+                        seed=0, size=12, margin_tolerance=SAME_MARGIN_CURVED):
+    """Map a grid, then check random goals of it with the scalar search; return the verdicts."""
+    grid = goal_grid(surface, x0, gamma0, size, extent)
+    maneuvers = plan_maneuvers(surface, x0, gamma0, grid.points.reshape(-1, 3), heading)
+    result = reach(bot, surface, maneuvers)
+    verdicts = []
+    for i in np.random.default_rng(seed).choice(len(result.reasons), samples, replace=False):
+        if result.phases[i] == 0:
+            continue
+        goal, goal_heading = maneuvers.goal_positions[i], maneuvers.goal_headings[i]
+        try:
+            phase_time, plan, load = shortest_feasible_phase_time(
+                bot, surface, x0, gamma0, goal, goal_heading, DEFAULT_PLAN_MARGIN)
+            # As the planner node does after the search: a plan beyond its limits is refused.
+            check_plan(plan.segments, MotionLimits())
+        except PlanningError as error:
+            assert not result.reachable[i], (i, str(error))
+            verdicts.append(False)
+            continue
+        assert result.reachable[i], (i, result.reasons[i])
+        verdicts.append(True)
+        assert len(plan.phases) == result.phases[i]
+        assert result.phase_time[i] == pytest.approx(phase_time, rel=SAME_PHASE_TIME)
+        # The margins at the same T: the scalar's own plan at the arrays' phase time.
+        same_t = plan_load(bot, surface, shortest_plan(surface, bot, x0, gamma0, goal,
+                                                       goal_heading, result.phase_time[i]))
+        assert result.min_margin[i] == pytest.approx(same_t.min_margin, abs=margin_tolerance)
+        assert result.adhesion_margin[i] == pytest.approx(
+            1.0 - same_t.peak_magnet_force / bot.max_magnet_force, abs=margin_tolerance)
+        assert result.duration[i] == pytest.approx(len(plan.phases) * result.phase_time[i])
+    return verdicts
+
+
+def shortest_plan(surface, bot, x0, gamma0, goal, goal_heading, phase_time):
+    """The planner's plan at a given phase time."""
+    from rolling_disk_ros.core.planner import plan_maneuver
+    return plan_maneuver(surface, bot.disk_radius, x0, gamma0, goal, goal_heading, phase_time)
+
+
+def test_plane_goals_match_the_scalar_search():
+    surface = make_surface('plane', {})
+    verdicts = compare_with_scalar(surface, robot(), np.zeros(3), np.array([0.0, 1.0, 0.0]),
+                                   12.0, margin_tolerance=SAME_MARGIN_PLANE)
+    assert verdicts and all(verdicts)
+
+
+def test_wall_goals_with_a_goal_heading_match_the_scalar_search():
+    # A 2 kg climber with 50 mm wheels on a vertical wall (config/wall.yaml), every goal
+    # reached heading up: three phases, gravity in the tangent plane.
+    surface = make_surface('plane', {'normal': [1.0, 0.0, 0.0]})
+    verdicts = compare_with_scalar(surface, robot(mass=2.0, radius=0.05),
+                                   np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.0, 1.0]), 1.5,
+                                   heading=np.array([0.0, 1.0, 0.0]),
+                                   margin_tolerance=SAME_MARGIN_PLANE)
+    assert verdicts and all(verdicts)
+
+
+def test_sphere_goals_match_the_scalar_search_both_verdicts():
+    # A 2 kg robot on the paper's sphere: held on the upper half, not under the overhangs of
+    # the lower half (SF m g sqrt(1 + 1 / mu^2) = 54.8 N > 0.9 x 60 N), so both verdicts occur.
+    surface = make_surface('sphere', {'radius': 2.0})
+    x0, gamma0 = np.array([0.0, 0.0, 2.0]), np.array([1.0, 0.0, 0.0])
+    verdicts = compare_with_scalar(surface, robot(mass=2.0), x0, gamma0, 3.0, samples=16)
+    assert True in verdicts and False in verdicts
+    verdicts = compare_with_scalar(surface, robot(), x0, gamma0, 3.0,
+                                   heading=np.array([0.0, 1.0, 0.0]), seed=1)
+    assert True in verdicts
+
+
+def test_a_pure_roll_on_a_floor_against_its_closed_form():
+    """
+    Roll a distance d straight ahead on a floor (no steering phase): T from the binding limit.
+
+    Floor: n = +z, g = (0, 0, -g), so g_t = 0 and g . n = -g; no resistances. The bang-bang
+    profile (9) over the distance d in time T accelerates by a = 4 d / T^2 along gamma, so
+    a_t - g_t = +-a gamma and the magnet must pull F = SF m (a / mu - g) (the holding force on a
+    floor is 0), and the wheel needs tau = (I_a + m r^2) a / r = (3/2) m r a (solid disk). With the
+    margin M kept on both limits:
+
+        a <= mu ((1 - M) F_max / (SF m) + g)          (magnet)
+        a <= (1 - M) tau_max / ((3/2) m r)            (wheel)
+
+    and T* = sqrt(4 d / a_max); at T* the binding limit keeps exactly the margin M. 1 kg, r = 0.2 m, mu = 0.5, SF = 1.25, F_max = 60 N, M = 0.1:
+    the magnet allows 0.5 (43.2 + 9.81) = 26.505 m/s^2, a 6 N m wheel 5.4 / 0.3 = 18 m/s^2 (it
+    binds), a 100 N m wheel 300 m/s^2 (then the magnet binds).
+    """
+    m, r, mu, sf, f_max, keep = 1.0, 0.2, 0.5, 1.25, 60.0, 1.0 - DEFAULT_PLAN_MARGIN
+    surface = make_surface('plane', {})
+    for distance in (0.5, 5.0):
+        for tau_max in (6.0, 100.0):
+            bot = robot(m, r, max_wheel_torque=tau_max, resistances=False)
+            maneuvers = plan_maneuvers(surface, np.zeros(3), np.array([0.0, 1.0, 0.0]),
+                                       np.array([[0.0, distance, 0.0]]))
+            result = reach(bot, surface, maneuvers)
+            magnet_a = mu * (keep * f_max / (sf * m) + G)
+            wheel_a = keep * tau_max / (1.5 * m * r)
+            expected = math.sqrt(4.0 * distance / min(magnet_a, wheel_a))
+            assert result.phases[0] == 1
+            assert 1.0 <= result.phase_time[0] / expected <= 1.0 + PHASE_TIME_TOLERANCE
+            a = 4.0 * distance / result.phase_time[0] ** 2
+            assert result.adhesion_margin[0] == pytest.approx(
+                1.0 - sf * m * (a / mu - G) / f_max, abs=1e-12)
+            assert result.limit[0] == ('wheel torque' if wheel_a < magnet_a else 'magnet')
+            # The binding load scales with 1 / T^2, T is at most PHASE_TIME_TOLERANCE long.
+            assert DEFAULT_PLAN_MARGIN <= result.min_margin[0] \
+                <= 1.0 - keep / (1.0 + PHASE_TIME_TOLERANCE) ** 2
+
+
+def test_unreachable_goals_say_why():
+    # A 2 kg climber on a wall with a 40 N magnet: holding at rest needs SF m g / mu = 49 N.
+    wall = make_surface('plane', {'normal': [1.0, 0.0, 0.0]})
+    goals = np.array([[0.0, 1.0, 1.5], [np.nan, 0.0, 0.0], [3.0, 0.0, 0.0]])
+    maneuvers = plan_maneuvers(wall, np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.0, 1.0]),
+                               goals)
+    result = reach(robot(mass=2.0, radius=0.05, max_magnet_force=40.0), wall, maneuvers)
+    assert not result.reachable.any()
+    assert 'no phase time can be feasible' in result.reasons[0]
+    assert 'magnet force of 49.05 N' in result.reasons[0]
+    assert 'off the plane' in result.reasons[2]
+    assert result.reasons[1]
+    assert np.isnan(result.phase_time).all()
+    # The cone's other nappe: no geodesic joins them.
+    cone = make_surface('cone', {})
+    x0 = np.array([math.sin(math.pi / 6), 0.0, math.cos(math.pi / 6)])
+    maneuvers = plan_maneuvers(cone, x0, np.array([0.0, 1.0, 0.0]), np.array([-x0]))
+    assert 'nappes' in maneuvers.reasons[0]
+    assert 'nappes' in reach(robot(), cone, maneuvers).reasons[0]
+
+
+def test_the_planners_limits_refuse_what_auto_allows():
+    # A half turn in place and a short roll: auto takes a tiny T, so the steering rate 2 pi / T
+    # is above max_steer_rate (20 rad/s): the planner would refuse it, and says so.
+    surface = make_surface('plane', {})
+    maneuvers = plan_maneuvers(surface, np.zeros(3), np.array([0.0, 1.0, 0.0]),
+                               np.array([[0.0, -0.01, 0.0]]))
+    result = reach(robot(), surface, maneuvers)
+    assert 'steering rate' in result.reasons[0] and 'max_steer_rate' in result.reasons[0]
+
+
+@pytest.mark.parametrize('kind, params', [
+    ('plane', {'normal': [1.0, 2.0, 3.0]}), ('sphere', {'radius': 2.0}),
+    ('cylinder', {'radius': 2.0, 'side': 'inside'}), ('cone', {}), ('torus', {}),
+    ('ellipsoid', {}), ('hyperboloid', {}), ('implicit', {'phi': 'x**2 + y**2/4 + z**2 - 1'})])
+def test_every_grid_point_lies_on_the_surface(kind, params):
+    surface = make_surface(kind, params)
+    start = surface.project(np.array([1.0, 0.3, 0.7]))
+    grid = goal_grid(surface, start, np.array([0.0, 0.0, 1.0]), 9, 1.5)
+    points = grid.points.reshape(-1, 3)
+    assert grid.points.shape == (9, 9, 3)
+    assert np.isfinite(points).all()
+    assert np.max(surface.distance(points)) < 1e-9
+    assert len({tuple(np.round(p, 9)) for p in points}) == len(points)
+
+
+def test_a_torus_grid_with_numerical_geodesics_matches_the_scalar_search():
+    surface = make_surface('torus', {})
+    x0, gamma0 = np.array([2.5, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    calls = []
+    grid = goal_grid(surface, x0, gamma0, 3, 1.0)
+    maneuvers = plan_maneuvers(surface, x0, gamma0, grid.points.reshape(-1, 3),
+                               progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(i + 1, 9) for i in range(9)]
+    result = reach(robot(), surface, maneuvers)
+    reachable = np.flatnonzero(result.reachable & (result.phases > 0))
+    assert len(reachable) >= 2
+    for i in reachable[:2]:
+        phase_time, _, load = shortest_feasible_phase_time(
+            robot(), surface, x0, gamma0, maneuvers.goal_positions[i],
+            maneuvers.goal_headings[i])
+        assert result.phase_time[i] == pytest.approx(phase_time, rel=SAME_PHASE_TIME)
+        assert result.min_margin[i] == pytest.approx(load.min_margin, abs=SAME_MARGIN_CURVED)
