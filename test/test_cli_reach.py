@@ -1,4 +1,4 @@
-"""``rolling-disk reach``: the files it writes, its JSON, and ``plan --phase-time auto`` agreeing."""
+"""``rolling-disk reach``: its files, its JSON, and ``plan --phase-time auto`` agreeing."""
 
 import csv
 import json
@@ -38,8 +38,8 @@ def test_json_files_and_the_scalar_planner_agree(capsys, tmp_path):
         assert (row['reason'] == '') == entry['reachable']
         if entry['reachable']:
             assert float(row['phase_time']) == entry['phase_time']
-            assert float(row['duration']) == pytest.approx(entry['phases']
-                                                          * entry['phase_time'])
+            assert float(row['duration']) == pytest.approx(
+                entry['phases'] * entry['phase_time'])
         else:
             assert row['phase_time'] == '' and entry['reason']
     # One goal again, through the scalar planner: the same phase time.

@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 from rolling_disk_ros.core.errors import PlanningError
-from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, plan_load, \
-    PHASE_TIME_TOLERANCE, shortest_feasible_phase_time
+from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, PHASE_TIME_TOLERANCE, \
+    plan_load, shortest_feasible_phase_time
 from rolling_disk_ros.core.goal_grid import goal_grid
 from rolling_disk_ros.core.limits import check_plan, MotionLimits
 from rolling_disk_ros.core.reachability import plan_maneuvers, reach
@@ -36,7 +36,7 @@ G = 9.81
 
 def robot(mass=1.0, radius=0.2, max_wheel_torque=6.0, max_magnet_force=60.0,
           gravity=(0.0, 0.0, -G), resistances=True):
-    """The command bridge's default robot (config/flat.yaml: 1 kg), with the given changes."""
+    """Build the bridge's default robot, 1 kg as in config/flat.yaml, with the changes given."""
     return RobotParameters(
         mass=mass, disk_radius=radius, friction_coefficient=0.5, gravity=np.array(gravity),
         max_wheel_torque=max_wheel_torque, max_steer_torque=2.0,
@@ -80,7 +80,7 @@ def compare_with_scalar(surface, bot, x0, gamma0, extent, heading=None, samples=
 
 
 def shortest_plan(surface, bot, x0, gamma0, goal, goal_heading, phase_time):
-    """The planner's plan at a given phase time."""
+    """Plan as the planner does at a given phase time."""
     from rolling_disk_ros.core.planner import plan_maneuver
     return plan_maneuver(surface, bot.disk_radius, x0, gamma0, goal, goal_heading, phase_time)
 
@@ -128,9 +128,10 @@ def test_a_pure_roll_on_a_floor_against_its_closed_form():
         a <= mu ((1 - M) F_max / (SF m) + g)          (magnet)
         a <= (1 - M) tau_max / ((3/2) m r)            (wheel)
 
-    and T* = sqrt(4 d / a_max); at T* the binding limit keeps exactly the margin M. 1 kg, r = 0.2 m, mu = 0.5, SF = 1.25, F_max = 60 N, M = 0.1:
-    the magnet allows 0.5 (43.2 + 9.81) = 26.505 m/s^2, a 6 N m wheel 5.4 / 0.3 = 18 m/s^2 (it
-    binds), a 100 N m wheel 300 m/s^2 (then the magnet binds).
+    and T* = sqrt(4 d / a_max); at T* the binding limit keeps exactly the margin M. With 1 kg,
+    r = 0.2 m, mu = 0.5, SF = 1.25, F_max = 60 N and M = 0.1 the magnet allows
+    0.5 (43.2 + 9.81) = 26.505 m/s^2, a 6 N m wheel 5.4 / 0.3 = 18 m/s^2 (it binds), a 100 N m
+    wheel 300 m/s^2 (then the magnet binds).
     """
     m, r, mu, sf, f_max, keep = 1.0, 0.2, 0.5, 1.25, 60.0, 1.0 - DEFAULT_PLAN_MARGIN
     surface = make_surface('plane', {})

@@ -4,10 +4,11 @@ The reachability map as a PNG: phase time and adhesion margin of every goal, on 
 Three panels side by side, one colour map each: the shortest feasible phase time T of the
 maneuver to each goal point (``phase_time: auto``; the maneuver lasts phases x T), its
 smallest adhesion margin 1 - F_need / F_max at that T, and the smallest adhesion margin at rest
-anywhere along the way (negative: the magnet cannot hold the robot somewhere on the path). A plane is drawn in its own coordinates
-(u along the start heading); a curved surface in 3-D, its grid cells coloured. Unreachable
-goals are grey and crossed, goals the planner refuses (motion limits) crossed in red, the start
-is a black star. matplotlib runs with the Agg backend: no display is needed.
+anywhere along the way (negative: the magnet cannot hold the robot somewhere on the path). A
+plane is drawn in its own coordinates (u along the start heading); a curved surface in 3-D, its
+grid cells coloured, and flat in its chart. Unreachable goals are grey (crossed when few), goals
+the planner refuses (motion limits) crossed in red, the start is a black star. matplotlib runs
+with the Agg backend: no display is needed.
 """
 
 import math
@@ -114,7 +115,7 @@ def plot_reach(grid: GoalGrid, reach: Reach, start: np.ndarray, title: str, path
 
 def _chart(ax, grid: GoalGrid, values: np.ndarray, norm: Normalize, name: str,
            reachable: np.ndarray, refused: np.ndarray, start: np.ndarray) -> None:
-    """The grid's chart (u, v) flat: a plane's own coordinates around the start (the origin)."""
+    """Draw the grid's chart (u, v) flat: a plane in its own coordinates around the start."""
     ax.pcolormesh(grid.u, grid.v, _colours(values, norm, name).transpose(1, 0, 2),
                   shading='nearest')
     uu, vv = np.meshgrid(grid.u, grid.v, indexing='ij')
@@ -131,7 +132,7 @@ def _chart(ax, grid: GoalGrid, values: np.ndarray, norm: Normalize, name: str,
 
 def _curved(ax, grid: GoalGrid, values: np.ndarray, norm: Normalize, name: str,
             reachable: np.ndarray, refused: np.ndarray, start: np.ndarray) -> None:
-    """A curved surface in 3-D: its grid cells coloured by the goal at their corner."""
+    """Draw a curved surface in 3-D, its grid cells coloured by the goal at their corner."""
     points, colours = grid.points, _colours(values, norm, name)
     closed_points, closed_colours = points, colours
     for axis, periodic in enumerate(grid.periodic):

@@ -79,7 +79,7 @@ def _heading(args: argparse.Namespace) -> List[float]:
 
 
 def read_source(args: argparse.Namespace) -> Dict[str, object]:
-    """The parameters of ``--example NAME`` or ``--params-file F`` (none: empty)."""
+    """Read the parameters of ``--example NAME`` or ``--params-file F`` (none: empty)."""
     if args.example:
         return read_parameters(config_path(args.example))
     if args.params_file:

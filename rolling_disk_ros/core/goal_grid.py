@@ -172,7 +172,7 @@ def goal_grid(surface: Surface, start: Sequence[float], start_heading: Sequence[
 
 
 def _radial_grid(surface: Surface, x0: np.ndarray, size: int, extent: float) -> GoalGrid:
-    """The grid of a surface without a chart: directions from its mesh's centroid."""
+    """Cover a surface without a chart: directions from its mesh's centroid."""
     mesh = surface_mesh(surface, x0, extent, 2.0 * extent / CENTROID_MESH_CELLS)
     center = mesh.vertices.mean(axis=0) if len(mesh.vertices) else x0 - surface.normal(x0)
     rho = float(np.mean(np.linalg.norm(mesh.vertices - center, axis=1))) \

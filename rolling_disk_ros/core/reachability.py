@@ -157,7 +157,7 @@ def _steering_angles(a: np.ndarray, b: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 def _tangent_guess(surface: Surface, p: np.ndarray) -> np.ndarray:
-    """A heading with a tangent part at p: the axis least aligned with grad phi."""
+    """Return a heading with a tangent part at p: the axis least aligned with grad phi."""
     with np.errstate(all='ignore'):
         g = np.abs(np.nan_to_num(surface.gradient(p)))
     return np.eye(3)[int(np.argmin(g))]
@@ -232,7 +232,7 @@ def _finish(surface: Surface, x0: np.ndarray, gamma0: np.ndarray, xf: np.ndarray
 def _closed_form_maneuvers(surface: Surface, geometry: Surface, x0: np.ndarray,
                            gamma0: np.ndarray, goals: np.ndarray, heading: Optional[np.ndarray],
                            surface_tolerance: float) -> tuple:
-    """The plane's segments and the sphere's great circles for all goals at once."""
+    """Lay out the plane's segments or the sphere's great circles for all goals at once."""
     count = len(goals)
     reasons = ['' for _ in range(count)]
     fraction = np.linspace(0.0, 1.0, ROLL_SAMPLES + 1)
@@ -599,7 +599,7 @@ def _search(loads: _Loads, margin: float, t0: float) -> Tuple[np.ndarray, np.nda
 
 def _refused(maneuvers: Maneuvers, i: int, phase_time: float, radius: float,
              limits: MotionLimits, duration: float, command_horizon: float) -> str:
-    """The planner's refusal (motion limits, command horizon) of maneuver i, or ''."""
+    """Return the planner's refusal (motion limits, command horizon) of maneuver i, or ''."""
     roll = maneuvers.lengths[i] / radius
     turn = max(abs(maneuvers.start_turns[i]), abs(maneuvers.end_turns[i]))
     for name, value, top, unit in (
