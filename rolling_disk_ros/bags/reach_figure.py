@@ -4,11 +4,12 @@ The reachability map as a PNG: phase time and adhesion margin of every goal, on 
 Three panels side by side, one colour map each: the shortest feasible phase time T of the
 maneuver to each goal point (``phase_time: auto``; the maneuver lasts phases x T), its
 smallest adhesion margin 1 - F_need / F_max at that T, and the smallest adhesion margin at rest
-anywhere along the way (negative: the magnet cannot hold the robot somewhere on the path). A
-plane is drawn in its own coordinates (u along the start heading); a curved surface in 3-D, its
-grid cells coloured, and flat in its chart. Unreachable goals are grey (crossed when few), goals
-the planner refuses (motion limits) crossed in red, the start is a black star. matplotlib runs
-with the Agg backend: no display is needed.
+anywhere along the way (red below the margin kept: no phase time can keep it; negative: the
+magnet cannot hold the robot somewhere on the path). A plane is drawn in its own coordinates
+(u along the start heading); a curved surface in 3-D, its grid cells coloured, and flat in its
+chart. Unreachable goals are grey (crossed when few), goals the planner refuses (motion limits)
+crossed in red, the start is a black star. matplotlib runs with the Agg backend: no display is
+needed.
 """
 
 import math
@@ -32,9 +33,9 @@ DPI = 110
 #: Colour of unreachable cells (RGBA).
 UNREACHABLE = (0.75, 0.75, 0.75, 1.0)
 #: Colour maps: phase time (short is good: light), adhesion margin (near zero is bad: dark),
-#: holding margin at rest (negative, red: the magnet cannot hold the robot there).
+#: holding margin at rest (red: below the margin kept, so no phase time is feasible).
 TIME_MAP, MARGIN_MAP, HOLD_MAP = 'viridis_r', 'magma', 'RdYlGn'
-#: The holding margin's colour scale reaches at least this far below zero.
+#: The holding margin's colour scale reaches at least this far below the margin kept.
 HOLD_FLOOR = 0.25
 #: Smallest and largest elevation of the 3-D view [deg] (it looks at the start from its side
 #: of the surface, from above or below).
@@ -61,7 +62,8 @@ def _refused(reach: Reach, shape: Sequence[int]) -> np.ndarray:
     return np.array(['planner refuses' in r for r in reach.reasons]).reshape(shape)
 
 
-def plot_reach(grid: GoalGrid, reach: Reach, start: np.ndarray, title: str, path: Path) -> Path:
+def plot_reach(grid: GoalGrid, reach: Reach, start: np.ndarray, margin: float, title: str,
+               path: Path) -> Path:
     """
     Draw the map of ``reach`` over ``grid`` into ``path`` (PNG); return ``path``.
 
@@ -77,6 +79,9 @@ def plot_reach(grid: GoalGrid, reach: Reach, start: np.ndarray, title: str, path
         Its results, in the order of ``grid.points.reshape(-1, 3)``.
     start : ndarray, shape (3,)
         The start point [m].
+    margin : float
+        The margin the search kept (``phase_time_margin``): the holding margin's colours turn
+        red below it.
     title : str
         The figure's title (surface, robot).
     path : Path
@@ -90,8 +95,8 @@ def plot_reach(grid: GoalGrid, reach: Reach, start: np.ndarray, title: str, path
     panels = ((times, _norm(times), 'shortest phase time T [s]', TIME_MAP),
               (reach.adhesion_margin.reshape(shape), Normalize(0.0, 1.0),
                'adhesion margin 1 - F_need / F_max at T', MARGIN_MAP),
-              (hold, TwoSlopeNorm(0.0, min(lowest, -HOLD_FLOOR), 1.0),
-               'adhesion margin at rest along the way', HOLD_MAP))
+              (hold, TwoSlopeNorm(margin, min(lowest, margin - HOLD_FLOOR), 1.0),
+               f'adhesion margin at rest along the way (red: below {margin:g})', HOLD_MAP))
     reachable = reach.reachable.reshape(shape)
     refused = _refused(reach, shape)
     rows, columns = 1 if grid.planar else 2, len(panels)

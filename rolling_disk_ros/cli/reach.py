@@ -248,7 +248,7 @@ def run(args: argparse.Namespace) -> int:
     summary = _summary(mapped, name)
     surface = summary['surface']
     figure = plot_reach(mapped['grid'], mapped['reach'], mapped['maneuvers'].start_position,
-                        f"{name}: {surface['kind']}, {summary['mass']:g} kg robot",
+                        mapped['margin'], f"{name}: {surface['kind']}, {summary['mass']:g} kg robot",
                         out / 'reach.png')
     summary['files'] = [str(figure), str(table)]
     if args.json:
