@@ -218,3 +218,19 @@ def test_a_torus_grid_with_numerical_geodesics_matches_the_scalar_search():
             maneuvers.goal_headings[i])
         assert result.phase_time[i] == pytest.approx(phase_time, rel=SAME_PHASE_TIME)
         assert result.min_margin[i] == pytest.approx(load.min_margin, abs=SAME_MARGIN_CURVED)
+
+
+def test_a_pool_of_two_processes_plans_the_same_maneuvers():
+    # The tank's cylinder (inside): geodesics goal by goal, here in two forked processes.
+    surface = make_surface('cylinder', {'radius': 2.0, 'side': 'inside'})
+    x0, gamma0 = np.array([2.0, 0.0, 0.5]), np.array([0.0, 0.0, 1.0])
+    goals = goal_grid(surface, x0, gamma0, 5, 1.0).points.reshape(-1, 3)
+    goals[3] = np.nan
+    alone = plan_maneuvers(surface, x0, gamma0, goals)
+    calls = []
+    pooled = plan_maneuvers(surface, x0, gamma0, goals, jobs=2,
+                            progress=lambda done, total: calls.append(done))
+    assert calls == list(range(1, 26))
+    assert pooled.reasons == alone.reasons and alone.reasons[3]
+    for name in ('goal_positions', 'goal_headings', 'lengths', 'path_points', 'start_turns'):
+        np.testing.assert_array_equal(getattr(pooled, name), getattr(alone, name))

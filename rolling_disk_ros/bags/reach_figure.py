@@ -35,8 +35,9 @@ UNREACHABLE = (0.75, 0.75, 0.75, 1.0)
 #: Colour maps: phase time (short is good: light), adhesion margin (near zero is bad: dark),
 #: holding margin at rest (red: below the margin kept, so no phase time is feasible).
 TIME_MAP, MARGIN_MAP, HOLD_MAP = 'viridis_r', 'magma', 'RdYlGn'
-#: The holding margin's colour scale reaches at least this far below the margin kept.
-HOLD_FLOOR = 0.25
+#: The holding margin's colours span its values, and at least this either side of the margin
+#: kept (red below it, green above).
+HOLD_SPAN = 1e-3
 #: Smallest and largest elevation of the 3-D view [deg] (it looks at the start from its side
 #: of the surface, from above or below).
 VIEW_ELEVATION = (20.0, 60.0)
@@ -91,11 +92,14 @@ def plot_reach(grid: GoalGrid, reach: Reach, start: np.ndarray, margin: float, t
     shape = grid.points.shape[:2]
     times = reach.phase_time.reshape(shape)
     hold = reach.hold_margin.reshape(shape)
-    lowest = float(np.nanmin(hold)) if np.isfinite(hold).any() else 0.0
-    panels = ((times, _norm(times), 'shortest phase time T [s]', TIME_MAP),
+    finite = hold[np.isfinite(hold)]
+    lowest, highest = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    moving = np.where(reach.phases.reshape(shape) > 0, times, np.nan)
+    panels = ((times, _norm(moving), 'shortest phase time T [s]', TIME_MAP),
               (reach.adhesion_margin.reshape(shape), Normalize(0.0, 1.0),
                'adhesion margin 1 - F_need / F_max at T', MARGIN_MAP),
-              (hold, TwoSlopeNorm(margin, min(lowest, margin - HOLD_FLOOR), 1.0),
+              (hold, TwoSlopeNorm(margin, min(lowest, margin - HOLD_SPAN),
+                                  max(highest, margin + HOLD_SPAN)),
                f'adhesion margin at rest along the way (red: below {margin:g})', HOLD_MAP))
     reachable = reach.reachable.reshape(shape)
     refused = _refused(reach, shape)

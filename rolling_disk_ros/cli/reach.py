@@ -56,6 +56,8 @@ DEFAULT_GRID = 32
 EXTENT_PER_EXAMPLE_DISTANCE = 1.5
 #: ... or this [m] without an example goal.
 DEFAULT_EXTENT = 2.0
+#: Range of --jobs (processes for the numerical geodesics).
+JOBS_RANGE = (1, 64)
 #: A number in a reason (blanked when alike reasons are counted).
 NUMBER = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?')
 #: Columns of reach.csv.
@@ -72,6 +74,17 @@ def _grid_size(text: str) -> int:
         raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
     if not low <= value <= high:
         raise argparse.ArgumentTypeError(f'{value}: the grid size must be in [{low}, {high}]')
+    return value
+
+
+def _jobs(text: str) -> int:
+    low, high = JOBS_RANGE
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(f'{value}: --jobs must be in [{low}, {high}]')
     return value
 
 
@@ -99,6 +112,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', metavar='DIR',
                         help='directory for reach.png and reach.csv (default reach_<NAME>)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--jobs', type=_jobs, default=1, metavar='J',
+                        help='processes finding the geodesics of surfaces without closed-form '
+                             'ones (torus, ellipsoid, hyperboloid, implicit; default 1)')
     parser.add_argument('--progress', action='store_true',
                         help='progress bar on stderr even when it is not a terminal')
 
@@ -139,7 +155,7 @@ def reach_map(values: Dict[str, object], args: argparse.Namespace) -> Dict[str, 
     began = time.perf_counter()
     maneuvers = plan_maneuvers(surface, x0, start[3:], grid.points.reshape(-1, 3),
                                args.heading, SURFACE_TOLERANCE,
-                               progress_bar('reach: geodesics') if show else None)
+                               progress_bar('reach: geodesics') if show else None, args.jobs)
     planned = time.perf_counter()
     result = reach(robot, surface, maneuvers, margin, limits=limits, command_horizon=horizon)
     searched = time.perf_counter()

@@ -37,9 +37,11 @@ their closed forms, elsewhere goal by goal (the numerical solver takes 0.1 s or 
 
 from __future__ import annotations
 
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 import math
-from typing import Callable, List, Optional, Sequence, Tuple
+from multiprocessing import get_context
+from typing import Callable, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -61,6 +63,8 @@ ROLL_SAMPLES = 64
 #: Names of the limits, as :func:`reach` reports the one that binds.
 LIMITS = ('magnet', 'wheel torque', 'steer torque')
 
+#: Goals handed to a pool worker at a time.
+POOL_CHUNK = 4
 #: progress(done, total): called after each goal planned one by one.
 Progress = Callable[[int, int], None]
 
@@ -167,7 +171,7 @@ def plan_maneuvers(surface: Surface, start_position: Sequence[float],
                    start_heading: Sequence[float], goals: np.ndarray,
                    goal_heading: Optional[Sequence[float]] = None,
                    surface_tolerance: float = SURFACE_TOLERANCE,
-                   progress: Optional[Progress] = None) -> Maneuvers:
+                   progress: Optional[Progress] = None, jobs: int = 1) -> Maneuvers:
     """
     Lay out the maneuvers from one start pose to many goal points.
 
@@ -187,6 +191,8 @@ def plan_maneuvers(surface: Surface, start_position: Sequence[float],
         As for :func:`~rolling_disk_ros.core.planner.plan_maneuver`.
     progress : callable, optional
         ``progress(done, total)`` after each goal, where the geodesics are found goal by goal.
+    jobs : int
+        Processes that find those geodesics (forked; 1: in this process).
 
     Raises
     ------
@@ -203,7 +209,7 @@ def plan_maneuvers(surface: Surface, start_position: Sequence[float],
                                         surface_tolerance)
     else:
         fields = _maneuvers_one_by_one(surface, x0, gamma0, goals, heading, surface_tolerance,
-                                       progress)
+                                       progress, jobs)
     return Maneuvers(x0, gamma0, surface.normal(x0), *fields)
 
 
@@ -296,37 +302,76 @@ def _goal_reason(surface: Surface, goal: np.ndarray, surface_tolerance: float) -
     return f'goal {goal.tolist()} is off the domain of the {surface.kind}'
 
 
+def _one_goal(surface: Surface, x0: np.ndarray, gamma0: np.ndarray, goal: np.ndarray,
+              heading: Optional[np.ndarray], surface_tolerance: float) -> tuple:
+    """Project one goal and find its geodesic: (xf, gammaf, L, points, tangents, reason)."""
+    try:
+        if not np.all(np.isfinite(goal)):
+            raise PlanningError('no point of the surface here (off its domain)')
+        xf, gammaf = project_pose(
+            surface, goal, _tangent_guess(surface, goal) if heading is None else heading,
+            'goal', surface_tolerance)
+        path = surface.shortest_geodesic(x0, xf, gamma0, ROLL_SAMPLES + 1)
+    except PlanningError as error:
+        return None, None, 0.0, None, None, str(error)
+    if not path.length > LENGTH_TOLERANCE:
+        return xf, gammaf, 0.0, None, None, ''
+    tangents = np.array(path.tangents)
+    tangents[0], tangents[-1] = path.start_tangent, path.end_tangent
+    return xf, gammaf, path.length, path.points, tangents, ''
+
+
+#: What the pool's workers plan from (set before the pool forks, so nothing is pickled but the
+#: goals' indices and the results).
+_POOL_TASK: Optional[tuple] = None
+
+
+def _pool_goal(i: int) -> tuple:
+    surface, x0, gamma0, goals, heading, surface_tolerance = _POOL_TASK
+    return _one_goal(surface, x0, gamma0, goals[i], heading, surface_tolerance)
+
+
 def _maneuvers_one_by_one(surface: Surface, x0: np.ndarray, gamma0: np.ndarray,
                           goals: np.ndarray, heading: Optional[np.ndarray],
-                          surface_tolerance: float, progress: Optional[Progress]) -> tuple:
+                          surface_tolerance: float, progress: Optional[Progress],
+                          jobs: int) -> tuple:
     """Goal by goal, with the surface's own (closed-form or numerical) shortest geodesic."""
+    global _POOL_TASK
     count = len(goals)
     xf, gammaf, nf, lengths, points, tangents, start_turns, end_turns = _empty(count)
     reasons = ['' for _ in range(count)]
-    for i, goal in enumerate(goals):
+    if jobs > 1 and count > 1:
+        _POOL_TASK = (surface, x0, gamma0, goals, heading, surface_tolerance)
         try:
-            if not np.all(np.isfinite(goal)):
-                raise PlanningError('no point of the surface here (off its domain)')
-            xf[i], gammaf[i] = project_pose(
-                surface, goal, _tangent_guess(surface, goal) if heading is None else heading,
-                'goal', surface_tolerance)
-            path = surface.shortest_geodesic(x0, xf[i], gamma0, ROLL_SAMPLES + 1)
-            lengths[i] = path.length if path.length > LENGTH_TOLERANCE else 0.0
-            if lengths[i] > 0.0:
-                points[i], tangents[i] = path.points, path.tangents
-                tangents[i, 0], tangents[i, -1] = path.start_tangent, path.end_tangent
-        except PlanningError as error:
-            reasons[i] = str(error)
-        if progress is not None:
-            progress(i + 1, count)
+            with ProcessPoolExecutor(jobs, mp_context=get_context('fork')) as pool:
+                results = pool.map(_pool_goal, range(count), chunksize=POOL_CHUNK)
+                planned = _collect(results, progress, count)
+        finally:
+            _POOL_TASK = None
+    else:
+        planned = _collect((_one_goal(surface, x0, gamma0, goal, heading, surface_tolerance)
+                            for goal in goals), progress, count)
+    for i, (x, h, length, p, t, reason) in enumerate(planned):
+        reasons[i] = reason
+        if not reason:
+            xf[i], gammaf[i], lengths[i] = x, h, length
+            if length > 0.0:
+                points[i], tangents[i] = p, t
     ok = np.array([not r for r in reasons], dtype=bool)
     if ok.any():
         gammaf[ok], nf[ok], start_turns[ok], end_turns[ok] = _finish(
             surface, x0, gamma0, xf[ok], gammaf[ok], lengths[ok], tangents[ok],
             heading is not None)
-    for field, blank in zip((xf, gammaf, nf, lengths, points, tangents), _empty(count)):
-        field[~ok] = blank[~ok]
     return xf, gammaf, nf, lengths, points, tangents, start_turns, end_turns, reasons
+
+
+def _collect(results: Iterable[tuple], progress: Optional[Progress], count: int) -> List[tuple]:
+    planned = []
+    for result in results:
+        planned.append(result)
+        if progress is not None:
+            progress(len(planned), count)
+    return planned
 
 
 def _largest_projection(g: np.ndarray, gamma: np.ndarray, n: np.ndarray,
