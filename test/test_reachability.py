@@ -234,3 +234,18 @@ def test_a_pool_of_two_processes_plans_the_same_maneuvers():
     assert pooled.reasons == alone.reasons and alone.reasons[3]
     for name in ('goal_positions', 'goal_headings', 'lengths', 'path_points', 'start_turns'):
         np.testing.assert_array_equal(getattr(pooled, name), getattr(alone, name))
+
+
+@pytest.mark.parametrize('kind, params', [('plane', {'normal': [1.0, 2.0, 3.0]}),
+                                          ('sphere', {'radius': 2.0}),
+                                          ('sphere', {'radius': 2.0, 'side': 'inside'})])
+def test_vectorised_normal_curvature_terms_match_the_hessians(kind, params):
+    # v^T H v at many points at once (what the reachability's normal curvatures use) against the
+    # Hessians point by point.
+    surface = make_surface(kind, params)
+    rng = np.random.default_rng(3)
+    x, v = rng.normal(size=(4, 5, 3)), rng.normal(size=(4, 5, 3))
+    expected = np.array([[vj @ surface.hessian(xj) @ vj for xj, vj in zip(xr, vr)]
+                         for xr, vr in zip(x, v)])
+    np.testing.assert_allclose(surface.hessian_quadratic(x, v), expected, rtol=1e-14,
+                               atol=1e-14)
