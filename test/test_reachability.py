@@ -115,6 +115,16 @@ def test_sphere_goals_match_the_scalar_search_both_verdicts():
     assert True in verdicts
 
 
+def test_tank_goals_match_the_scalar_search():
+    # Inside a vertical tank (config/tank.yaml): helices, negative normal curvature, gravity in
+    # every tangent plane; the cylinder's closed-form geodesics are taken goal by goal.
+    surface = make_surface('cylinder', {'radius': 2.0, 'side': 'inside'})
+    verdicts = compare_with_scalar(surface, robot(mass=2.0, radius=0.05),
+                                   np.array([2.0, 0.0, 0.5]), np.array([0.0, 0.0, 1.0]), 2.0,
+                                   samples=8)
+    assert True in verdicts
+
+
 def test_a_pure_roll_on_a_floor_against_its_closed_form():
     """
     Roll a distance d straight ahead on a floor (no steering phase): T from the binding limit.
