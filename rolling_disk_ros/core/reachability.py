@@ -18,13 +18,14 @@ evaluated where they peak instead of on an integrated trajectory:
   monotone within each half of the bang-bang profile (9) and largest at the switch, with
   |u2| = 4 |a| / T^2 and |w_s| = 2 |a| / T;
 - rolling the geodesic of length L (u2 = w_s = 0, so no steering torque): at
-  :data:`ROLL_SAMPLES` + 1 points at equal arc-length steps s_j, where the profile (9) gives the
-  speed v_j = (2 L / T) sqrt(2 min(s_j, L - s_j) / L) and the tangential acceleration
-  +-4 L / T^2 (both at the switch s = L / 2), through the bridge's own functions
-  :func:`~rolling_disk_ros.core.actuation.required_magnet_force`,
-  :func:`~rolling_disk_ros.core.actuation.contact_normal_force` and
-  :func:`~rolling_disk_ros.core.actuation.rolling_torque`; at rest (the T -> infinity limit)
-  the same points and the steering sweeps give the static margin.
+  :data:`ROLL_SAMPLES` + 1 points at equal arc-length steps s_j (on a plane, where the loads are
+  monotone in each half of the roll, at its ends and its switch: :data:`PLANE_ROLL_SAMPLES`),
+  where the profile (9) gives the speed v_j = (2 L / T) sqrt(2 min(s_j, L - s_j) / L) and the
+  tangential acceleration a = +-4 L / T^2 (both signs at the switch s = L / 2). There a_t = a
+  gamma with gamma tangent and unit, so the bridge's F_req, F_c and tau_roll
+  (:mod:`rolling_disk_ros.core.actuation`) need only the scalars g . n, g . gamma, |g_t|^2 and
+  kappa_n of each point: |a_t - g_t|^2 = a^2 - 2 a (g . gamma) + |g_t|^2. At rest (the T ->
+  infinity limit) the same points and the steering sweeps give the static margin.
 
 On a plane the loads are monotone between those instants, so the margins are exact; on curved
 surfaces they are exact to the arc-length sampling (a scalar plan sampled 200 times per phase
@@ -60,6 +61,8 @@ from rolling_disk_ros.core.surfaces import InsideSurface, PARALLEL_TOLERANCE, Pl
 #: Samples of the rolling phase at equal arc-length steps (even, so that the switch at L / 2 is
 #: one of them).
 ROLL_SAMPLES = 64
+#: The same on a plane: the start, the switch and the end are where the loads peak.
+PLANE_ROLL_SAMPLES = 2
 #: Names of the limits, as :func:`reach` reports the one that binds.
 LIMITS = ('magnet', 'wheel torque', 'steer torque')
 
@@ -83,8 +86,9 @@ class Maneuvers:
         says why there is no maneuver).
     lengths : ndarray, shape (P,)
         Geodesic lengths L [m] (0 for a goal at the start).
-    path_points, path_tangents : ndarray, shape (P, ROLL_SAMPLES + 1, 3)
-        The geodesics at the arc lengths L j / ROLL_SAMPLES and their unit tangents.
+    path_points, path_tangents : ndarray, shape (P, K + 1, 3)
+        The geodesics at the arc lengths L j / K and their unit tangents (K =
+        :data:`ROLL_SAMPLES`, on a plane :data:`PLANE_ROLL_SAMPLES`).
     start_turns, end_turns : ndarray, shape (P,)
         Steering angles of phases 1 and 3 [rad] (0: the phase is left out).
     reasons : list of str
@@ -213,9 +217,9 @@ def plan_maneuvers(surface: Surface, start_position: Sequence[float],
     return Maneuvers(x0, gamma0, surface.normal(x0), *fields)
 
 
-def _empty(count: int) -> Tuple[np.ndarray, ...]:
+def _empty(count: int, samples: int = ROLL_SAMPLES) -> Tuple[np.ndarray, ...]:
     nan3 = np.full((count, 3), np.nan)
-    path = np.full((count, ROLL_SAMPLES + 1, 3), np.nan)
+    path = np.full((count, samples + 1, 3), np.nan)
     return (nan3, nan3.copy(), nan3.copy(), np.full(count, np.nan), path, path.copy(),
             np.zeros(count), np.zeros(count))
 
@@ -241,7 +245,8 @@ def _closed_form_maneuvers(surface: Surface, geometry: Surface, x0: np.ndarray,
     """Lay out the plane's segments or the sphere's great circles for all goals at once."""
     count = len(goals)
     reasons = ['' for _ in range(count)]
-    fraction = np.linspace(0.0, 1.0, ROLL_SAMPLES + 1)
+    samples = PLANE_ROLL_SAMPLES if isinstance(geometry, Plane) else ROLL_SAMPLES
+    fraction = np.linspace(0.0, 1.0, samples + 1)
     finite = np.all(np.isfinite(goals), axis=1)
     with np.errstate(all='ignore'):
         if isinstance(geometry, Plane):
@@ -288,7 +293,7 @@ def _closed_form_maneuvers(surface: Surface, geometry: Surface, x0: np.ndarray,
     gammaf, nf, start_turns, end_turns = _finish(surface, x0, gamma0, xf, gammaf, lengths,
                                                  path_tangents, heading is not None)
     fields = [xf, gammaf, nf, lengths, points, path_tangents, start_turns, end_turns]
-    for field, blank in zip(fields, _empty(count)):
+    for field, blank in zip(fields, _empty(count, samples)):
         field[bad] = blank[bad]
     return (*fields, reasons)
 
@@ -397,7 +402,7 @@ class _Loads:
 
     def __init__(self, robot: RobotParameters, surface: Surface, maneuvers: Maneuvers,
                  rows: np.ndarray) -> None:
-        m, k = maneuvers, ROLL_SAMPLES
+        m, k = maneuvers, maneuvers.path_points.shape[1] - 1
         count = len(rows)
         self.robot = robot
         self.lengths = m.lengths[rows]
