@@ -263,9 +263,9 @@ def run(args: argparse.Namespace) -> int:
         writer.writerows({k: ('' if v is None else v) for k, v in row.items()} for row in rows)
     summary = _summary(mapped, name)
     surface = summary['surface']
+    title = f"{name}: {surface['kind']}, {summary['mass']:g} kg robot"
     figure = plot_reach(mapped['grid'], mapped['reach'], mapped['maneuvers'].start_position,
-                        mapped['margin'], f"{name}: {surface['kind']}, {summary['mass']:g} kg robot",
-                        out / 'reach.png')
+                        mapped['margin'], title, out / 'reach.png')
     summary['files'] = [str(figure), str(table)]
     if args.json:
         print(json.dumps({**summary, 'results': rows}))
