@@ -259,3 +259,18 @@ def test_vectorised_normal_curvature_terms_match_the_hessians(kind, params):
                          for xr, vr in zip(x, v)])
     np.testing.assert_allclose(surface.hessian_quadratic(x, v), expected, rtol=1e-14,
                                atol=1e-14)
+
+
+def test_searching_in_chunks_changes_nothing(monkeypatch):
+    import rolling_disk_ros.core.reachability as reachability
+    surface = make_surface('sphere', {'radius': 2.0})
+    x0, gamma0 = np.array([0.0, 0.0, 2.0]), np.array([1.0, 0.0, 0.0])
+    maneuvers = plan_maneuvers(surface, x0, gamma0,
+                               goal_grid(surface, x0, gamma0, 12, 3.0).points.reshape(-1, 3))
+    whole = reach(robot(mass=2.0), surface, maneuvers)
+    monkeypatch.setattr(reachability, 'CHUNK', 25)
+    chunked = reach(robot(mass=2.0), surface, maneuvers)
+    assert chunked.reasons == whole.reasons and chunked.limit == whole.limit
+    assert 0 < whole.reachable.sum() < len(whole.reasons)
+    for name in ('phase_time', 'min_margin', 'adhesion_margin', 'hold_margin'):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))

@@ -28,8 +28,8 @@ from rolling_disk_ros.core.surface_mesh import surface_mesh
 from rolling_disk_ros.core.surfaces import InsideSurface, Plane, Sphere, Surface
 from rolling_disk_ros.core.torus import Torus
 
-#: Range of the grid size (points per side): 2 x 2 to 400 x 400 maneuvers.
-GRID_SIZE_RANGE = (2, 400)
+#: Range of the grid size (points per side): 2 x 2 to 200 x 200 maneuvers.
+GRID_SIZE_RANGE = (2, 200)
 #: The cone's slant distances stay this fraction of the start's slant distance off the apex.
 APEX_CLEARANCE = 0.05
 #: Cells per side of the mesh whose centroid is the centre of a chart-less surface's grid.

@@ -63,6 +63,8 @@ from rolling_disk_ros.core.surfaces import InsideSurface, PARALLEL_TOLERANCE, Pl
 ROLL_SAMPLES = 64
 #: The same on a plane: the start, the switch and the end are where the loads peak.
 PLANE_ROLL_SAMPLES = 2
+#: Maneuvers searched together (bounds the memory: about 10 kB each).
+CHUNK = 4096
 #: Names of the limits, as :func:`reach` reports the one that binds.
 LIMITS = ('magnet', 'wheel torque', 'steer torque')
 
@@ -418,15 +420,15 @@ class _Loads:
         self.speed_shape = np.sqrt(2.0 * np.minimum(columns, k - columns) / k)
         roll = self.rolling[:, None, None]
         x = np.where(roll, m.path_points[rows][:, columns], m.start_position)
-        self.headings = np.where(roll, m.path_tangents[rows][:, columns], m.start_heading)
-        self.normals = surface.normal(x)
-        self.curvatures = surface.hessian_quadratic(x, self.headings) \
+        headings = np.where(roll, m.path_tangents[rows][:, columns], m.start_heading)
+        normals = surface.normal(x)
+        self.curvatures = surface.hessian_quadratic(x, headings) \
             / np.linalg.norm(surface.gradient(x), axis=-1)
-        self.hold_path = holding_force(robot, self.normals)
+        self.hold_path = holding_force(robot, normals)
         # The bridge's model along the roll (a_t = a gamma, gamma tangent and unit), in the
         # scalars it needs: |a_t - g_t|^2 = a^2 - 2 a (g . gamma) + |g_t|^2.
-        self.gravity_normal = self.normals @ robot.gravity
-        self.gravity_along = self.headings @ robot.gravity
+        self.gravity_normal = normals @ robot.gravity
+        self.gravity_along = headings @ robot.gravity
         self.gravity_tangent2 = np.maximum(
             float(robot.gravity @ robot.gravity) - self.gravity_normal ** 2, 0.0)
         # Steering in place at the start and at the goal: the holding force, the contact force
@@ -444,12 +446,12 @@ class _Loads:
             robot.gravity, from_heading, normals, angles)
         self.turn_need = np.where(self.turning, hold_turn, -np.inf).max(axis=1)
         # At every T: the turns' magnet and wheel, the wheel at rest at the end of the roll.
-        end_wheel = np.abs(rolling_torque(robot, self.headings[:, k], 0.0, 0.0, 0.0))
+        end_wheel = np.abs(rolling_torque(robot, headings[:, k], 0.0, 0.0, 0.0))
         self.fixed_wheel = np.maximum(np.where(self.turning, sweep, -np.inf).max(axis=1),
                                       np.where(self.rolling, end_wheel, -np.inf))
         # At rest (T -> infinity), as the static check of the scalar search: every sample.
-        rest_wheel = np.where(roll[..., 0], np.abs(rolling_torque(robot, self.headings, 0.0,
-                                                                  0.0, 0.0)), -np.inf)
+        rest_wheel = np.where(roll[..., 0],
+                              np.abs(rolling_torque(robot, headings, 0.0, 0.0, 0.0)), -np.inf)
         rest_need = np.where(roll[..., 0], self.hold_path, -np.inf)
         path_margin = limit_margin(robot, rest_need, rest_wheel, 0.0)
         turn_margin = np.where(self.turning, limit_margin(robot, hold_turn, sweep, 0.0), np.inf)
@@ -537,8 +539,10 @@ def reach(robot: RobotParameters, surface: Surface, maneuvers: Maneuvers,
     phase_time, min_margin, adhesion, hold, peak = (np.full(count, np.nan) for _ in range(5))
     phases = np.zeros(count, dtype=int)
     limit = ['' for _ in range(count)]
-    rows = np.flatnonzero([not r for r in reasons])
-    if len(rows):
+    planned = np.flatnonzero([not r for r in reasons])
+    for rows in np.array_split(planned, max(1, -(-len(planned) // CHUNK))):
+        if not len(rows):
+            continue
         loads = _Loads(robot, surface, maneuvers, rows)
         hold[rows] = 1.0 - loads.static_need / robot.max_magnet_force
         phases[rows] = loads.phases
