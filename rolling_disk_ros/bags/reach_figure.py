@@ -134,7 +134,15 @@ def _chart(ax, grid: GoalGrid, values: np.ndarray, norm: Normalize, name: str,
     if grid.planar:
         ax.plot([0.0], [0.0], '*', color='black', markersize=12, label='start')
         ax.set_aspect('equal')
-        ax.legend(loc='upper right', fontsize='small')
+    else:
+        # The chart of a curved surface is not inverted: the star marks the goal nearest the
+        # start.
+        with np.errstate(invalid='ignore'):
+            distance = np.linalg.norm(grid.points - start, axis=-1)
+        i, j = np.unravel_index(np.nanargmin(distance), distance.shape)
+        ax.plot([grid.u[i]], [grid.v[j]], '*', color='black', markersize=12,
+                label='start (nearest goal)')
+    ax.legend(loc='upper right', fontsize='small')
     ax.set_xlabel(grid.labels[0])
     ax.set_ylabel(grid.labels[1])
 
