@@ -72,6 +72,12 @@ PARAMETERS = (
     NodeParameter('magnet_lookahead', 0.05,
                   'the magnet already covers every command due within this time (coil rise '
                   'time)', 's', 0.0, 10.0, read_only=True),
+    NodeParameter('command_lead', 0.0,
+                  'torques published at time t are computed for the state predicted at '
+                  't + command_lead from the latest odometry under the command in force '
+                  '(half the output period, 0.5 / publish_rate, makes the held torques right '
+                  'to second order; 0.0: the odometry as it is)', 's', 0.0, 1.0,
+                  read_only=True),
     NodeParameter('surface_tolerance', 0.05,
                   'odometry farther than this from the surface is refused', 'm', 0.0, 1e3,
                   read_only=True),
@@ -104,6 +110,7 @@ class CommandBridgeNode(LifecycleNode):
         self._cmd_timeout_ns = round(float(p['cmd_timeout']) * NS_PER_S)
         self._state_timeout_ns = round(float(p['state_timeout']) * NS_PER_S)
         self._lookahead_ns = round(float(p['magnet_lookahead']) * NS_PER_S)
+        self._lead_ns = round(float(p['command_lead']) * NS_PER_S)
         self._surface_tolerance = float(p['surface_tolerance'])
         self._diagnostic_period_ns = round(float(p['diagnostic_period']) * NS_PER_S)
         self._odom_frame = str(p['odom_frame_id'])
@@ -315,7 +322,8 @@ class CommandBridgeNode(LifecycleNode):
         elif running:
             start = min(max(self._state_stamp_ns, now_ns - self._state_timeout_ns), now_ns)
             upcoming = self._queue.between(start, now_ns + self._lookahead_ns)
-            out = actuate_ahead(self._robot, self._surface, self._state, command, upcoming)
+            out = actuate_ahead(self._robot, self._surface, self._state, command, upcoming,
+                                self._lead(now_ns))
             stamp_ns = self._state_stamp_ns
         else:
             out = hold(self._robot, self._surface, self._state)
@@ -330,6 +338,12 @@ class CommandBridgeNode(LifecycleNode):
                                     'full magnet force')
         self._publish(out, stamp_ns)
         self._report(out, now_ns, running, have_state, command)
+
+    def _lead(self, now_ns: int) -> float:
+        """How far past the odometry's stamp the torques are computed for [s] (command_lead)."""
+        if self._lead_ns == 0:
+            return 0.0
+        return max(now_ns - self._state_stamp_ns + self._lead_ns, 0) / NS_PER_S
 
     def _publish(self, out: Optional[Actuation], stamp_ns: int) -> None:
         """Publish torques and magnet setpoint; None (or anything non-finite): the safe ones."""
