@@ -401,3 +401,62 @@ def test_the_full_need_counts_holding_and_upcoming_commands_uncapped():
     assert ahead.magnet_force == 60.0 and not ahead.adhesion_limited
     close(ahead.margin, 1.0 - need / 60.0)
     close(ahead.wheel_torque, M * R * G)
+
+
+@pytest.mark.parametrize('rate, spread', [(0.0, 0.004), (0.007, 0.003), (-0.02, 0.01),
+                                          (3.0, 0.5), (0.004, 1e-9)])
+def test_smooth_sign_spread_is_the_mean_of_tanh_over_the_swept_rates(rate, spread):
+    from rolling_disk_ros.core.actuation import smooth_sign
+    # Reference: Gauss-Legendre quadrature of tanh(w / w_e) over [rate - spread, rate + spread].
+    nodes, weights = np.polynomial.legendre.leggauss(40)
+    mean = 0.5 * float(weights @ np.tanh((rate + spread * nodes) / EPS))
+    assert smooth_sign(rate, EPS, spread) == pytest.approx(mean, rel=1e-10, abs=1e-12)
+    assert smooth_sign(rate, EPS) == pytest.approx(math.tanh(rate / EPS), rel=1e-15)
+
+
+@pytest.mark.parametrize('w0, u2, period, share', [
+    (0.0, 0.4636, 1e-3, 2e-3), (-4.6e-4, 0.4636, 1e-3, 2e-3), (0.2, -0.5, 1e-3, 2e-3),
+    (0.0, 0.4636, 1e-2, 0.05)])
+def test_a_steering_torque_held_for_a_period_ends_it_at_the_commanded_rate(w0, u2, period,
+                                                                           share):
+    # The dynamic model's steering while the disk sticks: I_s w' = tau - S tanh(w / w_e), with
+    # S = (2/3) mu F_c a. Integrated here (RK4, 2000 steps) under the torque computed for the
+    # mid-period state with hold = T / 2: it must end the period at w0 + u2 T, far closer than
+    # the plain mid-period torque does.
+    r = robot()
+    contact = 30.0
+    inertia, scrub = r.steer_inertia, (2.0 / 3.0) * MU * contact * PATCH
+    middle = w0 + u2 * period / 2.0
+
+    def end_rate(tau):
+        w, h = w0, period / 2000
+        f = (lambda w: (tau - scrub * math.tanh(w / EPS)) / inertia)
+        for _ in range(2000):
+            k1 = f(w)
+            k2 = f(w + h * k1 / 2)
+            k3 = f(w + h * k2 / 2)
+            k4 = f(w + h * k3)
+            w += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+        return w
+
+    from rolling_disk_ros.core.actuation import steering_torque
+    target = w0 + u2 * period
+    held = end_rate(float(steering_torque(r, u2, middle, contact, period / 2.0)))
+    plain = end_rate(float(steering_torque(r, u2, middle, contact)))
+    # The stiffness a = S sech^2 / (I_s w_e) is 4000 / s at rest here (a T = 4 at 1 kHz, 40 at
+    # 100 Hz): the linearised inverse leaves the curvature of tanh over the period, a ``share``
+    # of the rate swept and a small fraction of the plain hold's lag.
+    assert abs(held - target) <= share * abs(u2) * period, (held, target)
+    assert abs(held - target) <= 0.1 * abs(plain - target) or abs(plain - target) < 1e-12
+
+
+def test_hold_correction_vanishes_without_a_hold_and_follows_its_series():
+    from rolling_disk_ros.core.actuation import held_resistance_correction
+    assert held_resistance_correction(0.01, 0.05, 0.0, 0.4, 0.0, EPS) == 0.0
+    # psi(x) = x / (1 - e^-x) - 1 - x / 2 against its series x^2 / 12 - x^4 / 720 + x^6 / 30240,
+    # on both sides of the switch between the two forms (x = 1e-3).
+    for x in (1e-4, 9.99e-4, 1.001e-3, 0.05):
+        hold_time = x * 0.01 * EPS / (2.0 * 0.05)     # rate 0: sech^2 = 1, a = R / (I w_e)
+        psi = x * x / 12.0 - x ** 4 / 720.0 + x ** 6 / 30240.0
+        assert held_resistance_correction(0.01, 0.05, 0.0, 0.4, hold_time, EPS) == \
+            pytest.approx(0.01 * 0.4 * psi, rel=1e-9)

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
-from typing import Sequence, Tuple, Union
+from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -122,13 +122,35 @@ class Actuation:
         return self.margin >= 0.0
 
 
+#: Spreads of the averaged smooth sign below this (in units of w_e) take its midpoint value:
+#: the mean differs from it by at most spread^2 / 9 (tanh'' <= 0.77, over 6).
+MIN_SIGN_SPREAD = 1e-5
+#: Below this stiffness a T the hold correction psi takes its series x^2 / 12 - x^4 / 720
+#: (error below 1e-18), which avoids the cancellation in x / (1 - e^-x) - 1 - x / 2.
+SMALL_STIFFNESS = 1e-3
 #: A scalar, or an array of many samples (every model function below takes either).
 Values = Union[float, np.ndarray]
 
 
-def smooth_sign(rate: Values, smoothing_rate: float) -> Values:
-    """tanh(rate / smoothing_rate): the sign of ``rate``, continuous through zero."""
-    return np.tanh(rate / smoothing_rate)
+def smooth_sign(rate: Values, smoothing_rate: float, spread: Values = 0.0) -> Values:
+    """
+    tanh(w / w_e) at w = ``rate``, or its mean over w in [rate - spread, rate + spread].
+
+    The sign of ``rate``, continuous through zero. With ``spread`` h > 0 it is the exact mean
+    over the rates a constant acceleration sweeps through while a torque is held,
+    (w_e / 2 h) [ln cosh((w + h) / w_e) - ln cosh((w - h) / w_e)], written with
+    ln cosh x = |x| + ln(1 + exp(-2 |x|)) - ln 2 so that nothing overflows or cancels; spreads
+    below MIN_SIGN_SPREAD w_e take the midpoint value (an error below 1e-10).
+    """
+    x = np.asarray(rate / smoothing_rate, dtype=float)
+    h = np.abs(np.asarray(spread / smoothing_rate, dtype=float))
+    if np.all(h < MIN_SIGN_SPREAD):
+        return np.tanh(rate / smoothing_rate)
+    wide = np.maximum(h, MIN_SIGN_SPREAD)
+    hi, lo = np.abs(x + wide), np.abs(x - wide)
+    mean = (hi - lo + np.log1p(np.exp(-2.0 * hi)) - np.log1p(np.exp(-2.0 * lo))) / (2.0 * wide)
+    value = np.where(h < MIN_SIGN_SPREAD, np.tanh(x), mean)
+    return value if value.ndim else float(value)
 
 
 def _dot(vectors: np.ndarray, g: np.ndarray) -> Values:
@@ -206,22 +228,62 @@ def contact_normal_force(robot: RobotParameters, normal: np.ndarray, speed: Valu
                                         + speed * speed * normal_curvature)
 
 
+def held_resistance_correction(inertia: Values, resistance: Values, rate: Values, u: Values,
+                               hold: float, smoothing_rate: float) -> Values:
+    """
+    I u psi(a T), psi(x) = x / (1 - e^-x) - 1 - x / 2: what a torque held for T = 2 ``hold`` adds.
+
+    A resistance R tanh(w / w_e) makes the rate stiff, I w' = tau - R tanh(w / w_e) with the
+    stiffness a = R sech^2(w_m / w_e) / (I w_e) at the mid-period rate w_m: within the period the
+    rate falls behind the linear sweep the mean torque is computed for, and the lag grows with
+    a T. Linearised about w_m, the held tau that ends the period at w_m + u T exactly is the mean
+    need plus I u psi(a T) (psi(x) = x^2 / 12 + O(x^4)): the exact zero-order-hold inverse of
+    the linearised rate dynamics, in N m.
+    """
+    if hold <= 0.0:
+        return 0.0
+    sign = np.tanh(rate / smoothing_rate)
+    x = 2.0 * hold * resistance * (1.0 - sign * sign) / (inertia * smoothing_rate)
+    x = np.asarray(x, dtype=float)
+    small = x < SMALL_STIFFNESS
+    wide = np.where(small, 1.0, x)
+    psi = np.where(small, x * x / 12.0 - x ** 4 / 720.0,
+                   wide / -np.expm1(-wide) - 1.0 - wide / 2.0)
+    value = inertia * u * psi
+    return value if np.ndim(value) else float(value)
+
+
 def rolling_torque(robot: RobotParameters, heading: np.ndarray, u1: Values,
-                   rolling_rate: Values, contact_force: Values) -> Values:
-    """tau_roll = (I_a + m r^2) u1 - m r (g . gamma) + f_rr [F_c]_+ sgn_e(w_r) [N m]."""
+                   rolling_rate: Values, contact_force: Values, hold: float = 0.0) -> Values:
+    """
+    tau_roll = (I_a + m r^2) u1 - m r (g . gamma) + f_rr [F_c]_+ sgn_e(w_r) [N m].
+
+    ``hold`` [s]: the torque is held for 2 ``hold`` about this state; sgn_e is then the mean over
+    w_r +- hold u1 (:func:`smooth_sign`), plus :func:`held_resistance_correction`.
+    """
     m, r = robot.mass, robot.disk_radius
-    return ((robot.wheel_inertia + m * r * r) * u1 - m * r * _dot(heading, robot.gravity)
-            + robot.rolling_resistance_arm * np.maximum(contact_force, 0.0)
-            * smooth_sign(rolling_rate, robot.friction_smoothing_rate))
+    inertia = robot.wheel_inertia + m * r * r
+    resistance = robot.rolling_resistance_arm * np.maximum(contact_force, 0.0)
+    smoothing = robot.friction_smoothing_rate
+    return (inertia * u1 - m * r * _dot(heading, robot.gravity)
+            + resistance * smooth_sign(rolling_rate, smoothing, hold * u1)
+            + held_resistance_correction(inertia, resistance, rolling_rate, u1, hold,
+                                         smoothing))
 
 
 def steering_torque(robot: RobotParameters, u2: Values, steering_rate: Values,
-                    contact_force: Values) -> Values:
-    """tau_steer = I_s u2 + (2/3) mu [F_c]_+ a_patch sgn_e(w_s) [N m]."""
+                    contact_force: Values, hold: float = 0.0) -> Values:
+    """
+    tau_steer = I_s u2 + (2/3) mu [F_c]_+ a_patch sgn_e(w_s) [N m].
+
+    ``hold`` [s]: as for :func:`rolling_torque`.
+    """
     scrub = (2.0 / 3.0) * robot.friction_coefficient * np.maximum(contact_force, 0.0) \
         * robot.contact_patch_radius
-    return robot.steer_inertia * u2 + scrub * smooth_sign(steering_rate,
-                                                          robot.friction_smoothing_rate)
+    smoothing = robot.friction_smoothing_rate
+    return (robot.steer_inertia * u2 + scrub * smooth_sign(steering_rate, smoothing, hold * u2)
+            + held_resistance_correction(robot.steer_inertia, scrub, steering_rate, u2, hold,
+                                         smoothing))
 
 
 def limit_margin(robot: RobotParameters, magnet_need: Values, wheel: Values,
@@ -309,7 +371,7 @@ def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: floa
 
 def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
              steering_rate: float, u1: float, u2: float,
-             magnet_floor: float = 0.0) -> Actuation:
+             magnet_floor: float = 0.0, window: float = 0.0) -> Actuation:
     r = robot.disk_radius
     f_max = robot.max_magnet_force
     n, v, kappa = contact.normal, contact.speed, contact.normal_curvature
@@ -320,16 +382,17 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     magnet = min(need, f_max)
     contact_force = float(contact_normal_force(robot, n, v, kappa, magnet))
     wheel_demand = float(rolling_torque(robot, contact.heading, u1, rolling_rate,
-                                        contact_force))
-    steer_demand = float(steering_torque(robot, u2, steering_rate, contact_force))
+                                        contact_force, window))
+    steer_demand = float(steering_torque(robot, u2, steering_rate, contact_force, window))
     margin = float(limit_margin(robot, need, wheel_demand, steer_demand))
     limited = required > f_max
     scale = _adhesion_scale(robot, contact, u1) if limited else 1.0
     if limited:
         a_t = r * scale * u1 * contact.heading + contact.turn_acceleration
         wheel = float(rolling_torque(robot, contact.heading, scale * u1, rolling_rate,
-                                     contact_force))
-        steer = float(steering_torque(robot, scale * u2, steering_rate, contact_force))
+                                     contact_force, window))
+        steer = float(steering_torque(robot, scale * u2, steering_rate, contact_force,
+                                      window))
     else:
         wheel, steer = wheel_demand, steer_demand
     wheel_sent = min(max(wheel, -robot.max_wheel_torque), robot.max_wheel_torque)
@@ -349,7 +412,7 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
 def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
                   command: Tuple[float, float],
                   upcoming: Sequence[Tuple[float, float]] = (),
-                  lead: float = 0.0) -> Actuation:
+                  lead: float = 0.0, window: Optional[float] = None) -> Actuation:
     """
     Compute the actuation for ``command``, the magnet raised to cover ``upcoming`` ones too.
 
@@ -364,7 +427,9 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     torque follows the heading, the resistances' smooth sign the rates: from rest the held
     torque carries no pivot scrub at all). With ``lead`` = T / 2 everything is computed for the
     state ``command`` leads to after ``lead`` seconds (the kinematic model (4)-(7)), so that
-    the held torque is the mean need over the period to second order in T.
+    the held torque is the mean need over the period to second order in T; the smooth signs of
+    the resistances, which change fastest (from rest within w_e / u), are their exact mean over
+    the rates swept through in the period (``window``).
 
     Parameters
     ----------
@@ -376,6 +441,11 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
         Other commands whose requirement the magnet must already cover.
     lead : float
         Compute for the state this far ahead [s], >= 0 (0: the state as given).
+    window : float, optional
+        Half the time the torques are held about that state [s], >= 0: the smooth signs are
+        averaged over the rates of [lead - window, lead + window] (default ``lead``: the hold
+        period [0, 2 lead]; 0: at the state itself). A bridge whose state is older than its
+        output instant leads by that age plus half its period, with a window of half its period.
 
     """
     if lead > 0.0:
@@ -387,7 +457,8 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     others = {tuple(u) for u in upcoming} - {tuple(command)}
     floor = max((_actuate(robot, contact, *rates, *u).magnet_need for u in others),
                 default=0.0)
-    return _actuate(robot, contact, *rates, *command, floor)
+    return _actuate(robot, contact, *rates, *command, floor,
+                    lead if window is None else window)
 
 
 def hold(robot: RobotParameters, surface: Surface, state: DiskState) -> Actuation:

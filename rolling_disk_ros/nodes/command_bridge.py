@@ -323,7 +323,7 @@ class CommandBridgeNode(LifecycleNode):
             start = min(max(self._state_stamp_ns, now_ns - self._state_timeout_ns), now_ns)
             upcoming = self._queue.between(start, now_ns + self._lookahead_ns)
             out = actuate_ahead(self._robot, self._surface, self._state, command, upcoming,
-                                self._lead(now_ns))
+                                self._lead(now_ns), self._lead_ns / NS_PER_S)
             stamp_ns = self._state_stamp_ns
         else:
             out = hold(self._robot, self._surface, self._state)
