@@ -328,3 +328,21 @@ def test_plant_mass_overrides_the_bridges_belief(start_executable, plant):
     after = [s for s in plant.probe.odom if s.stamp_ns >= event[0] + NS // 20][:30]
     assert -fitted_acceleration(after, 2) == pytest.approx(G - MU_K * force / 4.0,
                                                            rel=ACCELERATION_TOLERANCE)
+
+
+def test_the_lockstep_waits_for_the_bridges_first_inputs_however_late(start_executable, plant):
+    # lockstep_timeout 0.05 s, but no torque nor current for 2 s of wall time: sim time must not
+    # start (the robot would fall off the wall without its magnet) ...
+    plant.start(start_executable, *WALL, 'initial_position:=[0.0, 0.0, 0.5]',
+                'initial_heading:=[0.0, 0.0, 1.0]', 'lockstep_period:=0.01',
+                'lockstep_timeout:=0.05', 'real_time_factor:=1.0')
+    first = plant.probe.odom[0].stamp_ns
+    plant.probe.spin_for(2.0)
+    assert {s.stamp_ns for s in plant.probe.odom} == {first}
+    # ... and starts with them. Heading up, holding: tau = m r |g| against gravity, F = 49 N
+    # (mu_s F = 24.5 N carries m |g| = 19.6 N): the disk stays where it is.
+    plant.probe.node.create_timer(0.005, lambda: plant.send(wheel=M * R * G, force=49.0))
+    plant.probe.spin_until(lambda: plant.probe.odom[-1].stamp_ns > first + NS // 2,
+                           'half a second of sim time')
+    last = plant.probe.odom[-1]
+    np.testing.assert_allclose(last.position, [0.0, 0.0, 0.5], atol=1e-9)

@@ -79,9 +79,8 @@ MODELS = ('kinematic', 'dynamic')
 CONTROLS = ('open_loop', 'feedback')
 #: Bridge output rate with --model dynamic [Hz]: also the simulator's lockstep with --fast.
 DYNAMIC_CONTROL_RATE = 100.0
-#: With --model dynamic --fast, how long sim time waits for the bridge [s, wall clock]: at
-#: start-up too, so that a robot on a wall is not left without its magnet while the bridge
-#: comes up.
+#: With --model dynamic --fast, how long sim time waits for the bridge at a tick [s, wall
+#: clock] once it has run (until its first outputs the simulator waits without a limit).
 LOCKSTEP_TIMEOUT = 30.0
 #: Environment variables that would send discovery elsewhere than this machine.
 UNSAFE_VARIABLES = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',

@@ -73,11 +73,14 @@ PARAMETERS = (
                   "torques and magnet current for that instant arrived (set it to the bridge's "
                   '1 / publish_rate; 0: free-running)', 's', 0.0, 10.0, read_only=True),
     NodeParameter('lockstep_timeout', 1.0,
-                  'wall time a lockstep waits for the inputs before going on with the held ones',
+                  'wall time a lockstep waits for the inputs before going on with the held ones '
+                  '(not before the first torques and current arrived: that wait has no limit)',
                   's', 1e-3, 3600.0, read_only=True),
 )
 #: Throttle period of the refused-input logs [s].
 LOG_THROTTLE = 1.0
+#: Throttle period of the log while the lockstep waits for the bridge's first inputs [s].
+STARTUP_LOG_THROTTLE = 5.0
 
 
 def declare_plant_robot(node: Node, disk_radius: float) -> Tuple[RobotParameters,
@@ -217,7 +220,10 @@ class DynamicPlant:
         Latest sim time [ns] the clock may advance to from ``sim_ns`` (None: no limit).
 
         At a multiple of ``lockstep_period`` it waits (returns ``sim_ns``) until a torque and a
-        current message arrived after the clock got there, or ``lockstep_timeout`` passed.
+        current message arrived after the clock got there, or ``lockstep_timeout`` passed. Until
+        the first torque and the first current have arrived (the bridge starting up, however
+        late), it waits without a timeout: going on would leave the robot without its motors and
+        magnet from t = 0.
         """
         if not self._lockstep_ns:
             return None
@@ -227,6 +233,12 @@ class DynamicPlant:
             _, counts, since = self._gate
             arrived = all(now > then for now, then in zip(self._received, counts))
             if not arrived:
+                if not all(self._received):
+                    self._node.get_logger().info(
+                        f'lockstep: sim time waits at t = {sim_ns / NS_PER_S:.3f} s for the '
+                        "bridge's first torques and current",
+                        throttle_duration_sec=STARTUP_LOG_THROTTLE)
+                    return sim_ns
                 if time.monotonic() - since < self._lockstep_timeout:
                     return sim_ns
                 self._node.get_logger().warning(
