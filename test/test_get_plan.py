@@ -4,7 +4,8 @@ The planner's ``get_plan`` service (nav_msgs/srv/GetPlan) over real DDS, beside 
 A query plans without executing: its path must be the one the planner then publishes on
 ``plan`` when the same goal is sent (flat, sphere and torus examples); it must end at the goal;
 bad requests get an empty path and a logged reason; and while a slow goal plans on the torus,
-a query for a turn in place is answered at once.
+a query for a turn in place is answered at once and the planner keeps taking odometry in at
+its rate (its executor is not held up by the planning).
 """
 
 import math
@@ -21,7 +22,8 @@ import yaml
 
 pytestmark = pytest.mark.ros
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TEST_DIR = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(TEST_DIR)
 #: Same computation, same numbers: the query's path and the executed one agree to round-off.
 SAME_PATH = 1e-9
 #: The path ends at the goal, which lies on the surface: to round-off [m] and [1].
@@ -30,9 +32,22 @@ AT_GOAL = 1e-9
 QUICK_ANSWER = 0.05
 #: Longest wait for the slow goal's plan [s] (11 s unloaded).
 SLOW_PLAN_TIMEOUT = 120.0
-#: Time for the slow goal's odometry at rest to start its planning [s] (odometry at 50 Hz
+#: Time for the slow goal's odometry at rest to start its planning [s] (odometry at 10 Hz
 #: or more; two samples at rest are needed).
 PLANNING_STARTED = 0.5
+#: The odometry stand-in's rate [Hz]. At 10 Hz the planner kept up within one message on two
+#: cores loaded to 8-9 (at 20, 50 and 100 Hz it fell up to 3, 7 and 20 messages behind there:
+#: docs/planner.md, "Planning never blocks the node").
+ODOM_RATE = 10.0
+#: Its heading step per message [rad]: tells the messages apart (the match is to a tenth of a
+#: step) and leaves the slow goal's start heading, so its geodesic search, as it is.
+ODOM_STEP = 1e-8
+#: While a goal plans, the planner's latest odometry is at most this many periods behind an
+#: independent subscriber's (issue 11: no gap over 3 periods).
+ODOM_GAP = 3
+#: Pause between two get_plan queries [s]: the queries sample the planner densely without
+#: loading it much.
+QUERY_PAUSE = 0.02
 
 
 def example(name):
@@ -185,42 +200,69 @@ def test_bad_requests_get_an_empty_path_and_a_reason(start_executable, probe):
     assert probe.paths == [] and probe.results == []
 
 
-def test_a_turn_in_place_is_answered_while_a_slow_torus_goal_plans(start_executable, probe):
+def test_the_planner_is_not_held_up_while_a_slow_torus_goal_plans(start_executable, probe,
+                                                                   ros_env):
     # Across a fat torus (R 2, r 1.9), outer equator to the opposite side: a numerical
-    # geodesic of seconds (11 s unloaded) on the planner's worker thread.
+    # geodesic of seconds (3 s unloaded) on the planner's worker thread. The odometry comes
+    # from a stand-in for the simulator, at ODOM_RATE: at rest (so the goal plans), with
+    # its heading creeping by ODOM_STEP per message, so that the start of every get_plan
+    # answer (an empty start: the planner's latest odometry) tells which message the planner
+    # had taken in. This probe takes the same stream in as a reference.
     params = {'surface.kind': 'torus', 'surface.major_radius': '2.0',
-              'surface.minor_radius': '1.9', 'initial_position': '[3.9, 0.0, 0.0]',
-              'initial_heading': '[0.0, 1.0, 0.0]', 'phase_time': '2.0'}
+              'surface.minor_radius': '1.9', 'phase_time': '2.0'}
     surface = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 1.9,
                                      'center': [0.0, 0.0, 0.0]})
+    here = np.array([3.9, 0.0, 0.0])
     args = ['--ros-args'] + [w for k, v in params.items() for w in ('-p', f'{k}:={v}')]
-    simulator = start_executable('simulator', *args)
     planner = start_executable('planner', *args)
-    probe.watch(simulator, planner)
-    probe.wait_odom(what='odometry from the simulator')
-    here = probe.odom[-1].position
+    env = dict(ros_env, PYTHONPATH=os.pathsep.join((TEST_DIR, ros_env['PYTHONPATH'])))
+    source = start_executable('odometry_source', *(str(c) for c in here), '1.0', '0.0', '0.0',
+                              '0.0', '1.0', '0.0', str(ODOM_RATE), str(ODOM_STEP), env=env)
+    probe.watch(planner, source)
     turn = pose(surface, here, (0.0, 0.0, 1.0))
-    probe.get_plan(turn)  # the first call: discovery of the service done
+    query_when_the_planner_has_odometry(probe, turn)  # the planner takes odometry in
     slow = probe.send_goal((-3.9, 0.0, 0.0), (0.0, 0.0, 1.0), normal=(-1.0, 0.0, 0.0))
     sent = time.monotonic()
     answers = []
     deadline = sent + SLOW_PLAN_TIMEOUT
-    while not probe.paths:
-        assert time.monotonic() < deadline and not any(
-            r['status'] in ('ABORTED', 'CANCELED') for r in probe.results), \
-            'no plan for the slow goal\n' + probe.describe()
+    while not probe.paths and not any(r['status'] in ('ABORTED', 'CANCELED')
+                                      for r in probe.results):
+        assert time.monotonic() < deadline, 'no plan for the slow goal\n' + probe.describe()
+        taken = len(probe.odom)  # messages this probe had taken in when it asked
         path, seconds = probe.get_plan(turn)
-        answers.append((time.monotonic() - seconds, seconds, path))
+        answers.append((time.monotonic() - seconds, seconds, path, taken))
+        probe.spin_for(QUERY_PAUSE)
     planned = time.monotonic()
+    probe.spin_for(0.5)  # the reference takes in the last messages the planner had
     during = [a for a in answers if a[0] >= sent + PLANNING_STARTED]
+    headings = np.array([s.heading for s in probe.odom])
+    lags = []
+    for _, _, path, taken in during:
+        if not path.poses:  # refused: the planner's latest odometry is older than odom_timeout
+            lags.append(math.inf)
+            continue
+        # Which message the planner started from: the one with the answer's start heading.
+        start = quaternion_x_axis(path.poses[0].pose.orientation)
+        errors = np.linalg.norm(headings - start, axis=1)
+        index = int(np.argmin(errors))
+        assert errors[index] <= ODOM_STEP / 10
+        lags.append(taken - 1 - index)
+    assert len(during) >= 5
     seconds = sorted(a[1] for a in during)
-    median = seconds[len(seconds) // 2] if seconds else math.inf
+    median = seconds[len(seconds) // 2]
     print(f'slow plan: {planned - sent:.2f} s; {len(during)} turn-in-place queries during '
           f'it, answered in {seconds[0] * 1e3:.1f} to {seconds[-1] * 1e3:.1f} ms, median '
-          f'{median * 1e3:.1f} ms')
+          f'{median * 1e3:.1f} ms; planner behind this probe by at most {max(lags)} '
+          f'odometry messages (median {sorted(lags)[len(lags) // 2]})')
+    # Odometry kept arriving at its rate: at every query, the planner had taken in all the
+    # messages the reference had taken in before it but those of the last ODOM_GAP periods.
+    behind = [lag for lag in lags if lag > ODOM_GAP]
+    assert not behind, (f'{len(behind)} of {len(lags)} queries found the planner more than '
+                        f'{ODOM_GAP} odometry messages behind, up to {max(lags)} (inf: none '
+                        'for odom_timeout)')
+    assert probe.paths, 'no plan for the slow goal\n' + probe.describe()
     assert planned - sent > PLANNING_STARTED + 0.5, 'the plan was not slow: nothing shown'
-    assert len(during) >= 5
-    for _, seconds, path in during:
+    for _, _, path, _ in during:
         # Two poses, both here: a steering phase only, the planned time of one phase.
         assert len(path.poses) == 2
         assert np.max(np.linalg.norm(positions(path) - here, axis=1)) <= AT_GOAL
