@@ -46,12 +46,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
+from rolling_disk_ros.core.arc import Geodesic
 from rolling_disk_ros.core.errors import PlanningError
-from rolling_disk_ros.core.surfaces import Geodesic, Surface
 from scipy.integrate import DOP853
+
+if TYPE_CHECKING:  # a type only: surfaces.py imports this module (on first use)
+    from rolling_disk_ros.core.surfaces import Surface
 
 #: Number of rays of the first-guess fan.
 FAN_RAYS = 72

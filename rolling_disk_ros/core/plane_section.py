@@ -22,9 +22,10 @@ import math
 from typing import List, Tuple
 
 import numpy as np
+from rolling_disk_ros.core.arc import Geodesic
 from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.profiles import Segment
-from rolling_disk_ros.core.surfaces import Geodesic, Surface
+from rolling_disk_ros.core.surfaces import Surface
 
 #: Largest turn of the tangent plane |N| h in one tracing step [rad], and the step bound as
 #: a fraction of the chord.

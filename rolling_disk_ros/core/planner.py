@@ -23,13 +23,14 @@ from typing import Tuple
 
 import numpy as np
 
+from rolling_disk_ros.core.arc import Geodesic
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.limits import check_position, MAX_COORDINATE
 from rolling_disk_ros.core.plane_section import plane_section, roll_segments, \
     ROLL_SUBSEGMENTS
 from rolling_disk_ros.core.profiles import bang_bang, input_at, ROLL, Segment, STEER
-from rolling_disk_ros.core.surfaces import Geodesic, InsideSurface, Plane, Sphere, Surface
+from rolling_disk_ros.core.surfaces import InsideSurface, Plane, Sphere, Surface
 
 #: Default largest distance of a goal from the surface that is projected, not rejected [m].
 SURFACE_TOLERANCE = 0.01

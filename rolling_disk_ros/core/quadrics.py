@@ -15,10 +15,10 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
+from rolling_disk_ros.core.arc import Geodesic
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.surfaces import (Geodesic, LENGTH_RANGE, length_spec,
-                                            ParameterSpec, position_spec, register_surface,
-                                            Surface)
+from rolling_disk_ros.core.surfaces import (LENGTH_RANGE, length_spec, ParameterSpec,
+                                            position_spec, register_surface, Surface)
 
 #: Points closer than this to the cone's apex [m] are rejected (no tangent plane there).
 APEX_TOLERANCE = 1e-6

@@ -26,6 +26,7 @@ from typing import ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Type, Uni
 
 import numpy as np
 
+from rolling_disk_ros.core.arc import Geodesic
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.limits import MAX_COORDINATE
 
@@ -134,34 +135,6 @@ def safe_unit(name: str, vector: Sequence[float]) -> np.ndarray:
     if not UNSCALED_RANGE[0] < largest < UNSCALED_RANGE[1]:
         v = v / largest
     return v / math.sqrt(float(v @ v))
-
-
-@dataclass(frozen=True)
-class Geodesic:
-    """
-    A geodesic arc from x0 to xf on a surface.
-
-    Attributes
-    ----------
-    length : float
-        Arc length [m].
-    start_tangent, end_tangent : ndarray, shape (3,)
-        Unit tangents at x0 and xf, in the direction of travel.
-    points : ndarray, shape (k, 3)
-        Samples of the arc at equal arc-length steps, first x0 and last xf.
-    tangents : ndarray, shape (k, 3)
-        Unit tangents at ``points``.
-    method : str
-        How it was found ('closed form' or the numerical method).
-
-    """
-
-    length: float
-    start_tangent: np.ndarray
-    end_tangent: np.ndarray
-    points: np.ndarray
-    tangents: np.ndarray
-    method: str = 'closed form'
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -285,7 +258,8 @@ class Surface(abc.ABC):
 
         The base class has no closed form: it runs the numerical solver
         :func:`rolling_disk_ros.core.geodesic.shortest_geodesic` (PlanningError if it finds
-        none).
+        none). That module is imported here, on first use: it imports scipy.integrate (about a
+        second), which the closed forms never need; it depends on this one for types only.
         """
         from rolling_disk_ros.core.geodesic import shortest_geodesic
         return shortest_geodesic(self, x0, xf, heading, samples)

@@ -125,11 +125,3 @@ class Torus(Surface):
         tube = self.minor_radius / offset
         radial = self.major_radius + (rho - self.major_radius) * tube
         return self.center + np.array([d[0] * radial / rho, d[1] * radial / rho, d[2] * tube])
-
-    def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Return n and N = (I - n n^T) H / |grad phi|."""
-        g = self.gradient(x)
-        norm = math.sqrt(float(g @ g))
-        n = g / norm
-        h = self.hessians(x)
-        return n, (h - np.outer(n, n @ h)) / norm

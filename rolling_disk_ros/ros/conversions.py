@@ -217,16 +217,6 @@ def diagonal_covariance(variances: Sequence[float]) -> np.ndarray:
     return np.diag(np.asarray(variances, dtype=float)).reshape(36)
 
 
-def pose_stamped_from_state(surface: Surface, state: DiskState, stamp_ns: int,
-                            frame_id: str) -> PoseStamped:
-    """Return a ``geometry_msgs/PoseStamped`` of the state's pose."""
-    msg = PoseStamped()
-    msg.header.stamp = ns_to_time(stamp_ns)
-    msg.header.frame_id = frame_id
-    msg.pose = pose_from_core(state.position, state.heading, surface.normal(state.position))
-    return msg
-
-
 def joint_state_from_state(state: DiskState, stamp_ns: int,
                            names: Sequence[str]) -> JointState:
     """
