@@ -11,8 +11,6 @@ step; the planner answers a goal within its 0.3 s command lead time.
 Run: ``python bench/bench_actuation.py``.
 """
 
-import time
-
 import numpy as np
 
 from rolling_disk_ros.core.actuation import actuate_ahead
@@ -21,6 +19,7 @@ from rolling_disk_ros.core.feasibility import plan_load, shortest_feasible_phase
 from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
+from timing import timed
 
 REPEATS = 2000
 PLAN_REPEATS = 20
@@ -33,14 +32,6 @@ def robot(gravity, max_magnet_force=60.0, saturation=100.0):
                            max_magnet_force=max_magnet_force,
                            magnet=MagnetModel(20.0, saturation), safety_factor=1.25,
                            rolling_resistance_arm=0.002, contact_patch_radius=0.005)
-
-
-def timed(function, repeats):
-    """Return (result, mean seconds per call)."""
-    start = time.perf_counter()
-    for _ in range(repeats):
-        result = function()
-    return result, (time.perf_counter() - start) / repeats
 
 
 def main():

@@ -33,6 +33,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 50))
 from geometry_msgs.msg import AccelStamped, PoseStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 import numpy as np  # noqa: E402
+from proc_cpu import load_line  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rolling_disk_ros.core.dynamics import DiskState  # noqa: E402
@@ -173,6 +174,32 @@ def core_factor(seconds, step):
     return t / NS_PER_S / (time.perf_counter() - start)
 
 
+def sim_time_factors(seconds):
+    """
+    Sim seconds per wall second of the simulator flat out: (idle, rolling and steering).
+
+    On the sphere config with ``publish_clock:=true, real_time_factor:=0.0`` (odometry every
+    10 ms of sim time), each measured on /clock over ``seconds``.
+    """
+    node = rclpy.create_node('bench_clock')
+    clock = []
+    node.create_subscription(Clock, '/clock', lambda m: clock.append(
+        (time.monotonic(), m.clock.sec + 1e-9 * m.clock.nanosec)), BEST_EFFORT)
+    command = node.create_publisher(AccelStamped, 'cmd_accel', 10)
+    simulator = start('-m', 'rolling_disk_ros.nodes.simulator', '--ros-args', '--params-file',
+                      os.path.join(REPO, 'config', 'sphere.yaml'), '-p', 'publish_clock:=true',
+                      '-p', 'real_time_factor:=0.0', '-p', 'cmd_timeout:=0.0')
+    spin_until(node, lambda: len(clock) > 10 and command.get_subscription_count() > 0)
+    idle = clock_factor(node, seconds, clock)
+    moving = AccelStamped()
+    moving.accel.angular.y, moving.accel.angular.z = 0.1, 0.05
+    command.publish(moving)
+    rolling = clock_factor(node, seconds, clock)
+    stop(simulator)
+    node.destroy_node()
+    return idle, rolling
+
+
 def describe(name, values, unit='ms', scale=1e3):
     """Return 'name: median, p95, max' of values."""
     v = np.asarray(values) * scale
@@ -187,8 +214,7 @@ def main():
     parser.add_argument('--seconds', type=float, default=5.0)
     args = parser.parse_args()
     rclpy.init()
-    print('load average (1, 5, 15 min): ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
-          + f' on {os.cpu_count()} CPUs')
+    print(load_line())
     print('== goal-to-first-command latency (wall clock)')
     node = rclpy.create_node('bench_latency')
     relay = start('-c', RELAY)
@@ -222,30 +248,14 @@ def main():
               f'(std), p99 {1e3 * np.percentile(gaps, 99):.3f} ms, max {1e3 * gaps.max():.3f} ms')
 
     print(f'== simulator real-time factor flat out ({args.seconds:g} s each)')
-    node = rclpy.create_node('bench_clock')
-    clock = []
-    node.create_subscription(Clock, '/clock', lambda m: clock.append(
-        (time.monotonic(), m.clock.sec + 1e-9 * m.clock.nanosec)), BEST_EFFORT)
-    command = node.create_publisher(AccelStamped, 'cmd_accel', 10)
-    simulator = start('-m', 'rolling_disk_ros.nodes.simulator', '--ros-args', '--params-file',
-                      os.path.join(REPO, 'config', 'sphere.yaml'), '-p', 'publish_clock:=true',
-                      '-p', 'real_time_factor:=0.0', '-p', 'cmd_timeout:=0.0')
-    spin_until(node, lambda: len(clock) > 10 and command.get_subscription_count() > 0)
-    idle = clock_factor(node, args.seconds, clock)
-    moving = AccelStamped()
-    moving.accel.angular.y, moving.accel.angular.z = 0.1, 0.05
-    command.publish(moving)
-    rolling = clock_factor(node, args.seconds, clock)
-    stop(simulator)
-    node.destroy_node()
+    idle, rolling = sim_time_factors(args.seconds)
     print(f'  simulator node (odom, pose, joint_states at 100 Hz sim, /clock): idle '
           f'{idle:.1f} x, rolling and steering (Runge-Kutta) {rolling:.1f} x real time')
     for stride in (10, 1):
         print(f'  baseline core alone (CommandSchedule advanced every {stride} ms, rolling and '
               f'steering): {core_factor(args.seconds, stride * NS_PER_S // 1000):.1f} x '
               'real time')
-    print('load average (1, 5, 15 min): ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
-          + f' on {os.cpu_count()} CPUs')
+    print(load_line())
     rclpy.try_shutdown()
 
 

@@ -13,7 +13,6 @@ Run: ``python bench/bench_markers.py``.
 
 import glob
 import os
-import time
 
 import numpy as np
 from rclpy.serialization import serialize_message
@@ -25,17 +24,10 @@ from rolling_disk_ros.core.surface_mesh import surface_mesh
 from rolling_disk_ros.ros.conversions import diagonal_covariance, odometry_from_state
 from rolling_disk_ros.ros.markers import disk_markers, surface_markers
 from rolling_disk_ros.ros.transforms import TFMessage, transform_from_odometry
+from timing import timed
 
 CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config')
 REPEATS = 2000
-
-
-def timed(function, repeats):
-    """Return (result, mean seconds per call)."""
-    start = time.perf_counter()
-    for _ in range(repeats):
-        result = function()
-    return result, (time.perf_counter() - start) / repeats
 
 
 def main():

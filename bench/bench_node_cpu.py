@@ -21,24 +21,14 @@ import argparse
 import os
 import time
 
-from bench_graph import BEST_EFFORT, clock_factor, core_factor, REPO, spin_until, start, \
-    STARTED, stop, TIMER
-from geometry_msgs.msg import AccelStamped, PoseStamped
+from bench_graph import core_factor, REPO, sim_time_factors, spin_until, start, STARTED, \
+    stop, TIMER
+from geometry_msgs.msg import PoseStamped
+from proc_cpu import cpu_seconds, load_line
 import rclpy
 from rolling_disk_ros.core.units import NS_PER_S
-from rosgraph_msgs.msg import Clock
 
 FLAT = os.path.join(REPO, 'config', 'flat.yaml')
-SPHERE = os.path.join(REPO, 'config', 'sphere.yaml')
-#: Clock ticks per second of /proc/<pid>/stat times.
-TICKS = os.sysconf('SC_CLK_TCK')
-
-
-def cpu_seconds(process):
-    """User + system CPU time [s] of ``process`` so far, from /proc/<pid>/stat."""
-    with open(f'/proc/{process.pid}/stat') as stat:
-        fields = stat.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICKS
 
 
 def cpu_window(processes, seconds, node=None):
@@ -69,8 +59,7 @@ def main():
     parser.add_argument('--seconds', type=float, default=4.0)
     args = parser.parse_args()
     rclpy.init()
-    print('load average (1, 5, 15 min): ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
-          + f' on {os.cpu_count()} CPUs')
+    print(load_line())
     flat = ('--ros-args', '--params-file', FLAT)
     processes = {
         'bare rclpy node, Odometry at 100 Hz': start('-c', TIMER),
@@ -102,27 +91,11 @@ def main():
     node.destroy_node()
 
     print('== simulator flat out in sim time, sphere config, odometry every 10 ms of sim time')
-    node = rclpy.create_node('bench_clock')
-    clock = []
-    node.create_subscription(Clock, '/clock', lambda m: clock.append(
-        (time.monotonic(), m.clock.sec + 1e-9 * m.clock.nanosec)), BEST_EFFORT)
-    command = node.create_publisher(AccelStamped, 'cmd_accel', 10)
-    simulator = start('-m', 'rolling_disk_ros.nodes.simulator', '--ros-args', '--params-file',
-                      SPHERE, '-p', 'publish_clock:=true', '-p', 'real_time_factor:=0.0',
-                      '-p', 'cmd_timeout:=0.0')
-    spin_until(node, lambda: len(clock) > 10 and command.get_subscription_count() > 0)
-    idle = clock_factor(node, args.seconds, clock)
-    moving = AccelStamped()
-    moving.accel.angular.y, moving.accel.angular.z = 0.1, 0.05
-    command.publish(moving)
-    rolling = clock_factor(node, args.seconds, clock)
-    stop(simulator)
-    node.destroy_node()
+    idle, rolling = sim_time_factors(args.seconds)
     print(f'  idle {idle:.1f} x, rolling and steering {rolling:.1f} x real time')
     print(f'  ceiling: the core alone (CommandSchedule in 10 ms strides, rolling and steering, '
           f'no ROS) {core_factor(args.seconds, 10 * NS_PER_S // 1000):.1f} x real time')
-    print('load average (1, 5, 15 min): ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
-          + f' on {os.cpu_count()} CPUs')
+    print(load_line())
     rclpy.try_shutdown()
 
 

@@ -37,18 +37,13 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402, I100
+from proc_cpu import cpu_seconds  # noqa: E402
 from rolling_disk_ros.bags.reader import open_bag  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 #: Seconds to wait for the recorder to subscribe, and for acknowledgements.
 TIMEOUT = 60.0
-
-
-def cpu_seconds(pid: int) -> float:
-    """Return the user + system CPU time [s] of a process so far."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def recovered_numbers(bag: Path) -> list:
@@ -94,7 +89,7 @@ def run_once(args: argparse.Namespace) -> int:
         msg.header.frame_id = 'odom'
         msg.child_frame_id = 'base_link'
         msg.pose.pose.orientation.w = 1.0
-        cpu_start = cpu_seconds(recorder.pid)
+        cpu_start = cpu_seconds(recorder)
         own_start = time.process_time()
         start = time.perf_counter()
         for i in range(count):
@@ -117,7 +112,7 @@ def run_once(args: argparse.Namespace) -> int:
                   f'{len(numbers)}, lost the last {lost} = {lost / args.rate:.2f} s; '
                   f'recovered ones in order without holes: {intact}')
             return 0 if intact else 1
-        cpu_recorder = cpu_seconds(recorder.pid) - cpu_start
+        cpu_recorder = cpu_seconds(recorder) - cpu_start
         cpu_publisher = time.process_time() - own_start
         acked = publisher.wait_for_all_acked(Duration(seconds=TIMEOUT))
         node.destroy_node()

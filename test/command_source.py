@@ -26,6 +26,11 @@ def main(args=None):
     msg.header.frame_id = 'base_link'
     msg.accel.angular.y, msg.accel.angular.z = u1, u2
     node.create_timer(1.0 / rate, lambda: publisher.publish(msg))
+    return spin_until_killed(node)
+
+
+def spin_until_killed(node):
+    """Spin ``node`` until Ctrl-C or a kill, then destroy it and shut down; return 0."""
     try:
         rclpy.spin(node)
     except KeyboardInterrupt:

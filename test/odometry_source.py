@@ -12,6 +12,7 @@ publication.
 
 import sys
 
+from command_source import spin_until_killed
 from graph_probe import quaternion_with_axes, RELIABLE
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -47,11 +48,4 @@ def main(args=None):
         count[0] += 1
 
     node.create_timer(1.0 / rate, publish)
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_killed(node)

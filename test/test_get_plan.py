@@ -200,8 +200,8 @@ def test_bad_requests_get_an_empty_path_and_a_reason(start_executable, probe):
     assert probe.paths == [] and probe.results == []
 
 
-def test_the_planner_is_not_held_up_while_a_slow_torus_goal_plans(start_executable, probe,
-                                                                   ros_env):
+def test_the_planner_is_not_held_up_while_a_slow_torus_goal_plans(
+        start_executable, probe, ros_env):
     # Across a fat torus (R 2, r 1.9), outer equator to the opposite side: a numerical
     # geodesic of seconds (3 s unloaded) on the planner's worker thread. The odometry comes
     # from a stand-in for the simulator, at ODOM_RATE: at rest (so the goal plans), with

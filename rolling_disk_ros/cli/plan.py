@@ -32,6 +32,7 @@ import numpy as np
 
 from rolling_disk_ros.cli.arguments import add_goal_pose_arguments, finite_float, \
     positive_float
+from rolling_disk_ros.cli.summary import phase_lines, surface_text
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, plan_load, \
@@ -153,14 +154,9 @@ def plan_goal(values: Dict[str, object], start: Optional[List[float]], goal: Lis
 
 
 def _summary(result: Dict[str, Any]) -> str:
-    surface = result['surface']
-    described = ', '.join(f'{k}={v}' for k, v in surface.items() if k != 'kind')
-    lines = [f"{surface['kind']} ({described}), disk radius {result['disk_radius']:g} m, "
+    lines = [f"{surface_text(result['surface'])}, disk radius {result['disk_radius']:g} m, "
              f"T = {result['phase_time']:.6g} s, path {result['path_method']}"]
-    for i, phase in enumerate(result['phases'], 1):
-        lines.append(f"  phase {i}: {phase['kind']:5s} {phase['start']:6.2f}-"
-                     f"{phase['start'] + phase['duration']:.2f} s  angle {phase['angle']:+.6f} "
-                     f"rad  peak rate {phase['peak_rate']:+.6f} rad/s")
+    lines += phase_lines(result['phases'])
     margin = result['min_margin']
     where = ', '.join(f'{c:.4g}' for c in result['min_margin_position'])
     lines += [

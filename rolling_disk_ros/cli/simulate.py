@@ -27,6 +27,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment, positive_float
+from rolling_disk_ros.cli.summary import phase_lines, surface_text
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.bridge_loop import DEFAULT_MAGNET_LOOKAHEAD, run_with_bridge
 from rolling_disk_ros.core.dynamics import max_invariant_residual
@@ -292,14 +293,9 @@ def run_dynamic(surface: Surface, radius: float, start: Sequence[float],
 
 
 def _summary(result: Dict[str, Any]) -> str:
-    surface = result['surface']
-    described = ', '.join(f'{k}={v}' for k, v in surface.items() if k != 'kind')
-    lines = [f"{surface['kind']} ({described}), disk radius {result['disk_radius']} m, "
+    lines = [f"{surface_text(result['surface'])}, disk radius {result['disk_radius']} m, "
              f"T = {result['phase_time']} s, path {result['path_length']:.6f} m"]
-    for i, phase in enumerate(result['phases'], 1):
-        lines.append(f"  phase {i}: {phase['kind']:5s} {phase['start']:6.2f}-"
-                     f"{phase['start'] + phase['duration']:.2f} s  angle {phase['angle']:+.6f} "
-                     f"rad  peak rate {phase['peak_rate']:+.6f} rad/s")
+    lines += phase_lines(result['phases'])
     fmt = '[' + ', '.join(['{:.9f}'] * 3) + ']'
     lines += [
         f"final position {fmt.format(*result['final_position'])}  "
