@@ -13,6 +13,10 @@
     initial_position: [1.1547005383792515, 0.0, 2.0]
     initial_heading: [0.0, 1.0, 0.0]
     phase_time: 2.0
+    # The example robot, for the command bridge (and the planner with phase_time: auto), as
+    # in config/sphere.yaml: with the bridge's default 2 kg robot the example's T = 2 s
+    # maneuver keeps too little of its limits; a 1 kg one keeps a margin of 0.40 (2 kg: -0.19).
+    mass: 1.0
     # The example's goal, for `rolling-disk simulate --example cone` and `rolling-disk demo`.
     example:
       goal_position: [-0.4625404820955722, 0.3455280535009118, 1.0]

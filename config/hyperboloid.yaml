@@ -14,6 +14,10 @@
     initial_position: [1.0, 0.0, 0.0]
     initial_heading: [0.0, 1.0, 0.0]
     phase_time: 2.0
+    # The example robot, for the command bridge (and the planner with phase_time: auto), as
+    # in config/sphere.yaml: with the bridge's default 2 kg robot the example's T = 2 s
+    # maneuver keeps too little of its limits; a 1 kg one keeps a margin of 0.51 (2 kg: 0.03).
+    mass: 1.0
     # The example's goal, for `rolling-disk simulate --example hyperboloid` and the demo.
     example:
       goal_position: [0.6092589091577942, 0.948864531437168, 0.5210953054937474]

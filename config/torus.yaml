@@ -14,6 +14,10 @@
     initial_position: [2.5, 0.0, 0.0]
     initial_heading: [0.0, 1.0, 0.0]
     phase_time: 2.0
+    # The example robot, for the command bridge (and the planner with phase_time: auto), as
+    # in config/sphere.yaml: with the bridge's default 2 kg robot the example's T = 2 s
+    # maneuver keeps too little of its limits; a 1 kg one keeps a margin of 0.37 (2 kg: -0.27).
+    mass: 1.0
     # The example's goal, for `rolling-disk simulate --example torus` and `rolling-disk demo`.
     example:
       goal_position: [-2.46201938253052, 0.4341204441673257, 0.0]
