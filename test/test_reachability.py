@@ -186,14 +186,22 @@ def test_unreachable_goals_say_why():
     assert 'nappes' in reach(robot(), cone, maneuvers).reasons[0]
 
 
-def test_the_planners_limits_refuse_what_auto_allows():
-    # A half turn in place and a short roll: auto takes a tiny T, so the steering rate 2 pi / T
-    # is above max_steer_rate (20 rad/s): the planner would refuse it, and says so.
+def test_auto_plans_what_the_planner_accepts():
+    # A half turn in place and a short roll: the torques alone would allow a tiny T, whose
+    # steering rate 2 pi / T the planner refuses above max_steer_rate (20 rad/s); auto slows to
+    # T = 2 pi / 20 s instead (test_auto_motion_limits.py has the closed forms).
     surface = make_surface('plane', {})
-    maneuvers = plan_maneuvers(surface, np.zeros(3), np.array([0.0, 1.0, 0.0]),
-                               np.array([[0.0, -0.01, 0.0]]))
+    x0, gamma0, goal = np.zeros(3), np.array([0.0, 1.0, 0.0]), np.array([0.0, -0.01, 0.0])
+    maneuvers = plan_maneuvers(surface, x0, gamma0, np.array([goal]))
     result = reach(robot(), surface, maneuvers)
-    assert 'steering rate' in result.reasons[0] and 'max_steer_rate' in result.reasons[0]
+    assert result.reachable[0], result.reasons[0]
+    assert 1.0 <= result.phase_time[0] / (2.0 * math.pi / 20.0) <= 1.0 + SAME_PHASE_TIME
+    plan = shortest_plan(surface, robot(), x0, gamma0, goal, maneuvers.goal_headings[0],
+                         result.phase_time[0])
+    check_plan(plan.segments, MotionLimits())
+    # A plan longer than the command horizon is refused.
+    result = reach(robot(), surface, maneuvers, command_horizon=0.5)
+    assert 'command_horizon = 0.5 s' in result.reasons[0]
 
 
 @pytest.mark.parametrize('kind, params', [

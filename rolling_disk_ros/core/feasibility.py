@@ -4,15 +4,16 @@ Plan feasibility: a whole plan run through the bridge's torque law, and ``phase_
 :func:`plan_load` evaluates the torques and the magnet force of
 :mod:`rolling_disk_ros.core.actuation` along a sampled plan (peaks and the least margin, the
 smallest unused fraction of the magnet and torque limits); :func:`shortest_feasible_phase_time`
-searches the shortest phase time whose plan keeps a given margin, by time scaling one
-integrated plan (see its docstring for why bisection is sound).
+searches the shortest phase time whose plan keeps a given margin and stays within the planner's
+motion limits, by time scaling one integrated plan (see its docstring for why bisection is
+sound); :func:`motion_limited_phase_time` is the closed-form bound the motion limits set.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Tuple
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -20,9 +21,11 @@ from rolling_disk_ros.core.actuation import contact_normal_force, holding_force,
     required_magnet_force, rolling_torque, steering_torque
 from rolling_disk_ros.core.errors import InfeasiblePlanError
 from rolling_disk_ros.core.integrator import simulate, Trajectory
+from rolling_disk_ros.core.limits import MotionLimits, peak_rates
 from rolling_disk_ros.core.plane_section import ROLL_SUBSEGMENTS
 from rolling_disk_ros.core.planner import PHASE_TIME_RANGE, Plan, plan_maneuver, \
     SURFACE_TOLERANCE
+from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.robot import check_number, RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
 
@@ -36,6 +39,9 @@ PHASE_TIME_TOLERANCE = 1e-3
 MAX_BRACKET_STEPS = 40
 #: Geometric check points above the bisected phase time that must be feasible as well.
 CHECK_POINTS = 16
+#: Relative amount the motion-limited phase time is lengthened by, so that its plan passes
+#: check_plan's ``value <= limit`` despite the round-off (a few ulps) of its rates.
+MOTION_LIMIT_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
@@ -162,6 +168,54 @@ def plan_load(robot: RobotParameters, surface: Surface, plan: Plan,
     return _load(robot, _samples(surface, robot, trajectory), 1.0, phase_time)
 
 
+def motion_limited_phase_time(segments: Sequence[Segment], phase_time: float,
+                              limits: MotionLimits) -> Tuple[float, str]:
+    """
+    Shortest phase time [s] whose plan stays within ``limits``, from the plan at ``phase_time``.
+
+    Profile (9) (:func:`~rolling_disk_ros.core.profiles.bang_bang`) moves a phase's angle theta
+    (the rolling angle L / r, or the heading angle of a turn in place) at phase time T with a
+    rate triangle peaking at w* = 2 |theta| / T and accelerations +-2 w* / T = +-4 |theta| / T^2.
+    So :func:`~rolling_disk_ros.core.limits.check_plan` passes exactly when, for every phase,
+
+        T >= 2 |theta| / max_rate,    T >= 2 sqrt(|theta| / max_acceleration)
+
+    (max_rate: max_roll_rate for the roll, max_steer_rate for a turn); the largest of these
+    bounds is T_min. On a 'plane_section' path the roll steers as well (w_s = kappa_g v, short
+    segments): its peak w_s and |u2| scale with 1 / T and 1 / T^2 too (the time scaling of
+    :func:`shortest_feasible_phase_time`), so in general, from the plan at any T0 with peak
+    rates w_r0, w_s0 and peak acceleration u0,
+
+        T_min = T0 max(w_r0 / max_roll_rate, w_s0 / max_steer_rate, sqrt(u0 / max_acceleration)),
+
+    which for the bang-bang phases is the closed form above. It is lengthened by
+    :data:`MOTION_LIMIT_SLACK`.
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        The plan's profile at ``phase_time``, started at rest.
+    phase_time : float
+        Its phase time T0 [s], > 0.
+    limits : MotionLimits
+        The planner's rate and acceleration limits.
+
+    Returns
+    -------
+    (T_min, name) : float, str
+        The bound [s] (0.0 for an empty profile) and the limit that sets it ('max_roll_rate',
+        'max_steer_rate' or 'max_acceleration').
+
+    """
+    peak_r, peak_s = peak_rates(segments)
+    peak_u = max((max(abs(s.u1), abs(s.u2)) for s in segments), default=0.0)
+    bounds = {'max_roll_rate': peak_r / limits.max_roll_rate,
+              'max_steer_rate': peak_s / limits.max_steer_rate,
+              'max_acceleration': math.sqrt(peak_u / limits.max_acceleration)}
+    name = max(bounds, key=bounds.get)
+    return phase_time * bounds[name] * (1.0 + MOTION_LIMIT_SLACK), name
+
+
 def shortest_feasible_phase_time(
         robot: RobotParameters, surface: Surface, start_position: np.ndarray,
         start_heading: np.ndarray, goal_position: np.ndarray, goal_heading: np.ndarray,
@@ -169,9 +223,17 @@ def shortest_feasible_phase_time(
         surface_tolerance: float = SURFACE_TOLERANCE,
         samples_per_phase: int = SAMPLES_PER_PHASE,
         path: str = 'geodesic',
-        section_segments: int = ROLL_SUBSEGMENTS) -> Tuple[float, Plan, PlanLoad]:
+        section_segments: int = ROLL_SUBSEGMENTS,
+        limits: Optional[MotionLimits] = None) -> Tuple[float, Plan, PlanLoad]:
     """
-    Find the shortest phase time T whose plan keeps at least ``margin`` on every limit.
+    Find the shortest phase time T whose plan keeps ``margin`` and stays within the motion limits.
+
+    The plan must keep at least ``margin`` on every limit of the robot and need no more than
+    ``limits`` allow (the planner refuses such a plan): T >= T_min, the closed-form bound of
+    :func:`motion_limited_phase_time` (peak rates scale with 1 / T, accelerations with 1 / T^2).
+    Both sets of feasible T are intervals [T*, infinity) (below), so the answer is the larger of
+    T* and T_min; the search treats T < T_min as infeasible and tries T_min itself as soon as it
+    brackets it.
 
     Time scaling: the plan for phase time T is the plan for T0 run k = T0 / T times faster. Its
     path and headings at the normalised time t / T do not depend on T ((4)-(5) are homogeneous of
@@ -208,11 +270,14 @@ def shortest_feasible_phase_time(
     path, section_segments
         As for :func:`~rolling_disk_ros.core.planner.plan_maneuver` (the time scaling holds
         for either path: w_s = kappa_g v scales with the rates).
+    limits : MotionLimits, optional
+        The planner's rate and acceleration limits (default: its defaults).
 
     Returns
     -------
     (T, plan, load) : float, Plan, PlanLoad
-        The phase time [s], its plan and its loads (``load.min_margin >= margin``).
+        The phase time [s], its plan and its loads (``load.min_margin >= margin``; the plan
+        passes :func:`~rolling_disk_ros.core.limits.check_plan` with ``limits``).
 
     Raises
     ------
@@ -221,7 +286,8 @@ def shortest_feasible_phase_time(
     InfeasiblePlanError
         No phase time can work: at rest somewhere on the path the robot already needs more than
         the limits allow (for instance a magnet too weak to hold it, or a wheel motor too weak to
-        hold it against gravity). The message says where and what.
+        hold it against gravity), or the motion limits need a phase time beyond
+        :data:`~rolling_disk_ros.core.planner.PHASE_TIME_RANGE`. The message says where and what.
     PlanningError
         An invalid start or goal pose.
 
@@ -239,19 +305,22 @@ def shortest_feasible_phase_time(
     if not plan.phases:
         return t0, plan, plan_load(robot, surface, plan, samples_per_phase)
     samples = _samples(surface, robot, _sample(surface, robot, plan, samples_per_phase))
+    t_min, binding = motion_limited_phase_time(plan.segments, t0, limits or MotionLimits())
 
     def load(phase_time: float) -> PlanLoad:
         return _load(robot, samples, t0 / phase_time if phase_time else 0.0, phase_time)
 
     def ok(phase_time: float) -> bool:
-        return load(phase_time).min_margin >= margin
+        return phase_time >= t_min and load(phase_time).min_margin >= margin
 
     static = _load(robot, samples, 0.0, 0.0)
     if static.min_margin < margin:
         raise InfeasiblePlanError(static_reason(robot, static, margin))
+    shortest, longest = PHASE_TIME_RANGE
+    if t_min > longest:
+        raise InfeasiblePlanError(motion_reason(t_min, binding))
     hi = t0
     steps = 0
-    shortest, longest = PHASE_TIME_RANGE
     while not ok(hi):
         hi *= 2.0
         steps += 1
@@ -267,9 +336,11 @@ def shortest_feasible_phase_time(
         steps += 1
         if steps > 2 * MAX_BRACKET_STEPS:
             break
-    if lo < shortest:
-        # A move short enough for less than the planner's shortest phase time takes that one.
-        hi, lo = (shortest, shortest) if ok(shortest) else (hi, shortest)
+    floor = max(shortest, t_min)
+    if lo < floor:
+        # A move short enough for less than the planner's shortest phase time takes that one;
+        # one the motion limits bind takes T_min if the robot's limits allow it there.
+        hi, lo = (floor, floor) if ok(floor) else (hi, floor)
     for _ in range(MAX_BRACKET_STEPS):
         while hi / lo - 1.0 > PHASE_TIME_TOLERANCE:
             mid = math.sqrt(lo * hi)
@@ -283,6 +354,12 @@ def shortest_feasible_phase_time(
         lo = max(failing)
         hi = min(t for t in np.geomspace(hi, top, CHECK_POINTS) if t > lo)
     return hi, make(hi), load(hi)
+
+
+def motion_reason(t_min: float, binding: str) -> str:
+    """Say that the motion limits need a phase time ``t_min`` [s] beyond the planner's range."""
+    return (f'no phase time up to {PHASE_TIME_RANGE[1]:g} s stays within the motion limits: '
+            f'{binding} needs a phase time of at least {t_min:.6g} s')
 
 
 def static_reason(robot: RobotParameters, static: PlanLoad, margin: float) -> str:

@@ -5,7 +5,11 @@ For one start pose and many goals, :func:`plan_maneuvers` lays out the paper's t
 maneuver to each goal (section III: steer in place to the path, roll the shortest geodesic,
 steer in place to the goal heading) and :func:`reach` finds, for all of them at once, the
 shortest phase time T whose plan keeps a margin on every limit of the robot
-(:mod:`rolling_disk_ros.core.actuation`), or why none does. It is the search of
+(:mod:`rolling_disk_ros.core.actuation`) and stays within the planner's motion limits (T >= T_min,
+the closed form of :func:`~rolling_disk_ros.core.feasibility.motion_limited_phase_time`:
+T_min = max(2 L / (r max_roll_rate), 2 |a| / max_steer_rate, 2 sqrt(theta / max_acceleration))
+over the roll L / r and the turns a, theta the largest angle), or why none does. It is the
+search of
 :func:`~rolling_disk_ros.core.feasibility.shortest_feasible_phase_time` (the same brackets,
 bisection and check points, and the same time scaling: rates scale with 1 / T, accelerations
 with 1 / T^2), run on every maneuver still searching at each step, with the plan's loads
@@ -50,7 +54,8 @@ from rolling_disk_ros.core.actuation import contact_normal_force, holding_force,
     rolling_torque, smooth_sign, steering_torque
 from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.feasibility import CHECK_POINTS, DEFAULT_PLAN_MARGIN, \
-    MAX_BRACKET_STEPS, PHASE_TIME_TOLERANCE, PlanLoad, static_reason
+    MAX_BRACKET_STEPS, MOTION_LIMIT_SLACK, motion_reason, PHASE_TIME_TOLERANCE, PlanLoad, \
+    static_reason
 from rolling_disk_ros.core.limits import DEFAULT_COMMAND_HORIZON, MAX_COORDINATE, MotionLimits
 from rolling_disk_ros.core.planner import ANGLE_TOLERANCE, LENGTH_TOLERANCE, PHASE_TIME_RANGE, \
     project_pose, SURFACE_TOLERANCE
@@ -453,7 +458,9 @@ class _Loads:
         rest_wheel = np.where(roll[..., 0],
                               np.abs(rolling_torque(robot, headings, 0.0, 0.0, 0.0)), -np.inf)
         rest_need = np.where(roll[..., 0], self.hold_path, -np.inf)
-        path_margin = limit_margin(robot, rest_need, rest_wheel, 0.0)
+        # (No path for a turn in place: its margin there is +inf, not that of |-inf|.)
+        path_margin = np.where(roll[..., 0], limit_margin(robot, rest_need, rest_wheel, 0.0),
+                               np.inf)
         turn_margin = np.where(self.turning, limit_margin(robot, hold_turn, sweep, 0.0), np.inf)
         candidates = np.concatenate((path_margin, turn_margin), axis=1)
         where = np.concatenate((x, np.stack((np.broadcast_to(m.start_position, (count, 3)),
@@ -524,8 +531,8 @@ def reach(robot: RobotParameters, surface: Surface, maneuvers: Maneuvers,
         Where the search's brackets start [s], > 0 (as
         :func:`~rolling_disk_ros.core.feasibility.shortest_feasible_phase_time`).
     limits : MotionLimits, optional
-        The planner's rate and acceleration limits; a plan beyond them is unreachable (the
-        planner refuses it). Default: the planner's defaults.
+        The planner's rate and acceleration limits, which the plan at the phase time found
+        stays within (as ``phase_time: auto`` does). Default: the planner's defaults.
     command_horizon : float
         A plan longer than this [s] is unreachable (the planner refuses it).
 
@@ -546,12 +553,16 @@ def reach(robot: RobotParameters, surface: Surface, maneuvers: Maneuvers,
         loads = _Loads(robot, surface, maneuvers, rows)
         hold[rows] = 1.0 - loads.static_need / robot.max_magnet_force
         phases[rows] = loads.phases
-        found, status = _search(loads, margin, t0)
+        t_min, binding = _motion_limited(loads, robot.disk_radius, limits)
+        found, status = _search(loads, margin, t0, t_min)
         for local in np.flatnonzero(status == _STATIC):
             reasons[rows[local]] = static_reason(robot, PlanLoad(
                 0.0, float(loads.static_wheel[local]), 0.0, float(loads.static_need[local]),
                 float(loads.static[local]), 0.0, tuple(loads.static_at[local].tolist()), 0),
                 margin)
+        for local in np.flatnonzero(status == _MOTION):
+            reasons[rows[local]] = motion_reason(float(t_min[local]),
+                                                 MOTION_LIMITS[int(binding[local])])
         for local in np.flatnonzero(status == _TOO_SLOW):
             reasons[rows[local]] = (f'no phase time up to {PHASE_TIME_RANGE[1]:g} s keeps a '
                                     f'margin of {margin:g}')
@@ -572,32 +583,52 @@ def reach(robot: RobotParameters, surface: Surface, maneuvers: Maneuvers,
     duration = phases * phase_time
     for i in np.flatnonzero(phases > 0):
         if not reasons[i]:
-            reasons[i] = _refused(maneuvers, int(i), float(phase_time[i]), robot.disk_radius,
-                                  limits, float(duration[i]), command_horizon)
+            reasons[i] = _refused(float(duration[i]), command_horizon)
     for i in np.flatnonzero([bool(r) for r in reasons]):
         phase_time[i] = duration[i] = min_margin[i] = adhesion[i] = peak[i] = np.nan
         limit[i] = ''
     return Reach(phase_time, duration, phases, min_margin, adhesion, hold, peak, limit, reasons)
 
 
-_FOUND, _STATIC, _TOO_SLOW, _IDLE = 0, 1, 2, 3
+_FOUND, _STATIC, _TOO_SLOW, _IDLE, _MOTION = 0, 1, 2, 3, 4
+#: The motion limits, as :func:`_motion_limited` names the one that binds.
+MOTION_LIMITS = ('max_roll_rate', 'max_steer_rate', 'max_acceleration')
 
 
-def _search(loads: _Loads, margin: float, t0: float) -> Tuple[np.ndarray, np.ndarray]:
+def _motion_limited(loads: _Loads, radius: float,
+                    limits: MotionLimits) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Closed-form T_min [s] of each maneuver and the index of its binding limit (shapes (q,)).
+
+    Profile (9) peaks at w* = 2 theta / T with |u| = 4 theta / T^2 for a phase of angle theta
+    (:func:`~rolling_disk_ros.core.feasibility.motion_limited_phase_time`): the roll's angle is
+    L / r, the turns' their steering angles.
+    """
+    roll = np.where(loads.rolling, loads.lengths / radius, 0.0)
+    turn = np.where(loads.turning, loads.turn_angles, 0.0).max(axis=1)
+    bounds = np.stack((2.0 * roll / limits.max_roll_rate, 2.0 * turn / limits.max_steer_rate,
+                       2.0 * np.sqrt(np.maximum(roll, turn) / limits.max_acceleration)), axis=1)
+    return bounds.max(axis=1) * (1.0 + MOTION_LIMIT_SLACK), np.argmax(bounds, axis=1)
+
+
+def _search(loads: _Loads, margin: float, t0: float,
+            t_min: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """
     Vectorised :func:`~rolling_disk_ros.core.feasibility.shortest_feasible_phase_time`.
 
-    Returns the phase times (shape (q,)) and a status per maneuver (found, statically
-    infeasible, too slow even at the longest phase time, nothing to do).
+    ``t_min`` (shape (q,)) is each maneuver's motion-limited phase time [s]. Returns the phase
+    times (shape (q,)) and a status per maneuver (found, statically infeasible, too slow even
+    at the longest phase time, nothing to do, beyond the motion limits at every phase time).
     """
     count = len(loads.lengths)
     shortest, longest = PHASE_TIME_RANGE
     status = np.full(count, _FOUND)
     status[loads.phases == 0] = _IDLE
     status[(status == _FOUND) & (loads.static < margin)] = _STATIC
+    status[(status == _FOUND) & (t_min > longest)] = _MOTION
 
     def ok(index: np.ndarray, times: np.ndarray) -> np.ndarray:
-        return loads.evaluate(index, times)[0] >= margin
+        return (times >= t_min[index]) & (loads.evaluate(index, times)[0] >= margin)
 
     hi = np.full(count, t0)
     steps = np.zeros(count, dtype=int)
@@ -621,10 +652,12 @@ def _search(loads: _Loads, margin: float, t0: float) -> Tuple[np.ndarray, np.nda
         steps[todo] += 1
         todo = todo[steps[todo] <= 2 * MAX_BRACKET_STEPS]
         todo = todo[ok(todo, lo[todo])]
-    short = active[lo[active] < shortest]
-    at_shortest = ok(short, np.full(len(short), shortest))
-    hi[short[at_shortest]] = shortest
-    lo[short] = shortest
+    # As the scalar search: T_min (or the shortest phase time) itself if it is feasible.
+    floor = np.maximum(t_min, shortest)
+    short = active[lo[active] < floor[active]]
+    at_floor = short[ok(short, floor[short])]
+    hi[at_floor] = floor[at_floor]
+    lo[short] = floor[short]
     todo = active
     for _ in range(MAX_BRACKET_STEPS):
         bisect = todo
@@ -651,21 +684,8 @@ def _search(loads: _Loads, margin: float, t0: float) -> Tuple[np.ndarray, np.nda
     return hi, status
 
 
-def _refused(maneuvers: Maneuvers, i: int, phase_time: float, radius: float,
-             limits: MotionLimits, duration: float, command_horizon: float) -> str:
-    """Return the planner's refusal (motion limits, command horizon) of maneuver i, or ''."""
-    roll = maneuvers.lengths[i] / radius
-    turn = max(abs(maneuvers.start_turns[i]), abs(maneuvers.end_turns[i]))
-    for name, value, top, unit in (
-            ('rolling rate', 2.0 * roll / phase_time, limits.max_roll_rate,
-             'rad/s (max_roll_rate)'),
-            ('steering rate', 2.0 * turn / phase_time, limits.max_steer_rate,
-             'rad/s (max_steer_rate)'),
-            ('acceleration', 4.0 * max(roll, turn) / phase_time ** 2, limits.max_acceleration,
-             'rad/s^2 (max_acceleration)')):
-        if not value <= top:
-            return (f'the planner refuses it: the plan needs a peak {name} of {value:.6g}, more '
-                    f'than the limit {top:g} {unit}')
+def _refused(duration: float, command_horizon: float) -> str:
+    """Return the planner's refusal of a plan lasting ``duration`` [s] (command horizon), or ''."""
     if duration > command_horizon:
         return (f'the planner refuses it: the plan lasts {duration:.6g} s, more than '
                 f'command_horizon = {command_horizon:g} s')
