@@ -112,11 +112,14 @@ def plan_goal(values: Dict[str, object], start: Optional[List[float]], goal: Lis
                    'the parameter file')
     x0, gamma0 = np.array(start[:3]), np.array(start[3:])
     xf, gammaf = np.array(goal[:3]), np.array(goal[3:])
+    limits = MotionLimits(float(values.get('max_roll_rate', DEFAULT_MAX_ROLL_RATE)),
+                          float(values.get('max_steer_rate', DEFAULT_MAX_STEER_RATE)),
+                          float(values.get('max_acceleration', DEFAULT_MAX_ACCELERATION)))
     if text == 'auto':
         margin = float(values.get('phase_time_margin', DEFAULT_PLAN_MARGIN))
         seconds, plan, load = shortest_feasible_phase_time(
             robot, surface, x0, gamma0, xf, gammaf, margin, surface_tolerance=surface_tolerance,
-            path=path)
+            path=path, limits=limits)
     else:
         try:
             seconds = float(text)
@@ -127,9 +130,6 @@ def plan_goal(values: Dict[str, object], start: Optional[List[float]], goal: Lis
         plan = plan_maneuver(surface, radius, x0, gamma0, xf, gammaf, seconds,
                              surface_tolerance, path)
         load = plan_load(robot, surface, plan)
-    limits = MotionLimits(float(values.get('max_roll_rate', DEFAULT_MAX_ROLL_RATE)),
-                          float(values.get('max_steer_rate', DEFAULT_MAX_STEER_RATE)),
-                          float(values.get('max_acceleration', DEFAULT_MAX_ACCELERATION)))
     try:
         check_plan(plan.segments, limits)
         refused = None

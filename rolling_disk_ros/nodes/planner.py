@@ -714,12 +714,12 @@ class PlannerNode(Node):
                 return plan_maneuver(surface, radius, x0, gamma0, xf, gammaf, phase_time,
                                      tolerance, path, segments), ''
             return compute
-        robot, margin = self._robot, self._phase_time_margin
+        robot, margin, limits = self._robot, self._phase_time_margin, self._limits
 
         def compute_auto() -> Tuple[Plan, str]:
             phase_time, plan, load = shortest_feasible_phase_time(
                 robot, surface, x0, gamma0, xf, gammaf, margin, surface_tolerance=tolerance,
-                path=path, section_segments=segments)
+                path=path, section_segments=segments, limits=limits)
             return plan, (f'phase_time auto: T = {phase_time:.6g} s (margin '
                           f'{load.min_margin:.3g}, peak torques '
                           f'{load.peak_wheel_torque:.4g} / {load.peak_steer_torque:.4g} '
