@@ -7,7 +7,7 @@ smallest adhesion margin 1 - F_need / F_max at that T, and the smallest adhesion
 anywhere along the way (red below the margin kept: no phase time can keep it; negative: the
 magnet cannot hold the robot somewhere on the path). A plane is drawn in its own coordinates
 (u along the start heading); a curved surface in 3-D, its grid cells coloured, and flat in its
-chart. Unreachable goals are grey (crossed when few), goals the planner refuses (motion limits)
+chart. Unreachable goals are grey (crossed when few), goals the planner refuses (command horizon)
 crossed in red, the start is a black star. matplotlib runs with the Agg backend: no display is
 needed.
 """
