@@ -14,8 +14,8 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 from rolling_disk_ros.core.errors import InfeasiblePlanError
-from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, plan_load, \
-    PHASE_TIME_TOLERANCE, shortest_feasible_phase_time
+from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, PHASE_TIME_TOLERANCE, \
+    plan_load, shortest_feasible_phase_time
 from rolling_disk_ros.core.limits import check_plan, MotionLimits, PlanLimitError
 from rolling_disk_ros.core.planner import PHASE_TIME_RANGE, plan_maneuver
 from rolling_disk_ros.core.reachability import plan_maneuvers, reach
