@@ -54,6 +54,14 @@ def main():
                     REPEATS)
     print(f'actuate_ahead (one bridge step, 2 upcoming commands): {step * 1e6:.1f} us '
           f'(baseline: 10 ms per step at 100 Hz, {step / 0.01 * 100:.2f} % of it)')
+    # The same step with command_lead = half of a 1 kHz period, from rest (the resistances at
+    # their stiffest: held_sign's Newton iterations take the most substeps there).
+    rest = DiskState(np.zeros(3), np.array([0.0, 1.0, 0.0]), 0.0, 0.0)
+    for name, at in (('moving', state), ('from rest', rest)):
+        _, plain = timed(lambda: actuate_ahead(wall, plane, at, (5.0, 0.1)), REPEATS)
+        _, led = timed(lambda: actuate_ahead(wall, plane, at, (5.0, 0.1), (), 5e-4), REPEATS)
+        print(f'actuate_ahead {name}, lead 0.5 ms: {led * 1e6:.1f} us against {plain * 1e6:.1f} '
+              f'us without (x {led / plain:.2f}; {led / 1e-3 * 100:.1f} % of a 1 kHz period)')
     cases = (
         ('flat plan on a vertical wall', plane, wall,
          ([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [5.0, 10.0, 0.0], [1.0, 0.0, 0.0])),

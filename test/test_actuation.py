@@ -406,57 +406,67 @@ def test_the_full_need_counts_holding_and_upcoming_commands_uncapped():
 @pytest.mark.parametrize('rate, spread', [(0.0, 0.004), (0.007, 0.003), (-0.02, 0.01),
                                           (3.0, 0.5), (0.004, 1e-9)])
 def test_smooth_sign_spread_is_the_mean_of_tanh_over_the_swept_rates(rate, spread):
-    from rolling_disk_ros.core.actuation import smooth_sign
+    from rolling_disk_ros.core.actuation import mean_smooth_sign
     # Reference: Gauss-Legendre quadrature of tanh(w / w_e) over [rate - spread, rate + spread].
     nodes, weights = np.polynomial.legendre.leggauss(40)
     mean = 0.5 * float(weights @ np.tanh((rate + spread * nodes) / EPS))
-    assert smooth_sign(rate, EPS, spread) == pytest.approx(mean, rel=1e-10, abs=1e-12)
-    assert smooth_sign(rate, EPS) == pytest.approx(math.tanh(rate / EPS), rel=1e-15)
+    assert mean_smooth_sign(rate, spread, EPS) == pytest.approx(mean, rel=1e-10, abs=1e-12)
+    assert mean_smooth_sign(rate, 0.0, EPS) == math.tanh(rate / EPS)
 
 
-@pytest.mark.parametrize('w0, u2, period, share', [
-    (0.0, 0.4636, 1e-3, 2e-3), (-4.6e-4, 0.4636, 1e-3, 2e-3), (0.2, -0.5, 1e-3, 2e-3),
-    (0.0, 0.4636, 1e-2, 0.05)])
-def test_a_steering_torque_held_for_a_period_ends_it_at_the_commanded_rate(w0, u2, period,
-                                                                           share):
-    # The dynamic model's steering while the disk sticks: I_s w' = tau - S tanh(w / w_e), with
-    # S = (2/3) mu F_c a. Integrated here (RK4, 2000 steps) under the torque computed for the
-    # mid-period state with hold = T / 2: it must end the period at w0 + u2 T, far closer than
-    # the plain mid-period torque does.
+def end_rate(inertia, resistance, w0, tau, period, need_slope=0.0, steps=4000):
+    """Integrate the sticking rate I w' = tau - R tanh(w / w_e) - slope (t - T/2) to T."""
+    w, h = w0, period / steps
+
+    def f(t, w):
+        return (tau - resistance * math.tanh(w / EPS) - need_slope * (t - period / 2)) / inertia
+
+    for i in range(steps):
+        t = i * h
+        k1 = f(t, w)
+        k2 = f(t + h / 2, w + h * k1 / 2)
+        k3 = f(t + h / 2, w + h * k2 / 2)
+        k4 = f(t + h, w + h * k3)
+        w += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+    return w
+
+
+@pytest.mark.parametrize('w0, u2, period', [
+    (0.0, 0.4636, 1e-3), (-4.6e-4, 0.4636, 1e-3), (0.2, -0.5, 1e-3), (0.0, 0.4636, 1e-2),
+    (0.003, -0.3, 5e-3)])
+def test_a_steering_torque_held_for_a_period_ends_it_at_the_commanded_rate(w0, u2, period):
+    # Integrated here (RK4, 4000 steps) under the torque computed for the mid-period state with
+    # hold = T / 2, the dynamic model's steering must end the period at w0 + u2 T, where the
+    # plain mid-period torque lags. The stiffness R / (I_s w_e) is 4000 / s here (a T = 4 at
+    # 1 kHz, 40 at 100 Hz).
+    from rolling_disk_ros.core.actuation import steering_torque
     r = robot()
     contact = 30.0
     inertia, scrub = r.steer_inertia, (2.0 / 3.0) * MU * contact * PATCH
     middle = w0 + u2 * period / 2.0
-
-    def end_rate(tau):
-        w, h = w0, period / 2000
-        f = (lambda w: (tau - scrub * math.tanh(w / EPS)) / inertia)
-        for _ in range(2000):
-            k1 = f(w)
-            k2 = f(w + h * k1 / 2)
-            k3 = f(w + h * k2 / 2)
-            k4 = f(w + h * k3)
-            w += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
-        return w
-
-    from rolling_disk_ros.core.actuation import steering_torque
     target = w0 + u2 * period
-    held = end_rate(float(steering_torque(r, u2, middle, contact, period / 2.0)))
-    plain = end_rate(float(steering_torque(r, u2, middle, contact)))
-    # The stiffness a = S sech^2 / (I_s w_e) is 4000 / s at rest here (a T = 4 at 1 kHz, 40 at
-    # 100 Hz): the linearised inverse leaves the curvature of tanh over the period, a ``share``
-    # of the rate swept and a small fraction of the plain hold's lag.
-    assert abs(held - target) <= share * abs(u2) * period, (held, target)
-    assert abs(held - target) <= 0.1 * abs(plain - target) or abs(plain - target) < 1e-12
+    held = end_rate(inertia, scrub, w0,
+                    float(steering_torque(r, u2, middle, contact, period / 2.0)), period)
+    plain = end_rate(inertia, scrub, w0, float(steering_torque(r, u2, middle, contact)), period)
+    # (The substeps keep h x stiffness <= 0.25: RK4 leaves about 1e-5 of the rate swept.)
+    assert abs(held - target) <= 3e-5 * abs(u2) * period, (held, target, plain)
+    assert abs(held - target) <= 1e-3 * abs(plain - target) or abs(plain - target) < 1e-12
 
 
-def test_hold_correction_vanishes_without_a_hold_and_follows_its_series():
-    from rolling_disk_ros.core.actuation import held_resistance_correction
-    assert held_resistance_correction(0.01, 0.05, 0.0, 0.4, 0.0, EPS) == 0.0
-    # psi(x) = x / (1 - e^-x) - 1 - x / 2 against its series x^2 / 12 - x^4 / 720 + x^6 / 30240,
-    # on both sides of the switch between the two forms (x = 1e-3).
-    for x in (1e-4, 9.99e-4, 1.001e-3, 0.05):
-        hold_time = x * 0.01 * EPS / (2.0 * 0.05)     # rate 0: sech^2 = 1, a = R / (I w_e)
-        psi = x * x / 12.0 - x ** 4 / 720.0 + x ** 6 / 30240.0
-        assert held_resistance_correction(0.01, 0.05, 0.0, 0.4, hold_time, EPS) == \
-            pytest.approx(0.01 * 0.4 * psi, rel=1e-9)
+@pytest.mark.parametrize('u1, slope', [(0.0, 0.25), (12.6, 0.25), (12.6, -3.0), (0.0, 0.0)])
+def test_the_held_sign_absorbs_a_changing_gravity_torque(u1, slope):
+    # The wheel, sticking: I w' = tau - R tanh(w / w_e) - slope (t - T / 2) (gravity along a
+    # turning heading). With tau = I u1 + R m, m = held_sign(...), the period ends at w0 + u1 T.
+    from rolling_disk_ros.core.actuation import held_sign
+    inertia, resistance, period, w0 = 1.5 * M * R * R, ARM * 49.05, 1e-3, 1e-4
+    middle = w0 + u1 * period / 2.0
+    sign = held_sign(inertia, resistance, middle, u1, period / 2.0, EPS, slope)
+    target = w0 + u1 * period
+    miss = end_rate(inertia, resistance, w0, inertia * u1 + resistance * sign, period,
+                    slope) - target
+    # Without it (the mid-period sign) the rate drifts by about a slope T^3 / (12 I) per period.
+    plain = end_rate(inertia, resistance, w0,
+                     inertia * u1 + resistance * math.tanh(middle / EPS), period, slope) - target
+    assert abs(miss) <= 1e-3 * abs(plain) or abs(plain) < 1e-15, (miss, plain)
+    if u1 == 0.0 and slope == 0.0:
+        assert sign == math.tanh(w0 / EPS)

@@ -96,7 +96,9 @@ def test_a_killed_simulator_means_zero_torque_and_holding_and_no_old_plan_after(
     probe.forces.clear()
     probe.spin_for(1.0)
     assert len(probe.torques) >= 10
-    assert all(t == [0.0, 0.0] for t in probe.torques[1:]), 'the dead plan resumed'
+    # At rest heading up the wall: the holding torque m r |g|, not the plan's.
+    assert all(t == [pytest.approx(M * R * G, rel=1e-9), 0.0] for t in probe.torques[1:]), \
+        'the dead plan resumed'
     assert all(f == pytest.approx(SF * M * G / MU, rel=1e-9) for f in probe.forces[1:])
     low, high = climbing_torque(1.0)
     probe.spin_until(lambda: probe.send_command(1.0, 0.0) or probe.torques

@@ -292,19 +292,20 @@ def test_timeout_under_sim_time_zeroes_torque_and_keeps_holding(probe, start_exe
     probe.spin_until(lambda: tick(until_ns=t0 + 4 * 10 ** 8) or len(probe.torques) >= 3, proc,
                      'torques before 100.4 s')
     assert all(t[0] == approx(wheel) for t in probe.torques)
-    # Past 100.5 s: zero torque, a WARN, the magnet at the holding force.
+    # Past 100.5 s: a WARN; at rest, the holding torque m r |g| (heading up the wall: brake to
+    # rest, then hold against gravity), the magnet at the holding force.
     probe.diagnostics.clear()
     probe.spin_until(lambda: tick() or any('watchdog' in d.message for d in probe.diagnostics),
                      proc, 'the watchdog WARN')
     status = [d for d in probe.diagnostics if 'watchdog' in d.message][-1]
     assert level(status) == 1
     assert 0.5 * 10 ** 9 <= sim['now'] - t0 <= 0.6 * 10 ** 9
-    # Zeros keep coming (the effort controller would hold the last value forever), magnet on.
+    # They keep coming (the effort controller would hold the last value forever), magnet on.
     probe.torques.clear()
     probe.forces.clear()
     probe.spin_until(lambda: tick() or len(probe.torques) >= 5 and len(probe.forces) >= 5,
-                     proc, 'zero torques')
-    assert all(t == [0.0, 0.0] for t in probe.torques[1:])
+                     proc, 'holding torques')
+    assert all(t == [approx(M * R * G), 0.0] for t in probe.torques[1:])
     assert all(f == approx(hold_force) for f in probe.forces[1:])
 
 
@@ -324,6 +325,8 @@ def test_e_stop_is_latched_zeroes_torque_and_needs_a_new_command(probe, start_ex
     status = probe.status(proc, lambda s: int(values(s)['rejected_commands']) >= 1,
                           'the dropped command', keep=on_wall)
     assert level(status) == 2
+    # (Until the latched e-stop reached it, the bridge was idle: holding, m r |g|.)
+    probe.torques.clear()
     keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y,
                lambda: len(probe.torques) > 5 and probe.forces, 'outputs under e-stop')
     assert all(t == [0.0, 0.0] for t in probe.torques)
@@ -334,7 +337,8 @@ def test_e_stop_is_latched_zeroes_torque_and_needs_a_new_command(probe, start_ex
     probe.torques.clear()
     keep_state(probe, proc, (0.0, 0.0, 0.0), HEADING_Y, lambda: len(probe.torques) > 3,
                'outputs after release')
-    assert all(t == [0.0, 0.0] for t in probe.torques), \
+    # Idle at rest: the holding torque m r |g|, not the old command's.
+    assert all(t == [approx(M * R * G), 0.0] for t in probe.torques[1:]), \
         'a released e-stop must not resume an old command'
     wheel = INERTIA_ROLL * 1.0 + M * R * G
 
@@ -423,7 +427,7 @@ def test_absurd_commands_are_refused_counted_and_the_last_good_one_stays(
 
 def test_a_far_future_stamp_cannot_keep_the_watchdog_quiet(probe, start_executable):
     # u1 = 2 stamped now, then u1 = 0 stamped at sec = 2**31 - 1: refused, so the watchdog
-    # zeroes the torque after cmd_timeout and the status is no longer ok.
+    # brakes and holds (m r |g| at rest) after cmd_timeout and the status is no longer ok.
     proc = start_executable('command_bridge', *bridge_args(
         'gravity:=[0.0, -9.81, 0.0]', 'cmd_timeout:=0.5', 'command_horizon:=10.0',
         'state_timeout:=5.0'))
@@ -443,7 +447,7 @@ def test_a_far_future_stamp_cannot_keep_the_watchdog_quiet(probe, start_executab
     assert level(status) == 1 and int(values(status)['rejected_commands']) == 1
     assert 'more than command_horizon = 10 s' in proc.stderr()
     torque, force = probe.fresh(proc, what='outputs after the watchdog')
-    assert torque == [0.0, 0.0] and force == approx(SF * M * G / MU)
+    assert torque == [approx(M * R * G), 0.0] and force == approx(SF * M * G / MU)
 
 
 def test_a_bridge_killed_mid_maneuver_serves_again_once_restarted(probe, start_executable):
@@ -460,7 +464,7 @@ def test_a_bridge_killed_mid_maneuver_serves_again_once_restarted(probe, start_e
     proc.popen.wait(TIMEOUT)
     assert proc.poll() == -signal.SIGKILL
     restarted = start_executable('command_bridge', *args)
-    # A new process knows no command: idle (zero torque, magnet holding) until one comes.
+    # A new process knows no command: idle (holding at rest, magnet holding) until one comes.
     status = probe.status(restarted, lambda s: s.message.startswith('idle'), 'an idle bridge',
                           keep=lambda: probe.send_state((0.0, 0.0, 0.0), HEADING_Y))
     assert level(status) == 0

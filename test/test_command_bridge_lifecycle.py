@@ -121,7 +121,9 @@ def probe():
 
 
 def assert_holding(torques, currents):
-    assert all(t == [0.0, 0.0] for t in torques), torques
+    # At rest heading up the wall: brake (nothing to brake) and hold, tau_roll = -m r (g . gamma)
+    # = m r |g|, tau_steer = 0.
+    assert all(t == [pytest.approx(M * R * G, abs=TOLERANCE), 0.0] for t in torques), torques
     assert all(c == pytest.approx(magnet_current(HOLDING), abs=TOLERANCE) for c in currents)
 
 
@@ -136,7 +138,7 @@ def test_transitions_over_services_with_torques_and_magnet_in_each_state(
     assert probe.bridge_publishers() == 0
     assert probe.torques == [] and probe.currents == []
 
-    # Inactive: zero torque and the holding current for the wall; commands refused.
+    # Inactive: the holding torque and current for the wall; commands refused.
     assert probe.transition(Transition.TRANSITION_CONFIGURE)
     assert probe.state() == 'inactive'
     probe.wait_subscribers(probe.cmd_pub, 'the bridge on cmd_accel')

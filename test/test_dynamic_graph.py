@@ -36,11 +36,17 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: The bridge's output rate and the simulator's lockstep [Hz of sim time].
 CONTROL_RATE = 1000.0
+#: The bridge's output rate for the tests that only hold the robot on the wall [Hz]: the
+#: holding torque is the same at any rate, and 300 ticks pass quicker than 3000.
+SLOW_CONTROL_RATE = 100.0
 #: The bridge's command_lead [s]: half its output period.
 COMMAND_LEAD = 0.5 / CONTROL_RATE
 #: The bridge's magnet lookahead here [s]: not a whole number of ticks, so that a switch never
 #: lies exactly at its end (where the bridge counts it in and the offline loop does not).
 MAGNET_LOOKAHEAD = 0.0455
+#: Idle on the wall, the robot must not move by more than this [m] (round-off of the heading
+#: the bridge reads from odometry: the hold balances gravity to about 1e-15 of it).
+HOLD_TOLERANCE = 1e-9
 #: The issue's bound on the end of the paper's maneuvers through the bridge [m, degree].
 GOAL_POSITION_TOLERANCE = 1e-3
 GOAL_HEADING_TOLERANCE = 0.1
@@ -72,18 +78,18 @@ def config(name):
     return os.path.join(REPO_ROOT, 'config', f'{name}.yaml')
 
 
-def start_dynamic_graph(start_executable, example, *plant, bridge=()):
-    """Start simulator (dynamic, lockstep), planner and bridge on sim time."""
+def start_dynamic_graph(start_executable, example, *plant, bridge=(), rate=CONTROL_RATE):
+    """Start simulator (dynamic, lockstep at ``rate``), planner and bridge on sim time."""
     common = ['--ros-args', '--params-file', config(example)]
     simulator = start_executable(
         'simulator', *common, '-p', 'model:=dynamic', '-p', 'publish_clock:=true', '-p',
-        f'real_time_factor:={REAL_TIME_FACTOR}', '-p', f'lockstep_period:={1.0 / CONTROL_RATE}',
-        '-p', f'lockstep_timeout:={LOCKSTEP_TIMEOUT}', '-p', f'publish_rate:={CONTROL_RATE}',
+        f'real_time_factor:={REAL_TIME_FACTOR}', '-p', f'lockstep_period:={1.0 / rate}',
+        '-p', f'lockstep_timeout:={LOCKSTEP_TIMEOUT}', '-p', f'publish_rate:={rate}',
         *(arg for p in plant for arg in ('-p', p)))
     planner = start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
                                'odom_timeout:=30.0')
     bridge = start_executable('command_bridge', *common, '-p', 'use_sim_time:=true', '-p',
-                              f'publish_rate:={CONTROL_RATE}',
+                              f'publish_rate:={rate}',
                               *(arg for p in bridge for arg in ('-p', p)))
     return simulator, planner, bridge
 
@@ -167,11 +173,9 @@ def test_on_the_wall_a_magnet_too_weak_slips(start_executable, probe, magnet):
     # saturation force both: F_sat tanh(k I^2 / F_sat) is then exactly 0.7 F).
     plant = ('plant.magnet_gain:=14.0', 'plant.magnet_saturation_force:=70.0') \
         if magnet == '30 % weaker' else ()
-    probe.watch(*start_dynamic_graph(start_executable, 'wall', *plant))
+    probe.watch(*start_dynamic_graph(start_executable, 'wall', *plant, rate=SLOW_CONTROL_RATE))
     probe.wait_odom(what='odometry from the simulator')
-    # Zero commands keep the bridge holding the wheel against gravity (tau = m r |g|); idle it
-    # would give zero torque and the disk would roll down the wall.
-    probe.node.create_timer(0.05, lambda: probe.send_command(0.0, 0.0))
+    # Idle, the bridge holds the wheel against gravity (tau = m r |g| heading up).
     probe.spin_until(lambda: probe.contact and probe.contact[-1][0] > 2 * NS,
                      'two seconds of sim time with the bridge', TIMEOUT)
     # Put the robot back at rest, heading up. The bridge holds it with F = SF m |g| / mu =
@@ -194,3 +198,19 @@ def test_on_the_wall_a_magnet_too_weak_slips(start_executable, probe, magnet):
         # (It may creep: the bridge's feedforward has no position feedback, and its first tick
         # after the reset still compensates the rolling resistance of the motion before.)
         assert set(after) == {'stick'}, set(after)
+
+
+def test_idle_on_the_wall_the_bridge_holds_the_robot_in_place(start_executable, probe):
+    # No goal, no command: the bridge's idle output holds the robot heading up the wall,
+    # tau_roll = -m r (g . gamma) = m r |g| and the holding magnet SF m |g| / mu. Closed form:
+    # no motion at all (zero torque would roll it down at 2/3 g: 29 m in 3 s).
+    start = np.array([0.0, 0.0, 0.5])
+    probe.watch(*start_dynamic_graph(start_executable, 'wall', rate=SLOW_CONTROL_RATE))
+    probe.wait_odom(what='odometry from the simulator')
+    probe.spin_until(lambda: probe.odom[-1].stamp_ns > 3 * NS, 'three seconds of sim time',
+                     TIMEOUT)
+    for sample in probe.odom:
+        np.testing.assert_allclose(sample.position, start, rtol=0.0, atol=HOLD_TOLERANCE)
+        assert np.linalg.norm(sample.linear) <= HOLD_TOLERANCE, sample.linear
+    modes = {message.split(':', 1)[0] for stamp, message in probe.contact}
+    assert modes == {'stick'}, modes

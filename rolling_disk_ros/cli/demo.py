@@ -6,6 +6,8 @@ Examples::
     rolling-disk demo                                # sphere example, real time, into demo_sphere/
     rolling-disk demo --example flat --fast --out /tmp/flat
     rolling-disk demo --example wall --model dynamic --fast   # bridge torques drive the disk
+    rolling-disk demo --example wall --model dynamic --fast \
+        --plant-param magnet_gain=14 --plant-param magnet_saturation_force=70  # 30 % weaker
 
 Starts the simulator, planner, command bridge and recorder as background processes (their logs
 in ``DIR/logs``), configured by the example's parameter file; sends the example's goal; shows
@@ -22,7 +24,10 @@ time: the simulator publishes ``/clock`` at ``--rate`` times real time and every
 uses it. ``--model dynamic`` runs the simulator's dynamic model, driven by the bridge's
 torques and magnet current instead of ``cmd_accel`` (the bridge is then required); with
 ``--fast`` sim time waits for the bridge at each of its ticks (``lockstep_period``), and the
-figures include the contact mode, slip speed and traction against the friction limit.
+figures include the contact mode, slip speed and traction against the friction limit. The bridge
+then runs at 200 Hz with ``command_lead`` half its period, the simulator publishing the state at
+that rate; ``--plant-param NAME=VALUE`` makes the simulated robot differ from the bridge's
+belief (the simulator's ``plant.NAME``).
 """
 
 import argparse
@@ -42,7 +47,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS, MATCHED_TOPIC, \
     NODE_NAME as RECORDER_NODE
-from rolling_disk_ros.cli.arguments import finite_float
+from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
 from rolling_disk_ros.config_files import config_path, example_names, read_parameters
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.goal_client import GoalClient
@@ -77,8 +82,11 @@ BRIDGE_WAIT = 30.0
 MODELS = ('kinematic', 'dynamic')
 #: The planner's control modes ``--control`` chooses from.
 CONTROLS = ('open_loop', 'feedback')
-#: Bridge output rate with --model dynamic [Hz]: also the simulator's lockstep with --fast.
-DYNAMIC_CONTROL_RATE = 100.0
+#: Bridge output rate with --model dynamic [Hz]: also the simulator's publish_rate and, with
+#: --fast, its lockstep; the bridge's command_lead is half its period. Offline (rolling-disk
+#: simulate --model dynamic --control-rate 200 --bridge-lead 0.0025) the flat, sphere, wall and
+#: tank examples then end within 0.26 mm of their goals.
+DYNAMIC_CONTROL_RATE = 200.0
 #: With --model dynamic --fast, how long sim time waits for the bridge at a tick [s, wall
 #: clock] once it has run (until its first outputs the simulator waits without a limit).
 LOCKSTEP_TIMEOUT = 30.0
@@ -110,6 +118,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--control', choices=CONTROLS, default='open_loop',
                         help="planner: 'feedback' corrects the commands at 50 Hz towards the "
                         'plan and plans final corrections (default %(default)s)')
+    parser.add_argument('--plant-param', type=parameter_assignment, action='append',
+                        default=[], metavar='NAME=VALUE',
+                        help='with --model dynamic: the simulated robot differs from the '
+                        "bridge's in this robot parameter (the simulator's plant.NAME, e.g. "
+                        'magnet_gain=14 magnet_saturation_force=70 for a magnet 30 %% weaker); '
+                        'repeatable')
 
 
 def demo_environment() -> Dict[str, str]:
@@ -200,6 +214,9 @@ def run(args: argparse.Namespace) -> int:
     if 'example.goal_position' not in parameters:
         print(f'rolling-disk demo: {config} has no example.goal_position', file=sys.stderr)
         return EXIT_USAGE
+    if args.plant_param and args.model != 'dynamic':
+        print('rolling-disk demo: --plant-param needs --model dynamic', file=sys.stderr)
+        return EXIT_USAGE
     if args.model == 'dynamic' and args.no_bridge:
         print('rolling-disk demo: --model dynamic needs the command bridge (drop --no-bridge)',
               file=sys.stderr)
@@ -249,7 +266,11 @@ class Demo:
         overlay['/**/planner']['control'] = self.args.control
         if self.args.model == 'dynamic':
             overlay['/**/simulator']['model'] = 'dynamic'
-            overlay['/**/command_bridge']['publish_rate'] = DYNAMIC_CONTROL_RATE
+            overlay['/**/command_bridge'].update(publish_rate=DYNAMIC_CONTROL_RATE,
+                                                 command_lead=0.5 / DYNAMIC_CONTROL_RATE)
+            overlay['/**/simulator']['publish_rate'] = DYNAMIC_CONTROL_RATE
+            if self.args.plant_param:
+                overlay['/**/simulator']['plant'] = dict(self.args.plant_param)
             if self.args.fast:
                 overlay['/**/simulator'].update(lockstep_period=1.0 / DYNAMIC_CONTROL_RATE,
                                                 lockstep_timeout=LOCKSTEP_TIMEOUT)

@@ -54,6 +54,7 @@ from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from rolling_disk_ros.core.braking import braking_time
 from rolling_disk_ros.core.dynamics import cross3, DiskState
 from rolling_disk_ros.core.integrator import integrate_segment
 from rolling_disk_ros.core.robot import RobotParameters
@@ -125,32 +126,45 @@ class Actuation:
 #: Spreads of the averaged smooth sign below this (in units of w_e) take its midpoint value:
 #: the mean differs from it by at most spread^2 / 9 (tanh'' <= 0.77, over 6).
 MIN_SIGN_SPREAD = 1e-5
-#: Below this stiffness a T the hold correction psi takes its series x^2 / 12 - x^4 / 720
-#: (error below 1e-18), which avoids the cancellation in x / (1 - e^-x) - 1 - x / 2.
-SMALL_STIFFNESS = 1e-3
+#: :func:`held_sign` takes the mean of tanh over the sweep when the stiffness there times the
+#: period, a T, is below this (the lag it corrects is of the order (a T)^2 / 12 of the rate
+#: swept, and a T s T^2 / (12 I) from the gravity torque's change: below 1e-13) ...
+STIFF_HOLD = 1e-6
+#: ... its RK4 substeps keep h x (the largest stiffness over the sweep) below this
+#: (RK4 is unstable beyond 2.8; at 0.25 it leaves about 1e-5 of the rate swept) ...
+HOLD_STEP = 0.25
+#: ... and are at most this many per period (a stiffer resistance than that, at that period,
+#: is compensated less exactly) ...
+MAX_HOLD_STEPS = 64
+#: ... Newton's iterations stop when the end rate misses by less than this share of the rate
+#: swept (it converges quadratically: two or three iterations) ...
+HOLD_RATE_TOLERANCE = 1e-12
+#: ... or after this many.
+HOLD_ITERATIONS = 6
 #: A scalar, or an array of many samples (every model function below takes either).
 Values = Union[float, np.ndarray]
 
 
-def smooth_sign(rate: Values, smoothing_rate: float, spread: Values = 0.0) -> Values:
-    """
-    tanh(w / w_e) at w = ``rate``, or its mean over w in [rate - spread, rate + spread].
+def smooth_sign(rate: Values, smoothing_rate: float) -> Values:
+    """tanh(rate / smoothing_rate): the sign of ``rate``, continuous through zero."""
+    return np.tanh(rate / smoothing_rate)
 
-    The sign of ``rate``, continuous through zero. With ``spread`` h > 0 it is the exact mean
-    over the rates a constant acceleration sweeps through while a torque is held,
+
+def mean_smooth_sign(rate: float, spread: float, smoothing_rate: float) -> float:
+    """
+    Mean of tanh(w / w_e) over w in [rate - spread, rate + spread] (a float).
+
+    The rates a constant acceleration sweeps through while a torque is held:
     (w_e / 2 h) [ln cosh((w + h) / w_e) - ln cosh((w - h) / w_e)], written with
     ln cosh x = |x| + ln(1 + exp(-2 |x|)) - ln 2 so that nothing overflows or cancels; spreads
-    below MIN_SIGN_SPREAD w_e take the midpoint value (an error below 1e-10).
+    below MIN_SIGN_SPREAD w_e take the midpoint value tanh(w / w_e) (an error below 1e-10).
     """
-    x = np.asarray(rate / smoothing_rate, dtype=float)
-    h = np.abs(np.asarray(spread / smoothing_rate, dtype=float))
-    if np.all(h < MIN_SIGN_SPREAD):
-        return np.tanh(rate / smoothing_rate)
-    wide = np.maximum(h, MIN_SIGN_SPREAD)
-    hi, lo = np.abs(x + wide), np.abs(x - wide)
-    mean = (hi - lo + np.log1p(np.exp(-2.0 * hi)) - np.log1p(np.exp(-2.0 * lo))) / (2.0 * wide)
-    value = np.where(h < MIN_SIGN_SPREAD, np.tanh(x), mean)
-    return value if value.ndim else float(value)
+    x, h = rate / smoothing_rate, abs(spread) / smoothing_rate
+    if h < MIN_SIGN_SPREAD:
+        return math.tanh(x)
+    hi, lo = abs(x + h), abs(x - h)
+    return (hi - lo + math.log1p(math.exp(-2.0 * hi)) - math.log1p(math.exp(-2.0 * lo))) \
+        / (2.0 * h)
 
 
 def _dot(vectors: np.ndarray, g: np.ndarray) -> Values:
@@ -228,47 +242,101 @@ def contact_normal_force(robot: RobotParameters, normal: np.ndarray, speed: Valu
                                         + speed * speed * normal_curvature)
 
 
-def held_resistance_correction(inertia: Values, resistance: Values, rate: Values, u: Values,
-                               hold: float, smoothing_rate: float) -> Values:
+def held_sign(inertia: float, resistance: float, rate: float, u: float, hold: float,
+              smoothing_rate: float, need_slope: float = 0.0) -> float:
     """
-    I u psi(a T), psi(x) = x / (1 - e^-x) - 1 - x / 2: what a torque held for T = 2 ``hold`` adds.
+    Return the sign m to compensate R tanh(w / w_e) with, a torque held for T = 2 ``hold``.
 
-    A resistance R tanh(w / w_e) makes the rate stiff, I w' = tau - R tanh(w / w_e) with the
-    stiffness a = R sech^2(w_m / w_e) / (I w_e) at the mid-period rate w_m: within the period the
-    rate falls behind the linear sweep the mean torque is computed for, and the lag grows with
-    a T. Linearised about w_m, the held tau that ends the period at w_m + u T exactly is the mean
-    need plus I u psi(a T) (psi(x) = x^2 / 12 + O(x^4)): the exact zero-order-hold inverse of
-    the linearised rate dynamics, in N m.
+    A resistance R tanh(w / w_e) makes the rate stiff: with the held torque tau = I u + R m
+    (plus terms that do not depend on the rate), the rate follows I w' = I u + R (m -
+    tanh(w / w_e)), whose stiffness R sech^2(w / w_e) / (I w_e) reaches thousands per second at
+    rest (the 2 kg wall robot's pivot scrub: 6500 / s). Within the period the rate then falls
+    behind the sweep w0 + u t, and what is left at the end of a turn is held against the scrub
+    for the whole roll after it. The other needs of the channel change over the period too
+    (the gravity torque -m r (g . gamma) while the disk turns): the torque held at their mean
+    leaves the rate the excursion -``need_slope`` (t - T / 2) / I, which the stiffness turns into
+    a net drift of the order a ``need_slope`` T^3 / (12 I) per period, of one sign all through a
+    turn. m is solved so that the period ends exactly at w0 + u T, w0 = ``rate`` - u ``hold``
+    the rate at its start, under I w' = I u + R (m - tanh(w / w_e)) - ``need_slope`` (t -
+    T / 2): Newton's method on m, the rate and its
+    sensitivity to m integrated with RK4 substeps that keep h x stiffness <= HOLD_STEP, from
+    the mean of tanh over the sweep (:func:`mean_smooth_sign`).
+
+    Parameters
+    ----------
+    inertia : float
+        I [kg m^2] > 0 (I_a + m r^2 for the wheel of a sticking disk, I_s for the steering).
+    resistance : float
+        R [N m] >= 0 (f [F_c]_+ or (2/3) mu [F_c]_+ a).
+    rate : float
+        The rate in the middle of the period [rad/s].
+    u : float
+        The commanded acceleration [rad/s^2].
+    hold : float
+        Half the period [s], > 0.
+    smoothing_rate : float
+        w_e [rad/s].
+    need_slope : float
+        Rate of change of the channel's other torque needs over the period [N m/s].
+
     """
-    if hold <= 0.0:
-        return 0.0
-    sign = np.tanh(rate / smoothing_rate)
-    x = 2.0 * hold * resistance * (1.0 - sign * sign) / (inertia * smoothing_rate)
-    x = np.asarray(x, dtype=float)
-    small = x < SMALL_STIFFNESS
-    wide = np.where(small, 1.0, x)
-    psi = np.where(small, x * x / 12.0 - x ** 4 / 720.0,
-                   wide / -np.expm1(-wide) - 1.0 - wide / 2.0)
-    value = inertia * u * psi
-    return value if np.ndim(value) else float(value)
+    spread = u * hold
+    mean = mean_smooth_sign(rate, spread, smoothing_rate)
+    if resistance == 0.0 or (spread == 0.0 and need_slope == 0.0):
+        return mean
+    period = 2.0 * hold
+    start, target = rate - spread, rate + spread
+    # The stiffness is largest where the sweep comes closest to w = 0.
+    nearest = 0.0 if start * target <= 0.0 else min(abs(start), abs(target))
+    slope_of_sign = 1.0 - math.tanh(nearest / smoothing_rate) ** 2
+    gain = resistance / inertia
+    stiffness = gain / smoothing_rate * slope_of_sign
+    if stiffness * period <= STIFF_HOLD:
+        # tanh is constant over the sweep: its mean is the answer, whatever need_slope.
+        return mean
+    steps = min(max(math.ceil(stiffness * period / HOLD_STEP), 2), MAX_HOLD_STEPS)
+    h = period / steps
+    drift = need_slope / inertia
+    scale = abs(2.0 * spread) + abs(drift) * period * period
+    sign = mean
+    for _ in range(HOLD_ITERATIONS):
+        w, sensitivity = start, 0.0
+        for step in range(steps):
+            t0 = step * h - hold
+            k_w, k_s = [], []
+            for c in (0.0, 0.5, 0.5, 1.0):
+                ww = w + c * h * (k_w[-1] if k_w else 0.0)
+                ss = sensitivity + c * h * (k_s[-1] if k_s else 0.0)
+                t = math.tanh(ww / smoothing_rate)
+                k_w.append(u + gain * (sign - t) - drift * (t0 + c * h))
+                k_s.append(gain * (1.0 - (1.0 - t * t) / smoothing_rate * ss))
+            w += h * (k_w[0] + 2.0 * k_w[1] + 2.0 * k_w[2] + k_w[3]) / 6.0
+            sensitivity += h * (k_s[0] + 2.0 * k_s[1] + 2.0 * k_s[2] + k_s[3]) / 6.0
+        miss = w - target
+        sign -= miss / sensitivity
+        if abs(miss) <= HOLD_RATE_TOLERANCE * scale:
+            break
+    return sign
 
 
 def rolling_torque(robot: RobotParameters, heading: np.ndarray, u1: Values,
-                   rolling_rate: Values, contact_force: Values, hold: float = 0.0) -> Values:
+                   rolling_rate: Values, contact_force: Values, hold: float = 0.0,
+                   need_slope: float = 0.0) -> Values:
     """
     tau_roll = (I_a + m r^2) u1 - m r (g . gamma) + f_rr [F_c]_+ sgn_e(w_r) [N m].
 
-    ``hold`` [s]: the torque is held for 2 ``hold`` about this state; sgn_e is then the mean over
-    w_r +- hold u1 (:func:`smooth_sign`), plus :func:`held_resistance_correction`.
+    ``hold`` [s]: the torque is held for 2 ``hold`` about this state; sgn_e is then
+    :func:`held_sign`, which ends the period at the commanded rate (scalars only; ``need_slope``
+    [N m/s] the rate of change of the gravity torque over the period).
     """
     m, r = robot.mass, robot.disk_radius
     inertia = robot.wheel_inertia + m * r * r
     resistance = robot.rolling_resistance_arm * np.maximum(contact_force, 0.0)
     smoothing = robot.friction_smoothing_rate
-    return (inertia * u1 - m * r * _dot(heading, robot.gravity)
-            + resistance * smooth_sign(rolling_rate, smoothing, hold * u1)
-            + held_resistance_correction(inertia, resistance, rolling_rate, u1, hold,
-                                         smoothing))
+    sign = held_sign(inertia, float(resistance), float(rolling_rate), float(u1), hold,
+                     smoothing, need_slope) if hold > 0.0 \
+        else smooth_sign(rolling_rate, smoothing)
+    return inertia * u1 - m * r * _dot(heading, robot.gravity) + resistance * sign
 
 
 def steering_torque(robot: RobotParameters, u2: Values, steering_rate: Values,
@@ -281,9 +349,9 @@ def steering_torque(robot: RobotParameters, u2: Values, steering_rate: Values,
     scrub = (2.0 / 3.0) * robot.friction_coefficient * np.maximum(contact_force, 0.0) \
         * robot.contact_patch_radius
     smoothing = robot.friction_smoothing_rate
-    return (robot.steer_inertia * u2 + scrub * smooth_sign(steering_rate, smoothing, hold * u2)
-            + held_resistance_correction(robot.steer_inertia, scrub, steering_rate, u2, hold,
-                                         smoothing))
+    sign = held_sign(robot.steer_inertia, float(scrub), float(steering_rate), float(u2), hold,
+                     smoothing) if hold > 0.0 else smooth_sign(steering_rate, smoothing)
+    return robot.steer_inertia * u2 + scrub * sign
 
 
 def limit_margin(robot: RobotParameters, magnet_need: Values, wheel: Values,
@@ -371,7 +439,9 @@ def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: floa
 
 def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
              steering_rate: float, u1: float, u2: float,
-             magnet_floor: float = 0.0, window: float = 0.0) -> Actuation:
+             magnet_floor: float = 0.0, window: float = 0.0,
+             headings: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None
+             ) -> Actuation:
     r = robot.disk_radius
     f_max = robot.max_magnet_force
     n, v, kappa = contact.normal, contact.speed, contact.normal_curvature
@@ -381,16 +451,23 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     need = max(required, hold, magnet_floor, 0.0)
     magnet = min(need, f_max)
     contact_force = float(contact_normal_force(robot, n, v, kappa, magnet))
-    wheel_demand = float(rolling_torque(robot, contact.heading, u1, rolling_rate,
-                                        contact_force, window))
+    heading, slope = contact.heading, 0.0
+    if headings is not None:
+        # The gravity torque's mean over the hold (Simpson) and its rate of change.
+        first, middle, last = headings
+        heading = (first + 4.0 * middle + last) / 6.0
+        slope = -robot.mass * robot.disk_radius * float((last - first) @ robot.gravity) \
+            / (2.0 * window)
+    wheel_demand = float(rolling_torque(robot, heading, u1, rolling_rate, contact_force,
+                                        window, slope))
     steer_demand = float(steering_torque(robot, u2, steering_rate, contact_force, window))
     margin = float(limit_margin(robot, need, wheel_demand, steer_demand))
     limited = required > f_max
     scale = _adhesion_scale(robot, contact, u1) if limited else 1.0
     if limited:
         a_t = r * scale * u1 * contact.heading + contact.turn_acceleration
-        wheel = float(rolling_torque(robot, contact.heading, scale * u1, rolling_rate,
-                                     contact_force, window))
+        wheel = float(rolling_torque(robot, heading, scale * u1, rolling_rate,
+                                     contact_force, window, slope))
         steer = float(steering_torque(robot, scale * u2, steering_rate, contact_force,
                                       window))
     else:
@@ -427,9 +504,10 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     torque follows the heading, the resistances' smooth sign the rates: from rest the held
     torque carries no pivot scrub at all). With ``lead`` = T / 2 everything is computed for the
     state ``command`` leads to after ``lead`` seconds (the kinematic model (4)-(7)), so that
-    the held torque is the mean need over the period to second order in T; the smooth signs of
-    the resistances, which change fastest (from rest within w_e / u), are their exact mean over
-    the rates swept through in the period (``window``).
+    the held torque is the mean need over the period to second order in T. Over the hold
+    [lead - window, lead + window] the gravity torque is averaged by Simpson's rule and each
+    resistance is compensated with :func:`held_sign`, so that the period ends at the
+    commanded rates despite the stiffness the resistances give them (docs/dynamics.md).
 
     Parameters
     ----------
@@ -442,28 +520,69 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     lead : float
         Compute for the state this far ahead [s], >= 0 (0: the state as given).
     window : float, optional
-        Half the time the torques are held about that state [s], >= 0: the smooth signs are
-        averaged over the rates of [lead - window, lead + window] (default ``lead``: the hold
-        period [0, 2 lead]; 0: at the state itself). A bridge whose state is older than its
-        output instant leads by that age plus half its period, with a window of half its period.
+        Half the time the torques are held about that state [s], at most ``lead`` (default
+        ``lead``: the hold period [0, 2 lead]; 0: the law at that state alone). A bridge whose
+        state is older than its output instant leads by that age plus half its period, with a
+        window of half its period.
 
     """
+    window = lead if window is None else min(window, lead)
+    headings = None
     if lead > 0.0:
-        state = integrate_segment(surface, robot.disk_radius, state, command[0], command[1],
-                                  lead)
+        u1, u2 = command
+        if window > 0.0:
+            # Simpson's rule for the mean of g . gamma over the hold [lead - window, lead +
+            # window]: its error is O(window^4), where the mid-period heading's O(window^2)
+            # has one sign all through a turn and adds up in w_r.
+            first = integrate_segment(surface, robot.disk_radius, state, u1, u2,
+                                      lead - window) if lead > window else state
+            state = integrate_segment(surface, robot.disk_radius, first, u1, u2, window)
+            last = integrate_segment(surface, robot.disk_radius, state, u1, u2, window)
+            headings = (first.heading, state.heading, last.heading)
+        else:
+            state = integrate_segment(surface, robot.disk_radius, state, u1, u2, lead)
     contact = _contact(surface, robot, state.position, state.heading, state.rolling_rate,
                        state.steering_rate)
     rates = (state.rolling_rate, state.steering_rate)
     others = {tuple(u) for u in upcoming} - {tuple(command)}
     floor = max((_actuate(robot, contact, *rates, *u).magnet_need for u in others),
                 default=0.0)
-    return _actuate(robot, contact, *rates, *command, floor,
-                    lead if window is None else window)
+    return _actuate(robot, contact, *rates, *command, floor, window, headings)
+
+
+def brake_and_hold(robot: RobotParameters, surface: Surface, state: DiskState, period: float,
+                   deceleration: float) -> Actuation:
+    """
+    Safe output with nothing commanded (idle, watchdog, inactive): brake to rest, then hold.
+
+    The commanded accelerations are u = -(w_r, w_s) / max(D, ``period``), with D the shortest
+    time that brings both rates to zero together within ``deceleration``
+    (:func:`~rolling_disk_ros.core.braking.braking_time`): both rates fall uniformly (the disk
+    stops on the curve it was on), and once a rate is within ``deceleration`` x ``period`` of zero
+    the next output period ends at rest. At rest u = 0, and the torques are the law's for it:
+    tau_roll = -m r (g . gamma) (the wheel holds the robot against gravity along its heading:
+    m r |g| heading up a wall), tau_steer = 0, clamped to the limits; the magnet setpoint is the
+    law's (at least the holding force). On a floor at rest both torques are zero.
+
+    Parameters
+    ----------
+    robot, surface, state
+        As for :func:`actuate`.
+    period : float
+        The output period [s], > 0: the shortest braking.
+    deceleration : float
+        Bound on |u1| and |u2| while braking [rad/s^2], > 0.
+
+    """
+    duration = max(braking_time(state.rolling_rate, state.steering_rate, deceleration,
+                                deceleration), period)
+    return actuate(robot, surface, state, -state.rolling_rate / duration,
+                   -state.steering_rate / duration)
 
 
 def hold(robot: RobotParameters, surface: Surface, state: DiskState) -> Actuation:
     """
-    Safe output for a timeout or an e-stop: zero torques, magnet never below holding.
+    Safe output for an e-stop or a shutdown: zero torques, magnet never below holding.
 
     The setpoint is the one for zero accelerations in the current state, which is at least the
     holding force at rest for the current orientation (and covers the centripetal load of a

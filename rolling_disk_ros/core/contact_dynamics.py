@@ -581,7 +581,8 @@ class DynamicModel:
         n, shape = self.surface.normal_and_shape_operator(y[_X])
         v = robot.disk_radius * y[_W_R] * y[_GAMMA] if mode == STICK else y[_V]
         rate = abs(y[_W_S]) + math.sqrt(float(v @ v)) * float(np.linalg.norm(shape))
-        h = min(MAX_SUBSTEP, SUBSTEP_ANGLE / rate) if rate > 0.0 else MAX_SUBSTEP
+        # (Compared before dividing: a rate of 1e-310 rad/s would overflow the quotient.)
+        h = SUBSTEP_ANGLE / rate if rate * MAX_SUBSTEP > SUBSTEP_ANGLE else MAX_SUBSTEP
         load_n = float((robot.mass * robot.gravity + inputs.disturbance) @ n)
         pressed = max(inputs.magnet_force - load_n - robot.mass * float(v @ shape @ v), 0.0)
         w_e = robot.friction_smoothing_rate

@@ -14,10 +14,13 @@ docs/command_bridge.md has the full contract and the fail-safe behaviour.
 
 A managed (lifecycle) node: every parameter is declared and checked at construction (a bad
 one stops the node at start-up); ``on_configure`` creates the topics and the output timer,
-``on_cleanup`` destroys them (unconfigured: nothing is published). Inactive, it publishes zero
-torque and the holding magnet setpoint for the current orientation and refuses commands;
-active, it drives. With ``autostart`` (the default) it configures and activates itself at
-start-up. Transitions come through the standard ``~/change_state`` service.
+``on_cleanup`` destroys them (unconfigured: nothing is published). Inactive, it brakes the
+robot to rest and holds it there (the holding torque against gravity, the holding magnet
+setpoint for the current orientation) and refuses commands; active, it drives.
+:func:`~rolling_disk_ros.core.actuation.brake_and_hold` is also the output while idle and after
+the watchdog; an e-stop, lost odometry and a shutdown give zero torque. With ``autostart`` (the
+default) it configures and activates itself at start-up. Transitions come through the standard
+``~/change_state`` service.
 """
 
 import math
@@ -31,7 +34,8 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
-from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, hold, hold_without_state
+from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, brake_and_hold, hold, \
+    hold_without_state
 from rolling_disk_ros.core.command_queue import CommandQueue
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import PlanningError
@@ -63,9 +67,12 @@ PARAMETERS = (
     DISK_RADIUS,
     *ROBOT_PARAMETERS,
     NodeParameter('cmd_timeout', 0.5,
-                  'zero torque when no command is pending and none arrived for this long; '
-                  'commands older than this on arrival are dropped', 's', 1e-3, 3600.0,
+                  'brake to rest and hold when no command is pending and none arrived for this '
+                  'long; commands older than this on arrival are dropped', 's', 1e-3, 3600.0,
                   read_only=True),
+    NodeParameter('brake_deceleration', 20.0,
+                  'largest |u1| and |u2| when braking to rest with nothing commanded (idle, '
+                  'watchdog, inactive)', 'rad/s^2', 1e-3, 1e6, read_only=True),
     NodeParameter('state_timeout', 0.5,
                   'odometry older than this is lost: zero torque, worst-case magnet force', 's',
                   1e-3, 3600.0, read_only=True),
@@ -111,12 +118,14 @@ class CommandBridgeNode(LifecycleNode):
         self._state_timeout_ns = round(float(p['state_timeout']) * NS_PER_S)
         self._lookahead_ns = round(float(p['magnet_lookahead']) * NS_PER_S)
         self._lead_ns = round(float(p['command_lead']) * NS_PER_S)
+        self._brake_deceleration = float(p['brake_deceleration'])
         self._surface_tolerance = float(p['surface_tolerance'])
         self._diagnostic_period_ns = round(float(p['diagnostic_period']) * NS_PER_S)
         self._odom_frame = str(p['odom_frame_id'])
         self._base_frame = str(p['base_frame_id'])
         self._period = 1.0 / float(p['publish_rate'])
         self._active = False
+        self._stopping = False                       # shutting down: zero torque
         self._throttle = LogThrottle()
         # While configured: the publishers, the subscriptions and the output timer.
         self._outputs: List[Publisher] = []
@@ -141,6 +150,7 @@ class CommandBridgeNode(LifecycleNode):
         self._last_status: Optional[Tuple[int, Tuple[str, ...]]] = None
         self._last_diagnostic_ns: Optional[int] = None
         self._warned_zero_stamp = False
+        self._timer_fired = False
 
         self._torque_pub = self.create_publisher(Float64MultiArray, self._torque_topic,
                                                  qos.STREAM)
@@ -154,7 +164,7 @@ class CommandBridgeNode(LifecycleNode):
             self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS),
             self.create_subscription(Odometry, 'odom', self._on_odometry, qos.STREAM),
             self.create_subscription(Bool, 'e_stop', self._on_e_stop, qos.LATCHED)]
-        self._timer = self.create_timer(self._period, self._on_tick)
+        self._timer = self.create_timer(self._period, self._on_timer)
         robot = self._robot
         self.get_logger().info(
             f'configured: {self._surface.describe()}; m {robot.mass:g} kg, r '
@@ -171,12 +181,12 @@ class CommandBridgeNode(LifecycleNode):
         return SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        """Hold: zero torque, holding magnet, queued commands dropped, new ones refused."""
+        """Brake to rest and hold, magnet holding, queued commands dropped, new ones refused."""
         self._active = False
         self._queue.clear()
         self._deadline_ns = None
-        self.get_logger().warning('inactive: zero torque, magnet holding, commands refused '
-                                  'until activated')
+        self.get_logger().warning('inactive: braking to rest and holding, magnet holding, '
+                                  'commands refused until activated')
         self._on_tick()
         return SUCCESS
 
@@ -190,6 +200,7 @@ class CommandBridgeNode(LifecycleNode):
         """Leave zero torque and the holding magnet as the last outputs, then stop."""
         if self._timer is not None:
             self._active = False
+            self._stopping = True
             self._queue.clear()
             self._deadline_ns = None
             self._on_tick()
@@ -276,6 +287,10 @@ class CommandBridgeNode(LifecycleNode):
         self._state = DiskState(x, gamma, state.rolling_rate, state.steering_rate)
         self._state_stamp_ns = stamp_ns
         self._state_arrival_ns = self._now_ns()
+        if not self._timer_fired:
+            # Under sim time the timer waits for the clock to move, and a simulator in lockstep
+            # holds it at t = 0 until it has outputs computed for its start state.
+            self._on_tick()
 
     def _on_e_stop(self, msg: Bool) -> None:
         engaged = bool(msg.data)
@@ -290,6 +305,10 @@ class CommandBridgeNode(LifecycleNode):
         self._on_tick()
 
     # -- outputs ---------------------------------------------------------------------------
+
+    def _on_timer(self) -> None:
+        self._timer_fired = True
+        self._on_tick()
 
     def _on_tick(self) -> None:
         try:
@@ -325,8 +344,12 @@ class CommandBridgeNode(LifecycleNode):
             out = actuate_ahead(self._robot, self._surface, self._state, command, upcoming,
                                 self._lead(now_ns), self._lead_ns / NS_PER_S)
             stamp_ns = self._state_stamp_ns
-        else:
+        elif self._e_stop or self._stopping:
             out = hold(self._robot, self._surface, self._state)
+            stamp_ns = self._state_stamp_ns
+        else:
+            out = brake_and_hold(self._robot, self._surface, self._state, self._period,
+                                 self._brake_deceleration)
             stamp_ns = self._state_stamp_ns
         if running:
             self._queue.forget(now_ns - self._state_timeout_ns)
@@ -436,16 +459,17 @@ class CommandBridgeNode(LifecycleNode):
                           f'{out.steer_torque_demand:.4g} N m, limits '
                           f'{robot.max_wheel_torque:.4g} / {robot.max_steer_torque:.4g}'))
         if not self._active:
-            found.append((WARN, 'inactive', 'inactive (lifecycle): zero torque, magnet holding, '
-                          'commands refused'))
+            found.append((WARN, 'inactive', 'inactive (lifecycle): braking to rest and holding, '
+                          'magnet holding, commands refused'))
         elif not running and not self._e_stop:
             if self._deadline_ns is None:
-                found.append((OK, 'idle', 'idle: no command yet, zero torque, magnet holding'))
+                found.append((OK, 'idle', 'idle: no command yet, braking to rest and holding, '
+                              'magnet holding'))
             else:
                 found.append((WARN, 'watchdog',
                               f'watchdog: no command for more than '
-                              f'{self._cmd_timeout_ns / NS_PER_S:g} s, zero torque, magnet '
-                              'holding'))
+                              f'{self._cmd_timeout_ns / NS_PER_S:g} s, braking to rest and '
+                              'holding, magnet holding'))
         if not found:
             return OK, ('ok',), 'ok'
         found.sort(key=lambda f: -f[0])
