@@ -11,11 +11,12 @@ projection keeps the order of the base method). A segment is always integrated u
 and never across it (RK4 falls to first order when a step crosses a switch: millimetres of
 error on the paper's maneuvers).
 
-Two motions have closed forms on every surface or on surfaces that offer them, and are used
+Three motions have closed forms on every surface or on surfaces that offer them, and are used
 when ``closed_forms`` is on: turning in place (w_r = 0: gamma rotates about n by the exact
-steering angle) and rolling without steering (w_s = 0: the contact point follows a geodesic,
+steering angle), rolling without steering (w_s = 0: the contact point follows a geodesic,
 its geodesic curvature w_s / (r w_r) being zero; given exactly by
-:meth:`Surface.geodesic_flow` where it exists).
+:meth:`Surface.geodesic_flow` where it exists) and, on the plane and the sphere, any motion
+(:mod:`rolling_disk_ros.core.umbilic`: a rotation summed to round-off whatever the step).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from rolling_disk_ros.core.dynamics import (cross3, DiskState, max_invariant_res
 from rolling_disk_ros.core.errors import IntegrationError
 from rolling_disk_ros.core.profiles import Segment
 from rolling_disk_ros.core.surfaces import Surface
+from rolling_disk_ros.core.umbilic import umbilic_segment
 
 #: Segments at most this long [s] whose body frame turns by less than SINGLE_STEP_ANGLE [rad]
 #: take one classical RK4 step (the simulator's 1 ms ticks); its error is below 1e-13.
@@ -301,6 +303,12 @@ def integrate_segment(surface: Surface, radius: float, state: DiskState, u1: flo
         flow = surface.geodesic_flow(x, gamma, radius * roll)
         if flow is not None:
             x, gamma = flow
+            done = True
+    if closed_forms and not done:
+        kappa = surface.umbilic_curvature()
+        if kappa is not None:
+            x, gamma = umbilic_segment(kappa, radius, x, gamma, surface.normal(x), w_r0, w_s0,
+                                       u1, u2, duration)
             done = True
     if done:
         x, gamma = project_state(surface, x, gamma)

@@ -299,6 +299,15 @@ class Surface(abc.ABC):
         """
         return None
 
+    def umbilic_curvature(self) -> Optional[float]:
+        """
+        Return kappa [1/m] if N(x) = kappa (I - n n^T) on all of M (a plane or a sphere).
+
+        None for every other kind: only then does the integrator use the exact rotation of
+        :mod:`rolling_disk_ros.core.umbilic` for rolling and steering at once.
+        """
+        return None
+
 
 _REGISTRY: Dict[str, Type[Surface]] = {}
 
@@ -480,6 +489,11 @@ class InsideSurface(Surface):
         """Geodesic flow, as ``outside`` (None where it has no closed form)."""
         return self.outside.geodesic_flow(x, gamma, s)
 
+    def umbilic_curvature(self) -> Optional[float]:
+        """Minus that of ``outside`` (None if it has none)."""
+        kappa = self.outside.umbilic_curvature()
+        return None if kappa is None else -kappa
+
 
 @register_surface
 class Plane(Surface):
@@ -547,6 +561,10 @@ class Plane(Surface):
                       s: float) -> Tuple[np.ndarray, np.ndarray]:
         """Straight line: x + s gamma, gamma unchanged."""
         return x + s * gamma, gamma
+
+    def umbilic_curvature(self) -> float:
+        """Zero: N = 0."""
+        return 0.0
 
 
 @register_surface
@@ -645,3 +663,7 @@ class Sphere(Surface):
         angle = s / self.radius
         c, si = math.cos(angle), math.sin(angle)
         return (self.center + self.radius * (c * n + si * gamma), c * gamma - si * n)
+
+    def umbilic_curvature(self) -> float:
+        """1 / R: N = (I - n n^T) / R."""
+        return 1.0 / self.radius
