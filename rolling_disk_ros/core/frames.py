@@ -30,32 +30,40 @@ def quaternion_from_matrix(rotation: np.ndarray) -> np.ndarray:
     Shepperd's method: it divides by the largest of 4 w^2, 4 x^2, 4 y^2, 4 z^2, so it is exact
     to round-off near the identity and at 180 degree rotations alike.
     """
-    m = rotation
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    candidates = (trace, m[0, 0], m[1, 1], m[2, 2])
-    k = int(np.argmax(candidates))
+    return _shepperd(np.asarray(rotation, dtype=float).tolist())
+
+
+def _shepperd(rows) -> np.ndarray:
+    """
+    Return :func:`quaternion_from_matrix` of a matrix given by its rows, as floats.
+
+    Floats take a tenth of the time of the same steps on numpy scalars (the simulator does
+    this for every odometry message).
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = rows
+    trace = m00 + m11 + m22
+    candidates = (trace, m00, m11, m22)
+    k = candidates.index(max(candidates))
     if k == 0:
         w = 0.5 * math.sqrt(max(1.0 + trace, 0.0))
         f = 0.25 / w
-        q = np.array([(m[2, 1] - m[1, 2]) * f, (m[0, 2] - m[2, 0]) * f,
-                      (m[1, 0] - m[0, 1]) * f, w])
+        q = ((m21 - m12) * f, (m02 - m20) * f, (m10 - m01) * f, w)
     elif k == 1:
-        x = 0.5 * math.sqrt(max(1.0 + m[0, 0] - m[1, 1] - m[2, 2], 0.0))
+        x = 0.5 * math.sqrt(max(1.0 + m00 - m11 - m22, 0.0))
         f = 0.25 / x
-        q = np.array([x, (m[0, 1] + m[1, 0]) * f, (m[0, 2] + m[2, 0]) * f,
-                      (m[2, 1] - m[1, 2]) * f])
+        q = (x, (m01 + m10) * f, (m02 + m20) * f, (m21 - m12) * f)
     elif k == 2:
-        y = 0.5 * math.sqrt(max(1.0 - m[0, 0] + m[1, 1] - m[2, 2], 0.0))
+        y = 0.5 * math.sqrt(max(1.0 - m00 + m11 - m22, 0.0))
         f = 0.25 / y
-        q = np.array([(m[0, 1] + m[1, 0]) * f, y, (m[1, 2] + m[2, 1]) * f,
-                      (m[0, 2] - m[2, 0]) * f])
+        q = ((m01 + m10) * f, y, (m12 + m21) * f, (m02 - m20) * f)
     else:
-        z = 0.5 * math.sqrt(max(1.0 - m[0, 0] - m[1, 1] + m[2, 2], 0.0))
+        z = 0.5 * math.sqrt(max(1.0 - m00 - m11 + m22, 0.0))
         f = 0.25 / z
-        q = np.array([(m[0, 2] + m[2, 0]) * f, (m[1, 2] + m[2, 1]) * f, z,
-                      (m[1, 0] - m[0, 1]) * f])
-    q /= np.linalg.norm(q)
-    return -q if q[3] < 0.0 else q
+        q = ((m02 + m20) * f, (m12 + m21) * f, z, (m10 - m01) * f)
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if q[3] < 0.0:
+        norm = -norm
+    return np.array((q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm))
 
 
 def matrix_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
@@ -87,4 +95,7 @@ def heading_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
 
 def pose_quaternion(gamma: np.ndarray, n: np.ndarray) -> np.ndarray:
     """Quaternion (x, y, z, w) of the body frame (gamma, n x gamma, n)."""
-    return quaternion_from_matrix(body_frame(gamma, n))
+    g0, g1, g2 = gamma.tolist()
+    n0, n1, n2 = n.tolist()
+    return _shepperd(((g0, n1 * g2 - n2 * g1, n0), (g1, n2 * g0 - n0 * g2, n1),
+                      (g2, n0 * g1 - n1 * g0, n2)))

@@ -149,14 +149,19 @@ class SimulatorNode(Node):
         self._refused = 0
         self._throttle = LogThrottle()
 
-        self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM)
+        self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM,
+                                              event_callbacks=qos.QUIET_PUBLISHER)
         # With odometry noise, odom is measured and ground_truth the state itself.
         self._noise = odometry_noise(p)
-        self._truth_pub = self.create_publisher(Odometry, 'ground_truth', qos.STREAM) \
+        self._truth_pub = self.create_publisher(
+            Odometry, 'ground_truth', qos.STREAM, event_callbacks=qos.QUIET_PUBLISHER) \
             if self._noise is not None else None
-        self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM)
-        self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM)
-        self._clock_pub = self.create_publisher(Clock, '/clock', qos.CLOCK) \
+        self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM,
+                                              event_callbacks=qos.QUIET_PUBLISHER)
+        self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM,
+                                               event_callbacks=qos.QUIET_PUBLISHER)
+        self._clock_pub = self.create_publisher(
+            Clock, '/clock', qos.CLOCK, event_callbacks=qos.QUIET_PUBLISHER) \
             if self._publish_clock else None
         self._covariances = (diagonal_covariance(p['pose_covariance_diagonal']),
                              diagonal_covariance(p['twist_covariance_diagonal']))
@@ -166,7 +171,8 @@ class SimulatorNode(Node):
                                          self._odom_frame, p)
         self._tf = OdometryBroadcaster(self, bool(p['publish_tf']))
         # The surface, latched, so that a bag of the run says what it was recorded on.
-        self.create_publisher(String, SURFACE_TOPIC, qos.LATCHED).publish(
+        self.create_publisher(String, SURFACE_TOPIC, qos.LATCHED,
+                              event_callbacks=qos.QUIET_PUBLISHER).publish(
             String(data=surface_to_json(self._surface)))
         if self._plant is None:
             self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
@@ -383,6 +389,8 @@ class SimulatorNode(Node):
                 self._messages.update(state, stamp_ns)
                 odom, joints = self._messages.odom, self._messages.joints
             truth, odom = odom, odom if self._noise is None else noisy_odometry(odom, self._noise)
+            pose = self._messages.pose if odom is self._messages.odom else \
+                PoseStamped(header=odom.header, pose=odom.pose.pose)
         except ValueError as error:
             if self._throttle.due('publish'):
                 self.get_logger().error(str(error))
@@ -392,7 +400,7 @@ class SimulatorNode(Node):
         self._odom_pub.publish(odom)
         self._tf.publish(odom)
         self._markers.publish(state, stamp_ns)
-        self._pose_pub.publish(PoseStamped(header=odom.header, pose=odom.pose.pose))
+        self._pose_pub.publish(pose)
         self._joint_pub.publish(joints)
 
 

@@ -382,12 +382,12 @@ def goal_pose(position: Sequence[float], heading: Sequence[float], frame_id: str
 
 class StateMessages:
     """
-    The simulator's ``odom`` and ``joint_states``, built once and updated in place.
+    The simulator's ``odom``, ``pose`` and ``joint_states``, built once and updated in place.
 
     What does not change (frames, covariances, joint names) is set once; the pose and twist
     are recomputed only when the state's pose or rates changed (an idle disk costs a stamp).
-    The messages are the same objects on every call: publish them before the next
-    :meth:`update`.
+    ``pose`` shares its header and pose with ``odom``. The messages are the same objects on
+    every call: publish them before the next :meth:`update`.
     """
 
     def __init__(self, surface: Surface, radius: float, frame_id: str, child_frame_id: str,
@@ -400,6 +400,7 @@ class StateMessages:
         self.odom.child_frame_id = child_frame_id
         self.odom.pose.covariance = pose_covariance
         self.odom.twist.covariance = twist_covariance
+        self.pose = PoseStamped(header=self.odom.header, pose=self.odom.pose.pose)
         self.joints = JointState(name=list(joint_names))
         self._key: Optional[Tuple[float, ...]] = None
 
@@ -419,17 +420,18 @@ class StateMessages:
                state.steering_rate)
         if key != self._key:
             angular, linear = body_twist(self._surface, self._radius, state)
-            if not np.all(np.isfinite(np.concatenate((angular, linear)))):
-                raise ValueError(f'odometry not published: body twist {angular.tolist()}, '
-                                 f'{linear.tolist()} is not finite')
+            velocities = (*angular.tolist(), *linear.tolist())
+            if not all(map(math.isfinite, velocities)):
+                raise ValueError(f'odometry not published: body twist {list(velocities)} is '
+                                 'not finite')
             pose = self.odom.pose.pose
             pose.position.x, pose.position.y, pose.position.z = key[:3]
             q = pose_quaternion(state.heading, self._surface.normal(state.position))
             pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = \
                 q.tolist()
             twist = self.odom.twist.twist
-            twist.angular.x, twist.angular.y, twist.angular.z = angular.tolist()
-            twist.linear.x, twist.linear.y, twist.linear.z = linear.tolist()
+            twist.angular.x, twist.angular.y, twist.angular.z = velocities[:3]
+            twist.linear.x, twist.linear.y, twist.linear.z = velocities[3:]
             self._key = key
         stamp = ns_to_time(stamp_ns)
         self.odom.header.stamp = stamp

@@ -23,7 +23,7 @@ from geometry_msgs.msg import Point
 from nav_msgs.msg import Path
 import numpy as np
 from rclpy.node import Node
-from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.dynamics import cross3, DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError
 from rolling_disk_ros.core.frames import quaternion_from_matrix
 from rolling_disk_ros.core.schedule import NS_PER_S
@@ -107,19 +107,28 @@ def disk_markers(surface: Surface, radius: float, state: DiskState, stamp_ns: in
     (n, gamma, sigma). Its centre is x + r n [m]; diameter 2 r, height DISK_THICKNESS r.
     """
     header = Header(stamp=ns_to_time(stamp_ns), frame_id=frame_id)
-    x, gamma = state.position, state.heading
-    n = surface.normal(x)
-    sigma = np.cross(n, gamma)
-    centre = x + radius * n
     disk = _marker('disk', Marker.CYLINDER, header, DISK_COLOUR)
-    disk.pose.position = _point(centre)
-    q = quaternion_from_matrix(np.column_stack((n, gamma, sigma)))
-    disk.pose.orientation.x, disk.pose.orientation.y, disk.pose.orientation.z, \
-        disk.pose.orientation.w = (float(c) for c in q)
     disk.scale.x = disk.scale.y = 2.0 * radius
     disk.scale.z = DISK_THICKNESS * radius
-    heading = _arrow('heading', header, centre, gamma, radius, HEADING_COLOUR)
-    return MarkerArray(markers=[disk, heading])
+    heading = _arrow('heading', header, state.position, state.heading, radius, HEADING_COLOUR)
+    markers = MarkerArray(markers=[disk, heading])
+    place_disk(markers, surface, radius, state)
+    return markers
+
+
+def place_disk(markers: MarkerArray, surface: Surface, radius: float, state: DiskState) -> None:
+    """Move the :func:`disk_markers` ``markers`` to the state's pose, in place."""
+    disk, heading = markers.markers
+    x, gamma = state.position, state.heading
+    n = surface.normal(x)
+    centre = x + radius * n
+    disk.pose.position.x, disk.pose.position.y, disk.pose.position.z = centre.tolist()
+    q = quaternion_from_matrix(np.column_stack((n, gamma, cross3(n, gamma))))
+    disk.pose.orientation.x, disk.pose.orientation.y, disk.pose.orientation.z, \
+        disk.pose.orientation.w = q.tolist()
+    start, end = heading.points
+    start.x, start.y, start.z = centre.tolist()
+    end.x, end.y, end.z = (centre + radius * ARROW_SHAPE[0] * gamma).tolist()
 
 
 def plan_markers(surface: Surface, radius: float, path: Path,
@@ -163,9 +172,11 @@ class SimulatorMarkers:
             raise InvalidParameterError(
                 'marker_mesh_cell', cell, f'at least 2 marker_mesh_half_width / '
                 f'{MAX_CELLS_PER_SIDE} = {2.0 * half_width / MAX_CELLS_PER_SIDE:g} m') from None
-        node.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS).publish(
+        node.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS,
+                              event_callbacks=qos.QUIET_PUBLISHER).publish(
             surface_markers(mesh, stamp_ns, frame_id))
-        self._publisher = node.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS)
+        self._publisher = node.create_publisher(MarkerArray, MARKERS_TOPIC, qos.MARKERS,
+                                                event_callbacks=qos.QUIET_PUBLISHER)
         node.get_logger().info(f'surface marker: {len(mesh.triangles)} triangles')
 
     def publish(self, state: DiskState, stamp_ns: int) -> None:
@@ -174,10 +185,13 @@ class SimulatorMarkers:
             return
         self._next_ns = stamp_ns + self._period_ns
         pose = (*state.position.tolist(), *state.heading.tolist())
-        if self._disk is None or self._disk[0] != pose:
+        if self._disk is None:
             self._disk = (pose, disk_markers(self._surface, self._radius, state, stamp_ns,
                                              self._frame_id))
         else:
+            if self._disk[0] != pose:
+                place_disk(self._disk[1], self._surface, self._radius, state)
+                self._disk = (pose, self._disk[1])
             stamp = ns_to_time(stamp_ns)
             for marker in self._disk[1].markers:
                 marker.header.stamp = stamp

@@ -7,6 +7,7 @@ late subscriber gets the last one.
 """
 
 from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, \
     ReliabilityPolicy
 
@@ -56,3 +57,9 @@ TF = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 #: markers: every writer keeps its last MarkerArray (the surface mesh, the disk, the plan) for
 #: late joiners such as an RViz started afterwards (its display set to Transient Local).
 MARKERS = LATCHED
+
+#: Event callbacks of the simulator's publishers: none. By default rclpy gives every publisher
+#: two QoS-event handlers (incompatible QoS, incompatible type), and its executor checks each
+#: one at every wake-up: a fifth of the simulator's idle CPU for a warning that the subscriber
+#: with the incompatible QoS gives as well.
+QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
