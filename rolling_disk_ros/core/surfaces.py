@@ -528,6 +528,10 @@ class Plane(Surface):
         """Zero."""
         return np.zeros((3, 3))
 
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        """The unit normal, at every point."""
+        return self.unit_normal.copy() if np.shape(x) == (3,) else self.gradient(x)
+
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n and N = 0."""
         return self.unit_normal, np.zeros((3, 3))
@@ -599,6 +603,13 @@ class Sphere(Surface):
     def hessian(self, x: np.ndarray) -> np.ndarray:
         """2 I."""
         return 2.0 * np.eye(3)
+
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        """(x - c) / |x - c|."""
+        d = np.asarray(x, dtype=float) - self.center
+        if d.shape == (3,):
+            return d / math.sqrt(float(d @ d))
+        return d / np.sqrt(np.einsum('...i,...i->...', d, d))[..., None]
 
     def gradient_and_quadratic(self, x: Sequence[float],
                                v: Sequence[float]) -> Tuple[float, float, float, float]:
