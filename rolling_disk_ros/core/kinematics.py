@@ -44,10 +44,14 @@ def body_twist(surface: Surface, radius: float,
         (r w_r, 0, 0) [m/s].
 
     """
+    v = radius * state.rolling_rate
+    kappa = surface.umbilic_curvature()
+    if kappa is not None:
+        # N = kappa (I - n n^T): kappa_n = kappa, tau_g = kappa sigma . gamma = 0.
+        return np.array((0.0, v * kappa, state.steering_rate)), np.array((v, 0.0, 0.0))
     n, shape = surface.normal_and_shape_operator(state.position)
     gamma = state.heading
     sigma = cross3(n, gamma)
-    v = radius * state.rolling_rate
     shape_gamma = shape @ gamma
     angular = np.array([-v * float(sigma @ shape_gamma), v * float(gamma @ shape_gamma),
                         state.steering_rate])

@@ -632,7 +632,7 @@ class Sphere(Surface):
     def project(self, x: np.ndarray) -> np.ndarray:
         """Radial projection (undefined at the centre)."""
         d = np.asarray(x, dtype=float) - self.center
-        rho = float(np.linalg.norm(d))
+        rho = math.sqrt(float(d @ d))
         if not rho > 0.0:
             raise PlanningError('cannot project the centre of the sphere onto it')
         return self.center + d * (self.radius / rho)

@@ -31,7 +31,7 @@ from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, diagonal_covariance, \
-    ns_to_time, pose_to_core, StateMessages
+    pose_to_core, set_time, StateMessages
 from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.markers import MARKER_PARAMETERS, SimulatorMarkers
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
@@ -163,6 +163,7 @@ class SimulatorNode(Node):
         self._clock_pub = self.create_publisher(
             Clock, '/clock', qos.CLOCK, event_callbacks=qos.QUIET_PUBLISHER) \
             if self._publish_clock else None
+        self._clock_message = Clock()
         self._covariances = (diagonal_covariance(p['pose_covariance_diagonal']),
                              diagonal_covariance(p['twist_covariance_diagonal']))
         self._messages = StateMessages(self._surface, self._radius, self._odom_frame,
@@ -262,7 +263,8 @@ class SimulatorNode(Node):
         return None if self._plant is None else self._plant.lockstep_limit(sim_ns)
 
     def _publish_time(self, stamp_ns: int) -> None:
-        self._clock_pub.publish(Clock(clock=ns_to_time(stamp_ns)))
+        set_time(self._clock_message.clock, stamp_ns)
+        self._clock_pub.publish(self._clock_message)
         self._clock_wall = time.monotonic()
 
     def _repeat_time(self, stamp_ns: int, now: float) -> None:

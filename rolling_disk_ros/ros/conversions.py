@@ -73,6 +73,11 @@ def ns_to_time(ns: int) -> Time:
     return Time(sec=sec, nanosec=nanosec)
 
 
+def set_time(stamp: Time, ns: int) -> None:
+    """Set a ``builtin_interfaces/Time`` to integer nanoseconds (>= 0), in place."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), NS_PER_S)
+
+
 def ns_to_duration(ns: int) -> Duration:
     """Integer nanoseconds (>= 0) as a ``builtin_interfaces/Duration``."""
     sec, nanosec = divmod(int(ns), NS_PER_S)
