@@ -151,18 +151,25 @@ def real_time(seconds, repeats):
               'node)')
 
 
-def clock_factor(node, clock, seconds):
-    """Sim seconds per wall second on /clock over ``seconds``."""
+def clock_factor(node, clock, seconds, process):
+    """
+    Return the sim seconds per wall second on /clock over ``seconds``, and per CPU second.
+
+    The second is per CPU second of ``process``: what it reaches with a core to itself,
+    whatever the machine's load.
+    """
     clock.clear()
+    cpu = cpu_ns(process)
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.005)
+    cpu = (cpu_ns(process) - cpu) / 1e9
     walls, sims = zip(*clock)
-    return float(np.polyfit(walls, sims, 1)[0])
+    return float(np.polyfit(walls, sims, 1)[0]), (sims[-1] - sims[0]) / cpu
 
 
 def flat_out(config, seconds):
-    """Return the idle and the rolling-and-steering sim-time factors of the simulator."""
+    """Return the (wall, CPU) sim-time factors of the simulator, idle and maneuvering."""
     node = rclpy.create_node('bench_clock')
     clock = []
     node.create_subscription(Clock, '/clock', lambda m: clock.append(
@@ -172,19 +179,22 @@ def flat_out(config, seconds):
                     config, '-p', 'publish_clock:=true', '-p', 'real_time_factor:=0.0', '-p',
                     'cmd_timeout:=0.0')
     spin_until(node, lambda: len(clock) > 10 and command.get_subscription_count() > 0)
-    idle = clock_factor(node, clock, seconds)
+    idle = clock_factor(node, clock, seconds, process)
     moving = AccelStamped()
     moving.accel.angular.y, moving.accel.angular.z = 0.1, 0.05
     command.publish(moving)
-    rolling = clock_factor(node, clock, seconds)
+    rolling = clock_factor(node, clock, seconds, process)
     stop(process)
     node.destroy_node()
     return idle, rolling
 
 
 def core_factor(surface, start, seconds):
-    """Sim seconds per wall second of CommandSchedule alone in 10 ms strides, rolling and
-    steering (u = (0.1, 0.05) rad/s^2 from rest, as the node)."""
+    """
+    Return the sim seconds per wall second of CommandSchedule alone, in 10 ms strides.
+
+    Rolling and steering, u = (0.1, 0.05) rad/s^2 from rest, as the node.
+    """
     schedule = CommandSchedule(surface, 0.2, start, 0, (0.1, 0.05))
     t = 0
     begin = time.perf_counter()
@@ -212,8 +222,10 @@ def main():
             ('flat', FLAT, make_surface('plane', {}),
              DiskState(np.zeros(3), np.array([0.0, 1.0, 0.0])))):
         idle, rolling = flat_out(config, args.seconds)
-        print(f'  {label} config: idle {idle:.1f} x, rolling and steering {rolling:.1f} x real '
-              f'time; ceiling, the core alone: {core_factor(surface, state, args.seconds):.1f} x')
+        print(f'  {label} config: idle {idle[0]:.1f} x, rolling and steering {rolling[0]:.1f} x '
+              f'real time; per CPU second of the simulator: idle {idle[1]:.1f} x, rolling and '
+              f'steering {rolling[1]:.1f} x; the core alone (no ROS) '
+              f'{core_factor(surface, state, args.seconds):.1f} x')
     print('load average (1, 5, 15 min): ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
           + f' on {os.cpu_count()} CPUs')
     rclpy.try_shutdown()

@@ -529,7 +529,7 @@ class Plane(Surface):
         return np.zeros((3, 3))
 
     def normal(self, x: np.ndarray) -> np.ndarray:
-        """The unit normal, at every point."""
+        """Return the unit normal, the same at every point."""
         return self.unit_normal.copy() if np.shape(x) == (3,) else self.gradient(x)
 
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -605,7 +605,7 @@ class Sphere(Surface):
         return 2.0 * np.eye(3)
 
     def normal(self, x: np.ndarray) -> np.ndarray:
-        """(x - c) / |x - c|."""
+        """Return (x - c) / |x - c|."""
         d = np.asarray(x, dtype=float) - self.center
         if d.shape == (3,):
             return d / math.sqrt(float(d @ d))

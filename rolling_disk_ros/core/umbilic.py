@@ -48,15 +48,16 @@ QUADRATURE_ANGLE = 1.0
 #: A segment needing more substeps than this (absurd rates or inputs) is refused.
 MAX_SUBSTEPS = 100000
 
+
 @functools.lru_cache(maxsize=None)
 def _gauss_legendre() -> Tuple[np.ndarray, np.ndarray]:
-    """Nodes on [0, 1] and weights (summing to 1) of the QUADRATURE_NODES-point rule."""
+    """Return the nodes on [0, 1] and weights (summing to 1) of the QUADRATURE_NODES rule."""
     nodes, weights = np.polynomial.legendre.leggauss(QUADRATURE_NODES)
     return 0.5 * (nodes + 1.0), 0.5 * weights
 
 
 def _pieces(rate: float, acceleration: float, duration: float, angle: float) -> int:
-    """Number of equal pieces of ``duration`` turning by at most ``angle`` each."""
+    """Return how many equal pieces of ``duration`` turn by at most ``angle`` each."""
     turn = max(abs(rate) * duration, math.sqrt(abs(acceleration)) * duration)
     pieces = max(1, math.ceil(turn / angle))
     if not pieces <= MAX_SUBSTEPS:

@@ -150,16 +150,16 @@ class SimulatorNode(Node):
         self._throttle = LogThrottle()
 
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.STREAM,
-                                              event_callbacks=qos.QUIET_PUBLISHER)
+                                               event_callbacks=qos.QUIET_PUBLISHER)
         # With odometry noise, odom is measured and ground_truth the state itself.
         self._noise = odometry_noise(p)
         self._truth_pub = self.create_publisher(
             Odometry, 'ground_truth', qos.STREAM, event_callbacks=qos.QUIET_PUBLISHER) \
             if self._noise is not None else None
         self._pose_pub = self.create_publisher(PoseStamped, 'pose', qos.STREAM,
-                                              event_callbacks=qos.QUIET_PUBLISHER)
-        self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM,
                                                event_callbacks=qos.QUIET_PUBLISHER)
+        self._joint_pub = self.create_publisher(JointState, 'joint_states', qos.STREAM,
+                                                event_callbacks=qos.QUIET_PUBLISHER)
         self._clock_pub = self.create_publisher(
             Clock, '/clock', qos.CLOCK, event_callbacks=qos.QUIET_PUBLISHER) \
             if self._publish_clock else None
