@@ -7,7 +7,7 @@ Run (nodes stay on this machine; use the sandbox where there is one)::
 
 - **Real time** (flat config, ``publish_rate`` 100 Hz): every process below runs at once and
   is measured over the same K windows of S wall seconds (CPU time of all its threads from
-  ``/proc/<pid>/task/*/schedstat``, in ns), each odometry topic with one subscriber (this
+  ``/proc/<pid>/task/*/schedstat``, to the ns), each odometry topic with one subscriber (this
   bench). Printed: the median % of one core and the median of the per-window ratios to the
   bare node.
 
@@ -20,13 +20,13 @@ Run (nodes stay on this machine; use the sandbox where there is one)::
     sign every second, so both rates swing and never stop: every tick integrates).
 
 - **Sim time flat out** (``publish_clock:=true, real_time_factor:=0.0``, odometry every 10 ms
-  of sim time): sim seconds per wall second on ``/clock``, idle and rolling and steering, on
-  the sphere and the flat config; with the ceiling of the core alone (CommandSchedule in the
-  same 10 ms strides, no ROS) from the same run.
+  of sim time): sim seconds per wall second on ``/clock`` and per CPU second of the simulator
+  process (its rate with a core to itself, whatever the load), idle and rolling and steering,
+  on the sphere and the flat config; with the ceiling of the core alone (CommandSchedule in
+  the same 10 ms strides, no ROS) from the same run.
 """
 
 import argparse
-import glob
 import os
 import statistics
 import time
@@ -35,6 +35,7 @@ from bench_graph import BEST_EFFORT, REPO, spin_until, start, STARTED, stop
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from proc_cpu import load_line, schedstat_seconds
 import rclpy
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.schedule import CommandSchedule
@@ -84,18 +85,6 @@ except KeyboardInterrupt:
 """
 
 
-def cpu_ns(process):
-    """CPU time [ns] of every thread of ``process`` so far (from /proc schedstat)."""
-    total = 0
-    for path in glob.glob(f'/proc/{process.pid}/task/*/schedstat'):
-        try:
-            with open(path) as stat:
-                total += int(stat.read().split()[0])
-        except (OSError, ValueError):
-            pass  # a thread that ended meanwhile
-    return total
-
-
 def simulator(name, *arguments):
     """Start a simulator node named ``name`` with its topics under ``name/``."""
     return start('-m', 'rolling_disk_ros.nodes.simulator', '--ros-args', '--params-file', FLAT,
@@ -133,13 +122,13 @@ def real_time(seconds, repeats):
     time.sleep(1.0)  # start-up (imports, surface mesh) is not what is measured
     usage = {label: [] for label in processes}
     for _ in range(repeats):
-        before = {label: cpu_ns(p) for label, (_, p) in processes.items()}
+        before = {label: schedstat_seconds(p) for label, (_, p) in processes.items()}
         start_wall = time.monotonic()
         while time.monotonic() - start_wall < seconds:
             rclpy.spin_once(node, timeout_sec=0.05)
         wall = time.monotonic() - start_wall
         for label, (_, process) in processes.items():
-            usage[label].append(100.0 * (cpu_ns(process) - before[label]) / 1e9 / wall)
+            usage[label].append(100.0 * (schedstat_seconds(process) - before[label]) / wall)
     stop(*(p for _, p in processes.values()))
     node.destroy_node()
     base = usage[next(iter(processes))]
@@ -159,11 +148,11 @@ def clock_factor(node, clock, seconds, process):
     whatever the machine's load.
     """
     clock.clear()
-    cpu = cpu_ns(process)
+    cpu = schedstat_seconds(process)
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.005)
-    cpu = (cpu_ns(process) - cpu) / 1e9
+    cpu = schedstat_seconds(process) - cpu
     walls, sims = zip(*clock)
     return float(np.polyfit(walls, sims, 1)[0]), (sims[-1] - sims[0]) / cpu
 
@@ -211,8 +200,7 @@ def main():
     parser.add_argument('--repeats', type=int, default=5)
     args = parser.parse_args()
     rclpy.init()
-    print('load average (1, 5, 15 min): ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
-          + f' on {os.cpu_count()} CPUs')
+    print(load_line())
     real_time(args.seconds, args.repeats)
     print('== sim time flat out (publish_clock, real_time_factor 0, odometry every 10 ms of sim '
           'time), sim s per wall s')
@@ -226,8 +214,7 @@ def main():
               f'real time; per CPU second of the simulator: idle {idle[1]:.1f} x, rolling and '
               f'steering {rolling[1]:.1f} x; the core alone (no ROS) '
               f'{core_factor(surface, state, args.seconds):.1f} x')
-    print('load average (1, 5, 15 min): ' + ', '.join(f'{v:.2f}' for v in os.getloadavg())
-          + f' on {os.cpu_count()} CPUs')
+    print(load_line())
     rclpy.try_shutdown()
 
 

@@ -4,6 +4,7 @@ What the benchmarks read of the machine: a process's CPU time from /proc and the
 Shared by the bench scripts (they run with bench/ on the path, so ``from proc_cpu import ...``).
 """
 
+import glob
 import os
 
 #: Clock ticks per second of /proc/<pid>/stat times.
@@ -16,6 +17,18 @@ def cpu_seconds(process):
         # The command name, in parentheses, may hold spaces: the fields follow its ')'.
         fields = stat.read().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def schedstat_seconds(process):
+    """CPU time [s] of every thread of ``process`` so far, to the ns (/proc/<pid>/task/*)."""
+    total = 0
+    for path in glob.glob(f'/proc/{process.pid}/task/*/schedstat'):
+        try:
+            with open(path) as stat:
+                total += int(stat.read().split()[0])
+        except (OSError, ValueError):
+            pass  # a thread that ended meanwhile
+    return total / 1e9
 
 
 def load_line():

@@ -50,10 +50,10 @@ MAX_SUBSTEPS = 100000
 
 
 @functools.lru_cache(maxsize=None)
-def _gauss_legendre() -> Tuple[np.ndarray, np.ndarray]:
-    """Return the nodes on [0, 1] and weights (summing to 1) of the QUADRATURE_NODES rule."""
+def _gauss_legendre() -> Tuple[Tuple[float, float], ...]:
+    """Return the (node on [0, 1], weight) pairs of the QUADRATURE_NODES rule (sum 1)."""
     nodes, weights = np.polynomial.legendre.leggauss(QUADRATURE_NODES)
-    return 0.5 * (nodes + 1.0), 0.5 * weights
+    return tuple(zip((0.5 * (nodes + 1.0)).tolist(), (0.5 * weights).tolist()))
 
 
 def _pieces(rate: float, acceleration: float, duration: float, angle: float) -> int:
@@ -175,11 +175,15 @@ def _plane(radius: float, w_r0: float, w_s0: float, u1: float, u2: float,
     """
     peak = max(abs(w_s0), abs(w_s0 + u2 * duration))
     pieces = _pieces(peak, u2, duration, QUADRATURE_ANGLE)
-    nodes, weights = _gauss_legendre()
     h = duration / pieces
-    t = ((np.arange(pieces)[:, None] + nodes) * h).ravel() if pieces > 1 else nodes * h
-    theta = t * (w_s0 + 0.5 * u2 * t)
-    weighted = (np.tile(weights, pieces) if pieces > 1 else weights) * (
-        h * radius) * (w_r0 + u1 * t)
-    return (float(weighted @ np.cos(theta)), float(weighted @ np.sin(theta)),
-            duration * (w_s0 + 0.5 * u2 * duration))
+    along = across = 0.0
+    # In floats: eight nodes cost less than the numpy calls over them.
+    for t0 in (i * h for i in range(pieces)):
+        for c, w in _gauss_legendre():
+            t = t0 + c * h
+            theta = t * (w_s0 + 0.5 * u2 * t)
+            weighted = w * (w_r0 + u1 * t)
+            along += weighted * math.cos(theta)
+            across += weighted * math.sin(theta)
+    scale = h * radius
+    return along * scale, across * scale, duration * (w_s0 + 0.5 * u2 * duration)
