@@ -112,11 +112,12 @@ def disk_markers(surface: Surface, radius: float, state: DiskState, stamp_ns: in
     disk.scale.z = DISK_THICKNESS * radius
     heading = _arrow('heading', header, state.position, state.heading, radius, HEADING_COLOUR)
     markers = MarkerArray(markers=[disk, heading])
-    place_disk(markers, surface, radius, state)
+    _place_disk(markers, surface, radius, state)
     return markers
 
 
-def place_disk(markers: MarkerArray, surface: Surface, radius: float, state: DiskState) -> None:
+def _place_disk(markers: MarkerArray, surface: Surface, radius: float,
+                state: DiskState) -> None:
     """Move the :func:`disk_markers` ``markers`` to the state's pose, in place."""
     disk, heading = markers.markers
     x, gamma = state.position, state.heading
@@ -190,7 +191,7 @@ class SimulatorMarkers:
                                              self._frame_id))
         else:
             if self._disk[0] != pose:
-                place_disk(self._disk[1], self._surface, self._radius, state)
+                _place_disk(self._disk[1], self._surface, self._radius, state)
                 self._disk = (pose, self._disk[1])
             stamp = ns_to_time(stamp_ns)
             for marker in self._disk[1].markers:
