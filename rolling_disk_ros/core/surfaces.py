@@ -273,6 +273,15 @@ class Surface(abc.ABC):
         """
         return None
 
+    def umbilic_curvature(self) -> Optional[float]:
+        """
+        Return kappa [1/m] if N(x) = kappa (I - n n^T) on all of M (a plane or a sphere).
+
+        None for every other kind: only then does the integrator use the exact rotation of
+        :mod:`rolling_disk_ros.core.umbilic` for rolling and steering at once.
+        """
+        return None
+
 
 _REGISTRY: Dict[str, Type[Surface]] = {}
 
@@ -454,6 +463,11 @@ class InsideSurface(Surface):
         """Geodesic flow, as ``outside`` (None where it has no closed form)."""
         return self.outside.geodesic_flow(x, gamma, s)
 
+    def umbilic_curvature(self) -> Optional[float]:
+        """Minus that of ``outside`` (None if it has none)."""
+        kappa = self.outside.umbilic_curvature()
+        return None if kappa is None else -kappa
+
 
 @register_surface
 class Plane(Surface):
@@ -487,6 +501,10 @@ class Plane(Surface):
     def hessian(self, x: np.ndarray) -> np.ndarray:
         """Zero."""
         return np.zeros((3, 3))
+
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        """Return the unit normal, the same at every point."""
+        return self.unit_normal.copy() if np.shape(x) == (3,) else self.gradient(x)
 
     def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Zero (H = 0), shape (...)."""
@@ -526,6 +544,10 @@ class Plane(Surface):
         """Straight line: x + s gamma, gamma unchanged."""
         return x + s * gamma, gamma
 
+    def umbilic_curvature(self) -> float:
+        """Zero: N = 0."""
+        return 0.0
+
 
 @register_surface
 class Sphere(Surface):
@@ -560,6 +582,13 @@ class Sphere(Surface):
         """2 I."""
         return 2.0 * np.eye(3)
 
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        """Return (x - c) / |x - c|."""
+        d = np.asarray(x, dtype=float) - self.center
+        if d.shape == (3,):
+            return d / math.sqrt(float(d @ d))
+        return d / np.sqrt(np.einsum('...i,...i->...', d, d))[..., None]
+
     def gradient_and_quadratic(self, x: Sequence[float],
                                v: Sequence[float]) -> Tuple[float, float, float, float]:
         """Return 2 (x - c) and 2 |v|^2."""
@@ -585,7 +614,7 @@ class Sphere(Surface):
     def project(self, x: np.ndarray) -> np.ndarray:
         """Radial projection (undefined at the centre)."""
         d = np.asarray(x, dtype=float) - self.center
-        rho = float(np.linalg.norm(d))
+        rho = math.sqrt(float(d @ d))
         if not rho > 0.0:
             raise PlanningError('cannot project the centre of the sphere onto it')
         return self.center + d * (self.radius / rho)
@@ -627,3 +656,7 @@ class Sphere(Surface):
         angle = s / self.radius
         c, si = math.cos(angle), math.sin(angle)
         return (self.center + self.radius * (c * n + si * gamma), c * gamma - si * n)
+
+    def umbilic_curvature(self) -> float:
+        """1 / R: N = (I - n n^T) / R."""
+        return 1.0 / self.radius
