@@ -1,0 +1,180 @@
+"""
+Multiple shooting for the two-point geodesic problem x(0) = x0, x(s) = xf, many shots at once.
+
+A shot (theta, s) is cut into :data:`SEGMENTS` equal arcs of s / SEGMENTS: arc 0 leaves x0
+along cos(theta) e1 + sin(theta) e2, arc m >= 1 leaves its junction state (x_m, v_m) (x_m on
+M, v_m a unit tangent there). Gauss-Newton solves for theta, s and the junctions together so
+that every arc ends at the next junction (6 components) and the last arc at xf (3 components).
+The Jacobian's blocks for the arcs' starts come from central differences: every arc is also
+integrated with its start moved in theta (arc 0) or in each of its junction's three
+coordinates (a step along v_m, one along n x v_m, a turn of v_m in the tangent plane); the
+length column is the arcs' end rates over SEGMENTS and the junction side the coordinates'
+derivatives (no integration). All arcs of all shots with their perturbations are the rows of
+one integration of ``steps`` equal steps per arc: an iteration costs ``steps`` sequential steps
+where single shooting costs SEGMENTS * steps, and a step costs mostly numpy's overhead, a row
+little (:mod:`rolling_disk_ros.core.geodesic_integration`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+from rolling_disk_ros.core.geodesic_integration import directions, integrate, project, rates
+from rolling_disk_ros.core.surfaces import Surface
+
+#: Equal arcs of a shot (even, so that half the arcs' steps is a whole number of steps).
+SEGMENTS = 16
+#: Gauss-Newton iterations per shot and grid.
+NEWTON_MAX_ITERATIONS = 25
+#: Step halvings in the Gauss-Newton line search.
+LINE_SEARCH_HALVINGS = 12
+#: Central-difference increment of theta [rad] and of the junction coordinates [m, m, rad].
+INCREMENT = 1e-6
+#: Newton projections of a moved junction onto M (a Gauss-Newton step moves it by up to about
+#: 1e-2 of the curvature radius: three quadratic steps reach rounding).
+PROJECTIONS = 3
+
+#: Start offsets of an arc's seven rows: itself, then +- INCREMENT in each coordinate.
+_OFFSETS = np.concatenate((np.zeros((1, 3)), np.kron(np.eye(3), [[1.0], [-1.0]]))) * INCREMENT
+_ROWS = len(_OFFSETS)
+
+
+@dataclass
+class Shot:
+    """
+    A geodesic being solved: angle [rad], length [m], |N| along it [1/m] and the junctions.
+
+    ``junctions`` (shape (SEGMENTS - 1, 6)) are the states at the inner ends of the arcs;
+    ``steps`` is the verification grid's step count once one was tried and ``end`` the end
+    state (6,) of the last arc once converged.
+    """
+
+    theta: float
+    length: float
+    curvature: float
+    junctions: np.ndarray
+    steps: int = 0
+    end: Optional[np.ndarray] = None
+
+
+def _move(surface: Surface, states: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """
+    Move states (k, 6) by ``offsets`` (k, 3): along v [m], along n x v [m], v turned [rad].
+
+    The moved point is projected onto M and the turned tangent onto its unit tangents.
+    """
+    x, v = states[:, :3], states[:, 3:]
+    side = np.cross(surface.normal(x), v)
+    a, b, c = offsets[:, :1], offsets[:, 1:2], offsets[:, 2:]
+    y = np.concatenate((x + a * v + b * side, np.cos(c) * v + np.sin(c) * side), axis=1)
+    for _ in range(PROJECTIONS):
+        y = project(surface, y)
+    return y
+
+
+def _evaluate(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
+              e2: np.ndarray, shots: Sequence[Shot], steps: int
+              ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Integrate every arc of ``shots`` with its perturbations; the residuals and Jacobians.
+
+    Returns the residuals (shape (k, 6 SEGMENTS - 3): the gaps at the junctions, then the
+    miss at xf), the Jacobians (k, 6 SEGMENTS - 3, 3 SEGMENTS - 1) on (theta, s, junction
+    coordinates) and the last arcs' end states (k, 6).
+    """
+    count, arcs = len(shots), SEGMENTS
+    theta = np.array([s.theta for s in shots])
+    length = np.array([s.length for s in shots])
+    starts = np.empty((count, arcs, _ROWS, 6))
+    angles = theta[:, None] + _OFFSETS[:, 0]
+    starts[:, 0, :, :3] = x0
+    starts[:, 0, :, 3:] = directions(e1, e2, angles.ravel()).reshape(count, _ROWS, 3)
+    junctions = np.stack([s.junctions for s in shots]).reshape(-1, 6)
+    starts[:, 1:] = _move(surface, np.repeat(junctions, _ROWS, axis=0),
+                          np.tile(_OFFSETS, (len(junctions), 1))).reshape(count, arcs - 1,
+                                                                          _ROWS, 6)
+    ends = integrate(surface, starts.reshape(-1, 6), np.repeat(length / arcs, arcs * _ROWS),
+                     steps)[-1].reshape(count, arcs, _ROWS, 6)
+    base = ends[:, :, 0]
+    residual = np.concatenate(((base[:, :-1] - starts[:, 1:, 0]).reshape(count, -1),
+                               base[:, -1, :3] - xf), axis=1)
+    # d(end of arc m) / d(start coordinate k) and d(junction m) / d(coordinate k): (.., 3, 6).
+    sensitivity = (ends[:, :, 1::2] - ends[:, :, 2::2]) / (2.0 * INCREMENT)
+    chart = (starts[:, 1:, 1::2] - starts[:, 1:, 2::2]) / (2.0 * INCREMENT)
+    jacobian = np.zeros((count, 6 * arcs, 3 * arcs - 1))
+    jacobian[:, :6, 0] = sensitivity[:, 0, 0]
+    jacobian[:, :, 1] = (rates(surface, base.reshape(-1, 6)) / arcs).reshape(count, -1)
+    for m in range(1, arcs):
+        columns = slice(3 * m - 1, 3 * m + 2)
+        jacobian[:, 6 * m:6 * m + 6, columns] = sensitivity[:, m].transpose(0, 2, 1)
+        jacobian[:, 6 * m - 6:6 * m, columns] = -chart[:, m - 1].transpose(0, 2, 1)
+    return residual, jacobian[:, :6 * arcs - 3], base[:, -1]
+
+
+def solve(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+          shots: Sequence[Shot], steps: int, tolerance: float) -> List[bool]:
+    """
+    Gauss-Newton on every shot at once until its residual norm is at most ``tolerance``.
+
+    Every arc is integrated in ``steps`` equal steps. Updates ``shots`` in place (and sets
+    ``end`` of the converged ones); returns which converged. Each shot has at most
+    NEWTON_MAX_ITERATIONS iterations and LINE_SEARCH_HALVINGS halvings of a step; a shot that
+    meets non-finite numbers fails.
+    """
+    count = len(shots)
+    done = [False] * count
+    failed = [False] * count
+    accepted: List[Optional[Tuple[float, float, np.ndarray, float, np.ndarray]]] = [None] * count
+    fraction = [1.0] * count
+    for _ in range(NEWTON_MAX_ITERATIONS):
+        active = [i for i in range(count) if not (done[i] or failed[i])]
+        if not active:
+            break
+        residuals, jacobians, ends = _evaluate(surface, x0, xf, e1, e2,
+                                               [shots[i] for i in active], steps)
+        for row, i in enumerate(active):
+            shot = shots[i]
+            error = float(np.linalg.norm(residuals[row]))
+            if not math.isfinite(error):
+                failed[i] = True
+                continue
+            if error <= tolerance:
+                done[i] = True
+                shot.end = ends[row].copy()
+                continue
+            previous = accepted[i]
+            if previous is not None and not error < previous[3]:
+                # Backtrack: halve the last Gauss-Newton step.
+                fraction[i] *= 0.5
+                if fraction[i] < 0.5 ** LINE_SEARCH_HALVINGS:
+                    failed[i] = True
+                    continue
+                _apply(surface, shot, previous, fraction[i])
+                continue
+            if not np.all(np.isfinite(jacobians[row])):
+                failed[i] = True
+                continue
+            delta = np.linalg.lstsq(jacobians[row], -residuals[row], rcond=None)[0]
+            fraction[i] = 1.0
+            for _ in range(LINE_SEARCH_HALVINGS):
+                if shot.length + fraction[i] * float(delta[1]) > 0.0:
+                    break
+                fraction[i] *= 0.5
+            else:
+                failed[i] = True
+                continue
+            accepted[i] = (shot.theta, shot.length, shot.junctions, error, delta)
+            _apply(surface, shot, accepted[i], fraction[i])
+    return done
+
+
+def _apply(surface: Surface, shot: Shot,
+           origin: Tuple[float, float, np.ndarray, float, np.ndarray], fraction: float) -> None:
+    """Set ``shot`` to ``origin`` (theta, s, junctions, error, step) plus ``fraction`` of it."""
+    theta, length, junctions, _, delta = origin
+    shot.theta = theta + fraction * float(delta[0])
+    shot.length = length + fraction * float(delta[1])
+    shot.junctions = _move(surface, junctions, fraction * delta[2:].reshape(-1, 3))
