@@ -129,20 +129,26 @@ def resample(surface: Surface, states: np.ndarray, length: float, count: int) ->
     """
     Resample a geodesic of ``length`` [m] given at equal steps (``states``, (m + 1, 6)).
 
-    Cubic Hermite interpolation of x with its derivative v between steps at ``count`` equal
-    steps, each point then projected onto M and its tangent onto the unit tangent vectors
-    there; the ends are the states themselves. Returns shape (count, 6).
+    Quintic Hermite interpolation of x with its first two derivatives (v and the geodesic
+    equation's acceleration) between steps at ``count`` equal steps, each point then projected
+    onto M and its tangent onto the unit tangent vectors there; the ends are the states
+    themselves. Returns shape (count, 6).
     """
     steps = len(states) - 1
     h = length / steps
+    acceleration = rates(surface, states)[:, 3:]
     at = np.linspace(0.0, steps, count)
     i = np.minimum(at.astype(int), steps - 1)
     t = (at - i)[:, None]
-    x0, v0, x1, v1 = states[i, :3], states[i, 3:], states[i + 1, :3], states[i + 1, 3:]
-    x = ((2 * t ** 3 - 3 * t ** 2 + 1) * x0 + (t ** 3 - 2 * t ** 2 + t) * h * v0
-         + (3 * t ** 2 - 2 * t ** 3) * x1 + (t ** 3 - t ** 2) * h * v1)
-    v = ((6 * t ** 2 - 6 * t) * (x0 - x1) / h + (3 * t ** 2 - 4 * t + 1) * v0
-         + (3 * t ** 2 - 2 * t) * v1)
+    x0, v0, a0 = states[i, :3], h * states[i, 3:], h * h * acceleration[i]
+    x1, v1, a1 = states[i + 1, :3], h * states[i + 1, 3:], h * h * acceleration[i + 1]
+    t2, t3, t4, t5 = t ** 2, t ** 3, t ** 4, t ** 5
+    x = ((1 - 10 * t3 + 15 * t4 - 6 * t5) * x0 + (t - 6 * t3 + 8 * t4 - 3 * t5) * v0
+         + 0.5 * (t2 - 3 * t3 + 3 * t4 - t5) * a0 + 0.5 * (t3 - 2 * t4 + t5) * a1
+         + (-4 * t3 + 7 * t4 - 3 * t5) * v1 + (10 * t3 - 15 * t4 + 6 * t5) * x1)
+    v = ((-30 * t2 + 60 * t3 - 30 * t4) * (x0 - x1) + (1 - 18 * t2 + 32 * t3 - 15 * t4) * v0
+         + (t - 4.5 * t2 + 6 * t3 - 2.5 * t4) * a0 + (1.5 * t2 - 4 * t3 + 2.5 * t4) * a1
+         + (-12 * t2 + 28 * t3 - 15 * t4) * v1) / h
     out = project(surface, project(surface, np.concatenate((x, v), axis=1)))
     out[0], out[-1] = states[0], states[-1]
     return out
