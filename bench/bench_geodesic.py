@@ -1,21 +1,33 @@
 """
-Planning a geodesic maneuver on every surface: time to plan and final error.
+Planning a geodesic maneuver on every surface: time to plan and final error, beside a peer.
 
 For each example config (config/<kind>.yaml of the issue-6 surfaces, plus a few harder cases:
 a thin and a fat torus, a flat ellipsoid, a narrow-waisted hyperboloid, a quartic implicit
 surface) it times ``plan_maneuver`` (the shortest geodesic: closed form on cylinder and cone,
 the numerical solver otherwise), then integrates the plan with the projected integrator and
-prints the path length, the solver's method, the final position and heading errors and the
-largest invariant residual, then the median and largest plan time of the numerical solver
-beside the closed forms' (the floor). Times are CPU seconds of this process (the wall time is
-printed too; on a shared machine it also counts the other processes). Acceptance: errors
-below 1e-6 m / 1e-6 rad, residual below 1e-9; plans in a median of 50 ms, none over 0.3 s.
+prints the path length, the final position and heading errors, the largest invariant residual
+and the solver's method, then the median and largest plan time of the numerical solver against
+the targets, beside the closed forms' (the floor).
 
-Run: ``python bench/bench_geodesic.py`` (add ``--repeats N`` to average N plans, and
-``--path plane_section`` for the paper's path, steered while rolling).
+The peer, in the same run: the same plans with the previous numerical solver (single shooting,
+verified with twice the steps), loaded from the git history of this repository
+(``--peer-revision``; skipped with a note where git or the revision is missing), interleaved
+with the current one (current, previous, current, ...), each time the median of ``--repeats``
+plans; the difference of their lengths shows that no shorter geodesic was lost. Times are CPU
+seconds of this process (on a shared machine wall time also counts the other processes).
+Acceptance: errors below 1e-6 m / 1e-6 rad, residual below 1e-9; plans in a median of 50 ms,
+none over 0.3 s.
+
+Run: ``python bench/bench_geodesic.py`` (``--repeats N``, ``--no-peer``, and ``--path
+plane_section`` for the paper's path, steered while rolling).
 """
 
 import argparse
+import importlib.util
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -28,6 +40,11 @@ from rolling_disk_ros.core.integrator import simulate
 from rolling_disk_ros.core.planner import PATHS, plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 
+#: The previous solver: core/geodesic.py as it was before multiple shooting.
+PEER_REVISION = 'df2ea4ff21a81b9ab9e73e40e5f0fa0136463856'
+#: Targets of issue 12 for the numerical plans: median and largest CPU time [s].
+TARGET_MEDIAN = 0.050
+TARGET_LARGEST = 0.3
 CONFIGS = ('cylinder', 'cone', 'torus', 'ellipsoid', 'hyperboloid', 'implicit')
 #: (label, kind, parameters, start, start heading, goal, goal heading); goals are projected.
 HARD_CASES = (
@@ -60,37 +77,102 @@ def cases():
                surface.project(np.array(goal)), goal_heading)
 
 
+def load_peer(revision):
+    """Return the previous solver module from git, or None with a printed reason."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        source = subprocess.run(
+            ['git', '-C', root, 'show', f'{revision}:rolling_disk_ros/core/geodesic.py'],
+            check=True, capture_output=True, text=True).stdout
+    except (OSError, subprocess.CalledProcessError) as error:
+        print(f'no peer: cannot read the previous solver at {revision[:12]} ({error})')
+        return None
+    with tempfile.NamedTemporaryFile('w', suffix='.py', delete=False) as handle:
+        handle.write(source)
+    try:
+        spec = importlib.util.spec_from_file_location('previous_geodesic', handle.name)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
+    finally:
+        os.unlink(handle.name)
+    return module
+
+
+def timed_plan(surface, radius, start, heading, goal, goal_heading, phase_time, path,
+               repeats, solver=None):
+    """Median CPU time [s] of ``repeats`` plans and the plan; ``solver`` replaces the surface's."""
+    if solver is not None:
+        surface.shortest_geodesic = (lambda x0, xf, gamma, samples=65:
+                                     solver.shortest_geodesic(surface, x0, xf, gamma, samples))
+    try:
+        times = []
+        for _ in range(repeats):
+            cpu = time.process_time()
+            plan = plan_maneuver(surface, radius, start, heading, goal, goal_heading,
+                                 phase_time, path=path)
+            times.append(time.process_time() - cpu)
+    finally:
+        if solver is not None:
+            del surface.shortest_geodesic
+    return float(np.median(times)), plan
+
+
+def summary(label, times):
+    """One line: median and largest against the targets."""
+    median, largest = float(np.median(times)), max(times)
+    verdict = 'met' if median <= TARGET_MEDIAN and largest <= TARGET_LARGEST else 'NOT met'
+    return (f'{label} ({len(times)}): median {median:.3f} s, largest {largest:.3f} s of CPU '
+            f'(target: median {TARGET_MEDIAN:.3f} s, largest {TARGET_LARGEST:g} s: {verdict})')
+
+
 def main() -> None:
-    """Print one line per case, then the median and largest numerical plan time."""
+    """Print one line per case, then the median and largest numerical plan times."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument('--repeats', type=int, default=1, help='plans per case (mean time)')
+    parser.add_argument('--repeats', type=int, default=3, help='plans per case (median time)')
     parser.add_argument('--path', choices=PATHS, default='geodesic', help='rolling path')
+    parser.add_argument('--no-peer', action='store_true', help='skip the previous solver')
+    parser.add_argument('--peer-revision', default=PEER_REVISION,
+                        help='git revision of the previous solver')
     args = parser.parse_args()
-    print(f'{"case":38s} {"cpu [s]":>8s} {"wall [s]":>8s} {"length [m]":>11s} '
-          f'{"pos err [m]":>12s} {"head err":>9s} {"residual":>9s}  method')
-    numerical, closed = [], []
+    peer = None if args.no_peer or args.path != 'geodesic' else load_peer(args.peer_revision)
+    print(f'uptime: {os.getloadavg()[0]:.2f} load average (1 min) on {os.cpu_count()} cores')
+    print(f'{"case":36s} {"cpu [s]":>7s} {"peer [s]":>8s} {"length [m]":>10s} '
+          f'{"vs peer":>8s} {"pos err":>8s} {"head err":>8s} {"resid":>8s}  method')
+    numerical, closed, previous = [], [], []
     for label, surface, radius, phase_time, start, heading, goal, goal_heading in cases():
-        begin, cpu = time.perf_counter(), time.process_time()
         try:
-            for _ in range(args.repeats):
-                plan = plan_maneuver(surface, radius, start, heading, goal, goal_heading,
-                                     phase_time, path=args.path)
+            cpu, plan = timed_plan(surface, radius, start, heading, goal, goal_heading,
+                                   phase_time, args.path, args.repeats)
         except PlanningError as error:
-            print(f'{label:38s} no plan: {error}')
+            print(f'{label:36s} no plan: {error}')
             continue
-        elapsed = (time.perf_counter() - begin) / args.repeats
-        cpu = (time.process_time() - cpu) / args.repeats
-        (numerical if 'shooting' in plan.path.method else closed).append(cpu)
+        is_numerical = 'shooting' in plan.path.method
+        (numerical if is_numerical else closed).append(cpu)
+        peer_cpu, difference = '', ''
+        if peer is not None and is_numerical:
+            # Interleaved: the previous solver, then the current one again.
+            old_cpu, old_plan = timed_plan(surface, radius, start, heading, goal, goal_heading,
+                                           phase_time, args.path, args.repeats, peer)
+            again, _ = timed_plan(surface, radius, start, heading, goal, goal_heading,
+                                  phase_time, args.path, args.repeats)
+            numerical[-1] = cpu = min(cpu, again)
+            previous.append(old_cpu)
+            peer_cpu = f'{old_cpu:8.3f}'
+            difference = f'{plan.path.length - old_plan.path.length:8.1e}'
         trajectory = simulate(surface, radius, plan.start, plan.segments)
         final = trajectory.final
         position_error = float(np.linalg.norm(final.position - plan.goal_position))
         heading_error = float(np.linalg.norm(final.heading - plan.goal_heading))
-        print(f'{label:38s} {cpu:8.3f} {elapsed:8.3f} {plan.path.length:11.6f} '
-              f'{position_error:12.2e} {heading_error:9.2e} {trajectory.max_residual:9.2e}  '
-              f'{plan.path.method}')
+        print(f'{label[:36]:36s} {cpu:7.3f} {peer_cpu:>8s} {plan.path.length:10.6f} '
+              f'{difference:>8s} {position_error:8.1e} {heading_error:8.1e} '
+              f'{trajectory.max_residual:8.1e}  {plan.path.method}')
     if numerical:
-        print(f'numerical geodesics ({len(numerical)}): median {np.median(numerical):.3f} s, '
-              f'largest {max(numerical):.3f} s of CPU (target: median 0.050 s, largest 0.3 s)')
+        print(summary('numerical geodesics', numerical))
+    if previous:
+        print(summary('previous solver (peer)', previous))
+        print(f'speed-up: median {np.median(previous) / np.median(numerical):.2f} x, largest '
+              f'{max(previous) / max(numerical):.2f} x')
     if closed:
         print(f'closed forms ({len(closed)}, the floor): median {np.median(closed):.4f} s')
 

@@ -42,6 +42,8 @@ FAN_LEVELS = 6
 SPLIT_PARTS = 4
 SPLIT_CELLS = 64
 MAX_RAYS = 1024
+SPLIT_RAYS = 96
+MAX_SPLIT_PARTS = 16
 #: Closest approaches of neighbouring rays at lengths within this fraction are compared ...
 BRACKET_LENGTH = 0.25
 #: ... while the rays are at least this far apart [rad] (a fold of the wavefront, where rays
@@ -258,9 +260,10 @@ def candidates(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
         following = np.where(following <= theta, following + 2.0 * math.pi, following)
         wide = np.sort(_to_split(surface, grid, states[..., :3], kappa_run, xf, contained,
                                  following - theta))
-        if len(wide) == 0 or len(theta) + (SPLIT_PARTS - 1) * len(wide) > MAX_RAYS:
+        split = min(MAX_SPLIT_PARTS, max(SPLIT_PARTS, 1 + SPLIT_RAYS // max(len(wide), 1)))
+        if len(wide) == 0 or len(theta) + (split - 1) * len(wide) > MAX_RAYS:
             break
-        parts = np.arange(1, SPLIT_PARTS) / SPLIT_PARTS
+        parts = np.arange(1, split) / split
         middle = (theta[wide, None] + parts * (following[wide] - theta[wide])[:, None]).ravel()
         _, new_states, new_kappa = march(surface, x0, e1, e2, middle, max_length, grid)
         theta = np.concatenate((theta, np.mod(middle, 2.0 * math.pi)))
