@@ -42,7 +42,7 @@ FAN_LEVELS = 6
 SPLIT_PARTS = 4
 SPLIT_CELLS = 64
 MAX_RAYS = 1024
-SPLIT_RAYS = 96
+SPLIT_RAYS = 48
 MAX_SPLIT_PARTS = 16
 #: Closest approaches of neighbouring rays at lengths within this fraction are compared ...
 BRACKET_LENGTH = 0.25

@@ -30,6 +30,9 @@ from scipy.integrate import DOP853
 MIN_STEPS = 16
 #: Gradients smaller than this are degenerate (the unit normal is undefined).
 GRADIENT_TOLERANCE = 1e-12
+#: Steps of at most this many rows go row by row in floats (the surfaces' scalar
+#: gradient_and_quadratic), which beats numpy's per-call overhead on tiny arrays.
+SCALAR_ROWS = 6
 
 _STAGES = DOP853.n_stages
 _A = DOP853.A[:_STAGES, :_STAGES]
@@ -78,11 +81,39 @@ def project(surface: Surface, y: np.ndarray) -> np.ndarray:
 
 def step(surface: Surface, y: np.ndarray, h: np.ndarray) -> np.ndarray:
     """One projected DOP853 step of lengths h (shape (k, 1)) from y (shape (k, 6))."""
+    if len(y) <= SCALAR_ROWS:
+        return np.array([_scalar_step(surface, row, float(length))
+                         for row, length in zip(y, h[:, 0])]).reshape(y.shape)
     k = np.empty((_STAGES, y.size))
     k[0] = rates(surface, y).ravel()
     for i in range(1, _STAGES):
         k[i] = rates(surface, y + h * (_A[i, :i] @ k[:i]).reshape(y.shape)).ravel()
     return project(surface, y + h * (_B @ k).reshape(y.shape))
+
+
+def _scalar_step(surface: Surface, y: np.ndarray, h: float) -> np.ndarray:
+    """:func:`step` for one row y (6,) in floats; NaN from a degenerate point on."""
+    terms = surface.gradient_and_quadratic
+    k = np.empty((_STAGES, 6))
+    z = y
+    for i in range(_STAGES):
+        if i:
+            z = y + h * (_A[i, :i] @ k[:i])
+        x0, x1, x2, v0, v1, v2 = z.tolist()
+        g0, g1, g2, q = terms((x0, x1, x2), (v0, v1, v2))
+        gg = g0 * g0 + g1 * g1 + g2 * g2
+        c = q / gg if gg >= GRADIENT_TOLERANCE ** 2 else math.nan
+        k[i] = (v0, v1, v2, -c * g0, -c * g1, -c * g2)
+    x0, x1, x2, v0, v1, v2 = (y + h * (_B @ k)).tolist()
+    still = (0.0, 0.0, 0.0)
+    g0, g1, g2, _ = terms((x0, x1, x2), still)
+    offset = float(surface.phi(np.array((x0, x1, x2)))) / (g0 * g0 + g1 * g1 + g2 * g2)
+    x0, x1, x2 = x0 - offset * g0, x1 - offset * g1, x2 - offset * g2
+    g0, g1, g2, _ = terms((x0, x1, x2), still)
+    along = (v0 * g0 + v1 * g1 + v2 * g2) / (g0 * g0 + g1 * g1 + g2 * g2)
+    v0, v1, v2 = v0 - along * g0, v1 - along * g1, v2 - along * g2
+    norm = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    return np.array((x0, x1, x2, v0 / norm, v1 / norm, v2 / norm))
 
 
 def directions(e1: np.ndarray, e2: np.ndarray, theta: np.ndarray) -> np.ndarray:
