@@ -331,3 +331,90 @@ def test_thin_torus_finds_the_geodesic_past_the_inner_equator():
     assert path.length == pytest.approx(reference, rel=2e-6)
     end = roll_along(torus, path, x0)
     np.testing.assert_allclose(end.position, xf, atol=1e-9)
+
+
+
+def dense_fan_geodesics(surface, x0, xf, heading, max_length, rays=240, wanted=3):
+    """
+    The shortest ``wanted`` geodesics from x0 to xf up to ``max_length`` found by a dense fan.
+
+    The second method: scipy's solve_ivp (DOP853, no projection) integrates all rays as one
+    system. A ray's close approach to xf, nearer than the neighbouring rays are to it there,
+    seeds a cluster (neighbouring rays, similar lengths); the clusters, shortest first, seed
+    least_squares on (direction, length) with single solve_ivp shots at rtol 1e-12, until
+    ``wanted`` distinct geodesics have converged. Returns their lengths, shortest first.
+    """
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import least_squares
+
+    n = surface.normal(x0)
+    e1 = heading - (heading @ n) * n
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+
+    def rhs(_, flat):
+        y = flat.reshape(-1, 6)
+        x, v = y[:, :3], y[:, 3:]
+        g = surface.gradient(x)
+        bend = surface.hessian_quadratic(x, v) / np.einsum('ki,ki->k', g, g)
+        return np.concatenate((v, -bend[:, None] * g), axis=1).ravel()
+
+    def start(theta):
+        theta = np.atleast_1d(theta)
+        tangent = np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2
+        return np.concatenate((np.tile(x0, (len(theta), 1)), tangent), axis=1).ravel()
+
+    theta = np.linspace(0.0, 2.0 * math.pi, rays, endpoint=False)
+    samples = np.linspace(0.0, max_length, 2001)
+    fan = solve_ivp(rhs, (0.0, max_length), start(theta), method='DOP853', rtol=1e-8,
+                    atol=1e-10, t_eval=samples)
+    points = fan.y.reshape(rays, 6, -1)[:, :3]
+    distance = np.linalg.norm(points - xf[None, :, None], axis=1)
+    gap = np.linalg.norm(points - np.roll(points, -1, axis=0), axis=1)
+    near = np.maximum(gap, np.roll(gap, 1, axis=0))
+    spacing = 2.0 * math.pi / rays
+    seeds = []
+    for ray in range(rays):
+        d = distance[ray]
+        minima = np.nonzero((d[1:-1] <= d[:-2]) & (d[1:-1] < d[2:]))[0] + 1
+        seeds += [(samples[i], theta[ray], d[i]) for i in minima if d[i] < near[ray, i]]
+    clusters = []
+    for length, angle, miss in sorted(seeds):
+        for cluster in clusters:
+            other_length, other_angle, other_miss = cluster[0]
+            if (abs(length - other_length) < 0.05 * length
+                    and abs(math.remainder(angle - other_angle, 2.0 * math.pi)) < 6 * spacing):
+                if miss < other_miss:
+                    cluster[0] = (length, angle, miss)
+                break
+        else:
+            clusters.append([(length, angle, miss)])
+
+    def residual(z):
+        shot = solve_ivp(rhs, (0.0, z[1]), start(z[0]), method='DOP853', rtol=1e-12, atol=1e-13)
+        return shot.y[:3, -1] - xf
+
+    lengths = []
+    for (length, angle, _), in sorted(clusters):
+        result = least_squares(residual, [angle, length], method='lm', xtol=1e-14, ftol=1e-14)
+        if np.linalg.norm(result.fun) < 1e-9 and not any(
+                abs(result.x[1] - other) < 1e-7 for other in lengths):
+            lengths.append(float(result.x[1]))
+            if len(lengths) == wanted:
+                break
+    return sorted(lengths)
+
+
+@pytest.mark.parametrize('kind, params, start, goal', [
+    ('torus', {'major_radius': 2.0, 'minor_radius': 0.5}, (2.5, 0.0, 0.0), (-2.4, 0.3, 0.2)),
+    ('ellipsoid', {'semi_axes': (1.0, 0.95, 0.9)}, (1.0, 0.0, 0.1), (-1.0, 0.1, -0.05)),
+])
+def test_the_shortest_of_competing_geodesics_against_a_dense_fan(kind, params, start, goal):
+    """Nearly antipodal goals: several geodesics; the solver returns the dense fan's shortest."""
+    surface = make_surface(kind, params)
+    x0, xf = surface.project(np.array(start)), surface.project(np.array(goal))
+    heading = np.cross(surface.normal(x0), [0.0, 0.0, 1.0])
+    path = surface.shortest_geodesic(x0, xf, heading)
+    lengths = dense_fan_geodesics(surface, x0, xf, heading, 1.3 * path.length)
+    assert len(lengths) >= 2 and lengths[1] - lengths[0] > 1e-6, lengths
+    assert path.length == pytest.approx(lengths[0], abs=1e-8)
