@@ -271,9 +271,11 @@ def _components(function: Callable, x: np.ndarray, count: int) -> np.ndarray:
     """Evaluate a compiled list of ``count`` expressions at points (..., 3): shape (..., count)."""
     x = np.asarray(x, dtype=float)
     values = function(x[..., 0], x[..., 1], x[..., 2])
-    shape = x.shape[:-1]
-    return np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape) for v in values],
-                    axis=-1)
+    out = np.empty(x.shape[:-1] + (count,))
+    for i, value in enumerate(values):
+        # Broadcasts constants; a complex value is a TypeError (as np.asarray(..., float)).
+        np.copyto(out[..., i], value, casting='same_kind')
+    return out
 
 
 @register_surface
