@@ -149,13 +149,14 @@ def _containing(points: np.ndarray, xf: np.ndarray, t1: np.ndarray, t2: np.ndarr
     interpolation weights (shape (n, 4), on the corners a, b, c, d).
     """
     a, b, c, d = _corners(points)
-    corners = np.stack((a, b, c, d))
     diameter = np.maximum(np.linalg.norm(a - c, axis=-1), np.linalg.norm(b - d, axis=-1))
-    miss = np.min(np.linalg.norm(corners - xf, axis=-1), axis=0)
+    distance = np.linalg.norm(points - xf, axis=-1)
+    miss = np.minimum(np.minimum(distance[:-1], distance[1:]),
+                      np.roll(np.minimum(distance[:-1], distance[1:]), -1, axis=1))
     with np.errstate(invalid='ignore'):
         near = miss <= diameter
     rows, cols = np.nonzero(near)
-    flat = corners[:, rows, cols] - xf
+    flat = np.stack((a[rows, cols], b[rows, cols], c[rows, cols], d[rows, cols])) - xf
     plane = np.stack((flat @ t1, flat @ t2), axis=-1)
     weights = np.zeros((len(rows), 4))
     inside = np.zeros(len(rows), dtype=bool)
