@@ -4,7 +4,9 @@ The numerical shortest geodesic of rolling_disk_ros.core.geodesic (issue 6).
 Checked against closed forms (great circles, helices of the unrolled cylinder, straight lines of
 the unrolled cone, rulings of the hyperboloid, torus equators) and, on the torus and the
 ellipsoid, against an independent estimate: a graph search on a parametric grid of the surface
-followed by minimisation of a discrete polyline energy, extrapolated in the number of segments.
+followed by minimisation of a discrete polyline energy, extrapolated in the number of segments;
+where several geodesics compete, against the shortest of those a dense fan of scipy solve_ivp
+rays finds (refined by least_squares).
 """
 
 import math
@@ -333,16 +335,15 @@ def test_thin_torus_finds_the_geodesic_past_the_inner_equator():
     np.testing.assert_allclose(end.position, xf, atol=1e-9)
 
 
-
 def dense_fan_geodesics(surface, x0, xf, heading, max_length, rays=240, wanted=3):
     """
-    The shortest ``wanted`` geodesics from x0 to xf up to ``max_length`` found by a dense fan.
+    Return the lengths of the ``wanted`` shortest geodesics to xf that a dense fan finds.
 
     The second method: scipy's solve_ivp (DOP853, no projection) integrates all rays as one
     system. A ray's close approach to xf, nearer than the neighbouring rays are to it there,
     seeds a cluster (neighbouring rays, similar lengths); the clusters, shortest first, seed
     least_squares on (direction, length) with single solve_ivp shots at rtol 1e-12, until
-    ``wanted`` distinct geodesics have converged. Returns their lengths, shortest first.
+    ``wanted`` distinct geodesics up to ``max_length`` have converged; shortest first.
     """
     from scipy.integrate import solve_ivp
     from scipy.optimize import least_squares
