@@ -41,7 +41,7 @@ from rolling_disk_ros.core.geodesic_fan import Candidate, candidates, DUPLICATE_
     FAN_RAYS, FAN_STEP_ANGLE, PRUNE_FRACTION
 from rolling_disk_ros.core.geodesic_integration import directions, GRADIENT_TOLERANCE, \
     path_curvature, resample, shoot, steps_for
-from rolling_disk_ros.core.geodesic_shooting import SEGMENTS, Shot, solve
+from rolling_disk_ros.core.geodesic_shooting import SEGMENTS, Shot, solve, solve_single
 from rolling_disk_ros.core.surfaces import Geodesic, Surface
 
 #: Fan lengths tried, in chords |xf - x0|.
@@ -54,6 +54,9 @@ MAX_SHOT_STEPS = 8000
 MAX_CANDIDATES = 16
 #: Gauss-Newton on the coarse grid stops when its residual is below this times (1 + |xf|) [m].
 COARSE_TOLERANCE = 1e-7
+#: Multiple-shooting iterations on the coarse grid before a guess goes to single shooting
+#: (good guesses converge in 3 or 4).
+COARSE_ITERATIONS = 8
 #: Geodesics longer on the coarse grid than this fraction above the best are dropped.
 COARSE_MARGIN = 1e-6
 #: Gauss-Newton on the solving grid stops when its residual is below this times (1 + |xf|) [m].
@@ -78,7 +81,8 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
     """
     Solve from first guesses, all at once: the coarse-converged and the verified geodesics.
 
-    Multiple shooting runs on the fan's coarse steps to :data:`COARSE_TOLERANCE`; the geodesics
+    Multiple shooting runs on the fan's coarse steps to :data:`COARSE_TOLERANCE` (single
+    shooting for the guesses it does not bring there, from the guess itself); the geodesics
     not longer than the shortest of them (and than ``best`` [m]) by more than COARSE_MARGIN go on
     to the solving grid (twice the fine grid's steps, the fine grid sized from the curvature the
     fan met) to :data:`NEWTON_TOLERANCE`, and are verified in one piece on the fine grid, at most
@@ -87,14 +91,25 @@ def _refine(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2
     shots with their verification states (fine steps + 1, 6).
     """
     scale = 1.0 + float(np.linalg.norm(xf))
-    shots = [Shot(g.theta, g.length, g.curvature, g.junctions) for g in guesses
-             if g.length * g.curvature / FAN_STEP_ANGLE < MAX_SHOT_STEPS]
-    if not shots:
+    guesses = [g for g in guesses if g.length * g.curvature / FAN_STEP_ANGLE < MAX_SHOT_STEPS]
+    if not guesses:
         return [], []
-    coarse_steps = max(steps_for(s.length, s.curvature, FAN_STEP_ANGLE) for s in shots)
-    done = solve(surface, x0, xf, e1, e2, shots, -(-coarse_steps // SEGMENTS),
-                 COARSE_TOLERANCE * scale)
-    coarse = [s for s, ok in zip(shots, done) if ok and s.length > 0.0]
+    arc_steps = -(-max(steps_for(g.length, g.curvature, FAN_STEP_ANGLE) for g in guesses)
+                  // SEGMENTS)
+    # Guesses without junctions from the fan, and those multiple shooting does not bring to
+    # COARSE_TOLERANCE in COARSE_ITERATIONS, go to single shooting from the guess itself.
+    shots = [Shot(g.theta, g.length, g.curvature, g.junctions) for g in guesses]
+    multiple = [s for s in shots if s.junctions is not None]
+    done = solve(surface, x0, xf, e1, e2, multiple, arc_steps, COARSE_TOLERANCE * scale,
+                 COARSE_ITERATIONS)
+    coarse = [s for s, ok in zip(multiple, done) if ok]
+    poor = [Shot(g.theta, g.length, g.curvature, None) for g, s in zip(guesses, shots)
+            if not any(s is c for c in coarse)]
+    if poor:
+        done = solve_single(surface, x0, xf, e1, e2, poor, SEGMENTS * arc_steps,
+                            COARSE_TOLERANCE * scale)
+        coarse += [s for s, ok in zip(poor, done) if ok]
+    coarse = [s for s in coarse if s.length > 0.0]
     if not coarse:
         return [], []
     converged = [(s.theta, s.length) for s in coarse]

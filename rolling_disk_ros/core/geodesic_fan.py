@@ -65,13 +65,13 @@ class Candidate:
     A first guess: direction angle [rad], length [m], the largest |N| seen [1/m], junctions.
 
     ``junctions`` (shape (segments - 1, 6)) are guesses of the states at the inner ends of
-    ``segments`` equal parts of the geodesic.
+    ``segments`` equal parts of the geodesic, or None where the fan gives none.
     """
 
     theta: float
     length: float
     curvature: float
-    junctions: np.ndarray
+    junctions: Optional[np.ndarray]
 
 
 def march(surface: Surface, x0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
@@ -286,21 +286,23 @@ def candidates(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
             pair = [j, (j + 1) % len(theta)]
             kappa = np.nanmax(kappa_run[i + 1, pair])
             junctions = _junctions(surface, grid, states[:, pair], float(weight[1] + weight[2]),
-                                   float(length), segments)
+                                   float(length), float(kappa), segments)
             found.append(Candidate(float(angle), float(length), float(kappa), junctions))
     return sorted(found, key=lambda c: c.length)
 
 
 def _junctions(surface: Surface, grid: np.ndarray, pair: np.ndarray, fraction: float,
-               length: float, segments: int) -> np.ndarray:
+               length: float, kappa: float, segments: int) -> Optional[np.ndarray]:
     """
     States at arc lengths m length / segments (m = 1 .. segments - 1) between two fan rays.
 
     ``pair`` holds the rays' states on the fan's grid (shape (m + 1, 2, 6)); each is
     interpolated in arc length (cubic Hermite, x with its derivative v), the two are blended
     with weight ``fraction`` on the second, and the result is projected onto M and its unit
-    tangents. Returns shape (segments - 1, 6): the junctions' first guesses for multiple
-    shooting (:mod:`rolling_disk_ros.core.geodesic_shooting`).
+    tangents. Returns shape (segments - 1, 6), the junctions' first guesses for multiple
+    shooting (:mod:`rolling_disk_ros.core.geodesic_shooting`), or None where the rays are
+    farther apart than CELL_SIZE / ``kappa`` [1/m] at a junction (a blend of geodesics that
+    far apart is no guess; the solver then shoots the candidate instead).
     """
     at = length * np.arange(1, segments) / segments
     i = np.clip(np.searchsorted(grid, at, side='right') - 1, 0, len(grid) - 2)
@@ -311,6 +313,8 @@ def _junctions(surface: Surface, grid: np.ndarray, pair: np.ndarray, fraction: f
          + (3 * t ** 2 - 2 * t ** 3) * x1 + (t ** 3 - t ** 2) * h * v1)
     v = ((6 * t ** 2 - 6 * t) * (x0 - x1) / h + (3 * t ** 2 - 4 * t + 1) * v0
          + (3 * t ** 2 - 2 * t) * v1)
+    if not np.max(np.linalg.norm(x[:, 0] - x[:, 1], axis=1)) * kappa <= CELL_SIZE:
+        return None
     y = np.concatenate(((1.0 - fraction) * x[:, 0] + fraction * x[:, 1],
                         (1.0 - fraction) * v[:, 0] + fraction * v[:, 1]), axis=1)
     for _ in range(PROJECTIONS):

@@ -22,7 +22,8 @@ import math
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
-from rolling_disk_ros.core.geodesic_integration import directions, integrate, project, rates
+from rolling_disk_ros.core.geodesic_integration import directions, integrate, project, rates, \
+    shoot
 from rolling_disk_ros.core.surfaces import Surface
 
 #: Equal arcs of a shot (even, so that half the arcs' steps is a whole number of steps).
@@ -115,21 +116,22 @@ def _evaluate(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
 
 
 def solve(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: np.ndarray,
-          shots: Sequence[Shot], steps: int, tolerance: float) -> List[bool]:
+          shots: Sequence[Shot], steps: int, tolerance: float,
+          iterations: int = NEWTON_MAX_ITERATIONS) -> List[bool]:
     """
     Gauss-Newton on every shot at once until its residual norm is at most ``tolerance``.
 
     Every arc is integrated in ``steps`` equal steps. Updates ``shots`` in place (and sets
     ``end`` of the converged ones); returns which converged. Each shot has at most
-    NEWTON_MAX_ITERATIONS iterations and LINE_SEARCH_HALVINGS halvings of a step; a shot that
-    meets non-finite numbers fails.
+    ``iterations`` iterations and LINE_SEARCH_HALVINGS halvings of a step; a shot that meets
+    non-finite numbers fails.
     """
     count = len(shots)
     done = [False] * count
     failed = [False] * count
     accepted: List[Optional[Tuple[float, float, np.ndarray, float, np.ndarray]]] = [None] * count
     fraction = [1.0] * count
-    for _ in range(NEWTON_MAX_ITERATIONS):
+    for _ in range(iterations):
         active = [i for i in range(count) if not (done[i] or failed[i])]
         if not active:
             break
@@ -178,3 +180,72 @@ def _apply(surface: Surface, shot: Shot,
     shot.theta = theta + fraction * float(delta[0])
     shot.length = length + fraction * float(delta[1])
     shot.junctions = _move(surface, junctions, fraction * delta[2:].reshape(-1, 3))
+
+
+def solve_single(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
+                 e2: np.ndarray, shots: Sequence[Shot], steps: int,
+                 tolerance: float) -> List[bool]:
+    """
+    Single shooting: Gauss-Newton on (theta, length) of every shot until |x(s) - xf| <= tolerance.
+
+    For first guesses too poor for multiple shooting (its junctions would be far off): each
+    shot is integrated from x0 in ``steps`` equal steps with theta +- INCREMENT beside it for
+    the Jacobian's theta column (central differences), its s column the end tangent. Updates
+    ``shots`` in place (their junctions become the states at the arcs' ends once converged,
+    with ``steps`` a multiple of SEGMENTS); returns which converged. At most
+    NEWTON_MAX_ITERATIONS iterations and LINE_SEARCH_HALVINGS halvings of a step each.
+    """
+    count = len(shots)
+    done = [False] * count
+    failed = [False] * count
+    accepted: List[Optional[Tuple[float, float, float, np.ndarray]]] = [None] * count
+    fraction = [1.0] * count
+    for _ in range(NEWTON_MAX_ITERATIONS):
+        active = [i for i in range(count) if not (done[i] or failed[i])]
+        if not active:
+            break
+        theta = np.array([shots[i].theta for i in active])
+        length = np.array([shots[i].length for i in active])
+        angles = np.concatenate((theta, theta + INCREMENT, theta - INCREMENT))
+        states = shoot(surface, x0, directions(e1, e2, angles), np.tile(length, 3), steps)
+        ends = states[-1]
+        m = len(active)
+        for row, i in enumerate(active):
+            shot = shots[i]
+            r = ends[row, :3] - xf
+            error = float(np.linalg.norm(r))
+            if not math.isfinite(error):
+                failed[i] = True
+                continue
+            if error <= tolerance:
+                done[i] = True
+                shot.junctions = states[steps // SEGMENTS:-1:steps // SEGMENTS, row].copy()
+                continue
+            previous = accepted[i]
+            if previous is not None and not error < previous[2]:
+                # Backtrack: halve the last Gauss-Newton step.
+                fraction[i] *= 0.5
+                if fraction[i] < 0.5 ** LINE_SEARCH_HALVINGS:
+                    failed[i] = True
+                    continue
+                shot.theta = previous[0] + fraction[i] * float(previous[3][0])
+                shot.length = previous[1] + fraction[i] * float(previous[3][1])
+                continue
+            sensitivity = (ends[m + row, :3] - ends[2 * m + row, :3]) / (2.0 * INCREMENT)
+            jacobian = np.column_stack((sensitivity, ends[row, 3:]))
+            if not np.all(np.isfinite(jacobian)):
+                failed[i] = True
+                continue
+            delta = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
+            fraction[i] = 1.0
+            for _ in range(LINE_SEARCH_HALVINGS):
+                if shot.length + fraction[i] * float(delta[1]) > 0.0:
+                    break
+                fraction[i] *= 0.5
+            else:
+                failed[i] = True
+                continue
+            accepted[i] = (shot.theta, shot.length, error, delta)
+            shot.theta += fraction[i] * float(delta[0])
+            shot.length += fraction[i] * float(delta[1])
+    return done
