@@ -13,7 +13,8 @@ three stages:
    chords) until a candidate converges.
 2. multiple shooting, all candidates at once (:mod:`rolling_disk_ros.core.geodesic_shooting`):
    Gauss-Newton on theta, s and the states joining SEGMENTS arcs, first on the fan's coarse
-   steps (:data:`~rolling_disk_ros.core.geodesic_fan.FAN_STEP_ANGLE`), then, for the candidates
+   steps (:data:`~rolling_disk_ros.core.geodesic_fan.FAN_STEP_ANGLE`; guesses it does not
+   bring to :data:`COARSE_TOLERANCE` go to single shooting on (theta, s)), then, for the candidates
    as short as the shortest, on the solving grid: twice the steps of a fine grid
    (:data:`SHOOT_STEP_ANGLE`) sized from the curvature met along the path.
 3. verification: each solution is integrated again in one piece from x0 on the fine grid, half
