@@ -34,16 +34,19 @@ one-line reason.
 from __future__ import annotations
 
 import math
-from typing import List, Sequence, Tuple
+from typing import List, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
+from rolling_disk_ros.core.arc import Geodesic
 from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.geodesic_fan import Candidate, candidates, DUPLICATE_ANGLE, \
     FAN_RAYS, FAN_STEP_ANGLE, PRUNE_FRACTION
 from rolling_disk_ros.core.geodesic_integration import directions, GRADIENT_TOLERANCE, \
     path_curvature, resample, shoot, steps_for
 from rolling_disk_ros.core.geodesic_shooting import SEGMENTS, Shot, solve, solve_single
-from rolling_disk_ros.core.surfaces import Geodesic, Surface
+
+if TYPE_CHECKING:  # a type only: surfaces.py imports the solver (on first use)
+    from rolling_disk_ros.core.surfaces import Surface
 
 #: Fan lengths tried, in chords |xf - x0|.
 FAN_LENGTHS = (2.0, 4.0, 8.0, 16.0)

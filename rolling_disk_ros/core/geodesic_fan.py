@@ -15,12 +15,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import List, Optional, Tuple
+from typing import List, Optional, Tuple, TYPE_CHECKING
 
 import numpy as np
 from rolling_disk_ros.core.geodesic_integration import curvature, directions, MIN_STEPS, \
     project, step
-from rolling_disk_ros.core.surfaces import Surface
+
+if TYPE_CHECKING:  # a type only: surfaces.py imports the solver (on first use)
+    from rolling_disk_ros.core.surfaces import Surface
 
 #: Number of rays of the first fan.
 FAN_RAYS = 72

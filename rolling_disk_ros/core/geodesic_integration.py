@@ -21,10 +21,13 @@ trapped; a row that meets a degenerate point is NaN from there on.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from rolling_disk_ros.core.surfaces import Surface
 from scipy.integrate import DOP853
+
+if TYPE_CHECKING:  # a type only: surfaces.py imports the solver (on first use)
+    from rolling_disk_ros.core.surfaces import Surface
 
 #: Fewest steps of a geodesic on one grid (flat surfaces have N = 0).
 MIN_STEPS = 16

@@ -19,12 +19,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple, TYPE_CHECKING
 
 import numpy as np
 from rolling_disk_ros.core.geodesic_integration import directions, integrate, project, rates, \
     shoot
-from rolling_disk_ros.core.surfaces import Surface
+
+if TYPE_CHECKING:  # a type only: surfaces.py imports the solver (on first use)
+    from rolling_disk_ros.core.surfaces import Surface
 
 #: Equal arcs of a shot (even, so that half the arcs' steps is a whole number of steps).
 SEGMENTS = 16
