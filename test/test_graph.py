@@ -31,6 +31,8 @@ MIN_REAL_TIME_FACTOR = 5.0
 #: The simulator's publish_rate in the sim-time runs [Hz of sim time].
 SIM_PUBLISH_RATE = 100.0
 T = 2.0
+#: Odometry's rolling rate against the closed-form profile, relative to its peak.
+ROLL_RATE_TOLERANCE = 1e-6
 R = 0.2
 #: The planner's odom_timeout in these tests [s, steady clock].
 PLANNER_ODOM_TIMEOUT = 10.0
@@ -125,11 +127,16 @@ def test_paper_maneuver(start_executable, probe, example, timing):
     final = probe.final_rest(end_ns)
     assert_at_goal(final, spec['goal'], spec['heading'])
     during = [s for s in probe.odom if start_ns <= s.stamp_ns <= end_ns]
-    # Peak rolling rate of the bang-bang profile, w* = 2 angle / T, sampled every dt: within
-    # u1 dt / 2 = w* dt / T of the peak.
-    dt = 1.0 / (SIM_PUBLISH_RATE if timing == 'sim' else 100.0)
-    peak = max(abs(s.rolling_rate) for s in during)
-    assert peak == pytest.approx(2.0 * spec['roll_angle'] / T, rel=dt / T + 1e-6)
+    # The rolling phase [T, 2T] follows the bang-bang profile (9): |w| = w* (1 - |2 tau / T - 1|)
+    # with w* = 2 angle / T, at every odometry sample received (a loaded probe may miss some,
+    # so each sample is checked at its own stamp rather than the peak looked for).
+    peak = 2.0 * spec['roll_angle'] / T
+    rolling = [s for s in during if start_ns + T * NS < s.stamp_ns < start_ns + 2 * T * NS]
+    assert len(rolling) > 10, f'{len(rolling)} odometry samples in the rolling phase'
+    for sample in rolling:
+        tau = (sample.stamp_ns - start_ns) / NS - T
+        expected = peak * (1.0 - abs(2.0 * tau / T - 1.0))
+        assert abs(sample.rolling_rate) == pytest.approx(expected, abs=ROLL_RATE_TOLERANCE * peak)
     # Heading at the end of the rolling phase (t = 2T), nearest sample.
     switch = min(during, key=lambda s: abs(s.stamp_ns - (start_ns + round(2 * T * NS))))
     assert heading_error(switch.heading, spec['phase2_heading']) < 1e-3
