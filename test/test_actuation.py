@@ -11,8 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from rolling_disk_ros.core.actuation import actuate, actuate_ahead, hold, hold_without_state, \
-    worst_case_holding_force
+from rolling_disk_ros.core.actuation import actuate, actuate_ahead, contact_normal_force, hold, \
+    hold_without_state, holding_force, limit_margin, required_magnet_force, rolling_torque, \
+    steering_torque, worst_case_holding_force
+from rolling_disk_ros.core.contact_dynamics import dynamic_state_from, DynamicInputs, \
+    DynamicModel
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InfeasiblePlanError, InvalidParameterError
 from rolling_disk_ros.core.feasibility import plan_load, shortest_feasible_phase_time
@@ -401,3 +404,102 @@ def test_the_full_need_counts_holding_and_upcoming_commands_uncapped():
     assert ahead.magnet_force == 60.0 and not ahead.adhesion_limited
     close(ahead.margin, 1.0 - need / 60.0)
     close(ahead.wheel_torque, M * R * G)
+
+
+#: The bridge's scalar law against the array law (the feasibility search's): round-off apart.
+ROUND_OFF = 1e-12
+#: Dynamic model accelerations under the law's torques against the command (as the chain test
+#: of test_contact_dynamics.py: the model's linear solve adds round-off).
+INVERSE = 1e-9
+
+
+def random_states(surface, count, rng):
+    """``count`` contact points on ``surface`` with unit tangent headings, shape (count, 3)."""
+    points = np.array([surface.project(p) for p in rng.uniform(-1.5, 1.5, (count, 3))
+                       + np.array([0.0, 0.0, 0.3])])
+    normals = surface.normal(points)
+    raw = rng.normal(size=(count, 3))
+    tangent = raw - np.sum(raw * normals, axis=1, keepdims=True) * normals
+    return points, tangent / np.linalg.norm(tangent, axis=1, keepdims=True), normals
+
+
+@pytest.mark.parametrize('surface, gravity', [
+    (make_surface('plane', {'normal': (0.3, -0.4, 0.866)}), (0.0, 0.0, -G)),
+    (make_surface('sphere', {'radius': 2.0}), (0.0, -G, 0.0)),
+    (make_surface('torus', {'major_radius': 1.0, 'minor_radius': 0.4}), (1.0, 2.0, -G)),
+])
+def test_scalar_law_is_the_array_law_and_the_dynamic_models_exact_inverse(surface, gravity):
+    # Two methods for one model: actuate (plain floats, one state: the bridge's) and the array
+    # functions on every sample at once (numpy: plan_load's), with limits that some samples
+    # exceed (magnet scaling, torque clamping) and some keep.
+    rng = np.random.default_rng(12)
+    count = 200
+    bot = robot(gravity, max_magnet_force=40.0, max_wheel_torque=1.5, max_steer_torque=0.05)
+    x, gamma, n = random_states(surface, count, rng)
+    w_r, w_s = rng.uniform(-30.0, 30.0, count), rng.uniform(-3.0, 3.0, count)
+    w_r[:20], w_s[10:30] = 0.0, 0.0
+    u1, u2 = rng.uniform(-300.0, 300.0, count), rng.uniform(-20.0, 20.0, count)
+    sigma = np.cross(n, gamma)
+    kappa = np.array([g @ surface.shape_operator(p) @ g for p, g in zip(x, gamma)])
+    v = R * w_r
+    turn = (v * w_s)[:, None] * sigma
+    required = required_magnet_force(bot, n, R * u1[:, None] * gamma + turn, v, kappa)
+    holding = holding_force(bot, n)
+    need = np.maximum(np.maximum(required, holding), 0.0)
+    magnet = np.minimum(need, bot.max_magnet_force)
+    contact = contact_normal_force(bot, n, v, kappa, magnet)
+    wheel = rolling_torque(bot, gamma, u1, w_r, contact)
+    steer = steering_torque(bot, u2, w_s, contact)
+    margin = limit_margin(bot, need, wheel, steer)
+    outs = [actuate(bot, surface, DiskState(*args), a, b)
+            for *args, a, b in zip(x, gamma, w_r, w_s, u1, u2)]
+
+    def agree(field, expected, scale):
+        actual = np.array([getattr(out, field) for out in outs])
+        np.testing.assert_allclose(actual, expected, rtol=ROUND_OFF, atol=ROUND_OFF * scale,
+                                   err_msg=field)
+
+    force = bot.max_magnet_force
+    agree('required_magnet_force', required, force)
+    agree('holding_force', holding, force)
+    agree('magnet_need', need, force)
+    agree('magnet_force', magnet, force)
+    agree('contact_force', contact, force)
+    agree('wheel_torque_demand', wheel, bot.max_wheel_torque)
+    agree('steer_torque_demand', steer, bot.max_steer_torque)
+    agree('margin', margin, 1.0)
+    limited = np.array([out.adhesion_limited for out in outs])
+    np.testing.assert_array_equal(limited, required > force)
+    scale = np.array([out.acceleration_scale for out in outs])
+    assert np.all(scale[~limited] == 1.0)
+    # Where the magnet cannot hold the command, the scaled one needs exactly F_max (or, when
+    # no s in [0, 1] gets there, the array law needs more than F_max at the s found).
+    scaled_required = required_magnet_force(bot, n, R * (scale * u1)[:, None] * gamma + turn,
+                                            v, kappa)
+    reached = limited & (scale > 0.0) & (scale < 1.0) & (scaled_required <= force * 1.001)
+    assert 5 < np.count_nonzero(reached) < count - 5
+    np.testing.assert_allclose(scaled_required[reached], force, rtol=1e-9)
+    assert np.all(scaled_required[limited & ~reached] > force)
+    sent_wheel = np.clip(rolling_torque(bot, gamma, scale * u1, w_r, contact),
+                         -bot.max_wheel_torque, bot.max_wheel_torque)
+    sent_steer = np.clip(steering_torque(bot, scale * u2, w_s, contact),
+                         -bot.max_steer_torque, bot.max_steer_torque)
+    agree('wheel_torque', sent_wheel, bot.max_wheel_torque)
+    agree('steer_torque', sent_steer, bot.max_steer_torque)
+    saturated = np.array([out.torque_saturated for out in outs])
+    assert 5 < np.count_nonzero(saturated) < count - 5
+    # Whatever is neither scaled nor clamped, the dynamic model (sticking) turns back into the
+    # command exactly, with the contact force the law computed.
+    model = DynamicModel(surface, bot)
+    exact = [i for i, out in enumerate(outs)
+             if not out.adhesion_limited and not out.torque_saturated and out.contact_force > 0]
+    assert len(exact) > 20
+    for i in exact:
+        out = outs[i]
+        sticking = dynamic_state_from(DiskState(x[i], gamma[i], w_r[i], w_s[i]))
+        inputs = DynamicInputs(out.wheel_torque, out.steer_torque, out.magnet_force)
+        report = model.report(sticking, inputs)
+        assert report.normal_force == pytest.approx(out.contact_force, rel=INVERSE)
+        a1, a2 = model.accelerations(sticking, inputs)
+        assert a1 == pytest.approx(u1[i], rel=INVERSE, abs=INVERSE * 300.0)
+        assert a2 == pytest.approx(u2[i], rel=INVERSE, abs=INVERSE * 20.0)

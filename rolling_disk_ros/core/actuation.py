@@ -54,7 +54,7 @@ from typing import Sequence, Tuple, Union
 
 import numpy as np
 
-from rolling_disk_ros.core.dynamics import cross3, DiskState
+from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.integrator import integrate_segment
 from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
@@ -234,43 +234,53 @@ def limit_margin(robot: RobotParameters, magnet_need: Values, wheel: Values,
 
 @dataclass(frozen=True)
 class _Contact:
-    """Geometry and motion at the contact point: n, sigma, kappa_n, v and v w_s sigma."""
+    """
+    Geometry and motion at the contact point, as plain floats (the scalar law's input).
 
-    normal: np.ndarray
-    heading: np.ndarray
-    sigma: np.ndarray
+    n, gamma and sigma = n x gamma are 3-tuples; kappa_n, v = r w_r and v w_s (the turning
+    acceleration's size along sigma) are floats.
+    """
+
+    normal: Tuple[float, float, float]
+    heading: Tuple[float, float, float]
+    sigma: Tuple[float, float, float]
     normal_curvature: float
     speed: float
-    turn_acceleration: np.ndarray
+    turn_rate: float
 
 
 def _contact(surface: Surface, robot: RobotParameters, position: np.ndarray,
              heading: np.ndarray, rolling_rate: float, steering_rate: float) -> _Contact:
     n, shape = surface.normal_and_shape_operator(np.asarray(position, dtype=float))
-    gamma = np.asarray(heading, dtype=float)
-    sigma = cross3(n, gamma)
-    speed = robot.disk_radius * rolling_rate
-    return _Contact(n, gamma, sigma, float(gamma @ shape @ gamma), speed,
-                    speed * steering_rate * sigma)
+    n0, n1, n2 = n.tolist()
+    h0, h1, h2 = np.asarray(heading, dtype=float).tolist()
+    (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = shape.tolist()
+    kappa = (h0 * (s00 * h0 + s01 * h1 + s02 * h2) + h1 * (s10 * h0 + s11 * h1 + s12 * h2)
+             + h2 * (s20 * h0 + s21 * h1 + s22 * h2))
+    speed = robot.disk_radius * float(rolling_rate)
+    return _Contact((n0, n1, n2), (h0, h1, h2),
+                    (n1 * h2 - n2 * h1, n2 * h0 - n0 * h2, n0 * h1 - n1 * h0), kappa, speed,
+                    speed * float(steering_rate))
 
 
-def _adhesion_scale(robot: RobotParameters, contact: _Contact, u1: float) -> float:
+def _adhesion_scale(robot: RobotParameters, contact: _Contact, u1: float, g_n: float,
+                    g_t: Tuple[float, float, float]) -> float:
     """
     Largest s in [0, 1] with F_req(s u1) <= F_max; the best s if even s = 0 is too much.
 
     F_req(s) <= F_max  <=>  |s A + B| <= R with A = r u1 gamma, B = v w_s sigma - g_t and
     R = mu (F_max / (SF m) - g . n - v^2 kappa_n): a quadratic in s.
     """
-    g = robot.gravity
-    g_n = float(g @ contact.normal)
-    a_vec = robot.disk_radius * u1 * contact.heading
-    b_vec = contact.turn_acceleration - (g - g_n * contact.normal)
+    ru1 = robot.disk_radius * u1
+    a0, a1, a2 = (ru1 * h for h in contact.heading)
+    turn = contact.turn_rate
+    b0, b1, b2 = (turn * s - g for s, g in zip(contact.sigma, g_t))
     reach = robot.friction_coefficient * (
         robot.max_magnet_force / (robot.safety_factor * robot.mass) - g_n
         - contact.speed ** 2 * contact.normal_curvature)
-    aa = float(a_vec @ a_vec)
-    ab = float(a_vec @ b_vec)
-    bb = float(b_vec @ b_vec)
+    aa = a0 * a0 + a1 * a1 + a2 * a2
+    ab = a0 * b0 + a1 * b1 + a2 * b2
+    bb = b0 * b0 + b1 * b1 + b2 * b2
     if aa == 0.0:
         return 0.0
     if reach < 0.0 or bb - ab * ab / aa > reach * reach:
@@ -310,36 +320,67 @@ def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: floa
 def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
              steering_rate: float, u1: float, u2: float,
              magnet_floor: float = 0.0) -> Actuation:
-    r = robot.disk_radius
+    """
+    The module docstring's law for one state, in plain floats.
+
+    The same formulas as the array functions above (:func:`required_magnet_force`,
+    :func:`holding_force`, :func:`contact_normal_force`, :func:`rolling_torque`,
+    :func:`steering_torque`, :func:`limit_margin`), written out on the components: the bridge
+    runs this at every output, where numpy's per-call cost on 3-vectors would dominate.
+    """
+    m, r, mu = robot.mass, robot.disk_radius, robot.friction_coefficient
     f_max = robot.max_magnet_force
-    n, v, kappa = contact.normal, contact.speed, contact.normal_curvature
-    a_t = r * u1 * contact.heading + contact.turn_acceleration
-    required = float(required_magnet_force(robot, n, a_t, v, kappa))
-    hold = float(holding_force(robot, n))
-    need = max(required, hold, magnet_floor, 0.0)
+    sf_m = robot.safety_factor * m
+    g0, g1, g2 = robot.gravity_components
+    n0, n1, n2 = contact.normal
+    h0, h1, h2 = contact.heading
+    s0, s1, s2 = contact.sigma
+    v, kappa, turn = contact.speed, contact.normal_curvature, contact.turn_rate
+    centripetal = v * v * kappa
+    g_n = g0 * n0 + g1 * n1 + g2 * n2
+    gt0, gt1, gt2 = g0 - g_n * n0, g1 - g_n * n1, g2 - g_n * n2
+    # a_t - g_t with a_t = r u1 gamma + v w_s sigma.
+    ru1 = r * u1
+    d0 = ru1 * h0 + turn * s0 - gt0
+    d1 = ru1 * h1 + turn * s1 - gt1
+    d2 = ru1 * h2 + turn * s2 - gt2
+    traction = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    required = sf_m * (traction / mu + g_n + centripetal)
+    hold_force = max(0.0, sf_m * (math.sqrt(gt0 * gt0 + gt1 * gt1 + gt2 * gt2) / mu + g_n))
+    need = max(required, hold_force, magnet_floor, 0.0)
     magnet = min(need, f_max)
-    contact_force = float(contact_normal_force(robot, n, v, kappa, magnet))
-    wheel_demand = float(rolling_torque(robot, contact.heading, u1, rolling_rate,
-                                        contact_force))
-    steer_demand = float(steering_torque(robot, u2, steering_rate, contact_force))
-    margin = float(limit_margin(robot, need, wheel_demand, steer_demand))
+    contact_force = magnet - m * (g_n + centripetal)
+    pressed = max(contact_force, 0.0)
+    rolling_resistance = robot.rolling_resistance_arm * pressed \
+        * math.tanh(rolling_rate / robot.friction_smoothing_rate)
+    gravity_torque = m * r * (g0 * h0 + g1 * h1 + g2 * h2)
+    wheel_slope = robot.wheel_inertia + m * r * r
+    scrub = (2.0 / 3.0) * mu * pressed * robot.contact_patch_radius \
+        * math.tanh(steering_rate / robot.friction_smoothing_rate)
+    wheel_demand = wheel_slope * u1 - gravity_torque + rolling_resistance
+    steer_demand = robot.steer_inertia * u2 + scrub
+    margin = min(1.0 - need / f_max, 1.0 - abs(wheel_demand) / robot.max_wheel_torque,
+                 1.0 - abs(steer_demand) / robot.max_steer_torque)
     limited = required > f_max
-    scale = _adhesion_scale(robot, contact, u1) if limited else 1.0
     if limited:
-        a_t = r * scale * u1 * contact.heading + contact.turn_acceleration
-        wheel = float(rolling_torque(robot, contact.heading, scale * u1, rolling_rate,
-                                     contact_force))
-        steer = float(steering_torque(robot, scale * u2, steering_rate, contact_force))
+        scale = _adhesion_scale(robot, contact, u1, g_n, (gt0, gt1, gt2))
+        ru1 = r * scale * u1
+        d0 = ru1 * h0 + turn * s0 - gt0
+        d1 = ru1 * h1 + turn * s1 - gt1
+        d2 = ru1 * h2 + turn * s2 - gt2
+        traction = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        wheel = wheel_slope * (scale * u1) - gravity_torque + rolling_resistance
+        steer = robot.steer_inertia * (scale * u2) + scrub
     else:
+        scale = 1.0
         wheel, steer = wheel_demand, steer_demand
     wheel_sent = min(max(wheel, -robot.max_wheel_torque), robot.max_wheel_torque)
     steer_sent = min(max(steer, -robot.max_steer_torque), robot.max_steer_torque)
-    g_t = robot.gravity - float(robot.gravity @ n) * n
     return Actuation(
-        required_magnet_force=required, holding_force=hold, magnet_need=need,
+        required_magnet_force=required, holding_force=hold_force, magnet_need=need,
         magnet_force=magnet,
         magnet_current=robot.magnet.current(magnet), contact_force=contact_force,
-        traction_force=robot.mass * float(np.linalg.norm(a_t - g_t)),
+        traction_force=m * traction,
         wheel_torque_demand=wheel_demand, steer_torque_demand=steer_demand,
         acceleration_scale=scale, wheel_torque=wheel_sent, steer_torque=steer_sent,
         margin=margin, adhesion_limited=limited,

@@ -12,8 +12,9 @@ small currents (force proportional to B^2, B to the current), saturating at F_sa
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 import math
-from typing import Callable, Optional
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 
@@ -170,3 +171,9 @@ class RobotParameters:
             else:
                 check_number(name, value, 'a finite number > 0 kg m^2 (0.0: solid disk)',
                              lambda v: v > 0.0)
+
+    @cached_property
+    def gravity_components(self) -> Tuple[float, float, float]:
+        """Gravity as three floats (g_x, g_y, g_z) [m/s^2], for the scalar torque law."""
+        g0, g1, g2 = self.gravity.tolist()
+        return g0, g1, g2
