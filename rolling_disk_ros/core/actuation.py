@@ -321,7 +321,7 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
              steering_rate: float, u1: float, u2: float,
              magnet_floor: float = 0.0) -> Actuation:
     """
-    The module docstring's law for one state, in plain floats.
+    Apply the module docstring's law to one state, in plain floats.
 
     The same formulas as the array functions above (:func:`required_magnet_force`,
     :func:`holding_force`, :func:`contact_normal_force`, :func:`rolling_torque`,

@@ -117,7 +117,7 @@ def check_position(what: str, position: np.ndarray) -> np.ndarray:
 
     """
     p = np.asarray(position, dtype=float)
-    if not np.all(np.abs(p) <= MAX_COORDINATE):
+    if not all(abs(c) <= MAX_COORDINATE for c in p.ravel().tolist()):
         raise PlanningError(f'{what} {p.tolist()} is outside the working range: every '
                             f'coordinate must be a finite number within +-{MAX_COORDINATE:g} m')
     return p

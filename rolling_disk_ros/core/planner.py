@@ -139,7 +139,7 @@ def _finite_vector(name: str, value: np.ndarray) -> np.ndarray:
         v = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise PlanningError(f'{name} must be three finite numbers, got {value!r}') from None
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
+    if v.shape != (3,) or not all(map(math.isfinite, v.tolist())):
         raise PlanningError(f'{name} must be three finite numbers, got '
                             f'{np.asarray(value).tolist()}')
     return v
@@ -177,14 +177,16 @@ def project_pose(surface: Surface, position: np.ndarray, heading: np.ndarray, wh
     p = check_position(f'{what} position', _finite_vector(f'{what} position', position))
     h = _finite_vector(f'{what} heading', heading)
     x = check_position(f'projected {what} position', surface.project(p))
-    off = float(np.linalg.norm(x - p))
+    # Norms as sqrt(v . v): this runs on every odometry message of the bridge and the planner.
+    d = x - p
+    off = math.sqrt(float(d @ d))
     if off > surface_tolerance:
         raise PlanningError(f'{what} position {p.tolist()} is {off:.6g} m off the '
                             f'{surface.kind} (tolerance {surface_tolerance:g} m)')
     n = surface.normal(x)
-    length = float(np.linalg.norm(h))
+    length = math.sqrt(float(h @ h))
     tangent = h - float(h @ n) * n
-    tangent_length = float(np.linalg.norm(tangent))
+    tangent_length = math.sqrt(float(tangent @ tangent))
     if not length > 0.0 or tangent_length < MIN_TANGENT_FRACTION * length:
         raise PlanningError(f'{what} heading {h.tolist()} is along the surface normal '
                             f'{np.round(n, 6).tolist()}; it must have a tangent part')

@@ -514,6 +514,10 @@ class Plane(Surface):
         """Zero."""
         return np.zeros((3, 3))
 
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        """Return the constant unit normal at points of shape (..., 3)."""
+        return np.broadcast_to(self.unit_normal, np.shape(x)).copy()
+
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n and N = 0."""
         return self.unit_normal, np.zeros((3, 3))

@@ -31,10 +31,9 @@ from geometry_msgs.msg import AccelStamped, Pose, PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.frames import heading_from_quaternion, pose_quaternion
+from rolling_disk_ros.core.frames import pose_quaternion
 from rolling_disk_ros.core.kinematics import body_twist
-from rolling_disk_ros.core.limits import check_command, check_position, MAX_COORDINATE, \
-    MAX_RATE, MotionLimits
+from rolling_disk_ros.core.limits import check_command, MAX_COORDINATE, MAX_RATE, MotionLimits
 from rolling_disk_ros.core.planner import Plan
 from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.core.surfaces import Surface
@@ -83,6 +82,27 @@ def _vector(v) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=float)
 
 
+def _heading_of(x: float, y: float, z: float, w: float) -> np.ndarray:
+    """
+    Return the x axis of quaternion (x, y, z, w), normalised first, shape (3,).
+
+    The first column of :func:`~rolling_disk_ros.core.frames.matrix_from_quaternion`, in plain
+    floats (every odometry message passes here).
+
+    Raises
+    ------
+    ValueError
+        If the quaternion is zero or its norm not finite.
+
+    """
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (math.isfinite(norm) and norm > 0.0):
+        raise ValueError(f'quaternion {[x, y, z, w]} is zero or not finite')
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return np.array((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w),
+                     2.0 * (x * z - y * w)))
+
+
 def pose_to_core(pose: Pose) -> Tuple[np.ndarray, np.ndarray]:
     """
     Position [m] and heading (the orientation's x axis, unit) of a ``geometry_msgs/Pose``.
@@ -93,14 +113,13 @@ def pose_to_core(pose: Pose) -> Tuple[np.ndarray, np.ndarray]:
         Non-finite numbers or a zero quaternion.
 
     """
-    position = _vector(pose.position)
-    q = pose.orientation
-    quaternion = np.array([q.x, q.y, q.z, q.w], dtype=float)
-    if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quaternion))):
-        raise ValueError(f'pose has non-finite numbers: position {position.tolist()}, '
-                         f'orientation {quaternion.tolist()}')
-    with np.errstate(over='ignore', invalid='ignore'):  # 1e308: refused below, quietly
-        return position, heading_from_quaternion(quaternion)
+    p, q = pose.position, pose.orientation
+    position = (p.x, p.y, p.z)
+    quaternion = (q.x, q.y, q.z, q.w)
+    if not all(map(math.isfinite, position + quaternion)):
+        raise ValueError(f'pose has non-finite numbers: position {list(position)}, '
+                         f'orientation {list(quaternion)}')
+    return np.array(position), _heading_of(*quaternion)
 
 
 def pose_from_core(position: np.ndarray, heading: np.ndarray, normal: np.ndarray) -> Pose:
@@ -132,18 +151,18 @@ def state_from_odometry(msg: Odometry, radius: float) -> DiskState:
 
     """
     position, heading = pose_to_core(msg.pose.pose)
-    if not np.all(np.abs(position) <= MAX_COORDINATE):
+    if not all(abs(c) <= MAX_COORDINATE for c in position.tolist()):
         raise ValueError(f'odometry position {position.tolist()} is outside the working range '
                          f'(+-{MAX_COORDINATE:g} m)')
-    speed = float(msg.twist.twist.linear.x)
-    steering_rate = float(msg.twist.twist.angular.z)
+    twist = msg.twist.twist
+    speed = twist.linear.x
+    steering_rate = twist.angular.z
     if not (math.isfinite(speed) and math.isfinite(steering_rate)):
         raise ValueError(f'odometry twist is not finite: linear.x {speed}, '
                          f'angular.z {steering_rate}')
     if not max(abs(speed / radius), abs(steering_rate)) <= MAX_RATE:
         raise ValueError(f'odometry rates w_r = {speed / radius:.6g}, w_s = '
                          f'{steering_rate:.6g} rad/s are beyond {MAX_RATE:g} rad/s')
-    check_position('odometry position', position)
     return DiskState(position, heading, speed / radius, steering_rate)
 
 

@@ -1,0 +1,195 @@
+"""
+CPU cost of the command bridge while it drives, against a bare rclpy node with the same topics.
+
+Run (nodes stay on this machine; use the sandbox where there is one)::
+
+    ../shared/ros-sandbox python bench/bench_bridge_cpu.py [--seconds S] [--repeats K]
+
+A feeder process publishes what the live graph gives the bridge during a maneuver on the flat
+config: ``odom`` at 100 Hz (a disk rolling and turning on the plane, twist and all) and a
+``cmd_accel`` in force every 100 ms (so the bridge actuates, never idles). Two processes take
+both in, in the same windows:
+
+- the command bridge (flat config, default ``publish_rate`` 100 Hz and ``diagnostic_period``
+  1 s): the torque law per output, torques, magnet current and force out at 100 Hz,
+  ``/diagnostics`` at 1 Hz;
+- the peer: a bare rclpy node subscribing the same ``odom``, ``cmd_accel`` and ``e_stop`` with
+  the same QoS and publishing the same messages at the same rates from a 100 Hz timer
+  (Float64MultiArray, Float64 and WrenchStamped; a DiagnosticArray of the same size every
+  second), computing nothing.
+
+CPU is user + system time from ``/proc/<pid>/stat`` over each window of S wall seconds, in % of
+one core; K windows, each printed with the bridge / peer ratio, then the median ratio. The
+machine's load average is printed before and after.
+"""
+
+import argparse
+import os
+import statistics
+import time
+
+from bench_graph import REPO, start, STARTED, stop
+from bench_node_cpu import cpu_seconds
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+import rclpy
+from rolling_disk_ros.ros import qos
+from std_msgs.msg import Float64, Float64MultiArray
+
+FLAT = os.path.join(REPO, 'config', 'flat.yaml')
+
+#: What the bridge subscribes to during a maneuver: odometry of a disk rolling at 1 m/s and
+#: turning at 0.5 rad/s on the plane z = 0 (100 Hz), a command in force every 100 ms.
+FEEDER = """
+import math
+import rclpy
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rolling_disk_ros.ros import qos
+rclpy.init()
+node = rclpy.create_node('bridge_feeder')
+odom_pub = node.create_publisher(Odometry, 'odom', qos.STREAM)
+command_pub = node.create_publisher(AccelStamped, 'cmd_accel', qos.COMMANDS)
+t0 = node.get_clock().now().nanoseconds
+def odometry():
+    now = node.get_clock().now().nanoseconds
+    t = (now - t0) * 1e-9
+    msg = Odometry()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.header.frame_id = 'odom'
+    msg.child_frame_id = 'base_link'
+    yaw = 0.5 * t
+    msg.pose.pose.position.x = 2.0 * math.sin(yaw)
+    msg.pose.pose.position.y = 2.0 * (1.0 - math.cos(yaw))
+    msg.pose.pose.orientation.z = math.sin(0.5 * yaw)
+    msg.pose.pose.orientation.w = math.cos(0.5 * yaw)
+    msg.twist.twist.linear.x = 1.0
+    msg.twist.twist.angular.z = 0.5
+    odom_pub.publish(msg)
+def command():
+    msg = AccelStamped()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.header.frame_id = 'base_link'
+    msg.accel.angular.y = 0.5
+    msg.accel.angular.z = 0.1
+    command_pub.publish(msg)
+node.create_timer(0.01, odometry)
+node.create_timer(0.1, command)
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+#: The peer: the bridge's subscriptions and publications at its rates, and nothing else.
+PEER = """
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rolling_disk_ros.ros import qos
+from std_msgs.msg import Bool, Float64, Float64MultiArray
+rclpy.init()
+node = rclpy.create_node('bare_bridge_peer')
+torque_pub = node.create_publisher(Float64MultiArray, 'peer/effort_controller/commands',
+                                   qos.STREAM)
+current_pub = node.create_publisher(Float64, 'peer/magnet/current', qos.STREAM)
+force_pub = node.create_publisher(WrenchStamped, 'peer/magnet/force', qos.STREAM)
+diagnostic_pub = node.create_publisher(DiagnosticArray, 'peer/diagnostics', qos.STREAM)
+last = [None]
+node.create_subscription(Odometry, 'odom', lambda m: last.__setitem__(0, m), qos.STREAM)
+node.create_subscription(AccelStamped, 'cmd_accel', lambda m: None, qos.COMMANDS)
+node.create_subscription(Bool, 'e_stop', lambda m: None, qos.LATCHED)
+def tick():
+    torque_pub.publish(Float64MultiArray(data=[0.0, 0.0]))
+    current_pub.publish(Float64(data=0.0))
+    wrench = WrenchStamped()
+    if last[0] is not None:
+        wrench.header.stamp = last[0].header.stamp
+    wrench.header.frame_id = 'base_link'
+    force_pub.publish(wrench)
+def diagnostics():
+    status = DiagnosticStatus(name='peer', message='ok', hardware_id='peer')
+    status.values = [KeyValue(key=f'value_{i}', value='0') for i in range(19)]
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = node.get_clock().now().to_msg()
+    diagnostic_pub.publish(array)
+node.create_timer(0.01, tick)
+node.create_timer(1.0, diagnostics)
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+
+def window(processes, seconds, node):
+    """% of one core of each process over the same ``seconds`` wall seconds (spinning node)."""
+    before = [cpu_seconds(p) for p in processes]
+    start_wall = time.monotonic()
+    while time.monotonic() - start_wall < seconds:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    wall = time.monotonic() - start_wall
+    return [100.0 * (cpu_seconds(p) - b) / wall for p, b in zip(processes, before)]
+
+
+def load():
+    """Return the load average as printed."""
+    return ', '.join(f'{v:.2f}' for v in os.getloadavg()) + f' on {os.cpu_count()} CPUs'
+
+
+def main():
+    """Measure the bridge and its peer in the same windows; print each window and the median."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--seconds', type=float, default=5.0, help='length of a window [s]')
+    parser.add_argument('--repeats', type=int, default=5, help='number of windows')
+    args = parser.parse_args()
+    print(f'load average (1, 5, 15 min): {load()}')
+    rclpy.init()
+    node = rclpy.create_node('bench_bridge_cpu')
+    # Both nodes' outputs have a matched subscriber (as the controller and the magnet driver
+    # would be); the bridge's are checked: it must be actuating, not idling or refusing.
+    received = {'torques': [], 'diagnostics': []}
+    for prefix in ('', 'peer/'):
+        keep = prefix == ''
+        node.create_subscription(
+            Float64MultiArray, prefix + 'effort_controller/commands',
+            (lambda m: received['torques'].append(tuple(m.data))) if keep else (lambda m: None),
+            qos.STREAM)
+        node.create_subscription(Float64, prefix + 'magnet/current', lambda m: None, qos.STREAM)
+        node.create_subscription(WrenchStamped, prefix + 'magnet/force', lambda m: None,
+                                 qos.STREAM)
+        node.create_subscription(
+            DiagnosticArray, '/diagnostics' if keep else 'peer/diagnostics',
+            (lambda m: received['diagnostics'].append(m.status[0].message)) if keep
+            else (lambda m: None), qos.STREAM)
+    start('-c', FEEDER)
+    bridge = start('-m', 'rolling_disk_ros.nodes.command_bridge', '--ros-args',
+                   '--params-file', FLAT)
+    peer = start('-c', PEER)
+    # Start-up (imports, discovery, the first outputs) is not what is measured.
+    window((), 8.0, node)
+    received['torques'].clear()
+    ratios = []
+    for k in range(args.repeats):
+        bridge_cpu, peer_cpu = window((bridge, peer), args.seconds, node)
+        ratios.append(bridge_cpu / peer_cpu)
+        print(f'  window {k + 1} ({args.seconds:g} s): command bridge {bridge_cpu:.1f} %, '
+              f'bare peer {peer_cpu:.1f} % of a core: {ratios[-1]:.2f} x')
+    torques = received['torques']
+    print(f'  the bridge meanwhile: {len(torques) / (args.seconds * args.repeats):.0f} Hz of '
+          f'torques, last {torques[-1] if torques else None} N m, last diagnostics '
+          f'{received["diagnostics"][-1] if received["diagnostics"] else None!r}')
+    print(f'command bridge / bare rclpy peer, 100 Hz in and out: median '
+          f'{statistics.median(ratios):.2f} x over {args.repeats} windows (issue 12 target: '
+          'at most 1.5 x)')
+    print(f'load average (1, 5, 15 min): {load()}')
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    try:
+        main()
+    finally:
+        stop(*STARTED)
