@@ -20,12 +20,15 @@ both in, in the same windows:
 
 CPU is user + system time from ``/proc/<pid>/stat`` over each window of S wall seconds, in % of
 one core; K windows, each printed with the bridge / peer ratio, then the median ratio. The
-machine's load average is printed before and after.
+machine's load average is printed before and after. ``--compare DIR`` also runs the bridge of
+another checkout DIR (say, before a change) in the same windows, in namespace ``/before``.
 """
 
 import argparse
 import os
 import statistics
+import subprocess
+import sys
 import time
 
 from bench_graph import REPO, start, STARTED, stop
@@ -143,6 +146,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--seconds', type=float, default=5.0, help='length of a window [s]')
     parser.add_argument('--repeats', type=int, default=5, help='number of windows')
+    parser.add_argument('--compare', metavar='DIR',
+                        help='also run the command bridge of the checkout DIR')
     args = parser.parse_args()
     print(f'load average (1, 5, 15 min): {load()}')
     rclpy.init()
@@ -150,7 +155,7 @@ def main():
     # Both nodes' outputs have a matched subscriber (as the controller and the magnet driver
     # would be); the bridge's are checked: it must be actuating, not idling or refusing.
     received = {'torques': [], 'diagnostics': []}
-    for prefix in ('', 'peer/'):
+    for prefix in ('', 'peer/', 'before/'):
         keep = prefix == ''
         node.create_subscription(
             Float64MultiArray, prefix + 'effort_controller/commands',
@@ -159,23 +164,37 @@ def main():
         node.create_subscription(Float64, prefix + 'magnet/current', lambda m: None, qos.STREAM)
         node.create_subscription(WrenchStamped, prefix + 'magnet/force', lambda m: None,
                                  qos.STREAM)
-        node.create_subscription(
-            DiagnosticArray, '/diagnostics' if keep else 'peer/diagnostics',
-            (lambda m: received['diagnostics'].append(m.status[0].message)) if keep
-            else (lambda m: None), qos.STREAM)
+    node.create_subscription(DiagnosticArray, '/diagnostics',
+                             lambda m: received['diagnostics'].append(m.status[0].message),
+                             qos.STREAM)
+    node.create_subscription(DiagnosticArray, 'peer/diagnostics', lambda m: None, qos.STREAM)
     start('-c', FEEDER)
     bridge = start('-m', 'rolling_disk_ros.nodes.command_bridge', '--ros-args',
                    '--params-file', FLAT)
     peer = start('-c', PEER)
+    measured = [bridge, peer]
+    if args.compare:
+        tree = os.path.abspath(args.compare)
+        measured.append(subprocess.Popen(
+            [sys.executable, '-m', 'rolling_disk_ros.nodes.command_bridge', '--ros-args',
+             '--params-file', FLAT, '-r', '__ns:=/before', '-r', 'odom:=/odom', '-r',
+             'cmd_accel:=/cmd_accel', '-r', 'e_stop:=/e_stop'],
+            env=dict(os.environ, PYTHONPATH=tree), stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL, start_new_session=True))
+        STARTED.append(measured[-1])
     # Start-up (imports, discovery, the first outputs) is not what is measured.
     window((), 8.0, node)
     received['torques'].clear()
-    ratios = []
+    ratios, before = [], []
     for k in range(args.repeats):
-        bridge_cpu, peer_cpu = window((bridge, peer), args.seconds, node)
+        bridge_cpu, peer_cpu, *other = window(measured, args.seconds, node)
         ratios.append(bridge_cpu / peer_cpu)
-        print(f'  window {k + 1} ({args.seconds:g} s): command bridge {bridge_cpu:.1f} %, '
-              f'bare peer {peer_cpu:.1f} % of a core: {ratios[-1]:.2f} x')
+        line = f'  window {k + 1} ({args.seconds:g} s): command bridge {bridge_cpu:.1f} %, ' \
+            f'bare peer {peer_cpu:.1f} % of a core: {ratios[-1]:.2f} x'
+        if other:
+            before.append(other[0] / peer_cpu)
+            line += f'; {args.compare}: {other[0]:.1f} %, {before[-1]:.2f} x'
+        print(line)
     torques = received['torques']
     print(f'  the bridge meanwhile: {len(torques) / (args.seconds * args.repeats):.0f} Hz of '
           f'torques, last {torques[-1] if torques else None} N m, last diagnostics '
@@ -183,6 +202,9 @@ def main():
     print(f'command bridge / bare rclpy peer, 100 Hz in and out: median '
           f'{statistics.median(ratios):.2f} x over {args.repeats} windows (issue 12 target: '
           'at most 1.5 x)')
+    if before:
+        print(f'{args.compare} command bridge / the same peer: median '
+              f'{statistics.median(before):.2f} x')
     print(f'load average (1, 5, 15 min): {load()}')
     node.destroy_node()
     rclpy.try_shutdown()

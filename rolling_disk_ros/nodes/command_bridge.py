@@ -143,6 +143,12 @@ class CommandBridgeNode(LifecycleNode):
                                                      qos.STREAM)
         self._outputs = [self._torque_pub, self._current_pub, self._force_pub,
                          self._diagnostic_pub]
+        # One message of each output, filled in and published at every output (publish
+        # serialises at once, so reusing them is safe).
+        self._torque_msg = Float64MultiArray(data=[0.0, 0.0])
+        self._current_msg = Float64()
+        self._wrench_msg = WrenchStamped()
+        self._wrench_msg.header.frame_id = self._base_frame
         self._inputs = [
             self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS),
             self.create_subscription(Odometry, 'odom', self._on_odometry, qos.STREAM),
@@ -339,11 +345,14 @@ class CommandBridgeNode(LifecycleNode):
             force = self._robot.max_magnet_force
             values = (0.0, 0.0, force, self._robot.magnet.current(force))
         wheel, steer, force, current = values
-        self._torque_pub.publish(Float64MultiArray(data=[float(wheel), float(steer)]))
-        self._current_pub.publish(Float64(data=float(current)))
-        wrench = WrenchStamped()
-        wrench.header.stamp = ns_to_time(max(stamp_ns, 0))
-        wrench.header.frame_id = self._base_frame
+        torques = self._torque_msg.data
+        torques[0], torques[1] = wheel, steer
+        self._torque_pub.publish(self._torque_msg)
+        self._current_msg.data = float(current)
+        self._current_pub.publish(self._current_msg)
+        wrench = self._wrench_msg
+        stamp = wrench.header.stamp
+        stamp.sec, stamp.nanosec = divmod(max(int(stamp_ns), 0), NS_PER_S)
         wrench.wrench.force.z = -float(force)
         self._force_pub.publish(wrench)
 
