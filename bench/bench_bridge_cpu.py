@@ -22,9 +22,15 @@ CPU is user + system time from ``/proc/<pid>/stat`` over each window of S wall s
 one core; K windows, each printed with the bridge / peer ratio, then the median ratio. The
 machine's load average is printed before and after. ``--compare DIR`` also runs the bridge of
 another checkout DIR (say, before a change) in the same windows, in namespace ``/before``.
+
+Then, per callback (CPU time of this process, ``time.process_time``, the bridge built in a
+process of its own for this checkout and for DIR): one odometry message taken in, one output
+(torque law, three publications, the diagnostics check) and the torque law alone
+(``actuate_ahead``) in the same state and command.
 """
 
 import argparse
+import math
 import os
 import statistics
 import subprocess
@@ -136,6 +142,53 @@ def window(processes, seconds, node):
     return [100.0 * (cpu_seconds(p) - b) / wall for p, b in zip(processes, before)]
 
 
+def callbacks(calls):
+    """Print the CPU time [us] per odometry message, per output and per torque law call."""
+    from nav_msgs.msg import Odometry
+    from geometry_msgs.msg import AccelStamped
+    from rolling_disk_ros.core.actuation import actuate_ahead
+    from rolling_disk_ros.nodes.command_bridge import CommandBridgeNode
+    rclpy.init(args=['--ros-args', '--params-file', FLAT])
+    bridge = CommandBridgeNode()
+    odometry = Odometry()
+    odometry.header.frame_id = 'odom'
+    odometry.pose.pose.position.x, odometry.pose.pose.position.y = 1.2, 0.4
+    odometry.pose.pose.orientation.z, odometry.pose.pose.orientation.w = 0.28, 0.96
+    odometry.twist.twist.linear.x, odometry.twist.twist.angular.z = 1.0, 0.5
+    command = AccelStamped()
+    command.accel.angular.y, command.accel.angular.z = 0.5, 0.1
+
+    def intake():
+        odometry.header.stamp = bridge.get_clock().now().to_msg()
+        bridge._on_odometry(odometry)
+
+    def per_call(function, chunk=100):
+        # In chunks of 100 calls, each after a fresh command and odometry (untimed): the
+        # bridge keeps actuating, as in a maneuver, instead of timing out.
+        best = math.inf
+        for _ in range(3):
+            used = 0.0
+            for _ in range(calls // chunk):
+                bridge._on_command(command)
+                intake()
+                start_cpu = time.process_time()
+                for _ in range(chunk):
+                    function()
+                used += time.process_time() - start_cpu
+            best = min(best, used / (calls // chunk * chunk))
+        return best * 1e6
+
+    intake_us = per_call(intake)
+    output_us = per_call(bridge._on_tick)
+    state = bridge._state
+    law_us = per_call(lambda: actuate_ahead(bridge._robot, bridge._surface, state, (0.5, 0.1),
+                                            [(0.5, 0.1)]))
+    print(f'odometry in {intake_us:.1f} us, one output {output_us:.1f} us (of which the torque '
+          f'law {law_us:.1f} us)')
+    bridge.destroy_node()
+    rclpy.try_shutdown()
+
+
 def load():
     """Return the load average as printed."""
     return ', '.join(f'{v:.2f}' for v in os.getloadavg()) + f' on {os.cpu_count()} CPUs'
@@ -148,7 +201,14 @@ def main():
     parser.add_argument('--repeats', type=int, default=5, help='number of windows')
     parser.add_argument('--compare', metavar='DIR',
                         help='also run the command bridge of the checkout DIR')
+    parser.add_argument('--calls', type=int, default=2000,
+                        help='callbacks timed per figure of the per-callback part')
+    parser.add_argument('--callbacks-only', action='store_true',
+                        help='only time the callbacks of the checkout on PYTHONPATH')
     args = parser.parse_args()
+    if args.callbacks_only:
+        callbacks(args.calls)
+        return
     print(f'load average (1, 5, 15 min): {load()}')
     rclpy.init()
     node = rclpy.create_node('bench_bridge_cpu')
@@ -205,9 +265,16 @@ def main():
     if before:
         print(f'{args.compare} command bridge / the same peer: median '
               f'{statistics.median(before):.2f} x')
-    print(f'load average (1, 5, 15 min): {load()}')
     node.destroy_node()
     rclpy.try_shutdown()
+    stop(*STARTED)
+    print('per callback, CPU time:')
+    for tree in [REPO] + ([os.path.abspath(args.compare)] if args.compare else []):
+        line = subprocess.run([sys.executable, __file__, '--callbacks-only', '--calls',
+                               str(args.calls)], env=dict(os.environ, PYTHONPATH=tree),
+                              capture_output=True, text=True).stdout.strip().splitlines()
+        print(f'  {tree}: {line[-1] if line else "failed"}')
+    print(f'load average (1, 5, 15 min): {load()}')
 
 
 if __name__ == '__main__':

@@ -177,20 +177,22 @@ def project_pose(surface: Surface, position: np.ndarray, heading: np.ndarray, wh
     p = check_position(f'{what} position', _finite_vector(f'{what} position', position))
     h = _finite_vector(f'{what} heading', heading)
     x = check_position(f'projected {what} position', surface.project(p))
-    # Norms as sqrt(v . v): this runs on every odometry message of the bridge and the planner.
-    d = x - p
-    off = math.sqrt(float(d @ d))
+    # In plain floats: this runs on every odometry message of the bridge and the planner.
+    (p0, p1, p2), (x0, x1, x2) = p.tolist(), x.tolist()
+    off = math.sqrt((x0 - p0) ** 2 + (x1 - p1) ** 2 + (x2 - p2) ** 2)
     if off > surface_tolerance:
         raise PlanningError(f'{what} position {p.tolist()} is {off:.6g} m off the '
                             f'{surface.kind} (tolerance {surface_tolerance:g} m)')
     n = surface.normal(x)
-    length = math.sqrt(float(h @ h))
-    tangent = h - float(h @ n) * n
-    tangent_length = math.sqrt(float(tangent @ tangent))
+    (n0, n1, n2), (h0, h1, h2) = n.tolist(), h.tolist()
+    length = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+    along = h0 * n0 + h1 * n1 + h2 * n2
+    t0, t1, t2 = h0 - along * n0, h1 - along * n1, h2 - along * n2
+    tangent_length = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
     if not length > 0.0 or tangent_length < MIN_TANGENT_FRACTION * length:
         raise PlanningError(f'{what} heading {h.tolist()} is along the surface normal '
                             f'{np.round(n, 6).tolist()}; it must have a tangent part')
-    return x, tangent / tangent_length
+    return x, np.array((t0 / tangent_length, t1 / tangent_length, t2 / tangent_length))
 
 
 def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,

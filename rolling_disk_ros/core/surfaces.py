@@ -516,7 +516,9 @@ class Plane(Surface):
 
     def normal(self, x: np.ndarray) -> np.ndarray:
         """Return the constant unit normal at points of shape (..., 3)."""
-        return np.broadcast_to(self.unit_normal, np.shape(x)).copy()
+        normals = np.empty(np.shape(x))
+        normals[...] = self.unit_normal
+        return normals
 
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n and N = 0."""
