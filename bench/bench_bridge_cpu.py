@@ -260,8 +260,8 @@ def main():
           f'torques, last {torques[-1] if torques else None} N m, last diagnostics '
           f'{received["diagnostics"][-1] if received["diagnostics"] else None!r}')
     print(f'command bridge / bare rclpy peer, 100 Hz in and out: median '
-          f'{statistics.median(ratios):.2f} x over {args.repeats} windows (issue 12 target: '
-          'at most 1.5 x)')
+          f'{statistics.median(ratios):.2f} x over {args.repeats} windows (target: at '
+          'most 1.5 x)')
     if before:
         print(f'{args.compare} command bridge / the same peer: median '
               f'{statistics.median(before):.2f} x')
