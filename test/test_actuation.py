@@ -423,15 +423,18 @@ def random_states(surface, count, rng):
     return points, tangent / np.linalg.norm(tangent, axis=1, keepdims=True), normals
 
 
+@pytest.mark.parametrize('window', [0.0, 0.005])
 @pytest.mark.parametrize('surface, gravity', [
     (make_surface('plane', {'normal': (0.3, -0.4, 0.866)}), (0.0, 0.0, -G)),
     (make_surface('sphere', {'radius': 2.0}), (0.0, -G, 0.0)),
     (make_surface('torus', {'major_radius': 1.0, 'minor_radius': 0.4}), (1.0, 2.0, -G)),
 ])
-def test_scalar_law_is_the_array_law_and_the_dynamic_models_exact_inverse(surface, gravity):
-    # Two methods for one model: actuate (plain floats, one state: the bridge's) and the array
-    # functions on every sample at once (numpy: plan_load's), with limits that some samples
-    # exceed (magnet scaling, torque clamping) and some keep.
+def test_scalar_law_is_the_array_law_and_the_dynamic_models_exact_inverse(surface, gravity,
+                                                                          window):
+    # Two methods for one model: actuate_ahead (plain floats, one state: the bridge's) and the
+    # array functions on every sample at once (numpy: plan_load's), with limits that some
+    # samples exceed (magnet scaling, torque clamping) and some keep, and torques held over
+    # 2 ``window`` or at the state itself.
     rng = np.random.default_rng(12)
     count = 200
     bot = robot(gravity, max_magnet_force=40.0, max_wheel_torque=1.5, max_steer_torque=0.05)
@@ -448,10 +451,10 @@ def test_scalar_law_is_the_array_law_and_the_dynamic_models_exact_inverse(surfac
     need = np.maximum(np.maximum(required, holding), 0.0)
     magnet = np.minimum(need, bot.max_magnet_force)
     contact = contact_normal_force(bot, n, v, kappa, magnet)
-    wheel = rolling_torque(bot, gamma, u1, w_r, contact)
-    steer = steering_torque(bot, u2, w_s, contact)
+    wheel = rolling_torque(bot, gamma, u1, w_r, contact, window)
+    steer = steering_torque(bot, u2, w_s, contact, window)
     margin = limit_margin(bot, need, wheel, steer)
-    outs = [actuate(bot, surface, DiskState(*args), a, b)
+    outs = [actuate_ahead(bot, surface, DiskState(*args), (a, b), (), 0.0, window)
             for *args, a, b in zip(x, gamma, w_r, w_s, u1, u2)]
 
     def agree(field, expected, scale):
@@ -480,14 +483,16 @@ def test_scalar_law_is_the_array_law_and_the_dynamic_models_exact_inverse(surfac
     assert 5 < np.count_nonzero(reached) < count - 5
     np.testing.assert_allclose(scaled_required[reached], force, rtol=1e-9)
     assert np.all(scaled_required[limited & ~reached] > force)
-    sent_wheel = np.clip(rolling_torque(bot, gamma, scale * u1, w_r, contact),
+    sent_wheel = np.clip(rolling_torque(bot, gamma, scale * u1, w_r, contact, window),
                          -bot.max_wheel_torque, bot.max_wheel_torque)
-    sent_steer = np.clip(steering_torque(bot, scale * u2, w_s, contact),
+    sent_steer = np.clip(steering_torque(bot, scale * u2, w_s, contact, window),
                          -bot.max_steer_torque, bot.max_steer_torque)
     agree('wheel_torque', sent_wheel, bot.max_wheel_torque)
     agree('steer_torque', sent_steer, bot.max_steer_torque)
     saturated = np.array([out.torque_saturated for out in outs])
     assert 5 < np.count_nonzero(saturated) < count - 5
+    if window > 0.0:
+        return  # held torques are the mean need over the hold, not the inverse at the state
     # Whatever is neither scaled nor clamped, the dynamic model (sticking) turns back into the
     # command exactly, with the contact force the law computed.
     model = DynamicModel(surface, bot)
@@ -503,3 +508,62 @@ def test_scalar_law_is_the_array_law_and_the_dynamic_models_exact_inverse(surfac
         a1, a2 = model.accelerations(sticking, inputs)
         assert a1 == pytest.approx(u1[i], rel=INVERSE, abs=INVERSE * 300.0)
         assert a2 == pytest.approx(u2[i], rel=INVERSE, abs=INVERSE * 20.0)
+
+
+@pytest.mark.parametrize('rate, spread', [(0.0, 0.004), (0.007, 0.003), (-0.02, 0.01),
+                                          (3.0, 0.5), (0.004, 1e-9)])
+def test_smooth_sign_spread_is_the_mean_of_tanh_over_the_swept_rates(rate, spread):
+    from rolling_disk_ros.core.actuation import smooth_sign
+    # Reference: Gauss-Legendre quadrature of tanh(w / w_e) over [rate - spread, rate + spread].
+    nodes, weights = np.polynomial.legendre.leggauss(40)
+    mean = 0.5 * float(weights @ np.tanh((rate + spread * nodes) / EPS))
+    assert smooth_sign(rate, EPS, spread) == pytest.approx(mean, rel=1e-10, abs=1e-12)
+    assert smooth_sign(rate, EPS) == pytest.approx(math.tanh(rate / EPS), rel=1e-15)
+
+
+@pytest.mark.parametrize('w0, u2, period, share', [
+    (0.0, 0.4636, 1e-3, 2e-3), (-4.6e-4, 0.4636, 1e-3, 2e-3), (0.2, -0.5, 1e-3, 2e-3),
+    (0.0, 0.4636, 1e-2, 0.05)])
+def test_a_steering_torque_held_for_a_period_ends_it_at_the_commanded_rate(w0, u2, period,
+                                                                           share):
+    # The dynamic model's steering while the disk sticks: I_s w' = tau - S tanh(w / w_e), with
+    # S = (2/3) mu F_c a. Integrated here (RK4, 2000 steps) under the torque computed for the
+    # mid-period state with hold = T / 2: it must end the period at w0 + u2 T, far closer than
+    # the plain mid-period torque does.
+    r = robot()
+    contact = 30.0
+    inertia, scrub = r.steer_inertia, (2.0 / 3.0) * MU * contact * PATCH
+    middle = w0 + u2 * period / 2.0
+
+    def end_rate(tau):
+        w, h = w0, period / 2000
+        f = (lambda w: (tau - scrub * math.tanh(w / EPS)) / inertia)
+        for _ in range(2000):
+            k1 = f(w)
+            k2 = f(w + h * k1 / 2)
+            k3 = f(w + h * k2 / 2)
+            k4 = f(w + h * k3)
+            w += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6
+        return w
+
+    from rolling_disk_ros.core.actuation import steering_torque
+    target = w0 + u2 * period
+    held = end_rate(float(steering_torque(r, u2, middle, contact, period / 2.0)))
+    plain = end_rate(float(steering_torque(r, u2, middle, contact)))
+    # The stiffness a = S sech^2 / (I_s w_e) is 4000 / s at rest here (a T = 4 at 1 kHz, 40 at
+    # 100 Hz): the linearised inverse leaves the curvature of tanh over the period, a ``share``
+    # of the rate swept and a small fraction of the plain hold's lag.
+    assert abs(held - target) <= share * abs(u2) * period, (held, target)
+    assert abs(held - target) <= 0.1 * abs(plain - target) or abs(plain - target) < 1e-12
+
+
+def test_hold_correction_vanishes_without_a_hold_and_follows_its_series():
+    from rolling_disk_ros.core.actuation import held_resistance_correction
+    assert held_resistance_correction(0.01, 0.05, 0.0, 0.4, 0.0, EPS) == 0.0
+    # psi(x) = x / (1 - e^-x) - 1 - x / 2 against its series x^2 / 12 - x^4 / 720 + x^6 / 30240,
+    # on both sides of the switch between the two forms (x = 1e-3).
+    for x in (1e-4, 9.99e-4, 1.001e-3, 0.05):
+        hold_time = x * 0.01 * EPS / (2.0 * 0.05)     # rate 0: sech^2 = 1, a = R / (I w_e)
+        psi = x * x / 12.0 - x ** 4 / 720.0 + x ** 6 / 30240.0
+        assert held_resistance_correction(0.01, 0.05, 0.0, 0.4, hold_time, EPS) == \
+            pytest.approx(0.01 * 0.4 * psi, rel=1e-9)
