@@ -420,7 +420,7 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     scrub_torque = (2.0 / 3.0) * mu * pressed * robot.contact_patch_radius
 
     def resistances(a1: float, a2: float) -> Tuple[float, float]:
-        """Rolling resistance and pivot scrub [N m] under (a1, a2) held over ``window``."""
+        """Return the rolling resistance and pivot scrub [N m] under (a1, a2) held over window."""
         smoothing = robot.friction_smoothing_rate
         if window <= 0.0:
             return (rolling_arm * math.tanh(rolling_rate / smoothing),
