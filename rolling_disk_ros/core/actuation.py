@@ -253,6 +253,32 @@ def held_resistance_correction(inertia: Values, resistance: Values, rate: Values
     return value if np.ndim(value) else float(value)
 
 
+def _held_resistance(inertia: float, resistance: float, rate: float, u: float, hold: float,
+                     smoothing_rate: float) -> float:
+    """
+    R sgn_e(w) held for 2 ``hold`` about rate w under u, in plain floats [N m].
+
+    What :func:`rolling_torque` and :func:`steering_torque` add for their resistance R with
+    ``hold`` > 0: R :func:`smooth_sign` (w, w_e, hold u) + :func:`held_resistance_correction`,
+    for one state.
+    """
+    x = rate / smoothing_rate
+    h = abs(hold * u / smoothing_rate)
+    if h < MIN_SIGN_SPREAD:
+        sign = math.tanh(x)
+    else:
+        hi, lo = abs(x + h), abs(x - h)
+        sign = (hi - lo + math.log1p(math.exp(-2.0 * hi)) - math.log1p(math.exp(-2.0 * lo))) \
+            / (2.0 * h)
+    tanh = math.tanh(x)
+    stiffness = 2.0 * hold * resistance * (1.0 - tanh * tanh) / (inertia * smoothing_rate)
+    if stiffness < SMALL_STIFFNESS:
+        psi = stiffness * stiffness / 12.0 - stiffness ** 4 / 720.0
+    else:
+        psi = stiffness / -math.expm1(-stiffness) - 1.0 - stiffness / 2.0
+    return resistance * sign + inertia * u * psi
+
+
 def rolling_torque(robot: RobotParameters, heading: np.ndarray, u1: Values,
                    rolling_rate: Values, contact_force: Values, hold: float = 0.0) -> Values:
     """
@@ -425,12 +451,9 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
         if window <= 0.0:
             return (rolling_arm * math.tanh(rolling_rate / smoothing),
                     scrub_torque * math.tanh(steering_rate / smoothing))
-        return (float(rolling_arm * smooth_sign(rolling_rate, smoothing, window * a1)
-                      + held_resistance_correction(wheel_slope, rolling_arm, rolling_rate, a1,
-                                                   window, smoothing)),
-                float(scrub_torque * smooth_sign(steering_rate, smoothing, window * a2)
-                      + held_resistance_correction(robot.steer_inertia, scrub_torque,
-                                                   steering_rate, a2, window, smoothing)))
+        return (_held_resistance(wheel_slope, rolling_arm, rolling_rate, a1, window, smoothing),
+                _held_resistance(robot.steer_inertia, scrub_torque, steering_rate, a2, window,
+                                 smoothing))
 
     rolling_resistance, scrub = resistances(u1, u2)
     gravity_torque = m * r * (g0 * h0 + g1 * h1 + g2 * h2)
