@@ -26,6 +26,7 @@ from typing import ClassVar, Dict, Mapping, Optional, Sequence, Tuple, Type, Uni
 
 import numpy as np
 
+from rolling_disk_ros.core.arc import Geodesic
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.limits import MAX_COORDINATE
 
@@ -134,34 +135,6 @@ def safe_unit(name: str, vector: Sequence[float]) -> np.ndarray:
     if not UNSCALED_RANGE[0] < largest < UNSCALED_RANGE[1]:
         v = v / largest
     return v / math.sqrt(float(v @ v))
-
-
-@dataclass(frozen=True)
-class Geodesic:
-    """
-    A geodesic arc from x0 to xf on a surface.
-
-    Attributes
-    ----------
-    length : float
-        Arc length [m].
-    start_tangent, end_tangent : ndarray, shape (3,)
-        Unit tangents at x0 and xf, in the direction of travel.
-    points : ndarray, shape (k, 3)
-        Samples of the arc at equal arc-length steps, first x0 and last xf.
-    tangents : ndarray, shape (k, 3)
-        Unit tangents at ``points``.
-    method : str
-        How it was found ('closed form' or the numerical method).
-
-    """
-
-    length: float
-    start_tangent: np.ndarray
-    end_tangent: np.ndarray
-    points: np.ndarray
-    tangents: np.ndarray
-    method: str = 'closed form'
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -285,7 +258,8 @@ class Surface(abc.ABC):
 
         The base class has no closed form: it runs the numerical solver
         :func:`rolling_disk_ros.core.geodesic.shortest_geodesic` (PlanningError if it finds
-        none).
+        none). That module is imported here, on first use: it imports scipy.integrate (about a
+        second), which the closed forms never need; it depends on this one for types only.
         """
         from rolling_disk_ros.core.geodesic import shortest_geodesic
         return shortest_geodesic(self, x0, xf, heading, samples)
@@ -520,6 +494,10 @@ class Plane(Surface):
         normals[...] = self.unit_normal
         return normals
 
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Zero (H = 0), shape (...)."""
+        return np.zeros(np.shape(v)[:-1])
+
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n and N = 0."""
         return self.unit_normal, np.zeros((3, 3))
@@ -594,6 +572,10 @@ class Sphere(Surface):
         c0, c1, c2 = self.center.tolist()
         return (2.0 * (x[0] - c0), 2.0 * (x[1] - c1), 2.0 * (x[2] - c2),
                 2.0 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
+
+    def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Return 2 |v|^2 (H = 2 I), shape (...)."""
+        return 2.0 * np.einsum('...i,...i->...', v, v)
 
     def normal_and_shape_operator(self, x: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return n = (x - c)/|x - c| and N = (I - n n^T)/|x - c|."""
