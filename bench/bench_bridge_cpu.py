@@ -38,9 +38,9 @@ import sys
 import time
 
 from bench_graph import REPO, start, STARTED, stop
-from bench_node_cpu import cpu_seconds
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from proc_cpu import cpu_seconds, load_line
 import rclpy
 from rolling_disk_ros.ros import qos
 from std_msgs.msg import Float64, Float64MultiArray
@@ -189,11 +189,6 @@ def callbacks(calls):
     rclpy.try_shutdown()
 
 
-def load():
-    """Return the load average as printed."""
-    return ', '.join(f'{v:.2f}' for v in os.getloadavg()) + f' on {os.cpu_count()} CPUs'
-
-
 def main():
     """Measure the bridge and its peer in the same windows; print each window and the median."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -209,7 +204,7 @@ def main():
     if args.callbacks_only:
         callbacks(args.calls)
         return
-    print(f'load average (1, 5, 15 min): {load()}')
+    print(load_line())
     rclpy.init()
     node = rclpy.create_node('bench_bridge_cpu')
     # Both nodes' outputs have a matched subscriber (as the controller and the magnet driver
@@ -274,7 +269,7 @@ def main():
                                str(args.calls)], env=dict(os.environ, PYTHONPATH=tree),
                               capture_output=True, text=True).stdout.strip().splitlines()
         print(f'  {tree}: {line[-1] if line else "failed"}')
-    print(f'load average (1, 5, 15 min): {load()}')
+    print(load_line())
 
 
 if __name__ == '__main__':
