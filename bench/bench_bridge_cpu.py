@@ -178,6 +178,8 @@ def callbacks(calls):
             best = min(best, used / (calls // chunk * chunk))
         return best * 1e6
 
+    for _ in range(20):  # the output timer has fired (before, a bridge may tick on odometry)
+        rclpy.spin_once(bridge, timeout_sec=0.02)
     intake_us = per_call(intake)
     output_us = per_call(bridge._on_tick)
     state = bridge._state
