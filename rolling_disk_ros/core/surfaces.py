@@ -503,8 +503,10 @@ class Plane(Surface):
         return np.zeros((3, 3))
 
     def normal(self, x: np.ndarray) -> np.ndarray:
-        """Return the unit normal, the same at every point."""
-        return self.unit_normal.copy() if np.shape(x) == (3,) else self.gradient(x)
+        """Return the constant unit normal at points of shape (..., 3)."""
+        normals = np.empty(np.shape(x))
+        normals[...] = self.unit_normal
+        return normals
 
     def hessian_quadratic(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Zero (H = 0), shape (...)."""
