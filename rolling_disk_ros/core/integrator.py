@@ -75,6 +75,16 @@ def _dop853() -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarra
     return DOP853.A[:n, :n], DOP853.B, DOP853.C[:n], DOP853.E5, DOP853.E3
 
 
+def load_general_integrator() -> None:
+    """
+    Import the general integrator's tableau now (the import costs about a second).
+
+    A control loop calls it before it starts: its first prediction without a closed form (on
+    the plane, rolling while the rates change) must not stall one of its ticks for a second.
+    """
+    _dop853()
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """

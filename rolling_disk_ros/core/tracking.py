@@ -227,6 +227,11 @@ class Tracker:
         keep = np.concatenate(([True], np.diff(times) > TICK_TOLERANCE))
         return times[keep]
 
+    @property
+    def limits(self) -> MotionLimits:
+        """Return the motion limits the commands respect."""
+        return self._limits
+
     def reference(self, t: float) -> ReferencePoint:
         """
         Return the planned state and input at time ``t`` [s] since the plan's start.

@@ -43,6 +43,7 @@ from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
 from rolling_disk_ros.core.feedback_schedule import feedback_commands
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
+from rolling_disk_ros.core.integrator import load_general_integrator
 from rolling_disk_ros.core.limits import check_plan, check_position, MotionLimits, \
     PlanLimitError
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
@@ -670,6 +671,10 @@ class PlannerNode(Node):
             self.get_logger().warning(f'braking in {room:.6g} s (faster than '
                                       f'brake_deceleration) to end within command_horizon')
             duration = room
+        if self._control == FEEDBACK and duration > 0.0:
+            # A braking shorter than a control period could fall between two ticks of a
+            # command bridge, which samples the commands (its torques would never brake).
+            duration = max(duration, self._control_period_ns / NS_PER_S)
         if duration == 0.0:
             commands = [(brake_ns, 0.0, 0.0)]
         else:
@@ -748,9 +753,12 @@ class PlannerNode(Node):
         """Run on the worker thread: compute, queue the outcome, wake the executor."""
         try:
             plan, note = compute()
-            # The tracker integrates the plan's reference (0.1 to 0.4 s): here, off the executor.
-            tracker = Tracker(self._surface, self._radius, plan, limits=self._limits) \
-                if self._control == FEEDBACK else None
+            # The tracker integrates the plan's reference (0.1 to 0.4 s): here, off the executor,
+            # and so is the import of the integrator its ticks' predictions may need.
+            tracker = None
+            if self._control == FEEDBACK:
+                tracker = Tracker(self._surface, self._radius, plan, limits=self._limits)
+                load_general_integrator()
             self._planned.append((goal, plan, tracker, note, None))
         except Exception as error:  # noqa: B902 - every failure becomes the goal's reason
             self._planned.append((goal, None, None, '', error))
