@@ -1,0 +1,162 @@
+"""
+Closed-loop robustness scenarios: the robot is not what the command bridge believes.
+
+Each :class:`Scenario` is a config file plus what differs in the simulated world: ``plant.*``
+overrides of the dynamic simulator (the robot as it really is), a sideways push in the middle
+of the rolling phase (the simulator's ``disturbance`` topic) and odometry noise. The graph
+tests, the demo and ``bench/bench_closed_loop.py`` take them from here, so they run the same
+worlds. :func:`offline_run` carries one out without ROS with the live graph's timing
+(:mod:`rolling_disk_ros.core.graph_loop`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+import os
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+from rolling_disk_ros.bags.surface_json import surface_from_parameters
+from rolling_disk_ros.config_files import read_parameters
+from rolling_disk_ros.core.closed_loop import Push
+from rolling_disk_ros.core.graph_loop import GraphRun, GraphTiming, run_graph
+from rolling_disk_ros.core.planner import Plan, plan_maneuver
+from rolling_disk_ros.core.robot import RobotParameters
+from rolling_disk_ros.core.surfaces import Surface
+from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
+
+CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                          'config')
+#: The bridge's output rate (and the simulator's lockstep and odometry rate) [Hz].
+BRIDGE_RATE = 100.0
+#: The bridge's command_lead: half its period, so the held torques are right to second order.
+BRIDGE_LEAD = 0.5 / BRIDGE_RATE
+#: The planner's control_settle_time [s]: the heading loop needs about 3 s to settle at rest.
+CONTROL_SETTLE_TIME = 4.0
+#: The planner's settle_time [s]: longer than the bridge's cmd_timeout (0.5 s), so that after
+#: the loop's last command the bridge's watchdog releases the wheel and the friction stops it
+#: before the planner checks for rest (a command of zero acceleration holds the rates).
+SETTLE_TIME = 1.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """
+    One world for the closed loop.
+
+    Attributes
+    ----------
+    name : str
+        Its key in :data:`SCENARIOS`.
+    config : str
+        The config file's stem (config/<config>.yaml): surface, robot, start and goal.
+    description : str
+        What is wrong with the robot's model, for logs and figures.
+    plant : dict
+        ``plant.<name>`` overrides of the dynamic simulator (the robot as it really is).
+    push : float
+        Sideways force [N] (to the left of the rolling direction) for ``push_duration``
+        seconds centred on the middle of the rolling phase; 0: none.
+    push_duration : float
+        How long the push lasts [s].
+    noise : (float, float)
+        Standard deviations of the odometry's position [m] and heading [rad] noise.
+
+    """
+
+    name: str
+    config: str
+    description: str
+    plant: Dict[str, object] = field(default_factory=dict)
+    push: float = 0.0
+    push_duration: float = 1.0
+    noise: Tuple[float, float] = (0.0, 0.0)
+
+    def config_path(self) -> str:
+        """Return the path of the scenario's config file."""
+        return os.path.join(CONFIG_DIR, f'{self.config}.yaml')
+
+    def simulator_arguments(self) -> List[str]:
+        """Return the simulator's ``-p name:=value`` pairs (flattened) of this world."""
+        values = {f'plant.{k}': v for k, v in self.plant.items()}
+        if self.noise != (0.0, 0.0):
+            values.update({'odom_position_noise': self.noise[0],
+                           'odom_heading_noise': self.noise[1]})
+        return [a for k, v in values.items() for a in ('-p', f'{k}:={v!r}')]
+
+
+SCENARIOS = {s.name: s for s in (
+    Scenario('nominal', 'closed_loop_flat', 'the robot the bridge believes in'),
+    Scenario('heavier', 'closed_loop_flat', 'the robot weighs 2.5 kg, the bridge believes 2.0',
+             plant={'mass': 2.5}),
+    Scenario('push', 'closed_loop_flat', 'a 3 N sideways push for 1 s in the middle of the roll',
+             push=3.0),
+    Scenario('noise', 'closed_loop_flat', 'odometry noise of 1 mm and 0.1 degree, 2.5 kg',
+             plant={'mass': 2.5}, noise=(1e-3, math.radians(0.1))),
+)}
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """A scenario's surface, robots and plan, read from its config file."""
+
+    surface: Surface
+    believed: RobotParameters
+    actual: RobotParameters
+    plan: Plan
+    goal_position: np.ndarray
+    goal_heading: np.ndarray
+
+
+def world(scenario: Scenario) -> World:
+    """Read the scenario's config; return its surface, both robots and the plan."""
+    p = read_parameters(scenario.config_path())
+    radius = float(p['disk_radius'])
+    values = {spec.name: spec.default for spec in ROBOT_PARAMETERS}
+    values.update({name: value for name, value in p.items() if name in values})
+    actual = dict(values)
+    actual.update(scenario.plant)
+    surface = surface_from_parameters(p)
+    goal, heading = (np.asarray(p[f'example.goal_{k}'], dtype=float)
+                     for k in ('position', 'heading'))
+    plan = plan_maneuver(surface, radius, p['initial_position'], p['initial_heading'], goal,
+                         heading, float(p['phase_time']))
+    return World(surface, robot_parameters(values, radius), robot_parameters(actual, radius),
+                 plan, goal, heading)
+
+
+def push_window(scenario: Scenario, w: World) -> Optional[Push]:
+    """
+    Return the scenario's push on ``w.plan`` (times since the plan's start), or None.
+
+    Sideways is sigma = n x gamma for the rolling direction gamma, taken along the chord from
+    the start to the goal in the start's tangent plane (the rolling direction on a plane).
+    """
+    if scenario.push == 0.0:
+        return None
+    roll = next(p for p in w.plan.phases if p.kind == 'roll')
+    start = roll.start + roll.duration / 2.0 - scenario.push_duration / 2.0
+    return Push(start, scenario.push_duration,
+                tuple(float(c) for c in scenario.push * push_direction(w)))
+
+
+def push_direction(w: World) -> np.ndarray:
+    """Return the unit sideways direction of the push, shape (3,), in the odom frame."""
+    x0 = w.plan.start.position
+    n = w.surface.normal(x0)
+    chord = w.goal_position - x0
+    chord = chord - (chord @ n) * n
+    return np.cross(n, chord / np.linalg.norm(chord))
+
+
+def offline_run(scenario: Scenario, open_loop: bool, timing: Optional[GraphTiming] = None,
+                settle: float = CONTROL_SETTLE_TIME) -> Tuple[World, GraphRun]:
+    """Carry the scenario's plan out with the live graph's timing, without ROS."""
+    w = world(scenario)
+    timing = timing or GraphTiming(bridge_period=1.0 / BRIDGE_RATE, bridge_lead=BRIDGE_LEAD)
+    push = push_window(scenario, w)
+    run = run_graph(w.surface, w.believed, w.plan, w.plan.duration + settle, timing, w.actual,
+                    () if push is None else (push,), open_loop)
+    return w, run

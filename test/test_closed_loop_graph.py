@@ -1,0 +1,145 @@
+"""
+Closed loop through the live graph: planner (feedback), command bridge and dynamic simulator.
+
+The scenarios (rolling_disk_ros/scenarios.py, config/closed_loop_flat.yaml): the robot weighs
+2.5 kg while the bridge believes 2.0 kg; a 3 N sideways push for 1 s in the middle of the
+roll (the simulator's ``disturbance``); odometry noise of 1 mm and 0.1 degree. The bridge runs
+at 100 Hz with half a period of command_lead, the simulator in lockstep with it.
+
+The open-loop baselines run offline, through :func:`rolling_disk_ros.core.graph_loop.run_graph`
+(the live graph's timing without ROS; checked here against the bridge's own offline loop): a
+live open loop would cost as much as the feedback run and prove nothing more. The feedback runs
+are live; their end is measured on the probe's own odometry (or ``ground_truth`` with noise)
+against the config's goal, not taken from the planner's result.
+"""
+
+import math
+
+from geometry_msgs.msg import WrenchStamped
+from graph_probe import heading_error, NS, OdomSample, Probe, RELIABLE
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from rolling_disk_ros.core.bridge_loop import run_with_bridge
+from rolling_disk_ros.core.graph_loop import GraphTiming, run_graph
+from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, CONTROL_SETTLE_TIME, \
+    offline_run, push_window, SCENARIOS, SETTLE_TIME, world
+
+pytestmark = [pytest.mark.slow]
+
+#: Acceptance (the closed-loop issue's done-when).
+OPEN_LOOP_MISS = 5e-3
+FEEDBACK_POSITION = 1e-3
+FEEDBACK_HEADING = math.radians(0.1)
+NOISY_POSITION = 3e-3
+NOISY_HEADING = math.radians(0.3)
+#: The offline graph loop and the bridge's offline loop are the same computation in open loop
+#: when every switch of the plan falls on a bridge tick [m, 1].
+SAME_RUN_TOLERANCE = 1e-9
+#: Wall time the simulator's lockstep waits for the bridge [s] (a loaded machine stalls it).
+LOCKSTEP_TIMEOUT = 60.0
+#: Sim seconds per wall second asked for (the lockstep may hold it lower).
+REAL_TIME_FACTOR = 1.0
+#: Wall time allowed for a goal, corrections included [s].
+TIMEOUT = 600.0
+#: Corrections the planner may plan.
+MAX_CORRECTIONS = 3
+
+
+def test_graph_loop_open_loop_is_the_bridge_loop():
+    w = world(SCENARIOS['heavier'])
+    timing = GraphTiming(bridge_period=1.0 / BRIDGE_RATE, bridge_lead=BRIDGE_LEAD,
+                         magnet_lookahead=0.045)
+    run = run_graph(w.surface, w.believed, w.plan, w.plan.duration, timing, w.actual,
+                    open_loop=True)
+    reference = run_with_bridge(w.surface, w.believed, w.plan, 1.0 / BRIDGE_RATE, 0.045,
+                                w.actual, BRIDGE_LEAD)
+    np.testing.assert_allclose(run.final.position, reference.final.position, rtol=0.0,
+                               atol=SAME_RUN_TOLERANCE)
+    np.testing.assert_allclose(run.final.heading, reference.final.heading, rtol=0.0,
+                               atol=SAME_RUN_TOLERANCE)
+
+
+@pytest.mark.parametrize('name', ['heavier', 'push'])
+def test_open_loop_misses_the_goal(name):
+    w, run = offline_run(SCENARIOS[name], open_loop=True)
+    miss = float(np.linalg.norm(run.final.position - w.goal_position))
+    print(f'{name}, open loop (offline graph timing): {miss * 1e3:.2f} mm, '
+          f'{math.degrees(heading_error(run.final.heading, w.goal_heading)):.3f} deg')
+    assert miss > OPEN_LOOP_MISS
+
+
+def run_feedback(start_executable, scenario):
+    """Run the scenario's goal live with feedback; return (result, last odom, last truth)."""
+    w = world(scenario)
+    config = scenario.config_path()
+    common = ['--ros-args', '--params-file', config]
+    radius = w.believed.disk_radius
+    probe = Probe(topics=('odom', 'goal_result', 'goal_status'), radius=radius)
+    truth = []
+    probe.node.create_subscription(Odometry, 'ground_truth',
+                                   lambda m: truth.append(OdomSample(m, radius)), RELIABLE)
+    disturbance = probe.node.create_publisher(WrenchStamped, 'disturbance', RELIABLE)
+    period = 1.0 / BRIDGE_RATE
+    try:
+        probe.watch(
+            start_executable('simulator', *common, '-p', 'model:=dynamic', '-p',
+                             'publish_clock:=true', '-p', f'real_time_factor:={REAL_TIME_FACTOR}',
+                             '-p', f'lockstep_period:={period}', '-p',
+                             f'lockstep_timeout:={LOCKSTEP_TIMEOUT}',
+                             *scenario.simulator_arguments()),
+            start_executable('command_bridge', *common, '-p', 'use_sim_time:=true', '-p',
+                             f'publish_rate:={BRIDGE_RATE}', '-p',
+                             f'command_lead:={BRIDGE_LEAD}'),
+            start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
+                             'odom_timeout:=30.0', '-p', 'control:=feedback', '-p',
+                             f'max_corrections:={MAX_CORRECTIONS}', '-p',
+                             f'control_settle_time:={CONTROL_SETTLE_TIME}', '-p',
+                             f'settle_time:={SETTLE_TIME}'))
+        probe.wait_odom(what='odometry from the simulator')
+        stamp = probe.send_goal(w.goal_position, w.goal_heading)
+        executing = probe.result(stamp, ('EXECUTING',), timeout=TIMEOUT)
+        push = push_window(scenario, w)
+        if push is not None:
+            begin_ns = round((executing['plan_start'] + push.start) * NS)
+            for force, at_ns in ((push.force, begin_ns), ((0.0, 0.0, 0.0),
+                                                           begin_ns + round(push.duration * NS))):
+                probe.spin_until(lambda: probe.odom[-1].stamp_ns >= at_ns, 'the push time',
+                                 TIMEOUT)
+                msg = WrenchStamped()
+                msg.header.frame_id = 'odom'
+                msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = \
+                    (float(c) for c in force)
+                disturbance.publish(msg)
+        result = probe.result(stamp, timeout=TIMEOUT)
+        probe.spin_for(0.5)
+    finally:
+        probe.close()
+    return w, result, probe.odom[-1], (truth[-1] if truth else None)
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('name', ['heavier', 'push'])
+def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, name):
+    w, result, final, _ = run_feedback(start_executable, SCENARIOS[name])
+    position = float(np.linalg.norm(final.position - w.goal_position))
+    heading = heading_error(final.heading, w.goal_heading)
+    print(f'{name}, feedback (live): {position * 1e3:.4f} mm, {math.degrees(heading):.4f} deg, '
+          f'{result.get("corrections")} corrections, peak tracking error '
+          f'{result.get("peak_tracking_error")}')
+    assert result['status'] == 'SUCCEEDED', result
+    assert position <= FEEDBACK_POSITION
+    assert heading <= FEEDBACK_HEADING
+
+
+@pytest.mark.ros
+def test_feedback_with_noisy_odometry_stays_near_the_goal(start_executable):
+    w, result, _, truth = run_feedback(start_executable, SCENARIOS['noise'])
+    assert truth is not None
+    position = float(np.linalg.norm(truth.position - w.goal_position))
+    heading = heading_error(truth.heading, w.goal_heading)
+    print(f'noise, feedback (live): true end {position * 1e3:.4f} mm, '
+          f'{math.degrees(heading):.4f} deg ({result["status"]}, '
+          f'{result.get("corrections")} corrections)')
+    assert position <= NOISY_POSITION
+    assert heading <= NOISY_HEADING
