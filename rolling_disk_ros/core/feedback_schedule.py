@@ -33,10 +33,11 @@ from rolling_disk_ros.core.tracking import Tracker
 from rolling_disk_ros.core.tracking_errors import TrackingError
 from rolling_disk_ros.core.units import NS_PER_S
 
-#: Time constant of the acceleration observer's low-pass filter [s]: five 50 Hz control
-#: periods, so that the estimate rides over the odometry's 10 ms steps and still removes a
-#: deficit well within the rolling-rate loop's 1 / k_v = 0.1 s.
-OBSERVER_TIME_CONSTANT = 0.1
+#: Time constant of the acceleration observer's low-pass filter [s]: two 50 Hz control
+#: periods. Measured with core/graph_loop.py on config/closed_loop_flat.yaml with a 2.5 kg
+#: robot for 2.0 kg: 0.1 s ends 12 mm and 0.41 degree off, 0.04 s 5.8 mm and 0.18 degree, one
+#: period (0.02 s, the estimate then jumps to each residual) chatters by 0.5 degree at rest.
+OBSERVER_TIME_CONSTANT = 0.04
 #: Acceleration deficits estimated beyond this [rad/s^2] are clamped (a stuck or falling robot
 #: must not wind the estimate up without bound).
 MAX_DEFICIT = 100.0
