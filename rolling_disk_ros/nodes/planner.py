@@ -41,7 +41,7 @@ from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
-from rolling_disk_ros.core.feedback_schedule import feedback_commands
+from rolling_disk_ros.core.feedback_schedule import AccelerationObserver, feedback_commands
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
 from rolling_disk_ros.core.integrator import load_general_integrator
 from rolling_disk_ros.core.limits import check_plan, check_position, MotionLimits, \
@@ -174,6 +174,7 @@ class Goal:
     brakings: int = 0
     planning: bool = False
     tracker: Optional[Tracker] = None
+    observer: Optional[AccelerationObserver] = None
     next_tick_ns: int = 0
     control_end_ns: int = 0
     corrections: int = 0
@@ -550,15 +551,16 @@ class PlannerNode(Node):
             # command carries the plan's input in force then, so a missed switch heals)
             goal.next_tick_ns += -(-late_ns // self._control_period_ns) * \
                 self._control_period_ns
+        state, state_ns = self._odom
+        bias = goal.observer.update(state, state_ns, self._sent)
         for _ in range(MAX_TICKS_PER_CALL):
             if goal.next_tick_ns > reach_ns or goal.next_tick_ns > goal.control_end_ns:
                 break
-            state, state_ns = self._odom
             tick_ns = goal.next_tick_ns
             try:
                 tick = feedback_commands(goal.tracker, self._surface, self._radius, state,
                                          state_ns, self._sent, goal.start_ns,
-                                         tick_ns, self._control_period_ns)
+                                         tick_ns, self._control_period_ns, bias)
             except (ValueError, FloatingPointError) as error:
                 self._finish(goal, GoalStatus.STATUS_ABORTED, f'feedback failed: {error}')
                 return
@@ -803,6 +805,7 @@ class PlannerNode(Node):
         goal.commands = plan_commands(plan.segments, goal.start_ns)
         if goal.tracker is not None:
             # Feedback: the commands go out period by period (_on_control), from the start.
+            goal.observer = AccelerationObserver()
             goal.next_tick_ns = goal.start_ns
             goal.control_end_ns = goal.end_ns + self._control_settle_ns
             goal.rest_after_ns = goal.control_end_ns
