@@ -9,16 +9,28 @@ with the odometry 10 ms old plus a lead of 0.05 s (the default) and of 1 s, and 
 seconds per second of control. It uses what the node calls, without ROS (the node adds rclpy's
 per-message cost: the simulator's odometry and /clock, which the open loop pays too).
 
-The final and peak tracking errors of both modes under disturbances (weaker motors, a 2.5 kg
-robot the bridge believes 2.0 kg, a push) are in ``bench/bench_tracking.py``.
+Then, for each scenario of :mod:`rolling_disk_ros.scenarios` without noise (the dynamic model
+through the bridge's torque law, with the live graph's timing: planner at 50 Hz with 0.05 s of
+lead, bridge at 100 Hz with half a period of command_lead; :func:`offline_run`), both modes:
+the final error to the goal after the plan and the control settling time (no corrections),
+the peak tracking error and, in feedback, the planner's CPU per second of control there
+(observer, prediction and law). The kinematic model's scenarios (weaker motors) are in
+``bench/bench_tracking.py``.
 
-Run: ``python bench/bench_closed_loop.py``.
+Run: ``python bench/bench_closed_loop.py`` (about a minute and a half). With ``--figure PNG``
+it also draws both modes on the heavier robot's scenario (:func:`plot_closed_loop`; the figure
+in docs/tracking.md: ``--figure docs/images/closed_loop_heavier.png``).
 """
+
+import argparse
+import math
+from pathlib import Path
 
 import time
 
 import numpy as np
 
+from rolling_disk_ros.bags.figures import plot_closed_loop
 from rolling_disk_ros.bags.surface_json import surface_from_parameters
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.dynamics import DiskState
@@ -27,6 +39,7 @@ from rolling_disk_ros.core.planner import plan_maneuver
 from rolling_disk_ros.core.schedule import CommandSchedule, plan_commands
 from rolling_disk_ros.core.tracking import Tracker
 from rolling_disk_ros.core.units import NS_PER_S
+from rolling_disk_ros.scenarios import offline_run, SCENARIOS
 
 PERIOD_NS = 20_000_000
 ODOM_PERIOD_NS = 10_000_000
@@ -58,7 +71,10 @@ def odometry(surface, radius, plan, commands, until_ns):
 
 
 def main() -> None:
-    """Print the CPU per second of control of both modes."""
+    """Print the CPU per second of control of both modes, then the scenarios' errors."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--figure', type=Path, help='write the heavier scenario figure here')
+    args = parser.parse_args()
     for name in ('flat', 'sphere'):
         surface, radius, plan = example(name)
         t0 = time.process_time()
@@ -89,6 +105,31 @@ def main() -> None:
                   f'of control (tracker built in {build:.3f} s once per plan; open loop '
                   f'{open_loop * 1e3:.3f} ms per plan); nominal peak error {peak:.1e} m')
         assert np.isfinite(peak)
+    for name, scenario in SCENARIOS.items():
+        if scenario.noise != (0.0, 0.0):
+            continue  # the offline loop has no odometry noise
+        runs = {}
+        for open_loop in (True, False):
+            w, run = offline_run(scenario, open_loop)
+            runs['open loop' if open_loop else 'feedback'] = run
+            final = run.final
+            miss = float(np.linalg.norm(final.position - w.goal_position))
+            turn = math.degrees(math.atan2(float(np.linalg.norm(np.cross(final.heading,
+                                                                         w.goal_heading))),
+                                           float(final.heading @ w.goal_heading)))
+            peak = float(np.max(np.hypot(run.errors[:, 1], run.errors[:, 2])))
+            seconds = float(run.times[-1])
+            cpu = '' if open_loop else \
+                f', planner {run.control_cpu / seconds:.4f} CPU s per s of control'
+            print(f'{name} ({scenario.description}), {"open loop" if open_loop else "feedback"}'
+                  f': final {miss * 1e3:.3f} mm, {turn:.4f} deg; peak tracking error '
+                  f'{peak * 1e3:.3f} mm, {math.degrees(np.max(np.abs(run.errors[:, 3]))):.3f} '
+                  f'deg{cpu}')
+        if args.figure is not None and name == 'heavier':
+            tracker = Tracker(w.surface, w.believed.disk_radius, w.plan)
+            reference = np.array([tracker.reference(t).position for t in run.times])
+            title = f"{scenario.description} (dynamic model, the live graph's timing, offline)"
+            print(f'figure: {plot_closed_loop(reference, runs, title, args.figure)}')
 
 
 if __name__ == '__main__':

@@ -63,6 +63,9 @@ class Scenario:
         How long the push lasts [s].
     noise : (float, float)
         Standard deviations of the odometry's position [m] and heading [rad] noise.
+    planner : dict
+        Planner parameters of this world (goal tolerances above the odometry's noise: a
+        correction planned from one noisy sample moves the robot by that sample's error).
 
     """
 
@@ -73,6 +76,7 @@ class Scenario:
     push: float = 0.0
     push_duration: float = 1.0
     noise: Tuple[float, float] = (0.0, 0.0)
+    planner: Dict[str, object] = field(default_factory=dict)
 
     def config_path(self) -> str:
         """Return the path of the scenario's config file."""
@@ -84,17 +88,27 @@ class Scenario:
         if self.noise != (0.0, 0.0):
             values.update({'odom_position_noise': self.noise[0],
                            'odom_heading_noise': self.noise[1]})
-        return [a for k, v in values.items() for a in ('-p', f'{k}:={v!r}')]
+        return _arguments(values)
+
+    def planner_arguments(self) -> List[str]:
+        """Return the planner's ``-p name:=value`` pairs (flattened) of this world."""
+        return _arguments(self.planner)
+
+
+def _arguments(values: Dict[str, object]) -> List[str]:
+    return [a for k, v in values.items() for a in ('-p', f'{k}:={v!r}')]
 
 
 SCENARIOS = {s.name: s for s in (
     Scenario('nominal', 'closed_loop_flat', 'the robot the bridge believes in'),
-    Scenario('heavier', 'closed_loop_flat', 'the robot weighs 2.5 kg, the bridge believes 2.0',
+    Scenario('heavier', 'closed_loop_flat', 'the robot weighs 2.5 kg, the bridge believes 2.0 kg',
              plant={'mass': 2.5}),
     Scenario('push', 'closed_loop_flat', 'a 3 N sideways push for 1 s in the middle of the roll',
              push=3.0),
-    Scenario('noise', 'closed_loop_flat', 'odometry noise of 1 mm and 0.1 degree, 2.5 kg',
-             plant={'mass': 2.5}, noise=(1e-3, math.radians(0.1))),
+    Scenario('noise', 'closed_loop_flat', 'odometry noise of 1 mm and 0.1 degree',
+             noise=(1e-3, math.radians(0.1)),
+             planner={'goal_position_tolerance': 3e-3,
+                      'goal_heading_tolerance': math.radians(0.3)}),
 )}
 
 

@@ -95,15 +95,15 @@ def run_feedback(start_executable, scenario):
                              'odom_timeout:=30.0', '-p', 'control:=feedback', '-p',
                              f'max_corrections:={MAX_CORRECTIONS}', '-p',
                              f'control_settle_time:={CONTROL_SETTLE_TIME}', '-p',
-                             f'settle_time:={SETTLE_TIME}'))
+                             f'settle_time:={SETTLE_TIME}', *scenario.planner_arguments()))
         probe.wait_odom(what='odometry from the simulator')
         stamp = probe.send_goal(w.goal_position, w.goal_heading)
         executing = probe.result(stamp, ('EXECUTING',), timeout=TIMEOUT)
         push = push_window(scenario, w)
         if push is not None:
             begin_ns = round((executing['plan_start'] + push.start) * NS)
-            for force, at_ns in ((push.force, begin_ns), ((0.0, 0.0, 0.0),
-                                                           begin_ns + round(push.duration * NS))):
+            end_ns = begin_ns + round(push.duration * NS)
+            for force, at_ns in ((push.force, begin_ns), ((0.0, 0.0, 0.0), end_ns)):
                 probe.spin_until(lambda: probe.odom[-1].stamp_ns >= at_ns, 'the push time',
                                  TIMEOUT)
                 msg = WrenchStamped()

@@ -1,6 +1,8 @@
 """
-The feedback tick of the planner (core/feedback_schedule.py): rate changes, the acceleration
-observer and its compensation, against closed forms and the kinematic model.
+The feedback tick of the planner (core/feedback_schedule.py).
+
+Rate changes, the acceleration observer and its compensation, against closed forms and the
+kinematic model.
 """
 
 import numpy as np

@@ -9,6 +9,9 @@ Figures of a recorded run, after the paper's Figs. 4-6 and 8-10, as PNG files.
 - ``contact.png`` where it has the dynamic simulator's contact status: mode, slip speed, and
   traction against the friction limit mu_s F_c.
 
+:func:`plot_closed_loop` compares the control modes on one scenario (runs of
+:mod:`rolling_disk_ros.core.graph_loop`): paths against the plan and tracking errors over time.
+
 matplotlib runs with the Agg backend: no display is needed.
 """
 
@@ -24,6 +27,7 @@ import numpy as np  # noqa: E402
 
 from rolling_disk_ros.bags.analysis import RunData  # noqa: E402
 from rolling_disk_ros.bags.contact import MODES  # noqa: E402
+from rolling_disk_ros.core.graph_loop import GraphRun  # noqa: E402
 from rolling_disk_ros.core.surfaces import Surface  # noqa: E402
 
 #: Figure resolution [dots per inch].
@@ -226,3 +230,44 @@ def write_figures(run: RunData, directory: Path) -> List[Path]:
     if run.contact is not None:
         written.append(plot_contact(run, directory / 'contact.png'))
     return written
+
+
+def plot_closed_loop(plan_path: np.ndarray, runs: Dict[str, GraphRun], title: str,
+                     path: Path) -> Path:
+    """
+    Compare control modes on one scenario: paths against the plan, tracking errors over time.
+
+    Parameters
+    ----------
+    plan_path : ndarray, shape (k, 3)
+        The planned contact points [m] (drawn in the odom frame's x-y plane).
+    runs : dict of str to GraphRun
+        Runs of :func:`rolling_disk_ros.core.graph_loop.run_graph` by label.
+    title : str
+        The scenario, for the figure's title.
+    path : Path
+        The PNG file to write.
+
+    """
+    fig, (ax_path, ax_position, ax_heading) = plt.subplots(1, 3, figsize=(13, 4))
+    ax_path.plot(plan_path[:, 0], plan_path[:, 1], 'k--', label='plan')
+    for label, run in runs.items():
+        ax_path.plot(run.positions[:, 0], run.positions[:, 1], label=label)
+        times = run.errors[:, 0]
+        ax_position.semilogy(times, np.maximum(np.hypot(run.errors[:, 1], run.errors[:, 2]),
+                                               1e-9) * 1e3, label=label)
+        ax_heading.semilogy(times, np.maximum(np.degrees(np.abs(run.errors[:, 3])), 1e-9),
+                            label=label)
+    ax_path.set_xlabel('x [m]')
+    ax_path.set_ylabel('y [m]')
+    ax_path.set_aspect('equal', adjustable='datalim')
+    ax_path.grid(True, alpha=0.3)
+    ax_path.legend(loc='best', fontsize='small')
+    ax_position.set_ylabel('position tracking error [mm]')
+    ax_heading.set_ylabel('heading tracking error [deg]')
+    for ax in (ax_position, ax_heading):
+        ax.set_xlabel('time since the plan start [s]')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize='small')
+    fig.suptitle(title)
+    return _save(fig, path)

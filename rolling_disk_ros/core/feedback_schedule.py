@@ -80,11 +80,11 @@ def biased(commands: Sequence[Command], bias: Tuple[float, float]) -> List[Comma
 
 class AccelerationObserver:
     """
-    Estimate of the acceleration deficit d = u_delivered - u_commanded [rad/s^2] (rolling,
-    steering) from successive odometry messages.
+    Estimate of the acceleration deficit from successive odometry messages.
 
-    At each new message (state, stamp) the rates measured are compared with those predicted
-    from the previous message under the commands sent plus the current estimate; the estimate
+    The deficit is d = u_delivered - u_commanded [rad/s^2], (rolling, steering). At each new
+    message (state, stamp) the rates measured are compared with those predicted from the
+    previous message under the commands sent plus the current estimate; the estimate
     moves by the fraction dt / tau of the residual acceleration (a first-order filter of time
     constant tau = ``time_constant``), clamped to +-``MAX_DEFICIT``.
     """

@@ -1,5 +1,5 @@
 """
-The live graph's feedback loop, offline: planner ticks, a sampling command bridge, the dynamic model.
+The live graph's feedback loop offline: planner ticks, a sampling bridge, the dynamic model.
 
 What runs through ROS with ``control: feedback`` and ``model: dynamic`` (simulator in lockstep
 with the bridge), with the same timing and without ROS:
@@ -22,6 +22,7 @@ with it; the bench and the tests use it for the open-loop baselines that need no
 from __future__ import annotations
 
 from dataclasses import dataclass
+import time
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -80,12 +81,15 @@ class GraphRun:
     positions, headings : ndarray, shape (k, 3)
         The robot's contact point [m] and heading at those times.
     errors : ndarray, shape (j, 4)
-        (tick time since the plan's start [s], along [m], cross [m], heading [rad]) of every
-        feedback tick (empty in open loop).
+        (time since the plan's start [s], along [m], cross [m], heading [rad]): in feedback
+        those of every tick (of the state predicted for it), in open loop those of the
+        odometry at every control period.
     modes : tuple of str
         The contact mode at each of ``times``.
     final : DiskState
         The state at the end.
+    control_cpu : float
+        CPU time [s] of the planner's part (observer, prediction, law) over the run.
 
     """
 
@@ -95,10 +99,11 @@ class GraphRun:
     errors: np.ndarray
     modes: Tuple[str, ...]
     final: DiskState
+    control_cpu: float
 
 
 def _replace(sent: List[Command], commands: Sequence[Command]) -> List[Command]:
-    """The replacement rule: ``commands`` replace everything sent from their first stamp on."""
+    """Apply the replacement rule: ``commands`` replace all sent from their first stamp on."""
     first = commands[0][0]
     return [c for c in sent if c[0] < first] + list(commands)
 
@@ -150,7 +155,7 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
     lead_ns = round(timing.control_lead * NS_PER_S)
     lookahead_ns = round(timing.magnet_lookahead * NS_PER_S)
     end_ns = round(until * NS_PER_S)
-    if not open_loop and tracker is None:
+    if tracker is None:
         tracker = Tracker(surface, radius, plan)
     sent: List[Command] = plan_commands(plan.segments, 0) if open_loop else []
     next_tick_ns = 0
@@ -158,6 +163,7 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
     state = dynamic_state_from(plan.start)
     times, positions, headings, modes, errors = [], [], [], [], []
     now_ns = 0
+    cpu = 0.0
     while True:
         odom = kinematic_state(state)
         times.append(now_ns / NS_PER_S)
@@ -166,7 +172,11 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
         modes.append(state.mode)
         if now_ns >= end_ns:
             break
-        if not open_loop and now_ns % control_ns == 0:
+        if open_loop and now_ns % control_ns == 0:
+            error = tracker.error(now_ns / NS_PER_S, odom)
+            errors.append((now_ns / NS_PER_S, error.along, error.cross, error.heading))
+        elif now_ns % control_ns == 0:
+            started = time.process_time()
             bias = observer.update(odom, now_ns, sent)
             while next_tick_ns <= min(now_ns + lead_ns, end_ns - control_ns):
                 tick = feedback_commands(tracker, surface, radius, odom, now_ns, sent, 0,
@@ -175,6 +185,7 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
                 errors.append((next_tick_ns / NS_PER_S, tick.error.along, tick.error.cross,
                                tick.error.heading))
                 next_tick_ns += control_ns
+            cpu += time.process_time() - started
         command = _in_force(sent, now_ns)
         upcoming = [(u1, u2) for stamp, u1, u2 in sent
                     if now_ns < stamp <= now_ns + lookahead_ns]
@@ -193,4 +204,4 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
                                                           pull, force), finish - begin)
         now_ns += step_ns
     return GraphRun(np.array(times), np.array(positions), np.array(headings),
-                    np.array(errors).reshape(-1, 4), tuple(modes), kinematic_state(state))
+                    np.array(errors).reshape(-1, 4), tuple(modes), kinematic_state(state), cpu)
