@@ -47,6 +47,7 @@ from rolling_disk_ros.core.integrator import load_general_integrator
 from rolling_disk_ros.core.limits import check_plan, check_position, MotionLimits, \
     PlanLimitError
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
+from rolling_disk_ros.core.rest_average import RestAverage
 from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \
     predict
 from rolling_disk_ros.core.tracking import Tracker
@@ -218,6 +219,7 @@ class PlannerNode(Node):
         self._odom_wall: Optional[float] = None
         self._throttle = LogThrottle()
         self._rest_samples = 0  # consecutive odometry messages at rest, up to now
+        self._rest_average = RestAverage()  # their mean pose (feedback: corrections, check)
         # Planning runs on a worker thread (one at a time), off the executor: odometry, /clock,
         # goals and status are served meanwhile. Its results come back through a guard
         # condition, and every goal and node state is only touched on the executor's thread.
@@ -308,8 +310,10 @@ class PlannerNode(Node):
         restarted = self._odom is not None and stamp_ns < self._odom[1]
         if max(abs(state.rolling_rate), abs(state.steering_rate)) > self._rest_tolerance:
             self._rest_samples = 0
+            self._rest_average.reset()
         elif self._odom is None or stamp_ns != self._odom[1]:
             self._rest_samples += 1
+            self._rest_average.add(state)
         self._odom = (state, stamp_ns)
         self._odom_wall = time.monotonic()
         if restarted:
@@ -475,7 +479,7 @@ class PlannerNode(Node):
                 if self._rest_samples < REST_SAMPLES:
                     return  # at rest for a moment only, maybe
                 if self._worker is None or not self._worker.is_alive():
-                    self._plan(goal, state)
+                    self._plan(goal, self._rest_state(state))
                 # else: the plan of an ended goal is still computing; this one starts after
             elif goal.brakings >= MAX_BRAKINGS:
                 self._finish(goal, GoalStatus.STATUS_ABORTED,
@@ -515,6 +519,9 @@ class PlannerNode(Node):
                              f'(rates {state.rolling_rate:.3g}, {state.steering_rate:.3g} '
                              'rad/s)')
             return
+        if stamp_ns < goal.rest_after_ns + self._settle_ns:
+            return  # at rest: the odometry of settle_time is averaged (_rest_state)
+        state = self._rest_state(state)
         errors = goal_errors(state, goal.position, goal.heading)
         if errors.within(self._position_tolerance, self._heading_tolerance,
                          self._rest_tolerance):
@@ -536,6 +543,16 @@ class PlannerNode(Node):
                                f'{errors.heading:.3e} rad')
         # The next odometry at rest plans it (:meth:`_update`), from where the disk is.
         goal.plan, goal.tracker, goal.commands, goal.brakings = None, None, [], 0
+
+    def _rest_state(self, state: DiskState) -> DiskState:
+        """
+        Return the pose at rest to plan and check from: ``state`` (the latest odometry).
+
+        In feedback, the mean of the odometry since the disk came to rest
+        (:mod:`rolling_disk_ros.core.rest_average`: noise averaged out), when there is one.
+        """
+        mean = self._rest_average.mean() if self._control == FEEDBACK else None
+        return state if mean is None else mean
 
     def _on_control(self) -> None:
         """Feedback tick: send the corrected commands of every period now within reach."""
