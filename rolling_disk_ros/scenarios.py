@@ -57,15 +57,18 @@ class Scenario:
     plant : dict
         ``plant.<name>`` overrides of the dynamic simulator (the robot as it really is).
     push : float
-        Sideways force [N] (to the left of the rolling direction) for ``push_duration``
-        seconds centred on the middle of the rolling phase; 0: none.
+        Force [N] for ``push_duration`` seconds centred on the middle of the rolling phase;
+        0: none.
+    push_along : str
+        Its direction: ``'sideways'`` (to the left of the rolling direction) or ``'back'``
+        (against it).
     push_duration : float
         How long the push lasts [s].
     noise : (float, float)
         Standard deviations of the odometry's position [m] and heading [rad] noise.
     planner : dict
-        Planner parameters of this world (goal tolerances above the odometry's noise: a
-        correction planned from one noisy sample moves the robot by that sample's error).
+        Planner parameters of this world (with noise: goal tolerances half the bound on the
+        true error, the rest a margin for the noise of the mean pose and the creep at rest).
 
     """
 
@@ -74,6 +77,7 @@ class Scenario:
     description: str
     plant: Dict[str, object] = field(default_factory=dict)
     push: float = 0.0
+    push_along: str = 'sideways'
     push_duration: float = 1.0
     noise: Tuple[float, float] = (0.0, 0.0)
     planner: Dict[str, object] = field(default_factory=dict)
@@ -105,10 +109,13 @@ SCENARIOS = {s.name: s for s in (
              plant={'mass': 2.5}),
     Scenario('push', 'closed_loop_flat', 'a 3 N sideways push for 1 s in the middle of the roll',
              push=3.0),
+    Scenario('push_back', 'closed_loop_flat',
+             'a 3 N push against the rolling direction for 1 s in the middle of the roll',
+             push=3.0, push_along='back'),
     Scenario('noise', 'closed_loop_flat', 'odometry noise of 1 mm and 0.1 degree',
              noise=(1e-3, math.radians(0.1)),
-             planner={'goal_position_tolerance': 3e-3,
-                      'goal_heading_tolerance': math.radians(0.3)}),
+             planner={'goal_position_tolerance': 1.5e-3,
+                      'goal_heading_tolerance': math.radians(0.15)}),
 )}
 
 
@@ -145,24 +152,26 @@ def push_window(scenario: Scenario, w: World) -> Optional[Push]:
     """
     Return the scenario's push on ``w.plan`` (times since the plan's start), or None.
 
-    Sideways is sigma = n x gamma for the rolling direction gamma, taken along the chord from
-    the start to the goal in the start's tangent plane (the rolling direction on a plane).
+    The rolling direction gamma is taken along the chord from the start to the goal in the
+    start's tangent plane (the rolling direction on a plane); sideways is sigma = n x gamma,
+    back is -gamma.
     """
     if scenario.push == 0.0:
         return None
     roll = next(p for p in w.plan.phases if p.kind == 'roll')
     start = roll.start + roll.duration / 2.0 - scenario.push_duration / 2.0
     return Push(start, scenario.push_duration,
-                tuple(float(c) for c in scenario.push * push_direction(w)))
+                tuple(float(c) for c in scenario.push * push_direction(w, scenario.push_along)))
 
 
-def push_direction(w: World) -> np.ndarray:
-    """Return the unit sideways direction of the push, shape (3,), in the odom frame."""
+def push_direction(w: World, along: str) -> np.ndarray:
+    """Return the unit direction of a push, shape (3,), in the odom frame."""
     x0 = w.plan.start.position
     n = w.surface.normal(x0)
     chord = w.goal_position - x0
     chord = chord - (chord @ n) * n
-    return np.cross(n, chord / np.linalg.norm(chord))
+    gamma = chord / np.linalg.norm(chord)
+    return -gamma if along == 'back' else np.cross(n, gamma)
 
 
 def offline_run(scenario: Scenario, open_loop: bool, timing: Optional[GraphTiming] = None,

@@ -3,8 +3,10 @@ Closed loop through the live graph: planner (feedback), command bridge and dynam
 
 The scenarios (rolling_disk_ros/scenarios.py, config/closed_loop_flat.yaml): the robot weighs
 2.5 kg while the bridge believes 2.0 kg; a 3 N sideways push for 1 s in the middle of the
-roll (the simulator's ``disturbance``); odometry noise of 1 mm and 0.1 degree. The bridge runs
-at 100 Hz with half a period of command_lead, the simulator in lockstep with it.
+roll (the simulator's ``disturbance``), and one of 3 N against the rolling direction; odometry
+noise of 1 mm and 0.1 degree. The bridge runs at 100 Hz with half a period of command_lead,
+the simulator in lockstep with it. The sideways push barely moves the robot while the contact
+sticks (friction carries it), so its open loop does not miss the goal; the push back does.
 
 The open-loop baselines run offline, through :func:`rolling_disk_ros.core.graph_loop.run_graph`
 (the live graph's timing without ROS; checked here against the bridge's own offline loop): a
@@ -36,6 +38,8 @@ NOISY_HEADING = math.radians(0.3)
 #: The offline graph loop and the bridge's offline loop are the same computation in open loop
 #: when every switch of the plan falls on a bridge tick [m, 1].
 SAME_RUN_TOLERANCE = 1e-9
+#: Largest shift of the open loop's end by the sideways push [m] (friction carries it).
+SIDEWAYS_SHIFT = 1e-4
 #: Wall time the simulator's lockstep waits for the bridge [s] (a loaded machine stalls it).
 LOCKSTEP_TIMEOUT = 60.0
 #: Sim seconds per wall second asked for (the lockstep may hold it lower).
@@ -61,13 +65,22 @@ def test_graph_loop_open_loop_is_the_bridge_loop():
                                atol=SAME_RUN_TOLERANCE)
 
 
-@pytest.mark.parametrize('name', ['heavier', 'push'])
+@pytest.mark.parametrize('name', ['heavier', 'push_back'])
 def test_open_loop_misses_the_goal(name):
     w, run = offline_run(SCENARIOS[name], open_loop=True)
     miss = float(np.linalg.norm(run.final.position - w.goal_position))
     print(f'{name}, open loop (offline graph timing): {miss * 1e3:.2f} mm, '
           f'{math.degrees(heading_error(run.final.heading, w.goal_heading)):.3f} deg')
     assert miss > OPEN_LOOP_MISS
+
+
+def test_a_sideways_push_barely_moves_a_sticking_robot():
+    # Friction carries the 3 N (mu_s F_c is about 20 N), and the force acts at the contact
+    # point: the open loop ends within 0.1 mm of its end without the push (measured 0.056 mm).
+    _, pushed = offline_run(SCENARIOS['push'], open_loop=True)
+    _, free = offline_run(SCENARIOS['nominal'], open_loop=True)
+    assert set(pushed.modes) == {'stick'}
+    assert float(np.linalg.norm(pushed.final.position - free.final.position)) < SIDEWAYS_SHIFT
 
 
 def test_offline_feedback_reaches_the_goal_on_the_nominal_robot():
@@ -132,7 +145,7 @@ def run_feedback(start_executable, scenario):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('name', ['heavier', 'push'])
+@pytest.mark.parametrize('name', ['heavier', 'push', 'push_back'])
 def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, name):
     w, result, final, _ = run_feedback(start_executable, SCENARIOS[name])
     position = float(np.linalg.norm(final.position - w.goal_position))
