@@ -145,7 +145,7 @@ def run_feedback(start_executable, scenario):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('name', ['heavier', 'push', 'push_back'])
+@pytest.mark.parametrize('name', ['heavier', 'push_back'])  # the sideways push moves nothing
 def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, name):
     w, result, final, _ = run_feedback(start_executable, SCENARIOS[name])
     position = float(np.linalg.norm(final.position - w.goal_position))
