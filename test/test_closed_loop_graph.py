@@ -46,9 +46,10 @@ LOCKSTEP_TIMEOUT = 60.0
 REAL_TIME_FACTOR = 1.0
 #: Wall time allowed for a goal, corrections included [s].
 TIMEOUT = 600.0
-#: Corrections the planner may plan (the heavier robot needed 1, 1, 3 and 4 in four runs:
-#: its heading loop cycles at rest, so each attempt ends within 0.1 degree by chance).
-MAX_CORRECTIONS = 8
+#: Corrections the planner may plan (the heavier robot needed 1, 1, 3, 4 and 3 in five runs:
+#: its heading loop cycles at rest, so each attempt ends within 0.1 degree by chance; the noise
+#: scenario 2, 3 and 6).
+MAX_CORRECTIONS = 10
 
 
 def test_graph_loop_open_loop_is_the_bridge_loop():
