@@ -41,11 +41,13 @@ from rolling_disk_ros.core.braking import braking_accelerations, braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
-from rolling_disk_ros.core.feedback_schedule import feedback_commands
+from rolling_disk_ros.core.feedback_schedule import AccelerationObserver, feedback_commands
 from rolling_disk_ros.core.goals import goal_errors, GoalErrors
+from rolling_disk_ros.core.integrator import load_general_integrator
 from rolling_disk_ros.core.limits import check_plan, check_position, MotionLimits, \
     PlanLimitError
 from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
+from rolling_disk_ros.core.rest_average import RestAverage
 from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \
     predict
 from rolling_disk_ros.core.tracking import Tracker
@@ -173,6 +175,7 @@ class Goal:
     brakings: int = 0
     planning: bool = False
     tracker: Optional[Tracker] = None
+    observer: Optional[AccelerationObserver] = None
     next_tick_ns: int = 0
     control_end_ns: int = 0
     corrections: int = 0
@@ -216,6 +219,7 @@ class PlannerNode(Node):
         self._odom_wall: Optional[float] = None
         self._throttle = LogThrottle()
         self._rest_samples = 0  # consecutive odometry messages at rest, up to now
+        self._rest_average = RestAverage()  # their mean pose (feedback: corrections, check)
         # Planning runs on a worker thread (one at a time), off the executor: odometry, /clock,
         # goals and status are served meanwhile. Its results come back through a guard
         # condition, and every goal and node state is only touched on the executor's thread.
@@ -306,8 +310,10 @@ class PlannerNode(Node):
         restarted = self._odom is not None and stamp_ns < self._odom[1]
         if max(abs(state.rolling_rate), abs(state.steering_rate)) > self._rest_tolerance:
             self._rest_samples = 0
+            self._rest_average.reset()
         elif self._odom is None or stamp_ns != self._odom[1]:
             self._rest_samples += 1
+            self._rest_average.add(state)
         self._odom = (state, stamp_ns)
         self._odom_wall = time.monotonic()
         if restarted:
@@ -473,7 +479,7 @@ class PlannerNode(Node):
                 if self._rest_samples < REST_SAMPLES:
                     return  # at rest for a moment only, maybe
                 if self._worker is None or not self._worker.is_alive():
-                    self._plan(goal, state)
+                    self._plan(goal, self._rest_state(state))
                 # else: the plan of an ended goal is still computing; this one starts after
             elif goal.brakings >= MAX_BRAKINGS:
                 self._finish(goal, GoalStatus.STATUS_ABORTED,
@@ -513,6 +519,9 @@ class PlannerNode(Node):
                              f'(rates {state.rolling_rate:.3g}, {state.steering_rate:.3g} '
                              'rad/s)')
             return
+        if stamp_ns < goal.rest_after_ns + self._settle_ns:
+            return  # at rest: the odometry of settle_time is averaged (_rest_state)
+        state = self._rest_state(state)
         errors = goal_errors(state, goal.position, goal.heading)
         if errors.within(self._position_tolerance, self._heading_tolerance,
                          self._rest_tolerance):
@@ -535,6 +544,16 @@ class PlannerNode(Node):
         # The next odometry at rest plans it (:meth:`_update`), from where the disk is.
         goal.plan, goal.tracker, goal.commands, goal.brakings = None, None, [], 0
 
+    def _rest_state(self, state: DiskState) -> DiskState:
+        """
+        Return the pose at rest to plan and check from: ``state`` (the latest odometry).
+
+        In feedback, the mean of the odometry since the disk came to rest
+        (:mod:`rolling_disk_ros.core.rest_average`: noise averaged out), when there is one.
+        """
+        mean = self._rest_average.mean() if self._control == FEEDBACK else None
+        return state if mean is None else mean
+
     def _on_control(self) -> None:
         """Feedback tick: send the corrected commands of every period now within reach."""
         goal = self._active
@@ -549,15 +568,16 @@ class PlannerNode(Node):
             # command carries the plan's input in force then, so a missed switch heals)
             goal.next_tick_ns += -(-late_ns // self._control_period_ns) * \
                 self._control_period_ns
+        state, state_ns = self._odom
+        bias = goal.observer.update(state, state_ns, self._sent)
         for _ in range(MAX_TICKS_PER_CALL):
             if goal.next_tick_ns > reach_ns or goal.next_tick_ns > goal.control_end_ns:
                 break
-            state, state_ns = self._odom
             tick_ns = goal.next_tick_ns
             try:
                 tick = feedback_commands(goal.tracker, self._surface, self._radius, state,
                                          state_ns, self._sent, goal.start_ns,
-                                         tick_ns, self._control_period_ns)
+                                         tick_ns, self._control_period_ns, bias)
             except (ValueError, FloatingPointError) as error:
                 self._finish(goal, GoalStatus.STATUS_ABORTED, f'feedback failed: {error}')
                 return
@@ -670,6 +690,10 @@ class PlannerNode(Node):
             self.get_logger().warning(f'braking in {room:.6g} s (faster than '
                                       f'brake_deceleration) to end within command_horizon')
             duration = room
+        if self._control == FEEDBACK and duration > 0.0:
+            # A braking shorter than a control period could fall between two ticks of a
+            # command bridge, which samples the commands (its torques would never brake).
+            duration = max(duration, self._control_period_ns / NS_PER_S)
         if duration == 0.0:
             commands = [(brake_ns, 0.0, 0.0)]
         else:
@@ -748,9 +772,12 @@ class PlannerNode(Node):
         """Run on the worker thread: compute, queue the outcome, wake the executor."""
         try:
             plan, note = compute()
-            # The tracker integrates the plan's reference (0.1 to 0.4 s): here, off the executor.
-            tracker = Tracker(self._surface, self._radius, plan, limits=self._limits) \
-                if self._control == FEEDBACK else None
+            # The tracker integrates the plan's reference (0.1 to 0.4 s): here, off the executor,
+            # and so is the import of the integrator its ticks' predictions may need.
+            tracker = None
+            if self._control == FEEDBACK:
+                tracker = Tracker(self._surface, self._radius, plan, limits=self._limits)
+                load_general_integrator()
             self._planned.append((goal, plan, tracker, note, None))
         except Exception as error:  # noqa: B902 - every failure becomes the goal's reason
             self._planned.append((goal, None, None, '', error))
@@ -795,6 +822,7 @@ class PlannerNode(Node):
         goal.commands = plan_commands(plan.segments, goal.start_ns)
         if goal.tracker is not None:
             # Feedback: the commands go out period by period (_on_control), from the start.
+            goal.observer = AccelerationObserver()
             goal.next_tick_ns = goal.start_ns
             goal.control_end_ns = goal.end_ns + self._control_settle_ns
             goal.rest_after_ns = goal.control_end_ns
