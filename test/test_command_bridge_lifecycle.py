@@ -153,7 +153,8 @@ def test_transitions_over_services_with_torques_and_magnet_in_each_state(
     assert probe.transition(Transition.TRANSITION_ACTIVATE)
     assert probe.state() == 'active'
     probe.send_command(U1, 0.0)
-    probe.spin_until(lambda: probe.torques and probe.torques[-1][0] > 0.0, 'the climb torque')
+    probe.spin_until(lambda: probe.torques and probe.torques[-1][0] == pytest.approx(
+        CLIMB_TORQUE, abs=TOLERANCE), 'the climb torque')
     torques, currents = probe.fresh_outputs()
     assert all(t == pytest.approx([CLIMB_TORQUE, 0.0], abs=TOLERANCE) for t in torques)
     assert all(c == pytest.approx(magnet_current(CLIMBING), abs=TOLERANCE) for c in currents)
@@ -168,7 +169,8 @@ def test_transitions_over_services_with_torques_and_magnet_in_each_state(
     assert probe.transition(Transition.TRANSITION_ACTIVATE)
     assert_holding(*probe.fresh_outputs(count=10))
     probe.send_command(U1, 0.0)
-    probe.spin_until(lambda: probe.torques and probe.torques[-1][0] > 0.0, 'the new climb')
+    probe.spin_until(lambda: probe.torques and probe.torques[-1][0] == pytest.approx(
+        CLIMB_TORQUE, abs=TOLERANCE), 'the new climb')
 
     # Cleaned up: the publishers are gone and nothing arrives; configure brings them back.
     assert probe.transition(Transition.TRANSITION_DEACTIVATE)

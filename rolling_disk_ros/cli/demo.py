@@ -26,7 +26,8 @@ torques and magnet current instead of ``cmd_accel`` (the bridge is then required
 ``--fast`` sim time waits for the bridge at each of its ticks (``lockstep_period``), and the
 figures include the contact mode, slip speed and traction against the friction limit. The bridge
 then runs at 200 Hz with ``command_lead`` half its period, the simulator publishing the state at
-that rate; ``--plant-param NAME=VALUE`` makes the simulated robot differ from the bridge's
+that rate, and the planner counts rates up to 1e-3 rad/s as at rest (its rest_rate_tolerance);
+``--plant-param NAME=VALUE`` makes the simulated robot differ from the bridge's
 belief (the simulator's ``plant.NAME``).
 """
 
@@ -87,6 +88,11 @@ CONTROLS = ('open_loop', 'feedback')
 #: simulate --model dynamic --control-rate 200 --bridge-lead 0.0025) the flat, sphere, wall and
 #: tank examples then end within 0.26 mm of their goals.
 DYNAMIC_CONTROL_RATE = 200.0
+#: The planner's rest_rate_tolerance with --model dynamic [rad/s]: driven open loop through
+#: the bridge's torques the disk ends its plan still creeping at about 1e-4 rad/s (the flat
+#: example: 8e-5 rad/s, 17 um/s) until the bridge's watchdog brakes it; the planner's default
+#: (1e-6) is the kinematic model's.
+DYNAMIC_REST_RATE_TOLERANCE = 1e-3
 #: With --model dynamic --fast, how long sim time waits for the bridge at a tick [s, wall
 #: clock] once it has run (until its first outputs the simulator waits without a limit).
 LOCKSTEP_TIMEOUT = 30.0
@@ -269,6 +275,7 @@ class Demo:
             overlay['/**/command_bridge'].update(publish_rate=DYNAMIC_CONTROL_RATE,
                                                  command_lead=0.5 / DYNAMIC_CONTROL_RATE)
             overlay['/**/simulator']['publish_rate'] = DYNAMIC_CONTROL_RATE
+            overlay['/**/planner']['rest_rate_tolerance'] = DYNAMIC_REST_RATE_TOLERANCE
             if self.args.plant_param:
                 overlay['/**/simulator']['plant'] = dict(self.args.plant_param)
             if self.args.fast:
