@@ -22,6 +22,8 @@ from rolling_disk_ros.core.surfaces import make_surface
 from timing import timed
 
 REPEATS = 2000
+#: Interleaved rounds of the with / without command_lead comparison (medians).
+LEAD_ROUNDS = 5
 PLAN_REPEATS = 20
 
 
@@ -49,10 +51,13 @@ def main():
     # their stiffest: held_sign's Newton iterations take the most substeps there).
     rest = DiskState(np.zeros(3), np.array([0.0, 1.0, 0.0]), 0.0, 0.0)
     for name, at in (('moving', state), ('from rest', rest)):
-        _, plain = timed(lambda: actuate_ahead(wall, plane, at, (5.0, 0.1)), REPEATS)
-        _, led = timed(lambda: actuate_ahead(wall, plane, at, (5.0, 0.1), (), 5e-4), REPEATS)
+        pairs = [(timed(lambda: actuate_ahead(wall, plane, at, (5.0, 0.1)), REPEATS)[1],
+                  timed(lambda: actuate_ahead(wall, plane, at, (5.0, 0.1), (), 5e-4),
+                        REPEATS)[1]) for _ in range(LEAD_ROUNDS)]   # interleaved A B A B ...
+        plain, led = (float(np.median(column)) for column in zip(*pairs))
         print(f'actuate_ahead {name}, lead 0.5 ms: {led * 1e6:.1f} us against {plain * 1e6:.1f} '
-              f'us without (x {led / plain:.2f}; {led / 1e-3 * 100:.1f} % of a 1 kHz period)')
+              f'us without (medians of {LEAD_ROUNDS} interleaved rounds; x {led / plain:.2f}; '
+              f'{led / 1e-3 * 100:.1f} % of a 1 kHz period)')
     cases = (
         ('flat plan on a vertical wall', plane, wall,
          ([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [5.0, 10.0, 0.0], [1.0, 0.0, 0.0])),
