@@ -260,7 +260,8 @@ def test_infeasible_counts_the_holding_force_not_only_the_command_in_force(
     assert 'the command in force needs 0.0 N' in status.message
 
 
-def test_timeout_under_sim_time_zeroes_torque_and_keeps_holding(probe, start_executable):
+def test_timeout_under_sim_time_holds_against_gravity_with_the_magnet_on(probe,
+                                                                         start_executable):
     proc = start_executable('command_bridge', *bridge_args(
         'use_sim_time:=true', 'gravity:=[0.0, -9.81, 0.0]', 'max_magnet_force:=80.0',
         'magnet_saturation_force:=120.0', 'cmd_timeout:=0.5', 'state_timeout:=100.0'))
