@@ -116,6 +116,19 @@ SCENARIOS = {s.name: s for s in (
              noise=(1e-3, math.radians(0.1)),
              planner={'goal_position_tolerance': 1.5e-3,
                       'goal_heading_tolerance': math.radians(0.15)}),
+    # On the wall the bridge holds at rest with SF m |g| / mu = 49 N, which carries exactly
+    # 2.5 kg at mu = 0.5: a 2.5 kg robot creeps down at rest for good, so the wall's heavier
+    # robot weighs 2.4 kg.
+    Scenario('wall_heavier', 'wall', 'on the wall, the robot weighs 2.4 kg, the bridge believes '
+             '2.0 kg', plant={'mass': 2.4}),
+    Scenario('wall_push_back', 'wall',
+             'on the wall, a 3 N push against the climb for 1 s in the middle of the roll',
+             push=3.0, push_along='back'),
+    Scenario('wall_slip', 'wall',
+             'on the wall, kinetic friction 20 % below static and a magnet giving 97 % of the '
+             'pull the bridge counts on: the robot slips briefly',
+             plant={'kinetic_friction_coefficient': 0.4, 'magnet_gain': 0.97 * 20.0,
+                    'magnet_saturation_force': 0.97 * 100.0}),
 )}
 
 

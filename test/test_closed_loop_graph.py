@@ -7,6 +7,11 @@ roll (the simulator's ``disturbance``), and one of 3 N against the rolling direc
 noise of 1 mm and 0.1 degree. The bridge runs at 100 Hz with half a period of command_lead,
 the simulator in lockstep with it. The sideways push barely moves the robot while the contact
 sticks (friction carries it), so its open loop does not miss the goal; the push back does.
+On config/wall.yaml (the scenarios named wall_*): the same push against the climb; a robot of
+2.4 kg (offline only: live, the bridge's idle holding torque for 2.0 kg lets it fall before the
+goal arrives); kinetic friction 20 % below static with a magnet 3 % weaker than believed, where
+the open loop slips briefly (offline only: the feedback's heading does not settle, see
+docs/tracking.md).
 
 The open-loop baselines run offline, through :func:`rolling_disk_ros.core.graph_loop.run_graph`
 (the live graph's timing without ROS; checked here against the bridge's own offline loop): a
@@ -38,6 +43,8 @@ NOISY_HEADING = math.radians(0.3)
 #: The offline graph loop and the bridge's offline loop are the same computation in open loop
 #: when every switch of the plan falls on a bridge tick [m, 1].
 SAME_RUN_TOLERANCE = 1e-9
+#: Longest slip counted as brief [s].
+MAX_BRIEF_SLIP = 1.0
 #: Largest shift of the open loop's end by the sideways push [m] (friction carries it).
 SIDEWAYS_SHIFT = 1e-4
 #: Wall time the simulator's lockstep waits for the bridge [s] (a loaded machine stalls it).
@@ -66,7 +73,8 @@ def test_graph_loop_open_loop_is_the_bridge_loop():
                                atol=SAME_RUN_TOLERANCE)
 
 
-@pytest.mark.parametrize('name', ['heavier', 'push_back'])
+@pytest.mark.parametrize('name', ['heavier', 'push_back', 'wall_heavier', 'wall_push_back',
+                                  'wall_slip'])
 def test_open_loop_misses_the_goal(name):
     w, run = offline_run(SCENARIOS[name], open_loop=True)
     miss = float(np.linalg.norm(run.final.position - w.goal_position))
@@ -82,6 +90,26 @@ def test_a_sideways_push_barely_moves_a_sticking_robot():
     _, free = offline_run(SCENARIOS['nominal'], open_loop=True)
     assert set(pushed.modes) == {'stick'}
     assert float(np.linalg.norm(pushed.final.position - free.final.position)) < SIDEWAYS_SHIFT
+
+
+def slip_intervals(run):
+    """Return the (first, last) times [s] of each run of consecutive 'slip' ticks."""
+    slipping = np.array([mode == 'slip' for mode in run.modes])
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], slipping.astype(int), [0]))))
+    return [(run.times[a], run.times[b - 1]) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def test_the_wall_open_loop_slips_briefly_and_sticks_again():
+    # Kinetic friction 20 % below static and a magnet 3 % weaker than the bridge believes: the
+    # contact slips several times in the roll and the final turn and catches again each time
+    # (measured: four slips of 0.13 to 0.49 s); it ends at rest on the wall, sticking.
+    _, run = offline_run(SCENARIOS['wall_slip'], open_loop=True)
+    slips = slip_intervals(run)
+    rounded = [(round(float(a), 2), round(float(b), 2)) for a, b in slips]
+    print(f'wall_slip, open loop: slips (s) {rounded}')
+    assert slips
+    assert all(b - a < MAX_BRIEF_SLIP for a, b in slips)
+    assert run.modes[-1] == 'stick'
 
 
 def test_offline_feedback_reaches_the_goal_on_the_nominal_robot():
@@ -146,7 +174,7 @@ def run_feedback(start_executable, scenario):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('name', ['heavier', 'push_back'])  # the sideways push moves nothing
+@pytest.mark.parametrize('name', ['heavier', 'push_back', 'wall_push_back'])
 def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, name):
     w, result, final, _ = run_feedback(start_executable, SCENARIOS[name])
     position = float(np.linalg.norm(final.position - w.goal_position))
