@@ -616,7 +616,12 @@ def brake_and_hold(robot: RobotParameters, surface: Surface, state: DiskState, p
     time that brings both rates to zero together within ``deceleration``
     (:func:`~rolling_disk_ros.core.braking.braking_time`): both rates fall uniformly (the disk
     stops on the curve it was on), and once a rate is within ``deceleration`` x ``period`` of zero
-    the next output period ends at rest. At rest u = 0, and the torques are the law's for it:
+    the next output period ends at rest. That last period leaves the resistances
+    uncompensated (the law at rates zero): they only help to stop the disk, and static friction
+    holds it, whatever the real contact force. Compensating them with the smooth sign of a rate
+    within a few w_e of zero would turn a believed contact force above the real one (a weaker
+    magnet) into a negative damping (1 - F_real / F_believed) R / (I w_e) that spins the disk up
+    at rest. At rest u = 0, and the torques are the law's for it:
     tau_roll = -m r (g . gamma) (the wheel holds the robot against gravity along its heading:
     m r |g| heading up a wall), tau_steer = 0, clamped to the limits; the magnet setpoint is the
     law's (at least the holding force). On a floor at rest both torques are zero.
@@ -633,8 +638,10 @@ def brake_and_hold(robot: RobotParameters, surface: Surface, state: DiskState, p
     """
     duration = max(braking_time(state.rolling_rate, state.steering_rate, deceleration,
                                 deceleration), period)
-    return actuate(robot, surface, state, -state.rolling_rate / duration,
-                   -state.steering_rate / duration)
+    u1, u2 = -state.rolling_rate / duration, -state.steering_rate / duration
+    if duration == period:
+        state = replace(state, rolling_rate=0.0, steering_rate=0.0)
+    return actuate(robot, surface, state, u1, u2)
 
 
 def hold(robot: RobotParameters, surface: Surface, state: DiskState) -> Actuation:
