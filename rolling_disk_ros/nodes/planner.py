@@ -134,9 +134,9 @@ PARAMETERS = (
                   'with path plane_section: commands per half of the rolling phase (the end '
                   'error falls as their number squared: 7e-5 m on the cylinder example at 200)',
                   '', 1, 2000, read_only=True),
-    NodeParameter('control', FEEDBACK,
-                  'feedback: corrected commands at control_rate towards the plan, then final '
-                  "corrections; open_loop: the paper's schedule, sent once", read_only=True),
+    NodeParameter('control', OPEN_LOOP,
+                  "open_loop: the paper's schedule, sent once; feedback: corrected commands at "
+                  'control_rate towards the plan, then final corrections', read_only=True),
     NodeParameter('control_rate', 50.0, 'rate of the feedback commands', 'Hz', 1.0, 1e3,
                   read_only=True),
     NodeParameter('control_lead_time', 0.05,
