@@ -676,9 +676,12 @@ class PlannerNode(Node):
         try:
             project_pose(self._surface, state.position, state.heading, 'odometry',
                          self._surface_tolerance)
+            # StateDomainError (a ValueError): the commands sent would drive the rates beyond
+            # the simulation's domain (a feedback loop gone unstable); not a crash.
+            predicted = predict(self._surface, self._radius, state, stamp_ns, self._sent,
+                                brake_ns)
         except (ValueError, PlanningError) as error:
             return None, str(error)
-        predicted = predict(self._surface, self._radius, state, stamp_ns, self._sent, brake_ns)
         if not (math.isfinite(predicted.rolling_rate) and
                 math.isfinite(predicted.steering_rate)):
             return None, 'the predicted rates are not finite'
