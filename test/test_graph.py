@@ -260,13 +260,16 @@ def run_cli(ros_env, *args, timeout=120.0):
     return proc.returncode, proc.stdout + proc.stderr
 
 
-def test_goal_command_line(start_executable, ros_env):
+def test_goal_command_line(start_executable, ros_env, probe):
     # The nodes started the way users do without colcon: rolling-disk node NAME --ros-args.
     flat = ['--ros-args', '--params-file', config('flat')]
     simulator = start_executable('rolling-disk', 'node', 'simulator', *flat, '-p',
                                  'publish_clock:=true', '-p', 'real_time_factor:=10.0')
     planner = start_executable('rolling-disk', 'node', 'planner', *flat, '-p',
                                'use_sim_time:=true')
+    # A goal sent before the simulator publishes is aborted (no odometry for 1 s): wait for it.
+    probe.watch(simulator, planner)
+    probe.wait_odom(what='odometry from the simulator')
     code, out = run_cli(ros_env, 'goal', '5', '10', '0', '--heading', '1', '0', '0', '--wait',
                         '--timeout', '60')
     assert code == 0, out + simulator.describe() + planner.describe()

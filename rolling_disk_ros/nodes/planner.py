@@ -510,10 +510,11 @@ class PlannerNode(Node):
             return  # braking
         if max(abs(state.rolling_rate), abs(state.steering_rate)) > self._rest_tolerance or \
                 self._rest_samples < REST_SAMPLES:
-            if stamp_ns > goal.rest_after_ns + self._settle_ns and \
-                    goal.brakings < MAX_BRAKINGS:
+            if stamp_ns <= goal.rest_after_ns + self._settle_ns:
+                return  # settle_time after a braking to come to rest, before another one
+            if goal.brakings < MAX_BRAKINGS:
                 self._brake(goal)
-            elif goal.brakings >= MAX_BRAKINGS:
+            else:
                 self._finish(goal, GoalStatus.STATUS_ABORTED,
                              f'the disk does not come to rest after {goal.brakings} brakings '
                              f'(rates {state.rolling_rate:.3g}, {state.steering_rate:.3g} '
