@@ -207,8 +207,11 @@ def test_idle_on_the_wall_the_bridge_holds_the_robot_in_place(start_executable, 
     start = np.array([0.0, 0.0, 0.5])
     probe.watch(*start_dynamic_graph(start_executable, 'wall', rate=SLOW_CONTROL_RATE))
     probe.wait_odom(what='odometry from the simulator')
-    probe.spin_until(lambda: probe.odom[-1].stamp_ns > 3 * NS, 'three seconds of sim time',
-                     TIMEOUT)
+    # /diagnostics is matched on its own: its first seconds may pass before it is.
+    probe.spin_until(lambda: probe.contact, 'the contact status on /diagnostics', TIMEOUT)
+    end_ns = probe.contact[0][0] + 3 * NS
+    probe.spin_until(lambda: probe.odom[-1].stamp_ns > end_ns and probe.contact[-1][0] > end_ns,
+                     'three seconds of sim time with the contact status', TIMEOUT)
     for sample in probe.odom:
         np.testing.assert_allclose(sample.position, start, rtol=0.0, atol=HOLD_TOLERANCE)
         assert np.linalg.norm(sample.linear) <= HOLD_TOLERANCE, sample.linear
