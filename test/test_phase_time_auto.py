@@ -142,7 +142,11 @@ def test_auto_phase_time_is_feasible_for_the_bridge_on_the_wall(start_executable
     for status in statuses:
         assert 'infeasible' not in status.message and 'saturated' not in status.message, \
             status.message
-    margins = [float(kv.value) for s in statuses for kv in s.values if kv.key == 'margin']
+    # The margin the plan keeps while its commands are in force (status 'ok'); the idle hold
+    # before the goal arrives is not part of the plan.
+    margins = [float(kv.value) for s in statuses if s.message == 'ok'
+               for kv in s.values if kv.key == 'margin']
+    assert len(margins) > 50
     assert min(margins) >= 0.1 - 1e-6, min(margins)
     assert max(seen['forces']) <= 0.9 * 60.0 * (1.0 + 1e-6)
     assert max(abs(t[0]) for t in seen['torques']) < 0.9 * 6.0
