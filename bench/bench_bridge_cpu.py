@@ -3,7 +3,8 @@ CPU cost of the command bridge while it drives, against a bare rclpy node with t
 
 Run (nodes stay on this machine; use the sandbox where there is one)::
 
-    ../shared/ros-sandbox python bench/bench_bridge_cpu.py [--seconds S] [--repeats K]
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    python bench/bench_bridge_cpu.py [--seconds S] [--repeats K]
 
 A feeder process publishes what the live graph gives the bridge during a maneuver on the flat
 config: ``odom`` at 100 Hz (a disk rolling and turning on the plane, twist and all) and a

@@ -3,7 +3,7 @@ Time how fast the simulator takes in a burst of cmd_accel, and what a flood does
 
 Run (nodes stay on this machine; use the sandbox where there is one)::
 
-    ../shared/ros-sandbox python bench/bench_command_intake.py [--count N]
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST python bench/bench_command_intake.py [--count N]
 
 N commands the simulator refuses (u1 = 1e308) are published at once, then a marker command in
 a frame of its own; the intake rate is N over the time until the simulator logs the marker's

@@ -6,7 +6,7 @@ mean little on a machine busy with other work).
 
 Run (nodes stay on this machine; use the sandbox where there is one)::
 
-    ../shared/ros-sandbox python bench/bench_graph.py [--goals N] [--seconds S]
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST python bench/bench_graph.py [--goals N] [--seconds S]
 
 - **Latency**: wall time from publishing a goal to receiving the first ``cmd_accel``, over N
   goals. Baseline: a relay node that answers each goal with one AccelStamped at once (the same

@@ -3,7 +3,7 @@ CPU cost of the nodes in real time, against a bare rclpy node, and the sim-time 
 
 Run (nodes stay on this machine; use the sandbox where there is one)::
 
-    ../shared/ros-sandbox python bench/bench_node_cpu.py [--seconds S]
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST python bench/bench_node_cpu.py [--seconds S]
 
 - **CPU**: user + system time from ``/proc/<pid>/stat`` of each process over the same window
   of S wall seconds, in % of one core, printed with its ratio to the baseline running in that

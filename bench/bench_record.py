@@ -3,7 +3,8 @@ Benchmark of ``rolling-disk record``: odometry at 1 kHz for 10 s, messages lost,
 
 Run it with the network kept on this machine::
 
-    ../shared/ros-sandbox python bench/bench_record.py [--rate 1000] [--seconds 10]
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    python bench/bench_record.py [--rate 1000] [--seconds 10]
 
 A publisher in this process sends nav_msgs/Odometry at the given rate (busy-waiting on
 perf_counter, each message numbered in ``pose.position.x``) while the recorder runs as a
@@ -17,7 +18,8 @@ killed with SIGKILL, the unclosed bag is read back through the package's reader 
 recovers its complete chunks), and the lost messages are the newest ones missing; printed in
 messages and in seconds of the publish rate. ``--repeat N`` runs it N times::
 
-    ../shared/ros-sandbox python bench/bench_record.py --rate 100 --seconds 5 --kill --repeat 5
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    python bench/bench_record.py --rate 100 --seconds 5 --kill --repeat 5
 """
 
 import argparse

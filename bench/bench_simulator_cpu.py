@@ -3,7 +3,8 @@ The simulator's CPU in real time against bare rclpy nodes, and its sim-time rate
 
 Run (nodes stay on this machine; use the sandbox where there is one)::
 
-    ../shared/ros-sandbox python bench/bench_simulator_cpu.py [--seconds S] [--repeats K]
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    python bench/bench_simulator_cpu.py [--seconds S] [--repeats K]
 
 - **Real time** (flat config, ``publish_rate`` 100 Hz): every process below runs at once and
   is measured over the same K windows of S wall seconds (CPU time of all its threads from

@@ -3,7 +3,8 @@ Soak test: random reachable goals on every config, in sim time as fast as it goe
 
 Run it with the network kept on this machine::
 
-    ../shared/ros-sandbox python bench/soak.py --duration 600 [--json soak.json] [--record]
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    python bench/soak.py --duration 600 [--json soak.json] [--record]
 
 For each parameter file in ``config/`` (or ``--configs``), one after the other, for
 ``--duration / number of configs`` seconds of sim time each: the simulator (``publish_clock``,
