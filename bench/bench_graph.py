@@ -161,11 +161,17 @@ def clock_factor(node, seconds, clock):
     return float(np.polyfit(walls, sims, 1)[0])
 
 
-def core_factor(seconds, step):
-    """Sim seconds per wall second of CommandSchedule alone, rolling and steering."""
-    schedule = CommandSchedule(make_surface('sphere', {'radius': 2.0}), 0.2,
-                               DiskState(np.array([0.0, 0.0, 2.0]), np.array([1.0, 0.0, 0.0])),
-                               0, (1.0, 0.5))
+def core_factor(seconds, step, surface=None, begin=None, command=(1.0, 0.5)):
+    """
+    Sim seconds per wall second of CommandSchedule alone, rolling and steering.
+
+    Advanced every ``step`` ns under ``command`` (u1, u2) [rad/s^2] from rest at ``begin``
+    (a DiskState) on ``surface`` (default: the sphere config's, from its top).
+    """
+    if surface is None:
+        surface = make_surface('sphere', {'radius': 2.0})
+        begin = DiskState(np.array([0.0, 0.0, 2.0]), np.array([1.0, 0.0, 0.0]))
+    schedule = CommandSchedule(surface, 0.2, begin, 0, command)
     t = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:

@@ -32,14 +32,13 @@ import os
 import statistics
 import time
 
-from bench_graph import BEST_EFFORT, REPO, spin_until, start, STARTED, stop
+from bench_graph import BEST_EFFORT, core_factor, REPO, spin_until, start, STARTED, stop
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from proc_cpu import load_line, schedstat_seconds
 import rclpy
 from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.schedule import CommandSchedule
 from rolling_disk_ros.core.surfaces import make_surface
 from rolling_disk_ros.core.units import NS_PER_S
 from rosgraph_msgs.msg import Clock
@@ -179,21 +178,6 @@ def flat_out(config, seconds):
     return idle, rolling
 
 
-def core_factor(surface, start, seconds):
-    """
-    Return the sim seconds per wall second of CommandSchedule alone, in 10 ms strides.
-
-    Rolling and steering, u = (0.1, 0.05) rad/s^2 from rest, as the node.
-    """
-    schedule = CommandSchedule(surface, 0.2, start, 0, (0.1, 0.05))
-    t = 0
-    begin = time.perf_counter()
-    while time.perf_counter() - begin < seconds:
-        t += NS_PER_S // 100
-        schedule.advance(t)
-    return t / NS_PER_S / (time.perf_counter() - begin)
-
-
 def main():
     """Run both measurements and print them with their baselines."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -214,7 +198,7 @@ def main():
         print(f'  {label} config: idle {idle[0]:.1f} x, rolling and steering {rolling[0]:.1f} x '
               f'real time; per CPU second of the simulator: idle {idle[1]:.1f} x, rolling and '
               f'steering {rolling[1]:.1f} x; the core alone (no ROS) '
-              f'{core_factor(surface, state, args.seconds):.1f} x')
+              f'{core_factor(args.seconds, NS_PER_S // 100, surface, state, (0.1, 0.05)):.1f} x')
     print(load_line())
     rclpy.try_shutdown()
 
