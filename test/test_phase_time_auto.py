@@ -106,8 +106,14 @@ def run_graph(start_executable, tmp_path, magnet):
                     planner.describe()
                 executor.spin_once(timeout_sec=0.02)
 
-        spin_until(lambda: goal_pub.get_subscription_count() > 0 and seen['forces']
+        # Until its first odometry the bridge holds with the worst-case force of any
+        # orientation (above this test's cap); the bound is for the outputs with a state.
+        spin_until(lambda: goal_pub.get_subscription_count() > 0
+                   and any(s.name.endswith('actuation') and 'odometry' not in s.message
+                           for s in seen['diagnostics'])
                    and 'waiting for goals' in planner.stderr(), 'the graph')
+        seen['forces'].clear()
+        seen['torques'].clear()
         goal = PoseStamped()
         goal.header.frame_id = 'odom'
         goal.pose.position.x, goal.pose.position.y = 5.0, 10.0
