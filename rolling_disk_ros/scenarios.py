@@ -39,6 +39,11 @@ CONTROL_SETTLE_TIME = 4.0
 #: the loop's last command the bridge's watchdog releases the wheel and the friction stops it
 #: before the planner checks for rest (a command of zero acceleration holds the rates).
 SETTLE_TIME = 1.0
+#: The command bridge for a robot model known only roughly (the wall scenarios of a wrong
+#: model): it compensates 95 % of the resistances, so its law stays dissipative with a contact
+#: force down to 95 % of the believed one (a magnet 5 % weaker), and its hold at rest has
+#: integral action, so it holds a robot heavier than believed (docs/command_bridge.md).
+ROBUST_BRIDGE = {'friction_compensation': 0.95, 'hold_integral_gain': 0.5}
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,9 @@ class Scenario:
         How long the push lasts [s].
     noise : (float, float)
         Standard deviations of the odometry's position [m] and heading [rad] noise.
+    bridge : dict
+        Command bridge parameters of this world (the robot model it believes in and how its
+        torque law copes with being wrong about it).
     planner : dict
         Planner parameters of this world (with noise: goal tolerances half the bound on the
         true error, the rest a margin for the noise of the mean pose and the creep at rest).
@@ -80,6 +88,7 @@ class Scenario:
     push_along: str = 'sideways'
     push_duration: float = 1.0
     noise: Tuple[float, float] = (0.0, 0.0)
+    bridge: Dict[str, object] = field(default_factory=dict)
     planner: Dict[str, object] = field(default_factory=dict)
 
     def config_path(self) -> str:
@@ -93,6 +102,10 @@ class Scenario:
             values.update({'odom_position_noise': self.noise[0],
                            'odom_heading_noise': self.noise[1]})
         return _arguments(values)
+
+    def bridge_arguments(self) -> List[str]:
+        """Return the command bridge's ``-p name:=value`` pairs (flattened) of this world."""
+        return _arguments(self.bridge)
 
     def planner_arguments(self) -> List[str]:
         """Return the planner's ``-p name:=value`` pairs (flattened) of this world."""
@@ -117,10 +130,10 @@ SCENARIOS = {s.name: s for s in (
              planner={'goal_position_tolerance': 1.5e-3,
                       'goal_heading_tolerance': math.radians(0.15)}),
     # On the wall the bridge holds at rest with SF m |g| / mu = 49 N, which carries exactly
-    # 2.5 kg at mu = 0.5: a 2.5 kg robot creeps down at rest for good, so the wall's heavier
-    # robot weighs 2.4 kg.
+    # 2.5 kg at mu = 0.5 (static friction at its limit), so the wall's heavier robot weighs
+    # 2.4 kg.
     Scenario('wall_heavier', 'wall', 'on the wall, the robot weighs 2.4 kg, the bridge believes '
-             '2.0 kg', plant={'mass': 2.4}),
+             '2.0 kg', plant={'mass': 2.4}, bridge=ROBUST_BRIDGE),
     Scenario('wall_push_back', 'wall',
              'on the wall, a 3 N push against the climb for 1 s in the middle of the roll',
              push=3.0, push_along='back'),
@@ -128,7 +141,7 @@ SCENARIOS = {s.name: s for s in (
              'on the wall, kinetic friction 20 % below static and a magnet giving 97 % of the '
              'pull the bridge counts on: the robot slips briefly',
              plant={'kinetic_friction_coefficient': 0.4, 'magnet_gain': 0.97 * 20.0,
-                    'magnet_saturation_force': 0.97 * 100.0}),
+                    'magnet_saturation_force': 0.97 * 100.0}, bridge=ROBUST_BRIDGE),
 )}
 
 
@@ -150,6 +163,7 @@ def world(scenario: Scenario) -> World:
     radius = float(p['disk_radius'])
     values = {spec.name: spec.default for spec in ROBOT_PARAMETERS}
     values.update({name: value for name, value in p.items() if name in values})
+    values.update({name: value for name, value in scenario.bridge.items() if name in values})
     actual = dict(values)
     actual.update(scenario.plant)
     surface = surface_from_parameters(p)

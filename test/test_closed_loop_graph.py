@@ -145,7 +145,7 @@ def run_feedback(start_executable, scenario):
                              *scenario.simulator_arguments()),
             start_executable('command_bridge', *common, '-p', 'use_sim_time:=true', '-p',
                              f'publish_rate:={BRIDGE_RATE}', '-p',
-                             f'command_lead:={BRIDGE_LEAD}'),
+                             f'command_lead:={BRIDGE_LEAD}', *scenario.bridge_arguments()),
             start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
                              'odom_timeout:=30.0', '-p', 'control:=feedback', '-p',
                              f'max_corrections:={MAX_CORRECTIONS}', '-p',
@@ -174,7 +174,8 @@ def run_feedback(start_executable, scenario):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('name', ['heavier', 'push_back', 'wall_push_back'])
+@pytest.mark.parametrize('name', ['heavier', 'push_back', 'wall_push_back', 'wall_heavier',
+                                  'wall_slip'])
 def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, name):
     w, result, final, _ = run_feedback(start_executable, SCENARIOS[name])
     position = float(np.linalg.norm(final.position - w.goal_position))

@@ -331,7 +331,8 @@ def rolling_torque(robot: RobotParameters, heading: np.ndarray, u1: Values,
     """
     m, r = robot.mass, robot.disk_radius
     inertia = robot.wheel_inertia + m * r * r
-    resistance = robot.rolling_resistance_arm * np.maximum(contact_force, 0.0)
+    resistance = robot.friction_compensation * robot.rolling_resistance_arm \
+        * np.maximum(contact_force, 0.0)
     smoothing = robot.friction_smoothing_rate
     sign = held_sign(inertia, float(resistance), float(rolling_rate), float(u1), hold,
                      smoothing, need_slope) if hold > 0.0 \
@@ -346,8 +347,8 @@ def steering_torque(robot: RobotParameters, u2: Values, steering_rate: Values,
 
     ``hold`` [s]: as for :func:`rolling_torque`.
     """
-    scrub = (2.0 / 3.0) * robot.friction_coefficient * np.maximum(contact_force, 0.0) \
-        * robot.contact_patch_radius
+    scrub = robot.friction_compensation * (2.0 / 3.0) * robot.friction_coefficient \
+        * np.maximum(contact_force, 0.0) * robot.contact_patch_radius
     smoothing = robot.friction_smoothing_rate
     sign = held_sign(robot.steer_inertia, float(scrub), float(steering_rate), float(u2), hold,
                      smoothing) if hold > 0.0 else smooth_sign(steering_rate, smoothing)
@@ -487,8 +488,10 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     contact_force = magnet - m * (g_n + centripetal)
     pressed = max(contact_force, 0.0)
     wheel_slope = robot.wheel_inertia + m * r * r
-    rolling_arm = robot.rolling_resistance_arm * pressed
-    scrub_torque = (2.0 / 3.0) * mu * pressed * robot.contact_patch_radius
+    # The share c of each resistance the law compensates (and believes in, for held_sign).
+    share = robot.friction_compensation
+    rolling_arm = share * robot.rolling_resistance_arm * pressed
+    scrub_torque = share * (2.0 / 3.0) * mu * pressed * robot.contact_patch_radius
 
     smoothing = robot.friction_smoothing_rate
     gravity_torque = m * r * (g0 * h0 + g1 * h1 + g2 * h2)

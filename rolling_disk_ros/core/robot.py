@@ -117,6 +117,11 @@ class RobotParameters:
     kinetic_friction_coefficient : float, optional
         Kinetic mu_k of the tread while it slips, in (0, ``friction_coefficient``]; None gives
         mu_k = mu_s. Only the dynamic model uses it (the bridge plans for sticking).
+    friction_compensation : float
+        Share c in [0, 1] of both resistances the command bridge's torque law compensates
+        (1: all, the exact inverse of the sticking model). Below 1 the law stays dissipative
+        while the real resistances are at least c times the believed ones (a magnet weaker
+        than believed: docs/command_bridge.md). The dynamic model ignores it.
 
     """
 
@@ -135,6 +140,7 @@ class RobotParameters:
     contact_patch_radius: float = 0.0
     friction_smoothing_rate: float = 0.01
     kinetic_friction_coefficient: Optional[float] = None
+    friction_compensation: float = 1.0
 
     def __post_init__(self) -> None:
         """Validate every field, fill in the solid-disk inertias and mu_k."""
@@ -148,6 +154,8 @@ class RobotParameters:
             check_number(name, getattr(self, name), 'a finite number >= 0 m', lambda v: v >= 0.0)
         check_number('safety_factor', self.safety_factor, 'a finite number >= 1',
                      lambda v: v >= 1.0)
+        check_number('friction_compensation', self.friction_compensation,
+                     'a finite number in [0, 1]', lambda v: 0.0 <= v <= 1.0)
         if self.max_magnet_force >= self.magnet.saturation_force:
             raise InvalidParameterError(
                 'max_magnet_force', self.max_magnet_force,

@@ -44,6 +44,11 @@ ROBOT_PARAMETERS = (
     NodeParameter('friction_smoothing_rate', 0.01,
                   'rate w_e of the smooth sign tanh(w / w_e) of both resistances', 'rad/s',
                   1e-6, 1e3, read_only=True),
+    NodeParameter('friction_compensation', 1.0,
+                  "share of the rolling resistance and pivot scrub the bridge's torque law "
+                  'compensates (1.0: all; below 1 the law stays dissipative while the real '
+                  'contact force is at least this share of the believed one)', '', 0.0, 1.0,
+                  read_only=True),
     NodeParameter('gravity', (0.0, 0.0, -9.81), 'gravity vector in the odom frame', 'm/s^2',
                   read_only=True),
     NodeParameter('max_wheel_torque', 6.0, 'wheel torque limit', 'N m', 1e-6, 1e4,
@@ -92,7 +97,8 @@ def robot_parameters(values: Dict[str, object], disk_radius: float) -> RobotPara
         rolling_resistance_arm=p['rolling_resistance_arm'],
         contact_patch_radius=p['contact_patch_radius'],
         friction_smoothing_rate=p['friction_smoothing_rate'],
-        kinetic_friction_coefficient=p['kinetic_friction_coefficient'] or None)
+        kinetic_friction_coefficient=p['kinetic_friction_coefficient'] or None,
+        friction_compensation=p['friction_compensation'])
 
 
 def effort_interface(values: Dict[str, object]) -> Tuple[str, Tuple[str, str]]:
