@@ -41,9 +41,9 @@ CONTROL_SETTLE_TIME = 4.0
 SETTLE_TIME = 1.0
 #: The command bridge for a robot model known only roughly (the wall scenarios of a wrong
 #: model): it compensates 95 % of the resistances, so its law stays dissipative with a contact
-#: force down to 95 % of the believed one (a magnet 5 % weaker), and its hold at rest has
-#: integral action, so it holds a robot heavier than believed (docs/command_bridge.md).
-ROBUST_BRIDGE = {'friction_compensation': 0.95, 'hold_integral_gain': 0.5}
+#: force down to 95 % of the believed one (a magnet 5 % weaker), and it has integral action on
+#: the wheel, so it holds and drives a robot heavier than believed (docs/command_bridge.md).
+ROBUST_BRIDGE = {'friction_compensation': 0.95, 'wheel_integral_gain': 0.5}
 
 
 @dataclass(frozen=True)
@@ -205,7 +205,9 @@ def offline_run(scenario: Scenario, open_loop: bool, timing: Optional[GraphTimin
                 settle: float = CONTROL_SETTLE_TIME) -> Tuple[World, GraphRun]:
     """Carry the scenario's plan out with the live graph's timing, without ROS."""
     w = world(scenario)
-    timing = timing or GraphTiming(bridge_period=1.0 / BRIDGE_RATE, bridge_lead=BRIDGE_LEAD)
+    timing = timing or GraphTiming(
+        bridge_period=1.0 / BRIDGE_RATE, bridge_lead=BRIDGE_LEAD,
+        wheel_integral_gain=float(scenario.bridge.get('wheel_integral_gain', 0.0)))
     push = push_window(scenario, w)
     run = run_graph(w.surface, w.believed, w.plan, w.plan.duration + settle, timing, w.actual,
                     () if push is None else (push,), open_loop)

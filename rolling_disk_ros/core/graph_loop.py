@@ -11,7 +11,9 @@ with the bridge), with the same timing and without ROS:
   command replaces every one sent for its stamp or later);
 - the bridge ticks every bridge period: the command in force then and the odometry of that
   instant go through its torque law (:func:`rolling_disk_ros.core.actuation.actuate_ahead`, with
-  its ``command_lead``), and the torques and the magnet current are held until the next tick;
+  its ``command_lead``, and its integral action on the wheel:
+  :class:`rolling_disk_ros.core.wheel_integral.WheelIntegral`), and the torques and the magnet
+  current are held until the next tick;
 - the dynamic model (:class:`rolling_disk_ros.core.contact_dynamics.DynamicModel`) of the robot
   as it really is integrates under them, with the disturbance forces.
 
@@ -39,6 +41,7 @@ from rolling_disk_ros.core.schedule import Command, plan_commands
 from rolling_disk_ros.core.surfaces import Surface
 from rolling_disk_ros.core.tracking import Tracker
 from rolling_disk_ros.core.units import NS_PER_S
+from rolling_disk_ros.core.wheel_integral import WheelIntegral
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,10 @@ class GraphTiming:
         The bridge's command_lead.
     magnet_lookahead : float
         The bridge's magnet_lookahead.
+    wheel_integral_gain : float
+        The bridge's wheel_integral_gain [1] (0: none).
+    brake_deceleration : float
+        The bridge's brake_deceleration [rad/s^2] (its hold, with wheel_integral_gain > 0).
 
     """
 
@@ -67,6 +74,8 @@ class GraphTiming:
     bridge_period: float = 0.01
     bridge_lead: float = 0.0
     magnet_lookahead: float = 0.05
+    wheel_integral_gain: float = 0.0
+    brake_deceleration: float = 20.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,6 +169,7 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
     sent: List[Command] = plan_commands(plan.segments, 0) if open_loop else []
     next_tick_ns = 0
     observer = AccelerationObserver()
+    wheel = WheelIntegral(timing.wheel_integral_gain)
     state = dynamic_state_from(plan.start)
     times, positions, headings, modes, errors = [], [], [], [], []
     now_ns = 0
@@ -189,7 +199,13 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
         command = _in_force(sent, now_ns)
         upcoming = [(u1, u2) for stamp, u1, u2 in sent
                     if now_ns < stamp <= now_ns + lookahead_ns]
-        out = actuate_ahead(believed, surface, odom, command, upcoming, timing.bridge_lead)
+        if wheel.holds(command, odom, timing.bridge_period, timing.brake_deceleration):
+            out = wheel.hold(believed, surface, odom, timing.bridge_period,
+                             timing.brake_deceleration)
+        else:
+            out = wheel.drive(believed, actuate_ahead(believed, surface, odom, command, upcoming,
+                                                      timing.bridge_lead),
+                              odom, command, timing.bridge_period)
         pull = actual.magnet.force(out.magnet_current)
         step_ns = min(bridge_ns, end_ns - now_ns)
         t0, t1 = now_ns / NS_PER_S, (now_ns + step_ns) / NS_PER_S

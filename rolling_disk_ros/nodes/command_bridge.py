@@ -18,8 +18,8 @@ one stops the node at start-up); ``on_configure`` creates the topics and the out
 robot to rest and holds it there (the holding torque against gravity, the holding magnet
 setpoint for the current orientation) and refuses commands; active, it drives.
 :func:`~rolling_disk_ros.core.actuation.brake_and_hold` (through
-:class:`~rolling_disk_ros.core.wheel_hold.WheelHold`, with integral action when
-``hold_integral_gain`` > 0) is also the output while idle and after the watchdog; an e-stop,
+:class:`~rolling_disk_ros.core.wheel_integral.WheelIntegral`, with integral action on the wheel
+when ``wheel_integral_gain`` > 0, as the law while driving) is also the output while idle and after the watchdog; an e-stop,
 lost odometry and a shutdown give zero torque. With ``autostart`` (the default) it configures
 and activates itself at start-up. Transitions come through the standard ``~/change_state``
 service.
@@ -42,7 +42,7 @@ from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.limits import MotionLimits
 from rolling_disk_ros.core.planner import project_pose
-from rolling_disk_ros.core.wheel_hold import WheelHold
+from rolling_disk_ros.core.wheel_integral import WheelIntegral
 from rolling_disk_ros.core.schedule import NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
@@ -75,11 +75,11 @@ PARAMETERS = (
     NodeParameter('brake_deceleration', 20.0,
                   'largest |u1| and |u2| when braking to rest with nothing commanded (idle, '
                   'watchdog, inactive)', 'rad/s^2', 1e-3, 1e6, read_only=True),
-    NodeParameter('hold_integral_gain', 0.0,
-                  'integral action of the hold at rest: share of the wheel torque left '
-                  'unbalanced (told by the rate measured) cancelled per output period, so that '
-                  "a robot heavier than believed is held still (0.0: the law's holding torque "
-                  'alone)', '', 0.0, 1.0, read_only=True),
+    NodeParameter('wheel_integral_gain', 0.0,
+                  'integral action on the wheel: share of the torque left unbalanced (told by '
+                  'the rolling rate measured against the one the law expects) cancelled per '
+                  'output period, so that a robot heavier than believed is held and driven as '
+                  "commanded (0.0: the law's torques alone)", '', 0.0, 1.0, read_only=True),
     NodeParameter('state_timeout', 0.5,
                   'odometry older than this is lost: zero torque, worst-case magnet force', 's',
                   1e-3, 3600.0, read_only=True),
@@ -126,7 +126,7 @@ class CommandBridgeNode(LifecycleNode):
         self._lookahead_ns = round(float(p['magnet_lookahead']) * NS_PER_S)
         self._lead_ns = round(float(p['command_lead']) * NS_PER_S)
         self._brake_deceleration = float(p['brake_deceleration'])
-        self._wheel_hold = WheelHold(float(p['hold_integral_gain']))
+        self._wheel = WheelIntegral(float(p['wheel_integral_gain']))
         self._surface_tolerance = float(p['surface_tolerance'])
         self._diagnostic_period_ns = round(float(p['diagnostic_period']) * NS_PER_S)
         self._odom_frame = str(p['odom_frame_id'])
@@ -153,8 +153,8 @@ class CommandBridgeNode(LifecycleNode):
         self._state: Optional[DiskState] = None
         self._state_stamp_ns = 0
         self._state_arrival_ns = 0
-        self._held_stamp_ns: Optional[int] = None    # the odometry the hold last counted
-        self._wheel_hold.reset()
+        self._counted_stamp_ns: Optional[int] = None  # the odometry self._wheel last took
+        self._wheel.reset()
         self._e_stop = False
         self._rejected = 0
         self._last_status: Optional[Tuple[int, Tuple[str, ...]]] = None
@@ -351,29 +351,31 @@ class CommandBridgeNode(LifecycleNode):
             self._deadline_ns = now_ns - 1
             running = False
         command = self._queue.in_force(now_ns) if running else (0.0, 0.0)
+        fresh = self._state_stamp_ns != self._counted_stamp_ns
         if not have_state:
-            self._wheel_hold.reset()
+            self._wheel.reset()
             out = hold_without_state(self._robot)
             stamp_ns = now_ns
-        elif running and not self._wheel_hold.holds(command, self._state, self._period,
-                                                    self._brake_deceleration):
-            self._wheel_hold.reset()
+        elif running and not self._wheel.holds(command, self._state, self._period,
+                                               self._brake_deceleration):
             start = min(max(self._state_stamp_ns, now_ns - self._state_timeout_ns), now_ns)
             upcoming = self._queue.between(start, now_ns + self._lookahead_ns)
-            out = actuate_ahead(self._robot, self._surface, self._state, command, upcoming,
-                                self._lead(now_ns), self._lead_ns / NS_PER_S)
+            out = self._wheel.drive(
+                self._robot, actuate_ahead(self._robot, self._surface, self._state, command,
+                                           upcoming, self._lead(now_ns),
+                                           self._lead_ns / NS_PER_S),
+                self._state, command, self._period, fresh)
             stamp_ns = self._state_stamp_ns
         elif self._e_stop or self._stopping:
-            self._wheel_hold.reset()
+            self._wheel.reset()
             out = hold(self._robot, self._surface, self._state)
             stamp_ns = self._state_stamp_ns
         else:
-            # Brake to rest and hold (with hold_integral_gain, also a zero command at rest).
-            out = self._wheel_hold.output(self._robot, self._surface, self._state,
-                                          self._period, self._brake_deceleration,
-                                          self._state_stamp_ns != self._held_stamp_ns)
-            self._held_stamp_ns = self._state_stamp_ns
+            # Brake to rest and hold (with wheel_integral_gain, also a zero command at rest).
+            out = self._wheel.hold(self._robot, self._surface, self._state, self._period,
+                                   self._brake_deceleration, fresh)
             stamp_ns = self._state_stamp_ns
+        self._counted_stamp_ns = self._state_stamp_ns
         if running:
             self._queue.forget(now_ns - self._state_timeout_ns)
         if not all(math.isfinite(v) for v in (out.wheel_torque, out.steer_torque,

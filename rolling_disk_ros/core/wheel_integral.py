@@ -1,0 +1,135 @@
+"""
+Integral action on the wheel: the torque the believed model is short of, learnt from the rates.
+
+The bridge's law (:mod:`rolling_disk_ros.core.actuation`) computes the torques with the robot
+it believes in; at rest it holds with tau_roll = -m r (g . gamma) for the believed mass m. On a
+wall, heading up, a robot of mass m' > m is then short of D = (m' - m) r |g . gamma| and rolls
+down (2.4 kg for 2.0 kg, r = 5 cm: D = 0.196 N m, twice the rolling resistance, 22 rad/s^2 of
+deficit), and while driving it falls behind the accelerations commanded. :class:`WheelIntegral`
+estimates the unbalanced torque d from the rolling rate measured against the one the law
+expects at the next odometry, w_x = w_r + u1 T (the law's held torques end a period T at the
+commanded rate: :func:`~rolling_disk_ros.core.actuation.held_sign`), and subtracts it:
+
+    d_{k+1} = d_k + g [I (w_r - w_x) / T + R (tanh(w_r / w_e) - tanh(w_x / w_e))],
+    tau_roll = tau_law - d
+
+with I = I_a + m r^2 and R = f [F_c]_+ the believed inertia and rolling resistance: the torque
+the believed model says moves the rate from w_x to w_r within one period, where inertia acts
+(I / T) and where the resistance's smooth sign makes the wheel creep (R tanh). A share g
+(``wheel_integral_gain``) of it is cancelled per period; at equilibrium the law's expectation
+is met exactly (at rest: w_r = 0), and d is the deficit, whatever its cause (mass, gravity, a
+weaker motor). The same d carries over between driving and holding (no bump when a plan starts
+or ends). The wheel is held still, not at a position: what it rolls while d builds up stays
+(0.07 mm for the 2.4 kg robot at g = 0.5).
+
+Stability, with the error e = D - d: where inertia acts (the wheel rolls, or there is no
+resistance) the map of (w_r, e) at rest has trace 2 - q - g q and determinant 1 - q, q = I / I'
+(I' the real inertia): by Jury's conditions it is stable while q < 4 / (2 + g); while driving
+e_{k+1} = (1 - g q) e_k, stable while g q < 2. Where the wheel creeps (the rolling resistance
+settles its rate within the period: I w_e / R' << T, R' the real resistance)
+e_{k+1} = (1 - g R / R') e_k, stable while g R / R' < 2. At g = 0.5: the real inertia above 0.625
+of the believed one (any heavier robot) and the real rolling resistance above a quarter of the
+believed one (a magnet at least 25 % of the believed pull). What it cannot change: the magnet
+setpoint is SF m |g_t| / mu for the believed mass, so static friction holds at most SF m
+(2.5 kg for the believed 2.0 kg at SF 1.25, there exactly at the friction limit).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+import math
+from typing import Optional, Tuple
+
+from rolling_disk_ros.core.actuation import Actuation, brake_and_hold
+from rolling_disk_ros.core.braking import braking_time
+from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.robot import RobotParameters
+from rolling_disk_ros.core.surfaces import Surface
+
+
+class WheelIntegral:
+    """
+    The unbalanced wheel torque d, kept between output periods, and the outputs corrected by it.
+
+    Parameters
+    ----------
+    gain : float
+        g in [0, 1]: the share of the unbalanced torque cancelled per output period (0: the
+        law's outputs as they are).
+
+    """
+
+    def __init__(self, gain: float) -> None:
+        if not (math.isfinite(gain) and 0.0 <= gain <= 1.0):
+            raise ValueError(f'the wheel integral gain must be in [0, 1], got {gain!r}')
+        self._gain = gain
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget d and the expectation (after an e-stop or a loss of odometry)."""
+        self.torque = 0.0
+        self.holding = False
+        self._expected: Optional[float] = None
+
+    def holds(self, command: Tuple[float, float], state: DiskState, period: float,
+              deceleration: float) -> bool:
+        """
+        Whether the command in force is to be carried out as the hold (:meth:`hold`).
+
+        True with a gain > 0 for the zero command (0, 0) while holding or when the rates stop
+        within one period: zero acceleration at rest means standing still.
+        """
+        if self._gain == 0.0 or tuple(command) != (0.0, 0.0):
+            return False
+        return self.holding or braking_time(state.rolling_rate, state.steering_rate,
+                                            deceleration, deceleration) <= period
+
+    def hold(self, robot: RobotParameters, surface: Surface, state: DiskState, period: float,
+             deceleration: float, fresh: bool = True) -> Actuation:
+        """
+        Brake to rest and hold (:func:`~rolling_disk_ros.core.actuation.brake_and_hold`), less d.
+
+        Parameters are those of ``brake_and_hold``; ``fresh``: ``state`` is a new measurement
+        (an output repeated for the same odometry must not count its rate twice).
+        """
+        out = brake_and_hold(robot, surface, state, period, deceleration)
+        if self._gain == 0.0:
+            return out
+        stops = braking_time(state.rolling_rate, state.steering_rate, deceleration,
+                             deceleration) <= period
+        self.holding = self.holding or stops
+        # brake_and_hold: u1 = -w_r / max(D, T), so the period ends at w_r (1 - T / max(D, T)).
+        expected = 0.0 if self.holding else state.rolling_rate * (
+            1.0 - period * deceleration / max(abs(state.rolling_rate), abs(state.steering_rate)))
+        return self._corrected(robot, out, state, expected, period, fresh)
+
+    def drive(self, robot: RobotParameters, out: Actuation, state: DiskState,
+              command: Tuple[float, float], period: float, fresh: bool = True) -> Actuation:
+        """Return the law's output ``out`` for ``command`` in ``state``, less d."""
+        self.holding = False
+        if self._gain == 0.0:
+            return out
+        expected = state.rolling_rate + out.acceleration_scale * command[0] * period
+        return self._corrected(robot, out, state, expected, period, fresh)
+
+    def _corrected(self, robot: RobotParameters, out: Actuation, state: DiskState,
+                   expected: float, period: float, fresh: bool) -> Actuation:
+        """Advance d with the rate measured (if ``fresh``); subtract it, clamped (no wind-up)."""
+        if fresh:
+            if self._expected is not None:
+                rate, before = state.rolling_rate, self._expected
+                inertia = robot.wheel_inertia + robot.mass * robot.disk_radius ** 2
+                resistance = robot.rolling_resistance_arm * max(out.contact_force, 0.0)
+                smoothing = robot.friction_smoothing_rate
+                self.torque += self._gain * (
+                    inertia * (rate - before) / period
+                    + resistance * (math.tanh(rate / smoothing) - math.tanh(before / smoothing)))
+            self._expected = expected
+        limit = robot.max_wheel_torque
+        demand = out.wheel_torque_demand - self.torque
+        wanted = out.wheel_torque - self.torque
+        wheel = min(max(wanted, -limit), limit)
+        self.torque = out.wheel_torque - wheel
+        return replace(out, wheel_torque_demand=demand, wheel_torque=wheel,
+                       margin=min(out.margin, 1.0 - abs(demand) / limit),
+                       torque_saturated=out.torque_saturated or wheel != wanted)
