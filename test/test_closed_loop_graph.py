@@ -20,10 +20,12 @@ are live; their end is measured on the probe's own odometry (or ``ground_truth``
 against the config's goal, not taken from the planner's result.
 """
 
+from dataclasses import replace
 import math
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-from graph_probe import heading_error, NS, OdomSample, Probe, RELIABLE
+from graph_probe import heading_error, NS, OdomSample, Probe, RELIABLE, stamp_ns
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -100,10 +102,12 @@ def slip_intervals(run):
 
 
 def test_the_wall_open_loop_slips_briefly_and_sticks_again():
-    # Kinetic friction 20 % below static and a magnet 3 % weaker than the bridge believes: the
-    # contact slips several times in the roll and the final turn and catches again each time
-    # (measured: four slips of 0.13 to 0.49 s); it ends at rest on the wall, sticking.
-    _, run = offline_run(SCENARIOS['wall_slip'], open_loop=True)
+    # Kinetic friction 20 % below static and a magnet 3 % weaker than the bridge believes,
+    # with the bridge's default law (the exact inverse of the sticking model, all of the
+    # resistances compensated): the steering runs away, the contact slips several times in the
+    # roll and the final turn and catches again each time (measured: four slips of 0.13 to
+    # 0.49 s); it ends at rest on the wall, sticking.
+    _, run = offline_run(replace(SCENARIOS['wall_slip'], bridge={}), open_loop=True)
     slips = slip_intervals(run)
     rounded = [(round(float(a), 2), round(float(b), 2)) for a, b in slips]
     print(f'wall_slip, open loop: slips (s) {rounded}')
@@ -124,18 +128,37 @@ def test_offline_feedback_reaches_the_goal_on_the_nominal_robot():
     assert set(run.modes) == {'stick'}
 
 
-def run_feedback(start_executable, scenario):
-    """Run the scenario's goal live with feedback; return (result, last odom, last truth)."""
+def contact_changes(messages):
+    """Return the simulator's contact modes as [(stamp [ns], mode)], one entry per change."""
+    changes = []
+    for msg in messages:
+        for status in msg.status:
+            if status.name.endswith(': contact'):
+                mode = status.message.split(':')[0]
+                if not changes or changes[-1][1] != mode:
+                    changes.append((stamp_ns(msg.header.stamp), mode))
+    return changes
+
+
+def run_goal(start_executable, scenario, control='feedback', bridge=None):
+    """
+    Run the scenario's goal live; return (world, result, last odom, last truth, contact changes).
+
+    ``bridge``: the command bridge's ``-p`` pairs (default the scenario's).
+    """
     w = world(scenario)
     config = scenario.config_path()
     common = ['--ros-args', '--params-file', config]
     radius = w.believed.disk_radius
     probe = Probe(topics=('odom', 'goal_result', 'goal_status'), radius=radius)
-    truth = []
+    truth, diagnostics = [], []
     probe.node.create_subscription(Odometry, 'ground_truth',
                                    lambda m: truth.append(OdomSample(m, radius)), RELIABLE)
+    probe.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append,
+                                   RELIABLE)
     disturbance = probe.node.create_publisher(WrenchStamped, 'disturbance', RELIABLE)
     period = 1.0 / BRIDGE_RATE
+    bridge = scenario.bridge_arguments() if bridge is None else bridge
     try:
         probe.watch(
             start_executable('simulator', *common, '-p', 'model:=dynamic', '-p',
@@ -145,9 +168,9 @@ def run_feedback(start_executable, scenario):
                              *scenario.simulator_arguments()),
             start_executable('command_bridge', *common, '-p', 'use_sim_time:=true', '-p',
                              f'publish_rate:={BRIDGE_RATE}', '-p',
-                             f'command_lead:={BRIDGE_LEAD}', *scenario.bridge_arguments()),
+                             f'command_lead:={BRIDGE_LEAD}', *bridge),
             start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
-                             'odom_timeout:=30.0', '-p', 'control:=feedback', '-p',
+                             'odom_timeout:=30.0', '-p', f'control:={control}', '-p',
                              f'max_corrections:={MAX_CORRECTIONS}', '-p',
                              f'control_settle_time:={CONTROL_SETTLE_TIME}', '-p',
                              f'settle_time:={SETTLE_TIME}', *scenario.planner_arguments()))
@@ -170,19 +193,20 @@ def run_feedback(start_executable, scenario):
         probe.spin_for(0.5)
     finally:
         probe.close()
-    return w, result, probe.odom[-1], (truth[-1] if truth else None)
+    return (w, result, probe.odom[-1], (truth[-1] if truth else None),
+            contact_changes(diagnostics))
 
 
 @pytest.mark.ros
 @pytest.mark.parametrize('name', ['heavier', 'push_back', 'wall_push_back', 'wall_heavier',
                                   'wall_slip'])
 def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, name):
-    w, result, final, _ = run_feedback(start_executable, SCENARIOS[name])
+    w, result, final, _, contact = run_goal(start_executable, SCENARIOS[name])
     position = float(np.linalg.norm(final.position - w.goal_position))
     heading = heading_error(final.heading, w.goal_heading)
     print(f'{name}, feedback (live): {position * 1e3:.4f} mm, {math.degrees(heading):.4f} deg, '
           f'{result.get("corrections")} corrections, peak tracking error '
-          f'{result.get("peak_tracking_error")}')
+          f'{result.get("peak_tracking_error")}, contact modes {[m for _, m in contact]}')
     assert result['status'] == 'SUCCEEDED', result
     assert position <= FEEDBACK_POSITION
     assert heading <= FEEDBACK_HEADING
@@ -190,7 +214,7 @@ def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, n
 
 @pytest.mark.ros
 def test_feedback_with_noisy_odometry_stays_near_the_goal(start_executable):
-    w, result, _, truth = run_feedback(start_executable, SCENARIOS['noise'])
+    w, result, _, truth, _ = run_goal(start_executable, SCENARIOS['noise'])
     assert truth is not None
     position = float(np.linalg.norm(truth.position - w.goal_position))
     heading = heading_error(truth.heading, w.goal_heading)
@@ -199,3 +223,23 @@ def test_feedback_with_noisy_odometry_stays_near_the_goal(start_executable):
           f'{result.get("corrections")} corrections)')
     assert position <= NOISY_POSITION
     assert heading <= NOISY_HEADING
+
+
+@pytest.mark.ros
+def test_the_wall_open_loop_slips_live_on_the_exact_bridge(start_executable):
+    # The slip scenario's open loop through the live graph, with the bridge's default law (all
+    # of the resistances compensated): the simulator's contact status shows the slips and the
+    # robot ends sticking, far from the goal (measured: slips of 1.37, 0.36 and 0.21 s, 1.8 m
+    # off; the live start differs from the offline one by the idle time before the goal, so
+    # the slips do too). With the scenario's bridge the law stays dissipative and neither mode
+    # slips (the feedback test above).
+    w, result, final, _, contact = run_goal(start_executable, SCENARIOS['wall_slip'],
+                                            control='open_loop', bridge=[])
+    miss = float(np.linalg.norm(final.position - w.goal_position))
+    slips = [(a / NS, b / NS) for (a, mode), (b, _) in zip(contact, contact[1:])
+             if mode == 'slip']
+    print(f'wall_slip, open loop (live, exact bridge): {miss * 1e3:.1f} mm, slips (s) '
+          f'{[(round(a, 2), round(b - a, 2)) for a, b in slips]}, {result["status"]}')
+    assert slips
+    assert contact[-1][1] == 'stick'
+    assert miss > OPEN_LOOP_MISS
