@@ -7,6 +7,11 @@
 # `plant.<name>` overrides one for the simulated robot only (the robot as it really is), e.g. a
 # magnet 30 % weaker than the bridge believes:
 #   plant.magnet_gain: 14.0  plant.magnet_saturation_force: 70.0
+# For a robot known only roughly, the command bridge has friction_compensation (default 1.0:
+# compensate all of the resistances; 0.95 stays dissipative with a magnet up to 5 % weaker than
+# believed) and wheel_integral_gain (default 0.0; 0.5 holds and drives a robot heavier than
+# believed): the wall scenarios of a wrong model set them on the command line
+# (rolling_disk_ros/scenarios.py, docs/command_bridge.md "A law for a wrong model").
 /**:
   ros__parameters:
     surface:

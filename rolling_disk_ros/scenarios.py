@@ -139,7 +139,7 @@ SCENARIOS = {s.name: s for s in (
              push=3.0, push_along='back'),
     Scenario('wall_slip', 'wall',
              'on the wall, kinetic friction 20 % below static and a magnet giving 97 % of the '
-             'pull the bridge counts on: the robot slips briefly',
+             'pull the bridge counts on: on the default law the robot slips briefly',
              plant={'kinetic_friction_coefficient': 0.4, 'magnet_gain': 0.97 * 20.0,
                     'magnet_saturation_force': 0.97 * 100.0}, bridge=ROBUST_BRIDGE),
 )}

@@ -8,10 +8,11 @@ noise of 1 mm and 0.1 degree. The bridge runs at 100 Hz with half a period of co
 the simulator in lockstep with it. The sideways push barely moves the robot while the contact
 sticks (friction carries it), so its open loop does not miss the goal; the push back does.
 On config/wall.yaml (the scenarios named wall_*): the same push against the climb; a robot of
-2.4 kg (offline only: live, the bridge's idle holding torque for 2.0 kg lets it fall before the
-goal arrives); kinetic friction 20 % below static with a magnet 3 % weaker than believed, where
-the open loop slips briefly (offline only: the feedback's heading does not settle, see
-docs/tracking.md).
+2.4 kg; kinetic friction 20 % below static with a magnet 3 % weaker than believed, where the
+open loop on the bridge's default law slips briefly. The last two run with the bridge's
+friction_compensation and wheel_integral_gain (scenarios.ROBUST_BRIDGE: with the default law
+the idle hold lets the heavier robot fall before the goal arrives, and the heading cycles under
+the weaker magnet; docs/tracking.md).
 
 The open-loop baselines run offline, through :func:`rolling_disk_ros.core.graph_loop.run_graph`
 (the live graph's timing without ROS; checked here against the bridge's own offline loop): a
