@@ -477,6 +477,8 @@ def test_a_bridge_killed_mid_maneuver_serves_again_once_restarted(probe, start_e
     ('max_magnet_force:=150.0', 'max_magnet_force'),
     ("joints:=['a', 'b', 'c']", 'joints'),
     ('mass:=-1.0', 'mass'),
+    ('friction_compensation:=1.5', 'friction_compensation'),
+    ('wheel_integral_gain:=-0.1', 'wheel_integral_gain'),
 ])
 def test_bad_parameters_stop_the_bridge_with_a_message(start_executable, param, text):
     proc = start_executable('command_bridge', *bridge_args(param))

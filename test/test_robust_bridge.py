@@ -51,10 +51,11 @@ DECAY_TOLERANCE = 0.05
 
 def believed(**changes):
     """Return the bridge's robot: the wall config's 2 kg robot, resistances at the defaults."""
-    values = dict(mass=M, disk_radius=R, friction_coefficient=0.5, gravity=(0.0, 0.0, -G),
-                  max_wheel_torque=6.0, max_steer_torque=2.0, max_magnet_force=60.0,
-                  magnet=MagnetModel(20.0, 100.0), rolling_resistance_arm=0.002,
-                  contact_patch_radius=0.005, friction_smoothing_rate=0.01)
+    values = {'mass': M, 'disk_radius': R, 'friction_coefficient': 0.5,
+              'gravity': (0.0, 0.0, -G), 'max_wheel_torque': 6.0, 'max_steer_torque': 2.0,
+              'max_magnet_force': 60.0, 'magnet': MagnetModel(20.0, 100.0),
+              'rolling_resistance_arm': 0.002, 'contact_patch_radius': 0.005,
+              'friction_smoothing_rate': 0.01}
     values.update(changes)
     return RobotParameters(**values)
 

@@ -87,10 +87,12 @@ class WheelIntegral:
     def hold(self, robot: RobotParameters, surface: Surface, state: DiskState, period: float,
              deceleration: float, fresh: bool = True) -> Actuation:
         """
-        Brake to rest and hold (:func:`~rolling_disk_ros.core.actuation.brake_and_hold`), less d.
+        Return the output braking to rest and holding, less d.
 
-        Parameters are those of ``brake_and_hold``; ``fresh``: ``state`` is a new measurement
-        (an output repeated for the same odometry must not count its rate twice).
+        The output is :func:`~rolling_disk_ros.core.actuation.brake_and_hold`'s, its wheel
+        torque less d. Parameters are those of ``brake_and_hold``; ``fresh``: ``state`` is a
+        new measurement (an output repeated for the same odometry must not count its rate
+        twice).
         """
         out = brake_and_hold(robot, surface, state, period, deceleration)
         if self._gain == 0.0:

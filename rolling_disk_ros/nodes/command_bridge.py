@@ -19,10 +19,10 @@ robot to rest and holds it there (the holding torque against gravity, the holdin
 setpoint for the current orientation) and refuses commands; active, it drives.
 :func:`~rolling_disk_ros.core.actuation.brake_and_hold` (through
 :class:`~rolling_disk_ros.core.wheel_integral.WheelIntegral`, with integral action on the wheel
-when ``wheel_integral_gain`` > 0, as the law while driving) is also the output while idle and after the watchdog; an e-stop,
-lost odometry and a shutdown give zero torque. With ``autostart`` (the default) it configures
-and activates itself at start-up. Transitions come through the standard ``~/change_state``
-service.
+when ``wheel_integral_gain`` > 0, as the law while driving) is also the output while idle and
+after the watchdog; an e-stop, lost odometry and a shutdown give zero torque. With
+``autostart`` (the default) it configures and activates itself at start-up. Transitions come
+through the standard ``~/change_state`` service.
 """
 
 import math
@@ -42,8 +42,8 @@ from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import PlanningError
 from rolling_disk_ros.core.limits import MotionLimits
 from rolling_disk_ros.core.planner import project_pose
-from rolling_disk_ros.core.wheel_integral import WheelIntegral
 from rolling_disk_ros.core.schedule import NS_PER_S
+from rolling_disk_ros.core.wheel_integral import WheelIntegral
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
     state_from_odometry, valid_stamp_ns
