@@ -7,8 +7,10 @@ wall, heading up, a robot of mass m' > m is then short of D = (m' - m) r |g . ga
 down (2.4 kg for 2.0 kg, r = 5 cm: D = 0.196 N m, twice the rolling resistance, 22 rad/s^2 of
 deficit), and while driving it falls behind the accelerations commanded. :class:`WheelIntegral`
 estimates the unbalanced torque d from the rolling rate measured against the one the law
-expects at the next odometry, w_x = w_r + u1 T (the law's held torques end a period T at the
-commanded rate: :func:`~rolling_disk_ros.core.actuation.held_sign`), and subtracts it:
+expects at the next odometry, w_x = w_r + u1 T (T the time between them; the law's held
+torques end each period at the commanded rate,
+:func:`~rolling_disk_ros.core.actuation.held_sign`; the hold's last braking period ends at
+rest), and subtracts it:
 
     d_{k+1} = d_k + g [I (w_r - w_x) / T + R (tanh(w_r / w_e) - tanh(w_x / w_e))],
     tau_roll = tau_law - d
@@ -45,6 +47,7 @@ from rolling_disk_ros.core.braking import braking_time
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
+from rolling_disk_ros.core.units import NS_PER_S
 
 
 class WheelIntegral:
@@ -69,7 +72,9 @@ class WheelIntegral:
         """Forget d and the expectation (after an e-stop or a loss of odometry)."""
         self.torque = 0.0
         self.holding = False
-        self._expected: Optional[float] = None
+        # The last measurement taken: (its stamp [ns] or None, w_r [rad/s], the rolling
+        # acceleration the output computed from it asked for [rad/s^2]).
+        self._last: Optional[Tuple[Optional[int], float, float]] = None
 
     def holds(self, command: Tuple[float, float], state: DiskState, period: float,
               deceleration: float) -> bool:
@@ -85,48 +90,59 @@ class WheelIntegral:
                                             deceleration, deceleration) <= period
 
     def hold(self, robot: RobotParameters, surface: Surface, state: DiskState, period: float,
-             deceleration: float, fresh: bool = True) -> Actuation:
+             deceleration: float, stamp_ns: Optional[int] = None) -> Actuation:
         """
         Return the output braking to rest and holding, less d.
 
         The output is :func:`~rolling_disk_ros.core.actuation.brake_and_hold`'s, its wheel
-        torque less d. Parameters are those of ``brake_and_hold``; ``fresh``: ``state`` is a
-        new measurement (an output repeated for the same odometry must not count its rate
-        twice).
+        torque less d. Parameters are those of ``brake_and_hold``; ``stamp_ns``: the stamp of
+        ``state`` [ns] (an output repeated for the same odometry does not count its rate
+        twice, and the time between two odometry stamps is the time the law's expectation
+        covers); None: every call is a new state, one ``period`` after the last.
         """
         out = brake_and_hold(robot, surface, state, period, deceleration)
         if self._gain == 0.0:
             return out
-        stops = braking_time(state.rolling_rate, state.steering_rate, deceleration,
-                             deceleration) <= period
-        self.holding = self.holding or stops
-        # brake_and_hold: u1 = -w_r / max(D, T), so the period ends at w_r (1 - T / max(D, T)).
-        expected = 0.0 if self.holding else state.rolling_rate * (
-            1.0 - period * deceleration / max(abs(state.rolling_rate), abs(state.steering_rate)))
-        return self._corrected(robot, out, state, expected, period, fresh)
+        duration = max(braking_time(state.rolling_rate, state.steering_rate, deceleration,
+                                    deceleration), period)
+        self.holding = self.holding or duration == period
+        return self._corrected(robot, out, state, -state.rolling_rate / duration, period,
+                               stamp_ns)
 
     def drive(self, robot: RobotParameters, out: Actuation, state: DiskState,
-              command: Tuple[float, float], period: float, fresh: bool = True) -> Actuation:
-        """Return the law's output ``out`` for ``command`` in ``state``, less d."""
+              command: Tuple[float, float], period: float,
+              stamp_ns: Optional[int] = None) -> Actuation:
+        """Return the law's output ``out`` for ``command`` in ``state``, less d (see hold)."""
         self.holding = False
         if self._gain == 0.0:
             return out
-        expected = state.rolling_rate + out.acceleration_scale * command[0] * period
-        return self._corrected(robot, out, state, expected, period, fresh)
+        return self._corrected(robot, out, state, out.acceleration_scale * command[0], period,
+                               stamp_ns)
 
     def _corrected(self, robot: RobotParameters, out: Actuation, state: DiskState,
-                   expected: float, period: float, fresh: bool) -> Actuation:
-        """Advance d with the rate measured (if ``fresh``); subtract it, clamped (no wind-up)."""
-        if fresh:
-            if self._expected is not None:
-                rate, before = state.rolling_rate, self._expected
+                   acceleration: float, period: float, stamp_ns: Optional[int]) -> Actuation:
+        """
+        Advance d with a new measurement; subtract it, clamped (no wind-up).
+
+        The law expects the rate w_x = w_r + u1 dt of the last measurement, dt the time since
+        it (the held torques end each period at the commanded rate; the hold's last braking
+        period, u1 = -w_r / T, ends at rest).
+        """
+        last = self._last
+        if last is None or stamp_ns is None or stamp_ns != last[0]:
+            if last is not None:
+                elapsed = period if stamp_ns is None or last[0] is None \
+                    else (stamp_ns - last[0]) / NS_PER_S
+                expected = last[1] + last[2] * elapsed
+                rate = state.rolling_rate
                 inertia = robot.wheel_inertia + robot.mass * robot.disk_radius ** 2
                 resistance = robot.rolling_resistance_arm * max(out.contact_force, 0.0)
                 smoothing = robot.friction_smoothing_rate
-                self.torque += self._gain * (
-                    inertia * (rate - before) / period
-                    + resistance * (math.tanh(rate / smoothing) - math.tanh(before / smoothing)))
-            self._expected = expected
+                if elapsed > 0.0:
+                    self.torque += self._gain * (
+                        inertia * (rate - expected) / elapsed + resistance
+                        * (math.tanh(rate / smoothing) - math.tanh(expected / smoothing)))
+            self._last = (stamp_ns, state.rolling_rate, acceleration)
         limit = robot.max_wheel_torque
         demand = out.wheel_torque_demand - self.torque
         wanted = out.wheel_torque - self.torque

@@ -153,7 +153,6 @@ class CommandBridgeNode(LifecycleNode):
         self._state: Optional[DiskState] = None
         self._state_stamp_ns = 0
         self._state_arrival_ns = 0
-        self._counted_stamp_ns: Optional[int] = None  # the odometry self._wheel last took
         self._wheel.reset()
         self._e_stop = False
         self._rejected = 0
@@ -351,7 +350,6 @@ class CommandBridgeNode(LifecycleNode):
             self._deadline_ns = now_ns - 1
             running = False
         command = self._queue.in_force(now_ns) if running else (0.0, 0.0)
-        fresh = self._state_stamp_ns != self._counted_stamp_ns
         if not have_state:
             self._wheel.reset()
             out = hold_without_state(self._robot)
@@ -364,7 +362,7 @@ class CommandBridgeNode(LifecycleNode):
                 self._robot, actuate_ahead(self._robot, self._surface, self._state, command,
                                            upcoming, self._lead(now_ns),
                                            self._lead_ns / NS_PER_S),
-                self._state, command, self._period, fresh)
+                self._state, command, self._period, self._state_stamp_ns)
             stamp_ns = self._state_stamp_ns
         elif self._e_stop or self._stopping:
             self._wheel.reset()
@@ -373,9 +371,8 @@ class CommandBridgeNode(LifecycleNode):
         else:
             # Brake to rest and hold (with wheel_integral_gain, also a zero command at rest).
             out = self._wheel.hold(self._robot, self._surface, self._state, self._period,
-                                   self._brake_deceleration, fresh)
+                                   self._brake_deceleration, self._state_stamp_ns)
             stamp_ns = self._state_stamp_ns
-        self._counted_stamp_ns = self._state_stamp_ns
         if running:
             self._queue.forget(now_ns - self._state_timeout_ns)
         if not all(math.isfinite(v) for v in (out.wheel_torque, out.steer_torque,
