@@ -25,6 +25,7 @@ from rolling_disk_ros.core.graph_loop import GraphRun, GraphTiming, run_graph
 from rolling_disk_ros.core.planner import Plan, plan_maneuver
 from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
+from rolling_disk_ros.core.units import NS_PER_S
 from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
 
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
@@ -39,6 +40,10 @@ CONTROL_SETTLE_TIME = 4.0
 #: the loop's last command the bridge's watchdog releases the wheel and the friction stops it
 #: before the planner checks for rest (a command of zero acceleration holds the rates).
 SETTLE_TIME = 1.0
+#: The planner's max_corrections (the heavier robot needed 1, 1, 3, 4 and 3 in five live runs:
+#: its heading loop cycles at rest, so each attempt ends within 0.1 degree by chance; the noise
+#: scenario 2, 3 and 6).
+MAX_CORRECTIONS = 10
 
 
 @dataclass(frozen=True)
@@ -86,21 +91,35 @@ class Scenario:
         """Return the path of the scenario's config file."""
         return os.path.join(CONFIG_DIR, f'{self.config}.yaml')
 
-    def simulator_arguments(self) -> List[str]:
-        """Return the simulator's ``-p name:=value`` pairs (flattened) of this world."""
-        values = {f'plant.{k}': v for k, v in self.plant.items()}
+    def simulator_parameters(self) -> Dict[str, object]:
+        """Return the simulator's parameters of this world: ``plant.*`` and the noise."""
+        values: Dict[str, object] = {f'plant.{k}': v for k, v in self.plant.items()}
         if self.noise != (0.0, 0.0):
             values.update({'odom_position_noise': self.noise[0],
                            'odom_heading_noise': self.noise[1]})
-        return _arguments(values)
+        return values
 
-    def planner_arguments(self) -> List[str]:
-        """Return the planner's ``-p name:=value`` pairs (flattened) of this world."""
-        return _arguments(self.planner)
+    def node_parameters(self) -> Dict[str, Dict[str, object]]:
+        """
+        Return the parameters of this world and its timing by node (control mode aside).
 
+        Keys ``simulator`` (dynamic model in lockstep with the bridge, ``plant.*``, noise),
+        ``command_bridge`` (its rate and command_lead) and ``planner`` (settling, corrections
+        and :attr:`planner`). Sim time, the real-time factor and timeouts are the caller's.
+        """
+        return {
+            'simulator': {'model': 'dynamic', 'publish_rate': BRIDGE_RATE,
+                          'lockstep_period': 1.0 / BRIDGE_RATE, **self.simulator_parameters()},
+            'command_bridge': {'publish_rate': BRIDGE_RATE, 'command_lead': BRIDGE_LEAD},
+            'planner': {'max_corrections': MAX_CORRECTIONS,
+                        'control_settle_time': CONTROL_SETTLE_TIME, 'settle_time': SETTLE_TIME,
+                        **self.planner},
+        }
 
-def _arguments(values: Dict[str, object]) -> List[str]:
-    return [a for k, v in values.items() for a in ('-p', f'{k}:={v!r}')]
+    def node_arguments(self, node: str) -> List[str]:
+        """Return :meth:`node_parameters` of ``node`` as ``-p name:=value`` pairs (flattened)."""
+        return [a for k, v in self.node_parameters()[node].items()
+                for a in ('-p', f'{k}:={v!r}')]
 
 
 SCENARIOS = {s.name: s for s in (
@@ -175,6 +194,22 @@ def push_window(scenario: Scenario, w: World) -> Optional[Push]:
     start = roll.start + roll.duration / 2.0 - scenario.push_duration / 2.0
     return Push(start, scenario.push_duration,
                 tuple(float(c) for c in scenario.push * push_direction(w, scenario.push_along)))
+
+
+def push_events(push: Push, plan_start_ns: int) -> Tuple[Tuple[int, Tuple[float, ...]], ...]:
+    """
+    Return the push as the forces to publish on ``disturbance`` and from when.
+
+    Returns
+    -------
+    tuple of (int, tuple of float)
+        (time [ns], force [N] in the odom frame, shape (3,)): the push's force at its start,
+        zero at its end (``plan_start_ns`` + the push's times since the plan's start).
+
+    """
+    begin_ns = plan_start_ns + round(push.start * NS_PER_S)
+    return ((begin_ns, tuple(push.force)),
+            (begin_ns + round(push.duration * NS_PER_S), (0.0, 0.0, 0.0)))
 
 
 def push_direction(w: World, along: str) -> np.ndarray:

@@ -22,15 +22,15 @@ against the config's goal, not taken from the planner's result.
 
 import math
 
-from geometry_msgs.msg import WrenchStamped
 from graph_probe import heading_error, NS, OdomSample, Probe, RELIABLE
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rolling_disk_ros.core.bridge_loop import run_with_bridge
 from rolling_disk_ros.core.graph_loop import GraphTiming, run_graph
-from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, CONTROL_SETTLE_TIME, \
-    offline_run, push_window, SCENARIOS, SETTLE_TIME, world
+from rolling_disk_ros.ros.disturbance import PushPublisher
+from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, offline_run, push_events, \
+    push_window, SCENARIOS, world
 
 pytestmark = [pytest.mark.slow]
 
@@ -53,10 +53,6 @@ LOCKSTEP_TIMEOUT = 60.0
 REAL_TIME_FACTOR = 1.0
 #: Wall time allowed for a goal, corrections included [s].
 TIMEOUT = 600.0
-#: Corrections the planner may plan (the heavier robot needed 1, 1, 3, 4 and 3 in five runs:
-#: its heading loop cycles at rest, so each attempt ends within 0.1 degree by chance; the noise
-#: scenario 2, 3 and 6).
-MAX_CORRECTIONS = 10
 
 
 def test_graph_loop_open_loop_is_the_bridge_loop():
@@ -134,38 +130,26 @@ def run_feedback(start_executable, scenario):
     truth = []
     probe.node.create_subscription(Odometry, 'ground_truth',
                                    lambda m: truth.append(OdomSample(m, radius)), RELIABLE)
-    disturbance = probe.node.create_publisher(WrenchStamped, 'disturbance', RELIABLE)
-    period = 1.0 / BRIDGE_RATE
+    pusher = PushPublisher(probe.node)
     try:
         probe.watch(
-            start_executable('simulator', *common, '-p', 'model:=dynamic', '-p',
-                             'publish_clock:=true', '-p', f'real_time_factor:={REAL_TIME_FACTOR}',
-                             '-p', f'lockstep_period:={period}', '-p',
+            start_executable('simulator', *common, '-p', 'publish_clock:=true', '-p',
+                             f'real_time_factor:={REAL_TIME_FACTOR}', '-p',
                              f'lockstep_timeout:={LOCKSTEP_TIMEOUT}',
-                             *scenario.simulator_arguments()),
-            start_executable('command_bridge', *common, '-p', 'use_sim_time:=true', '-p',
-                             f'publish_rate:={BRIDGE_RATE}', '-p',
-                             f'command_lead:={BRIDGE_LEAD}'),
+                             *scenario.node_arguments('simulator')),
+            start_executable('command_bridge', *common, '-p', 'use_sim_time:=true',
+                             *scenario.node_arguments('command_bridge')),
             start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
-                             'odom_timeout:=30.0', '-p', 'control:=feedback', '-p',
-                             f'max_corrections:={MAX_CORRECTIONS}', '-p',
-                             f'control_settle_time:={CONTROL_SETTLE_TIME}', '-p',
-                             f'settle_time:={SETTLE_TIME}', *scenario.planner_arguments()))
+                             'odom_timeout:=30.0', '-p', 'control:=feedback',
+                             *scenario.node_arguments('planner')))
         probe.wait_odom(what='odometry from the simulator')
         stamp = probe.send_goal(w.goal_position, w.goal_heading)
         executing = probe.result(stamp, ('EXECUTING',), timeout=TIMEOUT)
         push = push_window(scenario, w)
         if push is not None:
-            begin_ns = round((executing['plan_start'] + push.start) * NS)
-            end_ns = begin_ns + round(push.duration * NS)
-            for force, at_ns in ((push.force, begin_ns), ((0.0, 0.0, 0.0), end_ns)):
-                probe.spin_until(lambda: probe.odom[-1].stamp_ns >= at_ns, 'the push time',
-                                 TIMEOUT)
-                msg = WrenchStamped()
-                msg.header.frame_id = 'odom'
-                msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = \
-                    (float(c) for c in force)
-                disturbance.publish(msg)
+            pusher.arm(push_events(push, round(executing['plan_start'] * NS)))
+            probe.spin_until(lambda: pusher.update(probe.odom[-1].stamp_ns), 'the push times',
+                             TIMEOUT)
         result = probe.result(stamp, timeout=TIMEOUT)
         probe.spin_for(0.5)
     finally:

@@ -10,13 +10,15 @@ Figures of a recorded run, after the paper's Figs. 4-6 and 8-10, as PNG files.
   traction against the friction limit mu_s F_c.
 
 :func:`plot_closed_loop` compares the control modes on one scenario (runs of
-:mod:`rolling_disk_ros.core.graph_loop`): paths against the plan and tracking errors over time.
+:mod:`rolling_disk_ros.core.graph_loop`, or bags read by
+:mod:`rolling_disk_ros.bags.plan_tracking`): paths against the plan and tracking errors over
+time.
 
 matplotlib runs with the Agg backend: no display is needed.
 """
 
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict, List, Sequence, Tuple
 
 import matplotlib
 
@@ -27,7 +29,6 @@ import numpy as np  # noqa: E402
 
 from rolling_disk_ros.bags.analysis import RunData  # noqa: E402
 from rolling_disk_ros.bags.contact import MODES  # noqa: E402
-from rolling_disk_ros.core.graph_loop import GraphRun  # noqa: E402
 from rolling_disk_ros.core.surfaces import Surface  # noqa: E402
 
 #: Figure resolution [dots per inch].
@@ -232,40 +233,57 @@ def write_figures(run: RunData, directory: Path) -> List[Path]:
     return written
 
 
-def plot_closed_loop(plan_path: np.ndarray, runs: Dict[str, GraphRun], title: str,
-                     path: Path) -> Path:
+def _path_axes(points: np.ndarray) -> Tuple[int, int]:
+    """The two odom axes a path is drawn on: all but the one it moves least along."""
+    flat = int(np.argmin(np.ptp(points, axis=0)))
+    first, second = (i for i in range(3) if i != flat)
+    return first, second
+
+
+def plot_closed_loop(plan_path: np.ndarray, runs: Dict[str, object], title: str,
+                     path: Path, spans: Sequence[Tuple[float, float]] = ()) -> Path:
     """
     Compare control modes on one scenario: paths against the plan, tracking errors over time.
 
     Parameters
     ----------
     plan_path : ndarray, shape (k, 3)
-        The planned contact points [m] (drawn in the odom frame's x-y plane).
-    runs : dict of str to GraphRun
-        Runs of :func:`rolling_disk_ros.core.graph_loop.run_graph` by label.
+        The planned contact points [m], drawn on the two odom axes it spans most (x-y on a
+        floor, y-z on a wall of normal x).
+    runs : dict of str to GraphRun or PlanTracking
+        By label: anything with ``positions`` (j, 3) [m] and ``errors`` (j, 4) (time since
+        the plan's start [s], along [m], cross [m], heading [rad]): runs of
+        :func:`rolling_disk_ros.core.graph_loop.run_graph` or bags read by
+        :func:`rolling_disk_ros.bags.plan_tracking.plan_tracking`.
     title : str
         The scenario, for the figure's title.
     path : Path
         The PNG file to write.
+    spans : sequence of (float, float)
+        Time intervals [s since the plan's start] shaded on the error plots (a push).
 
     """
     fig, (ax_path, ax_position, ax_heading) = plt.subplots(1, 3, figsize=(13, 4))
-    ax_path.plot(plan_path[:, 0], plan_path[:, 1], 'k--', label='plan')
+    a, b = _path_axes(np.vstack([plan_path] + [run.positions for run in runs.values()]))
+    ax_path.plot(plan_path[:, a], plan_path[:, b], 'k--', label='plan')
     for label, run in runs.items():
-        ax_path.plot(run.positions[:, 0], run.positions[:, 1], label=label)
+        ax_path.plot(run.positions[:, a], run.positions[:, b], label=label)
         times = run.errors[:, 0]
         ax_position.semilogy(times, np.maximum(np.hypot(run.errors[:, 1], run.errors[:, 2]),
                                                1e-9) * 1e3, label=label)
         ax_heading.semilogy(times, np.maximum(np.degrees(np.abs(run.errors[:, 3])), 1e-9),
                             label=label)
-    ax_path.set_xlabel('x [m]')
-    ax_path.set_ylabel('y [m]')
+    names = 'xyz'
+    ax_path.set_xlabel(f'{names[a]} [m]')
+    ax_path.set_ylabel(f'{names[b]} [m]')
     ax_path.set_aspect('equal', adjustable='datalim')
     ax_path.grid(True, alpha=0.3)
     ax_path.legend(loc='best', fontsize='small')
     ax_position.set_ylabel('position tracking error [mm]')
     ax_heading.set_ylabel('heading tracking error [deg]')
     for ax in (ax_position, ax_heading):
+        for k, (start, end) in enumerate(spans):
+            ax.axvspan(start, end, color='0.85', label=None if k else 'push')
         ax.set_xlabel('time since the plan start [s]')
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize='small')

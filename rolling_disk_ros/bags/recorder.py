@@ -38,7 +38,7 @@ DEFAULT_TOPICS = (
     'odom', 'pose', 'joint_states', 'cmd_accel', 'plan', 'plan_trajectory', 'goal_pose',
     'goal_status', 'goal_result', 'initialpose', 'effort_controller/commands',
     'magnet/current', 'magnet/force', 'e_stop', 'surface_description', '/diagnostics', '/clock',
-    'markers', '/tf', 'tracking_error', 'ground_truth',
+    'markers', '/tf', 'tracking_error', 'ground_truth', 'disturbance',
 )
 #: Messages the middleware buffers per topic while the executor is busy (10 s at 1 kHz).
 QUEUE_DEPTH = 10000

@@ -8,6 +8,9 @@ Examples::
     rolling-disk demo --example wall --model dynamic --fast   # bridge torques drive the disk
     rolling-disk demo --example wall --model dynamic --fast \
         --plant-param magnet_gain=14 --plant-param magnet_saturation_force=70  # 30 % weaker
+    rolling-disk demo --scenario push_back --control feedback   # pushed 3 N back mid-roll
+    rolling-disk demo --scenario push_back --compare            # both modes, one figure
+    rolling-disk demo --scenario list
 
 Starts the simulator, planner, command bridge and recorder as background processes (their logs
 in ``DIR/logs``), configured by the example's parameter file; sends the example's goal; shows
@@ -29,6 +32,19 @@ then runs at 200 Hz with ``command_lead`` half its period, the simulator publish
 that rate, and the planner counts rates up to 1e-3 rad/s as at rest (its rest_rate_tolerance);
 ``--plant-param NAME=VALUE`` makes the simulated robot differ from the bridge's
 belief (the simulator's ``plant.NAME``).
+
+``--scenario NAME`` runs a world of :mod:`rolling_disk_ros.scenarios` instead of an example: its
+config, the dynamic model under sim time (at ``--rate``, default 1: the simulator in lockstep
+with the bridge), its robot (``plant.*``, with ``--plant-param`` on top), odometry noise and
+node parameters (bridge at 100 Hz with half a period of command_lead, the planner's settling
+and corrections), and its push, which the demo publishes on ``disturbance`` at the push's time
+after the plan's start. The summary then also gives the tracking error against the plan
+measured from the bag (:mod:`rolling_disk_ros.bags.plan_tracking`, both control modes) and the
+final error on ``ground_truth`` where the bag has it (with noise; the exit code then uses it).
+``--compare`` runs twice, ``open_loop`` into ``OUT/open_loop`` and ``feedback`` into
+``OUT/feedback``, and draws both from their bags into ``OUT/comparison.png``: paths against
+the plan, position and heading tracking errors over time, the push shaded, final errors in the
+legend; its exit code is the feedback run's.
 """
 
 import argparse
@@ -51,7 +67,9 @@ from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS, MATCHED_TOPIC, \
 from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
 from rolling_disk_ros.config_files import config_path, example_names, read_parameters
 from rolling_disk_ros.ros import qos
+from rolling_disk_ros.ros.disturbance import PushPublisher, TOPIC as DISTURBANCE_TOPIC
 from rolling_disk_ros.ros.goal_client import GoalClient
+from rolling_disk_ros.scenarios import push_events, push_window, Scenario, SCENARIOS, world
 from std_msgs.msg import Float64MultiArray, String
 import yaml
 
@@ -60,6 +78,14 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 #: Sim seconds per wall second with --fast.
 FAST_RATE = 5.0
+#: Sim seconds per wall second asked for with --scenario (the lockstep may hold it lower).
+SCENARIO_RATE = 1.0
+#: The word that lists the scenarios.
+LIST = 'list'
+#: The order of the --compare runs: the control modes (the exit code is the last one's).
+COMPARED = ('open_loop', 'feedback')
+#: The --compare figure, in OUT.
+COMPARISON_FIGURE = 'comparison.png'
 #: Wall seconds to wait for the graph to come up (processes start, discover each other).
 STARTUP_TIMEOUT = 120.0
 #: Wall seconds allowed beyond the plan's duration (scaled to wall time) for the outcome.
@@ -81,8 +107,6 @@ PLANNER_ODOM_TIMEOUT = 10.0
 BRIDGE_WAIT = 30.0
 #: The simulator models ``--model`` chooses from.
 MODELS = ('kinematic', 'dynamic')
-#: The planner's control modes ``--control`` chooses from.
-CONTROLS = ('open_loop', 'feedback')
 #: Bridge output rate with --model dynamic [Hz]: also the simulator's publish_rate and, with
 #: --fast, its lockstep; the bridge's command_lead is half its period. Offline (rolling-disk
 #: simulate --model dynamic --control-rate 200 --bridge-lead 0.0025) the flat, sphere, wall and
@@ -107,23 +131,36 @@ class DemoError(RuntimeError):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the options of ``demo``."""
-    parser.add_argument('--example', default='sphere',
+    from rolling_disk_ros.nodes.planner import CONTROLS, PARAMETERS
+    control = next(p.default for p in PARAMETERS if p.name == 'control')
+    parser.add_argument('--example',
                         help='example: config/<EXAMPLE>.yaml (flat, sphere, wall, tank, ...; '
                         'default sphere), or the path of a parameter file with example.goal_*')
-    parser.add_argument('--out', help='output directory (default: demo_<EXAMPLE>)')
+    parser.add_argument('--scenario', metavar='NAME',
+                        help='a closed-loop scenario instead (rolling_disk_ros.scenarios: its '
+                        "config, robot, push and noise; model dynamic, sim time); 'list' lists "
+                        'them')
+    parser.add_argument('--out', help='output directory (default: demo_<EXAMPLE or SCENARIO>)')
     parser.add_argument('--fast', action='store_true',
                         help='run under sim time, faster than real time')
-    parser.add_argument('--rate', type=finite_float, default=FAST_RATE,
-                        help='sim seconds per wall second with --fast (default %(default)s)')
+    parser.add_argument('--rate', type=finite_float,
+                        help=f'sim seconds per wall second with --fast (default {FAST_RATE:g}; '
+                        f'with --scenario {SCENARIO_RATE:g})')
     parser.add_argument('--no-bridge', action='store_true',
                         help='run without the command bridge (without this option the demo '
                         'fails if the bridge cannot start, exits or publishes no torque)')
-    parser.add_argument('--model', choices=MODELS, default='kinematic',
+    parser.add_argument('--model', choices=MODELS,
                         help="simulator model: 'dynamic' is driven by the bridge's torques and "
-                        'magnet current, and can slip and fall (default %(default)s)')
-    parser.add_argument('--control', choices=CONTROLS, default='open_loop',
+                        'magnet current, and can slip and fall (default kinematic; dynamic '
+                        'with --scenario)')
+    parser.add_argument('--control', choices=CONTROLS, default=control,
                         help="planner: 'feedback' corrects the commands at 50 Hz towards the "
-                        'plan and plans final corrections (default %(default)s)')
+                        "plan and plans final corrections (default: the planner's, "
+                        '%(default)s)')
+    parser.add_argument('--compare', action='store_true',
+                        help='run open_loop and feedback in turn (OUT/open_loop, OUT/feedback) '
+                        'and draw both against the plan from their bags into '
+                        f'OUT/{COMPARISON_FIGURE}')
     parser.add_argument('--plant-param', type=parameter_assignment, action='append',
                         default=[], metavar='NAME=VALUE',
                         help='with --model dynamic: the simulated robot differs from the '
@@ -206,8 +243,43 @@ def _say(text: str) -> None:
     print(text, flush=True)
 
 
+def _scenario_list() -> str:
+    return '\n'.join(f'  {name}: {s.description}' for name, s in SCENARIOS.items())
+
+
+def _scenario(args: argparse.Namespace) -> Optional[Scenario]:
+    """Return the scenario asked for (None: an example); settle its options. Raises ValueError."""
+    if args.scenario is None:
+        args.example = args.example or 'sphere'
+        args.model = args.model or 'kinematic'
+        args.rate = FAST_RATE if args.rate is None else args.rate
+        return None
+    scenario = SCENARIOS.get(args.scenario)
+    if scenario is None:
+        raise ValueError(f'unknown scenario {args.scenario!r}; the scenarios:\n'
+                         f'{_scenario_list()}')
+    if args.example is not None:
+        raise ValueError('--scenario and --example exclude each other (a scenario has its '
+                         'config)')
+    if args.model == 'kinematic':
+        raise ValueError('--scenario runs the dynamic model (drop --model kinematic)')
+    args.example = scenario.config_path()
+    args.model = 'dynamic'
+    args.fast = True
+    args.rate = SCENARIO_RATE if args.rate is None else args.rate
+    return scenario
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the demo; return 0 if the goal was reached."""
+    if args.scenario == LIST:
+        print(f'rolling-disk demo: the scenarios (--scenario NAME):\n{_scenario_list()}')
+        return EXIT_USAGE
+    try:
+        scenario = _scenario(args)
+    except ValueError as exc:
+        print(f'rolling-disk demo: {exc}', file=sys.stderr)
+        return EXIT_USAGE
     try:
         example = Path(args.example)
         config = (example if example.suffix == '.yaml' and example.is_file()
@@ -235,26 +307,61 @@ def run(args: argparse.Namespace) -> int:
         print(f'rolling-disk demo: the command bridge cannot start: {why} (--no-bridge runs '
               'without it)', file=sys.stderr)
         return EXIT_FAILED
-    out = Path(args.out or f'demo_{config.stem}')
-    logs = out / 'logs'
-    logs.mkdir(parents=True, exist_ok=True)
+    out = Path(args.out or f'demo_{scenario.name if scenario else config.stem}')
     env = demo_environment()
     os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
     for name in UNSAFE_VARIABLES:
         os.environ.pop(name, None)
-    return Demo(args, config, parameters, out, env).run()
+    if not args.compare:
+        return Demo(args, config, parameters, out, env, args.control, scenario).run()
+    return _compare(args, config, parameters, out, env, scenario)
+
+
+def _compare(args: argparse.Namespace, config: Path, parameters: Dict[str, object], out: Path,
+             env: Dict[str, str], scenario: Optional[Scenario]) -> int:
+    """Run each control mode of :data:`COMPARED`, then draw both; return the last one's code."""
+    from rolling_disk_ros.bags.figures import plot_closed_loop
+    from rolling_disk_ros.bags.plan_tracking import plan_tracking, push_spans
+    from rolling_disk_ros.bags.reader import BagError, open_bag
+    bags, code = {}, EXIT_FAILED
+    for control in COMPARED:
+        demo = Demo(args, config, parameters, out / control, env, control, scenario)
+        code = demo.run()
+        bags[control] = demo.bag
+    try:
+        runs = {}
+        for control, bag in bags.items():
+            with open_bag(bag) as opened:
+                runs[control] = plan_tracking(opened)
+    except BagError as exc:
+        print(f'rolling-disk demo: no comparison: {exc}', file=sys.stderr)
+        return EXIT_FAILED
+    labelled = {f'{control.replace("_", " ")}: final {_mm(run.final_position_error)}, '
+                f'{_deg(math.degrees(run.final_heading_error))}': run
+                for control, run in runs.items()}
+    first = runs[COMPARED[0]]
+    title = (f'{scenario.description} (live, {first.source})' if scenario else
+             f'{config.stem} (live, {first.source})')
+    figure = plot_closed_loop(first.plan_points, labelled, title, out / COMPARISON_FIGURE,
+                              push_spans(first))
+    _say(f'demo: comparison {figure}: ' + '; '.join(labelled))
+    return code
 
 
 class Demo:
     """The demo's processes, its own node, and the steps from start-up to the summary."""
 
     def __init__(self, args: argparse.Namespace, config: Path, parameters: Dict[str, object],
-                 out: Path, env: Dict[str, str]) -> None:
+                 out: Path, env: Dict[str, str], control: str,
+                 scenario: Optional[Scenario] = None) -> None:
         self.args = args
         self.config = config
         self.parameters = parameters
         self.out = out
         self.env = env
+        self.control = control
+        self.scenario = scenario
+        (out / 'logs').mkdir(parents=True, exist_ok=True)
         self.bag = _unique_bag_path(out)
         self.processes: Dict[str, Process] = {}
         self.bridge_note = ''
@@ -269,8 +376,13 @@ class Demo:
                                             real_time_factor=float(self.args.rate))
             overlay['/**/planner']['use_sim_time'] = True
             overlay['/**/command_bridge']['use_sim_time'] = True
-        overlay['/**/planner']['control'] = self.args.control
-        if self.args.model == 'dynamic':
+        overlay['/**/planner']['control'] = self.control
+        if self.scenario is not None:
+            for node, values in self.scenario.node_parameters().items():
+                overlay[f'/**/{node}'].update(_nested(values))
+            overlay['/**/simulator']['lockstep_timeout'] = LOCKSTEP_TIMEOUT
+            overlay['/**/simulator'].setdefault('plant', {}).update(dict(self.args.plant_param))
+        elif self.args.model == 'dynamic':
             overlay['/**/simulator']['model'] = 'dynamic'
             overlay['/**/command_bridge'].update(publish_rate=DYNAMIC_CONTROL_RATE,
                                                  command_lead=0.5 / DYNAMIC_CONTROL_RATE)
@@ -314,7 +426,9 @@ class Demo:
 
     def run(self) -> int:
         """Start everything, run the goal, stop everything, analyze; return the exit code."""
-        _say(f'demo: example {self.args.example} ({self.config}), '
+        what = (f'scenario {self.scenario.name} ({self.scenario.description}; {self.config})'
+                if self.scenario else f'example {self.args.example} ({self.config})')
+        _say(f'demo: {what}, control {self.control}, '
              f'{"sim time at %g x real time" % self.args.rate if self.args.fast else "real time"}'
              f', ROS_DOMAIN_ID={self.env["ROS_DOMAIN_ID"]}, discovery on localhost')
         outcome = None
@@ -322,7 +436,7 @@ class Demo:
         self._start_processes()
         rclpy.init(args=['rolling-disk-demo'])
         try:
-            node = DemoNode(self.args.fast)
+            node = DemoNode(self.args.fast, self._push() is not None)
             try:
                 outcome = self._drive(node)
             finally:
@@ -348,7 +462,8 @@ class Demo:
         while True:
             self._check_alive()
             bridge = 'bridge' in self.processes
-            missing = node.missing(RECORDED_BEFORE_GOAL + (BRIDGE_TOPICS if bridge else ()))
+            missing = node.missing(RECORDED_BEFORE_GOAL + (BRIDGE_TOPICS if bridge else ())
+                                   + ((DISTURBANCE_TOPIC,) if node.pusher else ()))
             if bridge and node.torque_count == 0 and not node.missing(RECORDED_BEFORE_GOAL):
                 # Its timers run on /clock: silent means it has no time (or no state) yet.
                 bridge_deadline = bridge_deadline or time.monotonic() + BRIDGE_WAIT
@@ -374,19 +489,31 @@ class Demo:
         wall_budget = total / (self.args.rate if self.args.fast else 1.0) + OUTCOME_MARGIN
         deadline = time.monotonic() + wall_budget
         progress = PhaseProgress(phases, total)
+        push, plan_start_ns = self._push(), None
         while node.outcome is None:
             self._check_alive()
             if time.monotonic() > deadline:
                 raise DemoError(f'no outcome on goal_status within {wall_budget:.0f} s')
             node.spin_once(0.05)
             if node.plan_start_ns is not None:
+                if push is not None and plan_start_ns is None:
+                    # The first plan's start (corrections start later plans without a push).
+                    plan_start_ns = node.plan_start_ns
+                    node.pusher.arm(push_events(push, plan_start_ns))
                 progress.show(node.now_ns() - node.plan_start_ns)
+            if node.pusher is not None and node.odom_stamp_ns is not None:
+                node.pusher.update(node.odom_stamp_ns)
         progress.finish()
         tail_end = node.now_ns() + round(TAIL_TIME * 1e9)
         tail_deadline = time.monotonic() + STOP_TIMEOUT
         while node.now_ns() < tail_end and time.monotonic() < tail_deadline:
             node.spin_once(0.05)
         return node.outcome
+
+    def _push(self):
+        """Return the scenario's push (times since the plan's start), or None."""
+        return None if self.scenario is None else push_window(self.scenario,
+                                                              world(self.scenario))
 
     def _planned_phases(self, goal_position, goal_heading):
         """Return the phases of the example's plan, planned here with the core (for progress)."""
@@ -424,6 +551,9 @@ class Demo:
         figures = write_figures(run_data, self.out)
         metrics['figures'] = [str(p) for p in figures]
         metrics['outcome'] = outcome
+        metrics['scenario'] = None if self.scenario is None else self.scenario.name
+        metrics['control'] = self.control
+        metrics['plan_tracking'] = self._plan_tracking()
         (self.out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n',
                                                encoding='utf-8')
         status = outcome['status'] if outcome else 'no outcome'
@@ -431,6 +561,17 @@ class Demo:
                                        outcome.get('reason') else ''))
         _say(f'  final position error {_mm(metrics["position_error_m"])}, heading error '
              f'{_deg(metrics["heading_error_deg"])} (last odometry in the bag vs the goal)')
+        if metrics['true_position_error_m'] is not None:
+            _say(f'  true final error {_mm(metrics["true_position_error_m"])}, heading error '
+                 f'{_deg(math.degrees(metrics["true_heading_error_rad"]))} (last ground_truth '
+                 'in the bag vs the goal)')
+        against = metrics['plan_tracking']
+        if against is not None:
+            _say(f'  against the plan (from the bag, on {against["source"]}): peak tracking '
+                 f'error {_mm(against["peak_position_m"])}, '
+                 f'{_deg(math.degrees(against["peak_heading_rad"]))}'
+                 + ''.join(f'; push {p["force_n"]} N from t = {p["start_s"]:.3f} to '
+                           f'{p["end_s"]:.3f} s' for p in against['pushes']))
         tracking = metrics['tracking_error']
         if tracking is not None:
             _say(f'  tracking error: max {_mm(tracking["max_position_m"])}, '
@@ -458,12 +599,43 @@ class Demo:
         _say(f'  figures: {", ".join(p.name for p in figures)} in {self.out}; metrics.json')
         if not (outcome and outcome['status'] == 'SUCCEEDED'):
             return EXIT_FAILED
-        error = metrics['position_error_m']
+        true = metrics['true_position_error_m'] is not None
+        error = metrics['true_position_error_m' if true else 'position_error_m']
         if error is None or error > BAG_GOAL_TOLERANCE:
-            _say(f'demo: the bag disagrees: its last odometry is {_mm(error)} from the goal '
-                 f'(more than {_mm(BAG_GOAL_TOLERANCE)}); the recording missed the end')
+            _say(f'demo: the bag disagrees: its last {"ground_truth" if true else "odometry"} '
+                 f'is {_mm(error)} from the goal (more than {_mm(BAG_GOAL_TOLERANCE)}); the '
+                 'recording missed the end')
             return EXIT_FAILED
         return EXIT_OK
+
+    def _plan_tracking(self) -> Optional[dict]:
+        """Return the run against its first plan, from the bag (None without a plan)."""
+        from rolling_disk_ros.bags.plan_tracking import plan_tracking, push_spans
+        from rolling_disk_ros.bags.reader import BagError, open_bag
+        try:
+            with open_bag(self.bag) as bag:
+                run = plan_tracking(bag)
+        except BagError:
+            return None
+        forces = [f for _, f in run.disturbances if any(f)]
+        return {'source': run.source, 'peak_position_m': run.peak_position_error,
+                'peak_heading_rad': run.peak_heading_error,
+                'final_position_m': run.final_position_error,
+                'final_heading_rad': run.final_heading_error,
+                'pushes': [{'start_s': a, 'end_s': b, 'force_n': [float(c) for c in f]}
+                           for (a, b), f in zip(push_spans(run), forces)]}
+
+
+def _nested(values: Dict[str, object]) -> Dict[str, object]:
+    """Parameters as a params file nests them: ``{'plant.mass': 2.5}`` -> ``{'plant': {...}}``."""
+    nested: Dict[str, object] = {}
+    for name, value in values.items():
+        head, _, rest = name.partition('.')
+        if rest:
+            nested.setdefault(head, {}).update(_nested({rest: value}))
+        else:
+            nested[name] = value
+    return nested
 
 
 def _mm(value: Optional[float]) -> str:
@@ -477,10 +649,13 @@ def _deg(value: Optional[float]) -> str:
 class DemoNode(Node):
     """The demo's own node: watches the graph, sends the goal, follows its status."""
 
-    def __init__(self, sim_time: bool) -> None:
+    def __init__(self, sim_time: bool, pushes: bool = False) -> None:
         super().__init__('rolling_disk_demo', parameter_overrides=[
             Parameter('use_sim_time', value=sim_time)])
         self.odom_count = 0
+        #: The latest odometry's stamp [ns] (the simulator's time; lockstep holds it).
+        self.odom_stamp_ns: Optional[int] = None
+        self.pusher = PushPublisher(self) if pushes else None
         self.torque_count = 0
         self._goals = GoalClient(self)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
@@ -498,6 +673,7 @@ class DemoNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         self.odom_count += 1
+        self.odom_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
     def _on_torque(self, msg: Float64MultiArray) -> None:
         self.torque_count += 1

@@ -92,6 +92,15 @@ def force_from_wrench(msg: WrenchStamped) -> np.ndarray:
     return force
 
 
+def wrench_from_force(force: Sequence[float], stamp_ns: int, frame_id: str) -> WrenchStamped:
+    """Return a ``disturbance`` message: force [N], shape (3,), in ``frame_id``, no torque."""
+    msg = WrenchStamped()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (float(c) for c in force)
+    return msg
+
+
 def odometry_from_dynamic_state(surface: Surface, state: DynamicState, velocity: np.ndarray,
                                 stamp_ns: int, frame_id: str, child_frame_id: str) -> Odometry:
     """
