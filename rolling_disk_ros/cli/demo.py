@@ -381,7 +381,8 @@ class Demo:
             for node, values in self.scenario.node_parameters().items():
                 overlay[f'/**/{node}'].update(_nested(values))
             overlay['/**/simulator']['lockstep_timeout'] = LOCKSTEP_TIMEOUT
-            overlay['/**/simulator'].setdefault('plant', {}).update(dict(self.args.plant_param))
+            if self.args.plant_param:  # an empty mapping does not parse as a parameter
+                overlay['/**/simulator'].setdefault('plant', {}).update(self.args.plant_param)
         elif self.args.model == 'dynamic':
             overlay['/**/simulator']['model'] = 'dynamic'
             overlay['/**/command_bridge'].update(publish_rate=DYNAMIC_CONTROL_RATE,
