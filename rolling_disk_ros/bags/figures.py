@@ -10,9 +10,9 @@ Figures of a recorded run, after the paper's Figs. 4-6 and 8-10, as PNG files.
   traction against the friction limit mu_s F_c.
 
 :func:`plot_closed_loop` compares the control modes on one scenario (runs of
-:mod:`rolling_disk_ros.core.graph_loop`, or bags read by
-:mod:`rolling_disk_ros.bags.plan_tracking`): paths against the plan and tracking errors over
-time.
+:mod:`rolling_disk_ros.core.graph_loop`): paths against the plan and tracking errors over
+time; :func:`plot_comparison` the same from bags (:mod:`rolling_disk_ros.bags.plan_tracking`),
+the push shaded and the final errors in the legend.
 
 matplotlib runs with the Agg backend: no display is needed.
 """
@@ -24,11 +24,13 @@ import matplotlib
 
 matplotlib.use('Agg')
 
-import matplotlib.pyplot as plt  # noqa: E402, I100, I202 - the backend must be chosen first
+from matplotlib.figure import Figure  # noqa: E402, I100, I202 - the backend must be chosen first
+import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rolling_disk_ros.bags.analysis import RunData  # noqa: E402
 from rolling_disk_ros.bags.contact import MODES  # noqa: E402
+from rolling_disk_ros.bags.plan_tracking import PlanTracking, push_spans  # noqa: E402
 from rolling_disk_ros.core.surfaces import Surface  # noqa: E402
 
 #: Figure resolution [dots per inch].
@@ -242,6 +244,12 @@ def _path_axes(points: np.ndarray) -> Tuple[int, int]:
 
 def plot_closed_loop(plan_path: np.ndarray, runs: Dict[str, object], title: str,
                      path: Path, spans: Sequence[Tuple[float, float]] = ()) -> Path:
+    """Draw :func:`closed_loop_figure` into the PNG file ``path``; return it."""
+    return _save(closed_loop_figure(plan_path, runs, title, spans), path)
+
+
+def closed_loop_figure(plan_path: np.ndarray, runs: Dict[str, object], title: str,
+                       spans: Sequence[Tuple[float, float]] = ()) -> Figure:
     """
     Compare control modes on one scenario: paths against the plan, tracking errors over time.
 
@@ -257,10 +265,15 @@ def plot_closed_loop(plan_path: np.ndarray, runs: Dict[str, object], title: str,
         :func:`rolling_disk_ros.bags.plan_tracking.plan_tracking`.
     title : str
         The scenario, for the figure's title.
-    path : Path
-        The PNG file to write.
     spans : sequence of (float, float)
         Time intervals [s since the plan's start] shaded on the error plots (a push).
+
+    Returns
+    -------
+    Figure
+        Three axes: the paths (plan dashed, then each run), the position tracking error
+        hypot(along, cross) [mm] and the |heading tracking error| [deg] over time, both on a
+        log scale (floored at 1e-9).
 
     """
     fig, (ax_path, ax_position, ax_heading) = plt.subplots(1, 3, figsize=(13, 4))
@@ -288,4 +301,35 @@ def plot_closed_loop(plan_path: np.ndarray, runs: Dict[str, object], title: str,
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize='small')
     fig.suptitle(title)
-    return _save(fig, path)
+    return fig
+
+
+def comparison_figure(runs: Dict[str, PlanTracking], title: str) -> Figure:
+    """
+    Compare recorded runs against their plan: :func:`closed_loop_figure` of bags.
+
+    Parameters
+    ----------
+    runs : dict of str to PlanTracking
+        By label (the control mode), runs read by
+        :func:`rolling_disk_ros.bags.plan_tracking.plan_tracking`; the first one's plan and
+        pushes are drawn.
+    title : str
+        The scenario, for the figure's title.
+
+    Returns
+    -------
+    Figure
+        Each run labelled with its final position [mm] and heading [deg] errors to the goal.
+
+    """
+    labelled = {f'{label}: final {run.final_position_error * 1e3:.3g} mm, '
+                f'{np.degrees(run.final_heading_error):.3g} deg': run
+                for label, run in runs.items()}
+    first = next(iter(runs.values()))
+    return closed_loop_figure(first.plan_points, labelled, title, push_spans(first))
+
+
+def plot_comparison(runs: Dict[str, PlanTracking], title: str, path: Path) -> Path:
+    """Draw :func:`comparison_figure` into the PNG file ``path``; return it."""
+    return _save(comparison_figure(runs, title), path)

@@ -320,8 +320,8 @@ def run(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace, config: Path, parameters: Dict[str, object], out: Path,
              env: Dict[str, str], scenario: Optional[Scenario]) -> int:
     """Run each control mode of :data:`COMPARED`, then draw both; return the last one's code."""
-    from rolling_disk_ros.bags.figures import plot_closed_loop
-    from rolling_disk_ros.bags.plan_tracking import plan_tracking, push_spans
+    from rolling_disk_ros.bags.figures import plot_comparison
+    from rolling_disk_ros.bags.plan_tracking import plan_tracking
     from rolling_disk_ros.bags.reader import BagError, open_bag
     bags, code = {}, EXIT_FAILED
     for control in COMPARED:
@@ -332,19 +332,18 @@ def _compare(args: argparse.Namespace, config: Path, parameters: Dict[str, objec
         runs = {}
         for control, bag in bags.items():
             with open_bag(bag) as opened:
-                runs[control] = plan_tracking(opened)
+                runs[control.replace('_', ' ')] = plan_tracking(opened)
     except BagError as exc:
         print(f'rolling-disk demo: no comparison: {exc}', file=sys.stderr)
         return EXIT_FAILED
-    labelled = {f'{control.replace("_", " ")}: final {_mm(run.final_position_error)}, '
-                f'{_deg(math.degrees(run.final_heading_error))}': run
-                for control, run in runs.items()}
-    first = runs[COMPARED[0]]
-    title = (f'{scenario.description} (live, {first.source})' if scenario else
-             f'{config.stem} (live, {first.source})')
-    figure = plot_closed_loop(first.plan_points, labelled, title, out / COMPARISON_FIGURE,
-                              push_spans(first))
-    _say(f'demo: comparison {figure}: ' + '; '.join(labelled))
+    source = next(iter(runs.values())).source
+    title = (f'{scenario.description if scenario else config.stem} (live graph, dynamic '
+             f'model, on {source})' if args.model == 'dynamic' else f'{config.stem} (live graph)')
+    figure = plot_comparison(runs, title, out / COMPARISON_FIGURE)
+    _say(f'demo: comparison figure {figure}: ' + '; '.join(
+        f'{label} final {_mm(run.final_position_error)}, '
+        f'{_deg(math.degrees(run.final_heading_error))}, peak tracking error '
+        f'{_mm(run.peak_position_error)}' for label, run in runs.items()))
     return code
 
 
