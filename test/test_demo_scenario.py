@@ -44,8 +44,8 @@ def _ns(stamp):
 
 def _x_axis(q):
     """First column of the rotation matrix of the unit quaternion (x, y, z, w)."""
-    x, y, z, w = np.array([q.x, q.y, q.z, q.w]) / math.sqrt(q.x ** 2 + q.y ** 2 + q.z ** 2
-                                                             + q.w ** 2)
+    v = np.array([q.x, q.y, q.z, q.w])
+    x, y, z, w = v / np.linalg.norm(v)
     return np.array([1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)])
 
 

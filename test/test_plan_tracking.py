@@ -86,8 +86,8 @@ def _odometry(ns, x, gamma):
     vector = T['geometry_msgs/msg/Vector3']
     return T['nav_msgs/msg/Odometry'](
         header=_header(ns), child_frame_id='base_link',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=_pose(x, gamma),
-                                                        covariance=np.zeros(36)),
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](
+            pose=_pose(x, gamma), covariance=np.zeros(36)),
         twist=T['geometry_msgs/msg/TwistWithCovariance'](
             twist=T['geometry_msgs/msg/Twist'](linear=vector(x=0.0, y=0.0, z=0.0),
                                                angular=vector(x=0.0, y=0.0, z=0.0)),
@@ -106,7 +106,7 @@ def _trajectory():
 
 
 def measured(times):
-    """The displaced and turned poses at ``times`` [s]: positions, headings (k, 3) each."""
+    """Return the displaced and turned poses at ``times`` [s]: positions, headings (k, 3)."""
     x_r, gamma_r, sigma_r = reference(times)
     d, beta = offset(times)
     gamma = np.cos(beta)[:, None] * gamma_r + np.sin(beta)[:, None] * sigma_r

@@ -236,7 +236,7 @@ def write_figures(run: RunData, directory: Path) -> List[Path]:
 
 
 def _path_axes(points: np.ndarray) -> Tuple[int, int]:
-    """The two odom axes a path is drawn on: all but the one it moves least along."""
+    """Return the two odom axes a path is drawn on: all but the one it moves least along."""
     flat = int(np.argmin(np.ptp(points, axis=0)))
     first, second = (i for i in range(3) if i != flat)
     return first, second

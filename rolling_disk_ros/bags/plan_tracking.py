@@ -127,7 +127,7 @@ def _surface(bag: Bag, given: Optional[Surface]) -> Surface:
 
 def _reference(surface: Surface, radius: float, trajectory, start, times_ns: np.ndarray
                ) -> Tuple[np.ndarray, np.ndarray]:
-    """The plan's contact points and headings at ``times_ns`` (sorted) [ns], (k, 3) each."""
+    """Return the plan's contact points and headings at ``times_ns`` (sorted) [ns], (k, 3)."""
     start_ns = _stamp_ns(trajectory.header)
     schedule = CommandSchedule(surface, radius, DiskState(*start), start_ns)
     for point in trajectory.points:
@@ -172,8 +172,8 @@ def plan_tracking(bag: Bag, surface: Optional[Surface] = None,
         raise BagError(f'{bag.path}: no disk radius in the bag metadata')
     poses = {ODOM: [], TRUTH: []}
     trajectories, paths, goal, pushes = [], [], None, []
-    topics = {f'{ns}/{name}': name for name in (ODOM, TRUTH, PLAN, TRAJECTORY, GOAL,
-                                                 DISTURBANCE)}
+    names = (ODOM, TRUTH, PLAN, TRAJECTORY, GOAL, DISTURBANCE)
+    topics = {f'{ns}/{name}': name for name in names}
     for topic, _, msg in bag.messages(topics):
         name = topics[topic]
         if name in poses:
@@ -198,7 +198,7 @@ def plan_tracking(bag: Bag, surface: Optional[Surface] = None,
     path = next((p for p in paths if _stamp_ns(p.header) == start_ns), paths[0])
     samples = sorted((s for s in poses[source] if s[0] >= start_ns), key=lambda s: s[0])
     if not samples:
-        raise BagError(f'{bag.path}: no {source} after the plan\'s start')
+        raise BagError(f"{bag.path}: no {source} after the plan's start")
     stamps = np.array([s[0] for s in samples], dtype=np.int64)
     positions = np.array([s[1] for s in samples])
     headings = np.array([s[2] for s in samples])
