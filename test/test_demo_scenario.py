@@ -11,6 +11,7 @@ the final error the demo prints is that of the bag's last odometry against its g
 Bad scenario names exit 2 with the list.
 """
 
+import json
 import math
 import re
 
@@ -34,6 +35,8 @@ ANTIPARALLEL = 1e-3
 RECEIVE_SKEW = 1.0
 #: The push shows: the planner's tracking error exceeds this during it [m] (offline 7 mm).
 PUSHED = 1e-3
+#: The peak tracking error from the bag against the planner's (measured: 9.64 and 9.64 mm).
+SAME_PEAK = 0.2
 #: The printed final error has three significant digits.
 PRINTED = 1e-2
 
@@ -103,6 +106,12 @@ def test_demo_scenario_push_back_in_feedback(tmp_path, start_executable):
     tracking = [(_ns(m.header.stamp), math.hypot(m.vector.x, m.vector.y))
                 for _, m in bag['/tracking_error']]
     assert max(e for t, e in tracking if on_ns <= t <= off_ns + 1e9) > PUSHED
+    # The demo's tracking error against the plan, measured from the bag on the odometry, is
+    # the planner's own (of the state it predicted for each tick).
+    against = json.loads((out / 'metrics.json').read_text())['plan_tracking']
+    assert against['source'] == 'odom'
+    assert against['peak_position_m'] == pytest.approx(max(e for _, e in tracking),
+                                                       rel=SAME_PEAK)
 
     # The printed final error is the bag's last odometry against its goal.
     last = odom[-1][2]

@@ -278,7 +278,7 @@ def closed_loop_figure(plan_path: np.ndarray, runs: Dict[str, object], title: st
     """
     fig, (ax_path, ax_position, ax_heading) = plt.subplots(1, 3, figsize=(13, 4))
     a, b = _path_axes(np.vstack([plan_path] + [run.positions for run in runs.values()]))
-    ax_path.plot(plan_path[:, a], plan_path[:, b], 'k--', label='plan')
+    ax_path.plot(plan_path[:, a], plan_path[:, b], 'k--', label='plan', zorder=3)  # on top
     for label, run in runs.items():
         ax_path.plot(run.positions[:, a], run.positions[:, b], label=label)
         times = run.errors[:, 0]
@@ -323,11 +323,16 @@ def comparison_figure(runs: Dict[str, PlanTracking], title: str) -> Figure:
         Each run labelled with its final position [mm] and heading [deg] errors to the goal.
 
     """
-    labelled = {f'{label}: final {run.final_position_error * 1e3:.3g} mm, '
+    labelled = {f'{label}: final {_length(run.final_position_error)}, '
                 f'{np.degrees(run.final_heading_error):.3g} deg': run
                 for label, run in runs.items()}
     first = next(iter(runs.values()))
     return closed_loop_figure(first.plan_points, labelled, title, push_spans(first))
+
+
+def _length(metres: float) -> str:
+    """Return a distance [m] in mm below 1 m, else in m, to three digits."""
+    return f'{metres:.3g} m' if metres >= 1.0 else f'{metres * 1e3:.3g} mm'
 
 
 def plot_comparison(runs: Dict[str, PlanTracking], title: str, path: Path) -> Path:

@@ -570,8 +570,9 @@ class Demo:
             _say(f'  against the plan (from the bag, on {against["source"]}): peak tracking '
                  f'error {_mm(against["peak_position_m"])}, '
                  f'{_deg(math.degrees(against["peak_heading_rad"]))}'
-                 + ''.join(f'; push {p["force_n"]} N from t = {p["start_s"]:.3f} to '
-                           f'{p["end_s"]:.3f} s' for p in against['pushes']))
+                 + ''.join(f'; push ({", ".join(f"{c:.3g}" for c in p["force_n"])}) N from '
+                           f't = {p["start_s"]:.3f} to {p["end_s"]:.3f} s'
+                           for p in against['pushes']))
         tracking = metrics['tracking_error']
         if tracking is not None:
             _say(f'  tracking error: max {_mm(tracking["max_position_m"])}, '
