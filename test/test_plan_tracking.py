@@ -7,7 +7,8 @@ heading (u1 = +-A), as ``plan_trajectory`` and ``plan`` describe it. The odometr
 motion displaced sideways by d(t) and turned by beta(t), so the tracking errors are known: with
 e = x_r - x = -d sigma_r and gamma = R(beta) gamma_r, along = -d sin(beta), cross = -d cos(beta),
 heading = -beta. A second run records ``ground_truth`` beside a wrong odometry: the errors are
-those of the truth.
+those of the truth. A third has a final correction: a plan that starts at 4.5 s from a pose
+1 cm beside the first plan's end and stays there; from then on it is the reference.
 """
 
 import math
@@ -35,6 +36,8 @@ PERIOD = 0.01
 FIRST, LAST = -0.5, 5.0
 #: The push: 3 N from 2.5 s to 3.5 s.
 PUSH = (2.5, 3.5, (-3.0, 0.0, 0.0))
+#: The correction: its start [s] and its pose's offset from the first plan's end [m].
+CORRECTION, SHIFT = 4.5, np.array([0.0, 0.01, 0.0])
 #: The tracking errors are exact on the plane up to the integrator's round-off [m, rad].
 EXACT = 1e-9
 
@@ -94,15 +97,24 @@ def _odometry(ns, x, gamma):
             covariance=np.zeros(36)))
 
 
-def _trajectory():
+def _trajectory(start_ns=START_NS, switches=((0, (0.0, B)), (1, (0.0, -B)), (2, (A, 0.0)),
+                                             (3, (-A, 0.0)), (4, (0.0, 0.0)))):
     points = []
-    for t, u in ((0, (0.0, B)), (1, (0.0, -B)), (2, (A, 0.0)), (3, (-A, 0.0)), (4, (0.0, 0.0))):
+    for t, u in switches:
         points.append(T['trajectory_msgs/msg/JointTrajectoryPoint'](
             positions=np.zeros(2), velocities=np.zeros(2), accelerations=np.array(u),
             effort=np.zeros(0),
             time_from_start=T['builtin_interfaces/msg/Duration'](sec=t, nanosec=0)))
     return T['trajectory_msgs/msg/JointTrajectory'](
-        header=_header(START_NS, 'base_link'), joint_names=['roll', 'steer'], points=points)
+        header=_header(start_ns, 'base_link'), joint_names=['roll', 'steer'], points=points)
+
+
+def reference_in_force(t, correction):
+    """The reference of the run at t: the plan's, then the correction's pose at rest."""
+    x_r, gamma_r, sigma_r = reference(t)
+    if correction:
+        x_r = np.where((t >= CORRECTION)[:, None], reference(np.array([LAST]))[0] + SHIFT, x_r)
+    return x_r, gamma_r, sigma_r
 
 
 def measured(times):
@@ -113,7 +125,7 @@ def measured(times):
     return x_r + d[:, None] * sigma_r, gamma
 
 
-def write_bag(path, truth=False, plan=True):
+def write_bag(path, truth=False, plan=True, correction=False):
     """Write the run; with ``truth`` the odometry is off by 5 mm and ground_truth is exact."""
     times = np.arange(round((LAST - FIRST) / PERIOD) + 1) * PERIOD + FIRST
     positions, headings = measured(times)
@@ -142,6 +154,13 @@ def write_bag(path, truth=False, plan=True):
                 T['geometry_msgs/msg/PoseStamped'](
                     header=_header(START_NS + round(t * 1e9)), pose=_pose(x, g))
                 for t, x, g in zip(plan_times, x_r, gamma_r)]))
+        if correction:
+            ns = START_NS + round(CORRECTION * 1e9)
+            end = reference(np.array([LAST]))
+            put('plan_trajectory', ns, _trajectory(ns, ((0, (0.0, 0.0)),)))
+            put('plan', ns, T['nav_msgs/msg/Path'](header=_header(ns), poses=[
+                T['geometry_msgs/msg/PoseStamped'](header=_header(ns),
+                                                   pose=_pose(end[0][0] + SHIFT, end[1][0]))]))
         for start, end, force in (PUSH,):
             for at, f in ((start, force), (end, (0.0, 0.0, 0.0))):
                 ns = START_NS + round(at * 1e9)
@@ -163,26 +182,37 @@ def read(path):
         return plan_tracking(bag)
 
 
-@pytest.mark.parametrize('truth', [False, True])
-def test_errors_against_the_plan_are_the_closed_forms(tmp_path, truth):
-    write_bag(tmp_path / 'run', truth=truth)
+@pytest.mark.parametrize('truth, correction', [(False, False), (True, False), (False, True)])
+def test_errors_against_the_plan_are_the_closed_forms(tmp_path, truth, correction):
+    write_bag(tmp_path / 'run', truth=truth, correction=correction)
     run = read(tmp_path / 'run')
     assert run.source == ('ground_truth' if truth else 'odom')
+    assert run.plan_starts == ((0.0, CORRECTION) if correction else (0.0,))
     # From the plan's start on, every 10 ms.
     assert run.times[0] == 0.0
     np.testing.assert_allclose(np.diff(run.times), PERIOD, atol=1e-9)
-    x_r, _, _ = reference(run.times)
+    x_r, _, _ = reference_in_force(run.times, correction)
     np.testing.assert_allclose(run.reference, x_r, rtol=0.0, atol=EXACT)
-    d, beta = offset(run.times)
+    x, gamma = measured(run.times)
+    sigma = np.column_stack((-gamma[:, 1], gamma[:, 0], np.zeros(len(gamma))))
+    e = x_r - x                                   # the plane's log map: the chord
+    _, beta = offset(run.times)
     np.testing.assert_allclose(run.errors[:, 0], run.times)
-    np.testing.assert_allclose(run.errors[:, 1], -d * np.sin(beta), rtol=0.0, atol=EXACT)
-    np.testing.assert_allclose(run.errors[:, 2], -d * np.cos(beta), rtol=0.0, atol=EXACT)
+    np.testing.assert_allclose(run.errors[:, 1], np.einsum('ij,ij->i', e, gamma), rtol=0.0,
+                               atol=EXACT)
+    np.testing.assert_allclose(run.errors[:, 2], np.einsum('ij,ij->i', e, sigma), rtol=0.0,
+                               atol=EXACT)
     np.testing.assert_allclose(run.errors[:, 3], -beta, rtol=0.0, atol=EXACT)
+    if not correction:
+        # Displaced sideways by d and turned by beta: the closed forms of the module docstring.
+        d = offset(run.times)[0]
+        np.testing.assert_allclose(run.errors[:, 1], -d * np.sin(beta), rtol=0.0, atol=EXACT)
+        np.testing.assert_allclose(run.errors[:, 2], -d * np.cos(beta), rtol=0.0, atol=EXACT)
+        assert math.isclose(run.peak_position_error, float(np.max(np.abs(d))), rel_tol=1e-9)
     # Final errors of the last pose (truth or odometry) against the goal = the plan's end.
     d_end, beta_end = offset(np.array([LAST]))
     assert math.isclose(run.final_position_error, d_end[0], rel_tol=1e-9)
     assert math.isclose(run.final_heading_error, beta_end[0], rel_tol=1e-9)
-    assert math.isclose(run.peak_position_error, float(np.max(np.abs(d))), rel_tol=1e-9)
     assert push_spans(run) == [PUSH[:2]]
     np.testing.assert_array_equal(run.disturbances[0][1], PUSH[2])
 

@@ -1,15 +1,15 @@
 """
 How a recorded run followed its plan: tracking errors over time, from the bag alone.
 
-The reference is rebuilt from what the planner recorded: the first ``plan_trajectory``
+The reference is rebuilt from what the planner recorded: each ``plan_trajectory``
 (trajectory_msgs/JointTrajectory: one point per input switch, ``time_from_start`` and the
 (u1, u2) applied from there as ``accelerations``, stamped with the plan's start) and the start
-pose of the first ``plan`` (nav_msgs/Path), integrated exactly on the bag's surface with the
-simulator's own :class:`~rolling_disk_ros.core.schedule.CommandSchedule` (the nominal,
+pose of the ``plan`` (nav_msgs/Path) of the same stamp, integrated exactly on the bag's surface
+with the simulator's own :class:`~rolling_disk_ros.core.schedule.CommandSchedule` (the nominal,
 kinematic model). Each point's input holds until the next point: the planner's phases follow
-each other without gaps. After the plan's end the reference is its goal at rest, as the
-feedback's (:mod:`rolling_disk_ros.core.tracking`), so the errors of corrections count
-against the goal. The errors are those of the feedback law
+each other without gaps. A plan is the reference from its start to the next plan's (a final
+correction's), after its end its goal at rest, as the feedback's
+(:mod:`rolling_disk_ros.core.tracking`). The errors are those of the feedback law
 (:func:`rolling_disk_ros.core.tracking_errors.tracking_error`: along, cross, heading in the
 disk's frame), of ``ground_truth`` where the bag has it (the true state under odometry noise),
 else of ``odom``; so a bag of either control mode gives them, ``tracking_error`` or not.
@@ -42,25 +42,27 @@ ODOM, TRUTH, PLAN, TRAJECTORY, GOAL, DISTURBANCE = (
 @dataclass(frozen=True, eq=False)
 class PlanTracking:
     """
-    A run against its first plan.
+    A run against its plans (the goal's, then each correction's).
 
     Attributes
     ----------
     source : str
         ``'ground_truth'`` or ``'odom'``: whose poses these are.
     times : ndarray, shape (k,)
-        Stamps of the poses since the plan's start [s], from the plan's start on.
+        Stamps of the poses since the first plan's start [s], from that start on.
     positions, headings : ndarray, shape (k, 3)
         Contact points [m] and unit headings at ``times``.
     reference : ndarray, shape (k, 3)
-        The plan's contact point at ``times`` [m].
+        The contact point of the plan in force at ``times`` [m].
     errors : ndarray, shape (k, 4)
         (time [s], along [m], cross [m], heading [rad]), the layout of
         :attr:`rolling_disk_ros.core.graph_loop.GraphRun.errors`.
     plan_points : ndarray, shape (j, 3)
         The first plan's path (``plan``) [m].
     plan_start_ns : int
-        The plan's start (its stamp) [ns].
+        The first plan's start (its stamp) [ns].
+    plan_starts : tuple of float
+        The start of each plan (the first, then each correction's) [s since the first's].
     goal_position, goal_heading : ndarray, shape (3,)
         The last goal pose.
     final_position_error : float
@@ -80,6 +82,7 @@ class PlanTracking:
     errors: np.ndarray
     plan_points: np.ndarray
     plan_start_ns: int
+    plan_starts: Tuple[float, ...]
     goal_position: np.ndarray
     goal_heading: np.ndarray
     final_position_error: float
@@ -146,7 +149,7 @@ def _reference(surface: Surface, radius: float, trajectory, start, times_ns: np.
 def plan_tracking(bag: Bag, surface: Optional[Surface] = None,
                   namespace: Optional[str] = None) -> PlanTracking:
     """
-    Read a run and measure it against its first plan.
+    Read a run and measure it against its plans.
 
     Parameters
     ----------
@@ -193,17 +196,24 @@ def plan_tracking(bag: Bag, surface: Optional[Surface] = None,
                if not have]
     if missing:
         raise BagError(f'{bag.path}: no {", ".join(missing)} in the bag')
-    trajectory = min(trajectories, key=lambda m: _stamp_ns(m.header))
-    start_ns = _stamp_ns(trajectory.header)
-    path = next((p for p in paths if _stamp_ns(p.header) == start_ns), paths[0])
+    starts = {_stamp_ns(p.header): p for p in paths}
+    plans = sorted(((_stamp_ns(t.header), t, starts[_stamp_ns(t.header)]) for t in trajectories
+                    if _stamp_ns(t.header) in starts), key=lambda plan: plan[0])
+    if not plans:
+        raise BagError(f'{bag.path}: no plan_trajectory with the stamp of a plan')
+    start_ns, path = plans[0][0], plans[0][2]
     samples = sorted((s for s in poses[source] if s[0] >= start_ns), key=lambda s: s[0])
     if not samples:
         raise BagError(f"{bag.path}: no {source} after the plan's start")
     stamps = np.array([s[0] for s in samples], dtype=np.int64)
     positions = np.array([s[1] for s in samples])
     headings = np.array([s[2] for s in samples])
-    ref_positions, ref_headings = _reference(surface, float(radius), trajectory,
-                                             _pose(path.poses[0].pose), stamps)
+    ref_positions, ref_headings = np.empty_like(positions), np.empty_like(headings)
+    ends = [plan[0] for plan in plans[1:]] + [stamps[-1] + 1]
+    for (begin, trajectory, plan_path), end in zip(plans, ends):
+        during = (stamps >= begin) & (stamps < end)
+        ref_positions[during], ref_headings[during] = _reference(
+            surface, float(radius), trajectory, _pose(plan_path.poses[0].pose), stamps[during])
     times = (stamps - start_ns) / NS_PER_S
     errors = np.array([(t, e.along, e.cross, e.heading) for t, e in zip(times, (
         tracking_error(surface, x, g, xr, gr) for x, g, xr, gr in
@@ -213,7 +223,9 @@ def plan_tracking(bag: Bag, surface: Optional[Surface] = None,
         source=source, times=times, positions=positions, headings=headings,
         reference=ref_positions, errors=errors,
         plan_points=np.array([_vector(p.pose.position) for p in path.poses]),
-        plan_start_ns=start_ns, goal_position=goal[0], goal_heading=goal[1],
+        plan_start_ns=start_ns,
+        plan_starts=tuple((plan[0] - start_ns) / NS_PER_S for plan in plans),
+        goal_position=goal[0], goal_heading=goal[1],
         final_position_error=float(np.linalg.norm(last[1] - goal[0])),
         final_heading_error=_angle_between(last[2], goal[1]),
         disturbances=tuple(((s - start_ns) / NS_PER_S, f) for s, f in sorted(

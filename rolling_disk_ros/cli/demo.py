@@ -69,7 +69,8 @@ from rolling_disk_ros.config_files import config_path, example_names, read_param
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.disturbance import PushPublisher, TOPIC as DISTURBANCE_TOPIC
 from rolling_disk_ros.ros.goal_client import GoalClient
-from rolling_disk_ros.scenarios import push_events, push_window, Scenario, SCENARIOS, world
+from rolling_disk_ros.scenarios import CONTROL_SETTLE_TIME, MAX_CORRECTIONS, push_events, \
+    push_window, Scenario, SCENARIOS, SETTLE_TIME, world
 from std_msgs.msg import Float64MultiArray, String
 import yaml
 
@@ -327,6 +328,8 @@ def _compare(args: argparse.Namespace, config: Path, parameters: Dict[str, objec
     for control in COMPARED:
         demo = Demo(args, config, parameters, out / control, env, control, scenario)
         code = demo.run()
+        if demo.interrupted:
+            return EXIT_FAILED
         bags[control] = demo.bag
     try:
         runs = {}
@@ -362,6 +365,7 @@ class Demo:
         self.scenario = scenario
         (out / 'logs').mkdir(parents=True, exist_ok=True)
         self.bag = _unique_bag_path(out)
+        self.interrupted = False
         self.processes: Dict[str, Process] = {}
         self.bridge_note = ''
 
@@ -432,7 +436,7 @@ class Demo:
              f'{"sim time at %g x real time" % self.args.rate if self.args.fast else "real time"}'
              f', ROS_DOMAIN_ID={self.env["ROS_DOMAIN_ID"]}, discovery on localhost')
         outcome = None
-        interrupted = failed = False
+        failed = False
         self._start_processes()
         rclpy.init(args=['rolling-disk-demo'])
         try:
@@ -445,12 +449,12 @@ class Demo:
             failed = True
             print(f'rolling-disk demo: {exc}', file=sys.stderr)
         except KeyboardInterrupt:
-            interrupted = True
+            self.interrupted = True
             print('rolling-disk demo: interrupted; stopping', file=sys.stderr)
         finally:
             rclpy.try_shutdown()
             self._stop_all()
-        if interrupted or failed:
+        if self.interrupted or failed:
             return EXIT_FAILED
         return self._report(outcome)
 
@@ -486,6 +490,9 @@ class Demo:
         _say(f'demo: goal {goal_position} heading {goal_heading} sent; plan: '
              + ', '.join(f'{p.kind} {p.angle:+.4f} rad' for p in phases))
         total = phases[-1].start + phases[-1].duration if phases else 0.0
+        if self.scenario is not None:
+            # Every attempt (the plan, then each correction's) may last as long, settling too.
+            total = (total + CONTROL_SETTLE_TIME + SETTLE_TIME) * (1 + MAX_CORRECTIONS)
         wall_budget = total / (self.args.rate if self.args.fast else 1.0) + OUTCOME_MARGIN
         deadline = time.monotonic() + wall_budget
         progress = PhaseProgress(phases, total)
@@ -610,7 +617,7 @@ class Demo:
         return EXIT_OK
 
     def _plan_tracking(self) -> Optional[dict]:
-        """Return the run against its first plan, from the bag (None without a plan)."""
+        """Return the run against its plans, from the bag (None without a plan)."""
         from rolling_disk_ros.bags.plan_tracking import plan_tracking, push_spans
         from rolling_disk_ros.bags.reader import BagError, open_bag
         try:
