@@ -110,7 +110,7 @@ def _trajectory(start_ns=START_NS, switches=((0, (0.0, B)), (1, (0.0, -B)), (2, 
 
 
 def reference_in_force(t, correction):
-    """The reference of the run at t: the plan's, then the correction's pose at rest."""
+    """Return the reference of the run at t: the plan's, then the correction's pose at rest."""
     x_r, gamma_r, sigma_r = reference(t)
     if correction:
         x_r = np.where((t >= CORRECTION)[:, None], reference(np.array([LAST]))[0] + SHIFT, x_r)
