@@ -63,6 +63,51 @@ class Shot:
     end: Optional[np.ndarray] = None
 
 
+class _LineSearch:
+    """
+    One shot's damped Gauss-Newton bookkeeping: the last accepted point, its step, the fraction.
+
+    A residual no smaller than the accepted point's halves the step from there (backtracking);
+    a smaller one makes the shot the new accepted point, with a new full step (halved until the
+    length stays positive).
+    """
+
+    def __init__(self) -> None:
+        self.origin: Optional[Tuple[float, float, np.ndarray]] = None
+        self.error = math.inf
+        self.delta = np.zeros(0)
+        self.fraction = 1.0
+
+    def backtracks(self, error: float) -> bool:
+        """Whether ``error`` fails to improve on the accepted point's (then :meth:`halve`)."""
+        return self.origin is not None and not error < self.error
+
+    def halve(self) -> bool:
+        """Halve the step; False once LINE_SEARCH_HALVINGS halvings are used up."""
+        self.fraction *= 0.5
+        return self.fraction >= 0.5 ** LINE_SEARCH_HALVINGS
+
+    def accept(self, shot: Shot, error: float, delta: np.ndarray) -> bool:
+        """Accept ``shot`` with step ``delta`` (theta, s, ...); False: no fraction keeps s > 0."""
+        self.fraction = 1.0
+        for _ in range(LINE_SEARCH_HALVINGS):
+            if shot.length + self.fraction * float(delta[1]) > 0.0:
+                self.origin = (shot.theta, shot.length, shot.junctions)
+                self.error, self.delta = error, delta
+                return True
+            self.fraction *= 0.5
+        return False
+
+    def apply(self, surface: Surface, shot: Shot) -> None:
+        """Set ``shot`` to the accepted point plus the fraction of its step (junctions too)."""
+        theta, length, junctions = self.origin
+        step = self.fraction * self.delta
+        shot.theta = theta + float(step[0])
+        shot.length = length + float(step[1])
+        if len(step) > 2:
+            shot.junctions = _move(surface, junctions, step[2:].reshape(-1, 3))
+
+
 def _move(surface: Surface, states: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """
     Move states (k, 6) by ``offsets`` (k, 3): along v [m], along n x v [m], v turned [rad].
@@ -131,8 +176,7 @@ def solve(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: 
     count = len(shots)
     done = [False] * count
     failed = [False] * count
-    accepted: List[Optional[Tuple[float, float, np.ndarray, float, np.ndarray]]] = [None] * count
-    fraction = [1.0] * count
+    searches = [_LineSearch() for _ in range(count)]
     for _ in range(iterations):
         active = [i for i in range(count) if not (done[i] or failed[i])]
         if not active:
@@ -140,48 +184,23 @@ def solve(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray, e2: 
         residuals, jacobians, ends = _evaluate(surface, x0, xf, e1, e2,
                                                [shots[i] for i in active], steps)
         for row, i in enumerate(active):
-            shot = shots[i]
+            shot, search = shots[i], searches[i]
             error = float(np.linalg.norm(residuals[row]))
             if not math.isfinite(error):
                 failed[i] = True
-                continue
-            if error <= tolerance:
+            elif error <= tolerance:
                 done[i] = True
                 shot.end = ends[row].copy()
-                continue
-            previous = accepted[i]
-            if previous is not None and not error < previous[3]:
-                # Backtrack: halve the last Gauss-Newton step.
-                fraction[i] *= 0.5
-                if fraction[i] < 0.5 ** LINE_SEARCH_HALVINGS:
-                    failed[i] = True
-                    continue
-                _apply(surface, shot, previous, fraction[i])
-                continue
-            if not np.all(np.isfinite(jacobians[row])):
+            elif search.backtracks(error):
+                failed[i] = not search.halve()
+            elif not np.all(np.isfinite(jacobians[row])):
                 failed[i] = True
-                continue
-            delta = np.linalg.lstsq(jacobians[row], -residuals[row], rcond=None)[0]
-            fraction[i] = 1.0
-            for _ in range(LINE_SEARCH_HALVINGS):
-                if shot.length + fraction[i] * float(delta[1]) > 0.0:
-                    break
-                fraction[i] *= 0.5
             else:
-                failed[i] = True
-                continue
-            accepted[i] = (shot.theta, shot.length, shot.junctions, error, delta)
-            _apply(surface, shot, accepted[i], fraction[i])
+                delta = np.linalg.lstsq(jacobians[row], -residuals[row], rcond=None)[0]
+                failed[i] = not search.accept(shot, error, delta)
+            if not (done[i] or failed[i]):
+                search.apply(surface, shot)
     return done
-
-
-def _apply(surface: Surface, shot: Shot,
-           origin: Tuple[float, float, np.ndarray, float, np.ndarray], fraction: float) -> None:
-    """Set ``shot`` to ``origin`` (theta, s, junctions, error, step) plus ``fraction`` of it."""
-    theta, length, junctions, _, delta = origin
-    shot.theta = theta + fraction * float(delta[0])
-    shot.length = length + fraction * float(delta[1])
-    shot.junctions = _move(surface, junctions, fraction * delta[2:].reshape(-1, 3))
 
 
 def solve_single(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarray,
@@ -200,8 +219,7 @@ def solve_single(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarra
     count = len(shots)
     done = [False] * count
     failed = [False] * count
-    accepted: List[Optional[Tuple[float, float, float, np.ndarray]]] = [None] * count
-    fraction = [1.0] * count
+    searches = [_LineSearch() for _ in range(count)]
     for _ in range(NEWTON_MAX_ITERATIONS):
         active = [i for i in range(count) if not (done[i] or failed[i])]
         if not active:
@@ -213,41 +231,24 @@ def solve_single(surface: Surface, x0: np.ndarray, xf: np.ndarray, e1: np.ndarra
         ends = states[-1]
         m = len(active)
         for row, i in enumerate(active):
-            shot = shots[i]
+            shot, search = shots[i], searches[i]
             r = ends[row, :3] - xf
             error = float(np.linalg.norm(r))
             if not math.isfinite(error):
                 failed[i] = True
-                continue
-            if error <= tolerance:
+            elif error <= tolerance:
                 done[i] = True
                 shot.junctions = states[steps // SEGMENTS:-1:steps // SEGMENTS, row].copy()
-                continue
-            previous = accepted[i]
-            if previous is not None and not error < previous[2]:
-                # Backtrack: halve the last Gauss-Newton step.
-                fraction[i] *= 0.5
-                if fraction[i] < 0.5 ** LINE_SEARCH_HALVINGS:
-                    failed[i] = True
-                    continue
-                shot.theta = previous[0] + fraction[i] * float(previous[3][0])
-                shot.length = previous[1] + fraction[i] * float(previous[3][1])
-                continue
-            sensitivity = (ends[m + row, :3] - ends[2 * m + row, :3]) / (2.0 * INCREMENT)
-            jacobian = np.column_stack((sensitivity, ends[row, 3:]))
-            if not np.all(np.isfinite(jacobian)):
-                failed[i] = True
-                continue
-            delta = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
-            fraction[i] = 1.0
-            for _ in range(LINE_SEARCH_HALVINGS):
-                if shot.length + fraction[i] * float(delta[1]) > 0.0:
-                    break
-                fraction[i] *= 0.5
+            elif search.backtracks(error):
+                failed[i] = not search.halve()
             else:
-                failed[i] = True
-                continue
-            accepted[i] = (shot.theta, shot.length, error, delta)
-            shot.theta += fraction[i] * float(delta[0])
-            shot.length += fraction[i] * float(delta[1])
+                sensitivity = (ends[m + row, :3] - ends[2 * m + row, :3]) / (2.0 * INCREMENT)
+                jacobian = np.column_stack((sensitivity, ends[row, 3:]))
+                if np.all(np.isfinite(jacobian)):
+                    delta = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
+                    failed[i] = not search.accept(shot, error, delta)
+                else:
+                    failed[i] = True
+            if not (done[i] or failed[i]):
+                search.apply(surface, shot)
     return done
