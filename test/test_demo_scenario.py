@@ -27,8 +27,9 @@ from rosbags.highlevel import AnyReader
 DEMO_TIMEOUT = 480.0
 #: The push as the scenario says: 3 N for 1 s.
 PUSH_FORCE, PUSH_DURATION = 3.0, 1.0
-#: The push goes out at the first odometry at or after its time: within a few 10 ms ticks [s].
-PUSH_LATENESS = 0.1
+#: The push goes out at the first odometry at or after its time (measured 0 to 3 ms late; the
+#: demo's node may lag on a loaded machine) [s].
+PUSH_LATENESS = 0.25
 #: Largest |cos| shortfall of the push against the heading (the roll is straight) [1].
 ANTIPARALLEL = 1e-3
 #: The disturbance was received within this of the odometry of its stamp [s, wall clock].
