@@ -16,8 +16,8 @@ Starts the simulator, planner, command bridge and recorder as background process
 in ``DIR/logs``), configured by the example's parameter file; sends the example's goal; shows
 the phase progress; waits for the outcome on ``goal_status``; stops the recorder cleanly;
 analyzes the bag (``DIR/bag``) into figures and ``metrics.json`` in ``DIR``; prints a summary.
-Exit 0 only if the goal was reached (status SUCCEEDED, and the bag's last odometry, or its
-last ``ground_truth`` where it has one, within 1 mm of the goal); 1 if not, or with one line on
+Exit 0 only if the goal was reached (status SUCCEEDED, and the bag's last odometry within 1 mm
+of the goal, or its last ``ground_truth`` within 3 mm where it has one: odometry noise); 1 if not, or with one line on
 stderr if a process died, the graph did not come up, or the command bridge cannot start, exits
 or publishes no torque (``--no-bridge`` runs without it); 2 for bad arguments.
 
@@ -101,6 +101,10 @@ RECORDED_BEFORE_GOAL = ('odom', 'cmd_accel', 'goal_pose', 'goal_status', 'joint_
 BRIDGE_TOPICS = ('effort_controller/commands', 'magnet/current', 'magnet/force')
 #: The bag's last odometry must be this close to the goal [m] for exit code 0.
 BAG_GOAL_TOLERANCE = 1e-3
+#: With odometry noise (ground_truth in the bag), its last true pose must be this close [m]:
+#: the planner judges the goal on the noisy odometry, and with 1 mm and 0.1 degree of noise the
+#: closed loop keeps the true end within 3 mm (the noise scenario measured 0.06 to 1.1 mm).
+TRUE_GOAL_TOLERANCE = 3e-3
 #: The planner's odom_timeout in the demo [s, wall clock]: its default (1 s) aborts the goal
 #: when a loaded machine stalls the simulator that long.
 PLANNER_ODOM_TIMEOUT = 10.0
@@ -607,12 +611,17 @@ class Demo:
         _say(f'  figures: {", ".join(p.name for p in figures)} in {self.out}; metrics.json')
         if not (outcome and outcome['status'] == 'SUCCEEDED'):
             return EXIT_FAILED
-        true = metrics['true_position_error_m'] is not None
-        error = metrics['true_position_error_m' if true else 'position_error_m']
+        true = metrics['true_position_error_m']
+        if true is not None:
+            if true > TRUE_GOAL_TOLERANCE:
+                _say(f'demo: the true end (the last ground_truth in the bag) is {_mm(true)} '
+                     f'from the goal, more than {_mm(TRUE_GOAL_TOLERANCE)}')
+                return EXIT_FAILED
+            return EXIT_OK
+        error = metrics['position_error_m']
         if error is None or error > BAG_GOAL_TOLERANCE:
-            _say(f'demo: the bag disagrees: its last {"ground_truth" if true else "odometry"} '
-                 f'is {_mm(error)} from the goal (more than {_mm(BAG_GOAL_TOLERANCE)}); the '
-                 'recording missed the end')
+            _say(f'demo: the bag disagrees: its last odometry is {_mm(error)} from the goal '
+                 f'(more than {_mm(BAG_GOAL_TOLERANCE)}); the recording missed the end')
             return EXIT_FAILED
         return EXIT_OK
 
