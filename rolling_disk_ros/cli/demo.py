@@ -17,9 +17,10 @@ in ``DIR/logs``), configured by the example's parameter file; sends the example'
 the phase progress; waits for the outcome on ``goal_status``; stops the recorder cleanly;
 analyzes the bag (``DIR/bag``) into figures and ``metrics.json`` in ``DIR``; prints a summary.
 Exit 0 only if the goal was reached (status SUCCEEDED, and the bag's last odometry within 1 mm
-of the goal, or its last ``ground_truth`` within 3 mm where it has one: odometry noise); 1 if not, or with one line on
-stderr if a process died, the graph did not come up, or the command bridge cannot start, exits
-or publishes no torque (``--no-bridge`` runs without it); 2 for bad arguments.
+of the goal, or its last ``ground_truth`` within 3 mm where it has one: odometry noise); 1 if
+not, or with one line on stderr if a process died, the graph did not come up, or the command
+bridge cannot start, exits or publishes no torque (``--no-bridge`` runs without it); 2 for bad
+arguments.
 
 Every process runs with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (the demo talks only to
 itself) and, unless ``ROS_DOMAIN_ID`` is set, a domain of its own. ``--fast`` runs under sim
