@@ -254,3 +254,16 @@ def test_the_comparison_figure_draws_the_bags(tmp_path):
             [spans[0].get_x(), spans[0].get_x() + spans[0].get_width()]
         assert (min(xs), max(xs)) == pytest.approx(PUSH[:2])
         assert 'push' in [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_the_comparison_figure_marks_the_corrections(tmp_path):
+    write_bag(tmp_path / 'a')
+    write_bag(tmp_path / 'b', correction=True)
+    runs = {'open loop': read(tmp_path / 'a'), 'feedback': read(tmp_path / 'b')}
+    figure = comparison_figure(runs, 'test')
+    for ax in figure.axes[1:]:
+        errors, feedback, marks = ax.get_lines()[:2], ax.get_lines()[1], ax.get_lines()[2:]
+        assert len(errors) == 2
+        assert [(list(m.get_xdata()), m.get_color()) for m in marks] == [
+            ([CORRECTION, CORRECTION], feedback.get_color())]
+        assert 'correction starts' in [t.get_text() for t in ax.get_legend().get_texts()]

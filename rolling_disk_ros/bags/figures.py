@@ -320,14 +320,25 @@ def comparison_figure(runs: Dict[str, PlanTracking], title: str) -> Figure:
     Returns
     -------
     Figure
-        Each run labelled with its final position [mm] and heading [deg] errors to the goal.
+        Each run labelled with its final position [mm] and heading [deg] errors to the goal;
+        the start of each final correction a dotted line in the run's colour on the error plots.
 
     """
     labelled = {f'{label}: final {_length(run.final_position_error)}, '
                 f'{np.degrees(run.final_heading_error):.3g} deg': run
                 for label, run in runs.items()}
     first = next(iter(runs.values()))
-    return closed_loop_figure(first.plan_points, labelled, title, push_spans(first))
+    fig = closed_loop_figure(first.plan_points, labelled, title, push_spans(first))
+    for ax in fig.axes[1:]:
+        marked = False
+        for line, run in list(zip(ax.get_lines(), labelled.values())):
+            for start in run.plan_starts[1:]:
+                ax.axvline(start, color=line.get_color(), linestyle=':', linewidth=1.0,
+                           label=None if marked else 'correction starts')
+                marked = True
+        if marked:
+            ax.legend(loc='best', fontsize='small')
+    return fig
 
 
 def _length(metres: float) -> str:
