@@ -67,14 +67,23 @@ def actual(mass=M, magnet_share=1.0, **changes):
                    magnet=MagnetModel(20.0 * magnet_share, 100.0 * magnet_share))
 
 
-def hold_for(seconds, bridge, plant, gain, heading=UP, rolling_rate=0.0):
-    """Hold at rest at 100 Hz; return (rolling rates, final state, integral torque)."""
+def hold_for(seconds, bridge, plant, gain, odometry_every=None):
+    """
+    Hold at rest at 100 Hz; return (rolling rates, final state, integral torque).
+
+    ``odometry_every``: a new (stamped) odometry every this many outputs; None: every output,
+    unstamped.
+    """
     model = DynamicModel(WALL, plant)
-    state = dynamic_state_from(DiskState(START, heading, rolling_rate, 0.0))
+    state = dynamic_state_from(DiskState(START, UP))
     wheel = WheelIntegral(gain)
     rates = []
-    for _ in range(round(seconds / PERIOD)):
-        out = wheel.hold(bridge, WALL, kinematic_state(state), PERIOD, DECELERATION)
+    odometry, stamp = kinematic_state(state), None
+    for k in range(round(seconds / PERIOD)):
+        if odometry_every is None or k % odometry_every == 0:
+            odometry = kinematic_state(state)
+            stamp = None if odometry_every is None else round(k * PERIOD * 1e9)
+        out = wheel.hold(bridge, WALL, odometry, PERIOD, DECELERATION, stamp)
         state, _ = model.advance(state, DynamicInputs(out.wheel_torque, out.steer_torque,
                                                       plant.magnet.force(out.magnet_current)),
                                  PERIOD)
@@ -94,6 +103,15 @@ def test_the_integral_holds_a_heavier_robot_heading_up_the_wall():
     rates, state, _ = hold_for(1.0, believed(), actual(2.4), 0.0)
     assert rates[-1] < -0.05
     assert START[2] - state.position[2] > 5e-3
+
+
+def test_the_integral_counts_each_odometry_once():
+    # Odometry at half the output rate: the repeated state is not counted again, and the law's
+    # expectation spans the 20 ms between stamps; the robot is held as before, a little later.
+    rates, state, torque = hold_for(2.0, believed(), actual(2.4), 0.5, odometry_every=2)
+    assert np.all(np.abs(rates[-50:]) <= AT_REST)
+    assert -torque == pytest.approx((2.4 - M) * R * G, rel=1e-6)
+    assert float(np.linalg.norm(state.position - START)) < 2.0 * HOLD_DRIFT
 
 
 def test_a_gain_of_zero_is_brake_and_hold():
