@@ -69,7 +69,7 @@ def actual(mass=M, magnet_share=1.0, **changes):
 
 def hold_for(seconds, bridge, plant, gain, odometry_every=None):
     """
-    Hold at rest at 100 Hz; return (rolling rates, final state, integral torque).
+    Hold at rest at 100 Hz; return (rolling rates, final state, integral torque, last output).
 
     ``odometry_every``: a new (stamped) odometry every this many outputs; None: every output,
     unstamped.
@@ -88,27 +88,47 @@ def hold_for(seconds, bridge, plant, gain, odometry_every=None):
                                                       plant.magnet.force(out.magnet_current)),
                                  PERIOD)
         rates.append(state.rolling_rate)
-    return np.array(rates), state, wheel.torque
+    return np.array(rates), state, wheel.torque, out
 
 
 def test_the_integral_holds_a_heavier_robot_heading_up_the_wall():
     # 2.4 kg for 2.0 kg: the law's holding torque is short of (m' - m) r |g| = 0.196 N m,
     # twice the rolling resistance, and the robot rolls down; with the integral it stops, at
     # exactly zero rate, and the integral is that deficit.
-    rates, state, torque = hold_for(1.0, believed(), actual(2.4), 0.5)
+    # The magnet covers the contact's extra d / r with the safety factor: SF m |g| / mu +
+    # SF |d| / (r mu) = 49.05 + 9.81 N.
+    rates, state, torque, out = hold_for(1.0, believed(), actual(2.4), 0.5)
     assert np.all(np.abs(rates[-50:]) <= AT_REST)
     assert -torque == pytest.approx((2.4 - M) * R * G, rel=1e-6)
+    assert out.magnet_force == pytest.approx(1.25 * (M * G + abs(torque) / R) / 0.5, rel=1e-9)
     assert float(np.linalg.norm(state.position - START)) < HOLD_DRIFT
     assert state.mode == 'stick'
-    rates, state, _ = hold_for(1.0, believed(), actual(2.4), 0.0)
+    rates, state, _, _ = hold_for(1.0, believed(), actual(2.4), 0.0)
     assert rates[-1] < -0.05
     assert START[2] - state.position[2] > 5e-3
+
+
+def test_a_robot_of_sf_times_the_believed_mass_is_held_heading_up():
+    # 2.5 kg = SF x 2.0 kg: the law's magnet alone carries it at the friction limit. With the
+    # integral's share the magnet needs 49.05 + 12.26 N with SF, beyond the 60 N limit (so
+    # the bridge reports it infeasible, a negative margin), and sets 60 N: 30 N of friction
+    # for the 24.5 N of weight, held, also with a magnet 3 % weaker than believed.
+    for share in (1.0, 0.97):
+        rates, state, torque, out = hold_for(1.0, believed(), actual(2.5, share), 0.5)
+        assert np.all(np.abs(rates[-50:]) <= AT_REST)
+        assert -torque == pytest.approx((2.5 - M) * R * G, rel=1e-6)
+        assert out.magnet_force == 60.0
+        assert out.magnet_need == pytest.approx(1.25 * (M * G + abs(torque) / R) / 0.5,
+                                                rel=1e-9)
+        assert out.margin < 0.0
+        assert state.mode == 'stick'
+        assert float(np.linalg.norm(state.position - START)) < HOLD_DRIFT
 
 
 def test_the_integral_counts_each_odometry_once():
     # Odometry at half the output rate: the repeated state is not counted again, and the law's
     # expectation spans the 20 ms between stamps; the robot is held as before, a little later.
-    rates, state, torque = hold_for(2.0, believed(), actual(2.4), 0.5, odometry_every=2)
+    rates, state, torque, _ = hold_for(2.0, believed(), actual(2.4), 0.5, odometry_every=2)
     assert np.all(np.abs(rates[-50:]) <= AT_REST)
     assert -torque == pytest.approx((2.4 - M) * R * G, rel=1e-6)
     assert float(np.linalg.norm(state.position - START)) < 2.0 * HOLD_DRIFT
@@ -156,7 +176,7 @@ def test_the_inertia_bound_of_the_integral(ratio, stable):
     inertia = 1.5 * M * R * R
     light = replace(actual(1.0, rolling_resistance_arm=0.0),
                     wheel_inertia=inertia / ratio - 1.0 * R * R)
-    rates, _, torque = hold_for(2.0, bridge, light, 0.5)
+    rates, _, torque, _ = hold_for(2.0, bridge, light, 0.5)
     if stable:
         assert np.all(np.abs(rates[-20:]) <= AT_REST)
         assert -torque == pytest.approx((1.0 - M) * R * G, rel=1e-6)

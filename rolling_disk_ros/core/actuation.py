@@ -422,7 +422,7 @@ def _adhesion_scale(robot: RobotParameters, contact: _Contact, u1: float, g_n: f
 
 
 def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: float,
-            u2: float) -> Actuation:
+            u2: float, extra_traction: float = 0.0) -> Actuation:
     """
     Torques, magnet setpoint, feasibility and margin for command (u1, u2) in ``state``.
 
@@ -436,6 +436,10 @@ def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: floa
         Contact point, heading and rates (w_r, w_s) [rad/s].
     u1, u2 : float
         Commanded rolling and steering accelerations [rad/s^2].
+    extra_traction : float
+        Tangential force [N] >= 0 the contact carries beyond the model's (learnt by
+        :class:`~rolling_disk_ros.core.wheel_integral.WheelIntegral`): the magnet need grows by
+        SF ``extra_traction`` / mu (0: the law as it is).
 
     Returns
     -------
@@ -445,14 +449,15 @@ def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: floa
     """
     contact = _contact(surface, robot, state.position, state.heading, state.rolling_rate,
                        state.steering_rate)
-    return _actuate(robot, contact, state.rolling_rate, state.steering_rate, u1, u2)
+    return _actuate(robot, contact, state.rolling_rate, state.steering_rate, u1, u2,
+                    extra_traction=extra_traction)
 
 
 def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
              steering_rate: float, u1: float, u2: float,
              magnet_floor: float = 0.0, window: float = 0.0,
-             headings: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None
-             ) -> Actuation:
+             headings: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None,
+             extra_traction: float = 0.0) -> Actuation:
     """
     Apply the module docstring's law to one state, in plain floats.
 
@@ -462,7 +467,8 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     runs this at every output, where numpy's per-call cost on 3-vectors would dominate. With a
     ``window`` > 0 (:func:`actuate_ahead`) the resistances are :func:`held_sign`'s and the
     gravity torque is the mean over ``headings`` (the start, middle and end of the hold), as in
-    :func:`rolling_torque` and :func:`steering_torque`.
+    :func:`rolling_torque` and :func:`steering_torque`. ``extra_traction``: as for
+    :func:`actuate`.
     """
     m, r, mu = robot.mass, robot.disk_radius, robot.friction_coefficient
     f_max = robot.max_magnet_force
@@ -483,7 +489,8 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     traction = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     required = sf_m * (traction / mu + g_n + centripetal)
     hold_force = max(0.0, sf_m * (math.sqrt(gt0 * gt0 + gt1 * gt1 + gt2 * gt2) / mu + g_n))
-    need = max(required, hold_force, magnet_floor, 0.0)
+    need = max(required, hold_force, magnet_floor, 0.0) \
+        + robot.safety_factor * extra_traction / mu
     magnet = min(need, f_max)
     contact_force = magnet - m * (g_n + centripetal)
     pressed = max(contact_force, 0.0)
@@ -549,7 +556,8 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
 def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
                   command: Tuple[float, float],
                   upcoming: Sequence[Tuple[float, float]] = (),
-                  lead: float = 0.0, window: Optional[float] = None) -> Actuation:
+                  lead: float = 0.0, window: Optional[float] = None,
+                  extra_traction: float = 0.0) -> Actuation:
     """
     Compute the actuation for ``command``, the magnet raised to cover ``upcoming`` ones too.
 
@@ -584,6 +592,8 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
         ``lead``: the hold period [0, 2 lead]; 0: the law at that state alone). A bridge whose
         state is older than its output instant leads by that age plus half its period, with a
         window of half its period.
+    extra_traction : float
+        As for :func:`actuate` [N].
 
     """
     window = lead if window is None else min(window, lead)
@@ -607,11 +617,11 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     others = {tuple(u) for u in upcoming} - {tuple(command)}
     floor = max((_actuate(robot, contact, *rates, *u).magnet_need for u in others),
                 default=0.0)
-    return _actuate(robot, contact, *rates, *command, floor, window, headings)
+    return _actuate(robot, contact, *rates, *command, floor, window, headings, extra_traction)
 
 
 def brake_and_hold(robot: RobotParameters, surface: Surface, state: DiskState, period: float,
-                   deceleration: float) -> Actuation:
+                   deceleration: float, extra_traction: float = 0.0) -> Actuation:
     """
     Safe output with nothing commanded (idle, watchdog, inactive): brake to rest, then hold.
 
@@ -637,6 +647,8 @@ def brake_and_hold(robot: RobotParameters, surface: Surface, state: DiskState, p
         The output period [s], > 0: the shortest braking.
     deceleration : float
         Bound on |u1| and |u2| while braking [rad/s^2], > 0.
+    extra_traction : float
+        As for :func:`actuate` [N].
 
     """
     duration = max(braking_time(state.rolling_rate, state.steering_rate, deceleration,
@@ -644,7 +656,7 @@ def brake_and_hold(robot: RobotParameters, surface: Surface, state: DiskState, p
     u1, u2 = -state.rolling_rate / duration, -state.steering_rate / duration
     if duration == period:
         state = replace(state, rolling_rate=0.0, steering_rate=0.0)
-    return actuate(robot, surface, state, u1, u2)
+    return actuate(robot, surface, state, u1, u2, extra_traction)
 
 
 def hold(robot: RobotParameters, surface: Surface, state: DiskState) -> Actuation:

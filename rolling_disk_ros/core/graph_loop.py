@@ -204,7 +204,8 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
                              timing.brake_deceleration)
         else:
             out = wheel.drive(believed, actuate_ahead(believed, surface, odom, command, upcoming,
-                                                      timing.bridge_lead),
+                                                      timing.bridge_lead,
+                                                      extra_traction=wheel.traction(believed)),
                               odom, command, timing.bridge_period)
         pull = actual.magnet.force(out.magnet_current)
         step_ns = min(bridge_ns, end_ns - now_ns)

@@ -21,7 +21,11 @@ the believed model says moves the rate from w_x to w_r within one period, where 
 (``wheel_integral_gain``) of it is cancelled per period; at equilibrium the law's expectation
 is met exactly (at rest: w_r = 0), and d is the deficit, whatever its cause (mass, gravity, a
 weaker motor). The same d carries over between driving and holding (no bump when a plan starts
-or ends). The wheel is held still, not at a position: what it rolls while d builds up stays
+or ends). The contact then carries d / r more along the heading than the law believes, so the
+law's magnet need is raised by SF |d| / (r mu) (:meth:`WheelIntegral.traction`, the law's
+``extra_traction``): the friction margin the law keeps for the believed robot is kept for the
+real one (for 2.4 kg heading up: 58.9 N instead of 49 N), and the law compensates the
+resistances of that contact force. The wheel is held still, not at a position: what it rolls while d builds up stays
 (0.07 mm for the 2.4 kg robot at g = 0.5).
 
 Stability, with the error e = D - d: where inertia acts (the wheel rolls, or there is no
@@ -76,6 +80,16 @@ class WheelIntegral:
         # acceleration the output computed from it asked for [rad/s^2]).
         self._last: Optional[Tuple[Optional[int], float, float]] = None
 
+    def traction(self, robot: RobotParameters) -> float:
+        """
+        Return |d| / r [N]: the contact's traction along the heading beyond the law's.
+
+        The law's magnet is to cover it too (``extra_traction`` of
+        :func:`~rolling_disk_ros.core.actuation.actuate_ahead`), with the safety factor:
+        |f + (d / r) gamma| <= |f| + |d| / r.
+        """
+        return abs(self.torque) / robot.disk_radius
+
     def holds(self, command: Tuple[float, float], state: DiskState, period: float,
               deceleration: float) -> bool:
         """
@@ -100,7 +114,7 @@ class WheelIntegral:
         twice, and the time between two odometry stamps is the time the law's expectation
         covers); None: every call is a new state, one ``period`` after the last.
         """
-        out = brake_and_hold(robot, surface, state, period, deceleration)
+        out = brake_and_hold(robot, surface, state, period, deceleration, self.traction(robot))
         if self._gain == 0.0:
             return out
         duration = max(braking_time(state.rolling_rate, state.steering_rate, deceleration,
@@ -112,7 +126,11 @@ class WheelIntegral:
     def drive(self, robot: RobotParameters, out: Actuation, state: DiskState,
               command: Tuple[float, float], period: float,
               stamp_ns: Optional[int] = None) -> Actuation:
-        """Return the law's output ``out`` for ``command`` in ``state``, less d (see hold)."""
+        """
+        Return the law's output ``out`` for ``command`` in ``state``, less d (see hold).
+
+        ``out`` is the law's with ``extra_traction`` = :meth:`traction` (before this call).
+        """
         self.holding = False
         if self._gain == 0.0:
             return out

@@ -361,7 +361,8 @@ class CommandBridgeNode(LifecycleNode):
             out = self._wheel.drive(
                 self._robot, actuate_ahead(self._robot, self._surface, self._state, command,
                                            upcoming, self._lead(now_ns),
-                                           self._lead_ns / NS_PER_S),
+                                           self._lead_ns / NS_PER_S,
+                                           self._wheel.traction(self._robot)),
                 self._state, command, self._period, self._state_stamp_ns)
             stamp_ns = self._state_stamp_ns
         elif self._e_stop or self._stopping:
