@@ -35,9 +35,10 @@ e_{k+1} = (1 - g q) e_k, stable while g q < 2. Where the wheel creeps (the rolli
 settles its rate within the period: I w_e / R' << T, R' the real resistance)
 e_{k+1} = (1 - g R / R') e_k, stable while g R / R' < 2. At g = 0.5: the real inertia above 0.625
 of the believed one (any heavier robot) and the real rolling resistance above a quarter of the
-believed one (a magnet at least 25 % of the believed pull). What it cannot change: the magnet
-setpoint is SF m |g_t| / mu for the believed mass, so static friction holds at most SF m
-(2.5 kg for the believed 2.0 kg at SF 1.25, there exactly at the friction limit).
+believed one (a magnet at least 25 % of the believed pull). What it cannot change: where the
+wheel carries none of the extra weight (heading sideways on a wall) d is zero and the magnet
+is the law's SF m |g_t| / mu, so static friction holds at most SF m there (2.5 kg for the
+believed 2.0 kg at SF 1.25, exactly at the friction limit).
 """
 
 from __future__ import annotations
