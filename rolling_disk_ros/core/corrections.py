@@ -5,8 +5,12 @@ Tracking cannot remove a cross-track error once the reference has stopped (see
 :mod:`rolling_disk_ros.core.tracking`), and a big push or a slip can leave the disk anywhere.
 So, with the disk at rest, :func:`correction_needed` compares its pose with the goal (geodesic
 distance and transported heading, as the tracking errors are measured) and
-:func:`plan_correction` plans the paper's three-phase maneuver again from where the disk is.
-The caller repeats this at most ``max_corrections`` times and reports each attempt.
+:func:`plan_correction` plans the paper's three-phase maneuver again from where the disk is,
+rolling forwards or backwards, whichever turns less (``direction='shorter'`` of
+:func:`~rolling_disk_ros.core.planner.plan_maneuver`): a residual of a few mm behind the disk is
+rolled back to, not reached by two half turns in place, which on a robot unlike its model
+(heavier, more scrub) would leave a new heading error. The caller repeats this at most
+``max_corrections`` times and reports each attempt.
 """
 
 from __future__ import annotations
@@ -59,7 +63,8 @@ def correction_needed(surface: Surface, state: DiskState, goal_position: np.ndar
 
 def plan_correction(surface: Surface, radius: float, state: DiskState,
                     goal_position: np.ndarray, goal_heading: np.ndarray, phase_time: float,
-                    limits: MotionLimits = MotionLimits(), path: str = 'geodesic') -> Plan:
+                    limits: MotionLimits = MotionLimits(), path: str = 'geodesic',
+                    direction: str = 'shorter') -> Plan:
     """
     Plan the rest-to-rest maneuver from the disk's pose to the goal.
 
@@ -77,6 +82,9 @@ def plan_correction(surface: Surface, radius: float, state: DiskState,
         The plan is checked against them (:func:`check_plan`).
     path : str
         As for :func:`plan_maneuver`.
+    direction : str
+        As for :func:`plan_maneuver`; by default the rolling direction that turns less (the
+        first turn is then at most 90 degrees plus half the heading error on the plane).
 
     Raises
     ------
@@ -85,6 +93,6 @@ def plan_correction(surface: Surface, radius: float, state: DiskState,
 
     """
     plan = plan_maneuver(surface, radius, state.position, state.heading, goal_position,
-                         goal_heading, phase_time=phase_time, path=path)
+                         goal_heading, phase_time=phase_time, path=path, direction=direction)
     check_plan(plan.segments, limits)
     return plan

@@ -224,7 +224,8 @@ def shortest_feasible_phase_time(
         samples_per_phase: int = SAMPLES_PER_PHASE,
         path: str = 'geodesic',
         section_segments: int = ROLL_SUBSEGMENTS,
-        limits: Optional[MotionLimits] = None) -> Tuple[float, Plan, PlanLoad]:
+        limits: Optional[MotionLimits] = None,
+        direction: str = 'forward') -> Tuple[float, Plan, PlanLoad]:
     """
     Find the shortest phase time T whose plan keeps ``margin`` and stays within the motion limits.
 
@@ -272,6 +273,9 @@ def shortest_feasible_phase_time(
         for either path: w_s = kappa_g v scales with the rates).
     limits : MotionLimits, optional
         The planner's rate and acceleration limits (default: its defaults).
+    direction : str
+        As for :func:`~rolling_disk_ros.core.planner.plan_maneuver` (the choice does not
+        depend on T).
 
     Returns
     -------
@@ -299,7 +303,7 @@ def shortest_feasible_phase_time(
     def make(phase_time: float) -> Plan:
         return plan_maneuver(surface, robot.disk_radius, start_position, start_heading,
                              goal_position, goal_heading, phase_time, surface_tolerance, path,
-                             section_segments)
+                             section_segments, direction)
 
     plan = make(t0)
     if not plan.phases:

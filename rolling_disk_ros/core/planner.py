@@ -40,6 +40,9 @@ MIN_TANGENT_FRACTION = math.sin(math.radians(1.0))
 ANGLE_TOLERANCE = 1e-12
 #: Path choices of :func:`plan_maneuver`.
 PATHS = ('geodesic', 'plane_section')
+#: Rolling directions of :func:`plan_maneuver`: the paper's (heading along the path), backwards
+#: (heading against it, negative rolling rate), or whichever of the two turns less in all.
+ROLL_DIRECTIONS = ('forward', 'backward', 'shorter')
 #: Paths shorter than this [m] mean the goal is at the start point.
 LENGTH_TOLERANCE = 1e-12
 #: Range of the disk radius r [m] (real robots: 25 to 75 mm).
@@ -135,6 +138,20 @@ def steering_angle(gamma_from: np.ndarray, gamma_to: np.ndarray, n: np.ndarray) 
     return math.atan2(float(n @ np.cross(gamma_from, gamma_to)), float(gamma_from @ gamma_to))
 
 
+def _roll_turns(normals: Tuple[np.ndarray, np.ndarray], radius: float, gamma0: np.ndarray,
+                gammaf: np.ndarray, path: Geodesic,
+                sense: float) -> Tuple[Tuple[str, float], ...]:
+    """
+    The three phases' (kind, angle) rolling along ``path`` forwards (sense 1) or backwards (-1).
+
+    Backwards the heading is -tangent along the whole path and the rolling angle -L / r: the
+    contact point moves by r w_r gamma, the same velocity as forwards.
+    """
+    return ((STEER, steering_angle(gamma0, sense * path.start_tangent, normals[0])),
+            (ROLL, sense * path.length / radius),
+            (STEER, steering_angle(sense * path.end_tangent, gammaf, normals[1])))
+
+
 def _finite_vector(name: str, value: np.ndarray) -> np.ndarray:
     try:
         v = np.asarray(value, dtype=float)
@@ -200,7 +217,7 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
                   start_heading: np.ndarray, goal_position: np.ndarray, goal_heading: np.ndarray,
                   phase_time: float = 2.0,
                   surface_tolerance: float = SURFACE_TOLERANCE, path: str = 'geodesic',
-                  section_segments: int = ROLL_SUBSEGMENTS) -> Plan:
+                  section_segments: int = ROLL_SUBSEGMENTS, direction: str = 'forward') -> Plan:
     """
     Plan the rest-to-rest maneuver from a start pose to a goal pose (section III).
 
@@ -228,12 +245,15 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
         With 'plane_section', the segments per half of the rolling phase, in
         :data:`SECTION_SEGMENTS_RANGE`; the end error falls as the square of their length
         (cylinder example: 7e-7 m with 2000, 7e-5 m with 200).
-
-    Raises
-    ------
-    InvalidParameterError
-        A radius, phase time, surface tolerance or section_segments out of its range, or an
-        unknown path.
+    direction : str
+        One of :data:`ROLL_DIRECTIONS`. 'forward' (default): the paper's, phase 1 turns the
+        heading onto the path's tangent. 'backward': onto its opposite, and phase 2 rolls the
+        same path with the heading flipped and a negative rolling angle -L / r (a geodesic
+        needs no steering either way). 'shorter': the one of the two whose turns |phase 1| +
+        |phase 3| add up to less (forward on a tie), so a goal just behind the disk is reached
+        by rolling back instead of turning about. With 'plane_section' on a surface other than
+        a plane or a sphere the roll steers along the section: 'shorter' goes forward there,
+        'backward' is refused.
     PlanningError
         An invalid start or goal pose (see :func:`project_pose`).
 
@@ -244,6 +264,8 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
                                     SURFACE_TOLERANCE_RANGE, 'm')
     if path not in PATHS:
         raise InvalidParameterError('path', path, ' | '.join(PATHS))
+    if direction not in ROLL_DIRECTIONS:
+        raise InvalidParameterError('direction', direction, ' | '.join(ROLL_DIRECTIONS))
     low, high = SECTION_SEGMENTS_RANGE
     if isinstance(section_segments, bool) or not isinstance(section_segments, (int, np.integer)) \
             or not low <= section_segments <= high:
@@ -263,9 +285,14 @@ def plan_maneuver(surface: Surface, radius: float, start_position: np.ndarray,
     if path.length <= LENGTH_TOLERANCE:
         turns = ((STEER, steering_angle(gamma0, gammaf, surface.normal(x0))),)
     else:
-        turns = ((STEER, steering_angle(gamma0, path.start_tangent, surface.normal(x0))),
-                 (ROLL, path.length / radius),
-                 (STEER, steering_angle(path.end_tangent, gammaf, surface.normal(xf))))
+        if section is not None and direction == 'backward':
+            raise InvalidParameterError('direction', direction,
+                                        "'forward' | 'shorter' with a plane section")
+        normals = (surface.normal(x0), surface.normal(xf))
+        options = [_roll_turns(normals, radius, gamma0, gammaf, path, sense)
+                   for sense in ((1.0,) if direction == 'forward' or section is not None
+                                 else (-1.0,) if direction == 'backward' else (1.0, -1.0))]
+        turns = min(options, key=lambda phases: abs(phases[0][1]) + abs(phases[2][1]))
     segments = []
     phases = []
     t = 0.0

@@ -719,14 +719,17 @@ class PlannerNode(Node):
         cannot stop the computation, so the next goal's planning starts after it.
         """
         goal.planning = True
+        # A correction rolls backwards when that turns less (docs/tracking.md).
         compute = self._planning(state.position, state.heading, goal.position, goal.heading,
-                                 self._surface_tolerance)
+                                 self._surface_tolerance,
+                                 'shorter' if goal.corrections else 'forward')
         self._worker = threading.Thread(target=self._plan_on_worker, args=(goal, compute),
                                         name=f'plan {goal.id_hex}', daemon=True)
         self._worker.start()
 
     def _planning(self, x0: np.ndarray, gamma0: np.ndarray, xf: np.ndarray, gammaf: np.ndarray,
-                  tolerance: float) -> Callable[[], Tuple[Plan, str]]:
+                  tolerance: float,
+                  direction: str = 'forward') -> Callable[[], Tuple[Plan, str]]:
         """
         Return the planning of a maneuver, to be run later: ``() -> (plan, note)``.
 
@@ -740,14 +743,14 @@ class PlannerNode(Node):
 
             def compute() -> Tuple[Plan, str]:
                 return plan_maneuver(surface, radius, x0, gamma0, xf, gammaf, phase_time,
-                                     tolerance, path, segments), ''
+                                     tolerance, path, segments, direction), ''
             return compute
         robot, margin, limits = self._robot, self._phase_time_margin, self._limits
 
         def compute_auto() -> Tuple[Plan, str]:
             phase_time, plan, load = shortest_feasible_phase_time(
                 robot, surface, x0, gamma0, xf, gammaf, margin, surface_tolerance=tolerance,
-                path=path, section_segments=segments, limits=limits)
+                path=path, section_segments=segments, limits=limits, direction=direction)
             return plan, (f'phase_time auto: T = {phase_time:.6g} s (margin '
                           f'{load.min_margin:.3g}, peak torques '
                           f'{load.peak_wheel_torque:.4g} / {load.peak_steer_torque:.4g} '
