@@ -258,17 +258,19 @@ def reach_goal(surface: Surface, radius: float, plan: Plan, plant: Plant, period
     attempts: List[Attempt] = []
     state = plan.start
     clock = 0.0
+    # A correction that only turns ends at its own position: the goal stays the first plan's.
+    goal_position, goal_heading = plan.goal_position, plan.goal_heading
     while True:
         tracker = Tracker(surface, radius, plan, gains, limits)
         run = run_tracking(tracker, plant, state, period, plan.duration + settle_time,
                            open_loop, clock)
         state = run.final
-        attempts.append(Attempt(plan, run, goal_error(surface, state, plan.goal_position,
-                                                      plan.goal_heading), clock))
+        attempts.append(Attempt(plan, run, goal_error(surface, state, goal_position,
+                                                      goal_heading), clock))
         clock += float(run.times[-1])
         if (open_loop or len(attempts) > max_corrections
-                or not correction_needed(surface, state, plan.goal_position, plan.goal_heading,
+                or not correction_needed(surface, state, goal_position, goal_heading,
                                          *tolerances)):
             return attempts
-        plan = plan_correction(surface, radius, state, plan.goal_position, plan.goal_heading,
-                               phase_time, limits)
+        plan = plan_correction(surface, radius, state, goal_position, goal_heading,
+                               phase_time, limits, position_tolerance=tolerances[0])

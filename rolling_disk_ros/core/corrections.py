@@ -61,10 +61,26 @@ def correction_needed(surface: Surface, state: DiskState, goal_position: np.ndar
     return err.position > position_tolerance or abs(err.heading) > heading_tolerance
 
 
+def correction_target(surface: Surface, state: DiskState, goal_position: np.ndarray,
+                      goal_heading: np.ndarray, position_tolerance: float) -> np.ndarray:
+    """
+    Return the position a correction from ``state`` aims at, shape (3,).
+
+    The goal's, unless the disk already rests within ``position_tolerance`` [m] of it: then
+    only the heading is out and the correction turns in place (pure u2), its own position.
+    A three-phase maneuver to a goal a few micrometres away turns by up to 90 degrees and back
+    around a roll of nothing, each turn leaving a new heading error on a robot unlike its
+    model (docs/tracking.md, "Final correction").
+    """
+    if goal_error(surface, state, goal_position, goal_heading).position <= position_tolerance:
+        return np.array(state.position, dtype=float)
+    return np.asarray(goal_position, dtype=float)
+
+
 def plan_correction(surface: Surface, radius: float, state: DiskState,
                     goal_position: np.ndarray, goal_heading: np.ndarray, phase_time: float,
                     limits: MotionLimits = MotionLimits(), path: str = 'geodesic',
-                    direction: str = 'shorter') -> Plan:
+                    direction: str = 'shorter', position_tolerance: float = 0.0) -> Plan:
     """
     Plan the rest-to-rest maneuver from the disk's pose to the goal.
 
@@ -85,6 +101,9 @@ def plan_correction(surface: Surface, radius: float, state: DiskState,
     direction : str
         As for :func:`plan_maneuver`; by default the rolling direction that turns less (the
         first turn is then at most 90 degrees plus half the heading error on the plane).
+    position_tolerance : float
+        Within this geodesic distance of the goal [m] the correction turns in place
+        (:func:`correction_target`); 0: always to the goal's position.
 
     Raises
     ------
@@ -92,7 +111,8 @@ def plan_correction(surface: Surface, radius: float, state: DiskState,
         The planner's errors, or PlanLimitError if the maneuver needs more than ``limits``.
 
     """
-    plan = plan_maneuver(surface, radius, state.position, state.heading, goal_position,
-                         goal_heading, phase_time=phase_time, path=path, direction=direction)
+    target = correction_target(surface, state, goal_position, goal_heading, position_tolerance)
+    plan = plan_maneuver(surface, radius, state.position, state.heading, target, goal_heading,
+                         phase_time=phase_time, path=path, direction=direction)
     check_plan(plan.segments, limits)
     return plan

@@ -38,6 +38,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rolling_disk_ros.core.braking import braking_accelerations, braking_time
+from rolling_disk_ros.core.corrections import correction_target
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
@@ -719,10 +720,13 @@ class PlannerNode(Node):
         cannot stop the computation, so the next goal's planning starts after it.
         """
         goal.planning = True
-        # A correction rolls backwards when that turns less (docs/tracking.md).
-        compute = self._planning(state.position, state.heading, goal.position, goal.heading,
-                                 self._surface_tolerance,
-                                 'shorter' if goal.corrections else 'forward')
+        target, direction = goal.position, 'forward'
+        if goal.corrections:  # roll whichever way turns less, or only turn (docs/tracking.md)
+            target = correction_target(self._surface, state, goal.position, goal.heading,
+                                       self._position_tolerance)
+            direction = 'shorter'
+        compute = self._planning(state.position, state.heading, target, goal.heading,
+                                 self._surface_tolerance, direction)
         self._worker = threading.Thread(target=self._plan_on_worker, args=(goal, compute),
                                         name=f'plan {goal.id_hex}', daemon=True)
         self._worker.start()
