@@ -67,8 +67,8 @@ class Scenario:
     noise : (float, float)
         Standard deviations of the odometry's position [m] and heading [rad] noise.
     planner : dict
-        Planner parameters of this world (with noise: goal tolerances half the bound on the
-        true error, the rest a margin for the noise of the mean pose and the creep at rest).
+        Planner parameters of this world (goal tolerances half the bound on the final error,
+        the rest a margin: for the noise of the mean pose, the creep at rest).
 
     """
 
@@ -105,8 +105,13 @@ def _arguments(values: Dict[str, object]) -> List[str]:
 
 SCENARIOS = {s.name: s for s in (
     Scenario('nominal', 'closed_loop_flat', 'the robot the bridge believes in'),
+    # The heavier robot's goal tolerances are half the acceptance (1 mm, 0.1 degree), so that a
+    # correction ending near the bound is followed by another (a turn in place ends within
+    # 0.0001 degree, docs/tracking.md) instead of passing by a hair.
     Scenario('heavier', 'closed_loop_flat', 'the robot weighs 2.5 kg, the bridge believes 2.0 kg',
-             plant={'mass': 2.5}),
+             plant={'mass': 2.5},
+             planner={'goal_position_tolerance': 0.5e-3,
+                      'goal_heading_tolerance': math.radians(0.05)}),
     Scenario('push', 'closed_loop_flat', 'a 3 N sideways push for 1 s in the middle of the roll',
              push=3.0),
     Scenario('push_back', 'closed_loop_flat',

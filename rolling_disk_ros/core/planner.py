@@ -142,7 +142,7 @@ def _roll_turns(normals: Tuple[np.ndarray, np.ndarray], radius: float, gamma0: n
                 gammaf: np.ndarray, path: Geodesic,
                 sense: float) -> Tuple[Tuple[str, float], ...]:
     """
-    The three phases' (kind, angle) rolling along ``path`` forwards (sense 1) or backwards (-1).
+    Return the three phases' (kind, angle) along ``path``, forwards (sense 1) or backwards (-1).
 
     Backwards the heading is -tangent along the whole path and the rolling angle -L / r: the
     contact point moves by r w_r gamma, the same velocity as forwards.
