@@ -202,3 +202,47 @@ def test_the_tracker_follows_a_backward_plan_and_the_correction_reaches_the_goal
     for attempt in attempts[1:]:
         assert all(abs(p.angle) <= math.radians(91.0) for p in attempt.plan.phases
                    if p.kind == 'steer')
+
+
+def test_within_the_position_tolerance_a_correction_only_turns_in_place():
+    # 0.4 mm off and 0.3 degree: with a 1 mm tolerance one steering phase of exactly the
+    # heading error (pure u2, the contact point stays); without it, the paper's three phases
+    # to a goal 0.4 mm away sideways turn by about 90 degrees and back.
+    x0, gamma0 = np.zeros(3), heading(10.0)
+    goal, gammaf = x0 + 4e-4 * heading(100.0), heading(10.3)
+    state = DiskState(x0, gamma0)
+    plan = plan_correction(PLANE, RADIUS, state, goal, gammaf, PHASE_TIME,
+                           position_tolerance=POSITION_TOLERANCE)
+    assert [p.kind for p in plan.phases] == ['steer']
+    assert plan.phases[0].angle == pytest.approx(math.radians(0.3), rel=1e-9)
+    assert all(s.u1 == 0.0 for s in plan.segments)
+    reaches(PLANE, plan, x0, gammaf)
+    np.testing.assert_array_equal(plan.goal_position, x0)
+    full = plan_correction(PLANE, RADIUS, state, goal, gammaf, PHASE_TIME)
+    assert [p.kind for p in full.phases] == ['steer', 'roll', 'steer']
+    assert abs(full.phases[0].angle) == pytest.approx(math.radians(90.0), abs=math.radians(0.2))
+    # Just beyond the tolerance the correction goes to the goal again.
+    far = plan_correction(PLANE, RADIUS, state, x0 + 1.001e-3 * heading(100.0), gammaf,
+                          PHASE_TIME, position_tolerance=POSITION_TOLERANCE)
+    assert [p.kind for p in far.phases] == ['steer', 'roll', 'steer']
+
+
+def test_reach_goal_keeps_the_goal_across_heading_only_corrections():
+    # Motors delivering 80 % of the accelerations and 0.1 s of settling: the first plan (half
+    # a millimetre sideways, turning by 30 degrees) ends short in heading; the corrections turn
+    # in place and their errors are measured against the first plan's goal, not against where
+    # the previous correction ended.
+    x0, gamma0 = np.zeros(3), heading(0.0)
+    plan = plan_maneuver(PLANE, RADIUS, x0, gamma0, x0 + 5e-4 * heading(90.0), heading(30.0),
+                         PHASE_TIME)
+    attempts = reach_goal(PLANE, RADIUS, plan, kinematic_plant(PLANE, RADIUS, 0.8), 0.02,
+                          0.1, (POSITION_TOLERANCE, HEADING_TOLERANCE), 5,
+                          phase_time=PHASE_TIME)
+    assert len(attempts) >= 2
+    assert all([p.kind for p in a.plan.phases] == ['steer'] for a in attempts[1:])
+    for attempt in attempts[1:]:
+        np.testing.assert_allclose(attempt.goal_error.position, np.linalg.norm(
+            attempt.run.final.position - 5e-4 * heading(90.0)), rtol=1e-9, atol=1e-12)
+    final = attempts[-1].goal_error
+    assert final.position <= POSITION_TOLERANCE
+    assert abs(final.heading) <= HEADING_TOLERANCE
