@@ -53,10 +53,20 @@ LOCKSTEP_TIMEOUT = 60.0
 REAL_TIME_FACTOR = 1.0
 #: Wall time allowed for a goal, corrections included [s].
 TIMEOUT = 600.0
-#: Corrections the planner may plan (the heavier robot needed 1, 1, 3, 4 and 3 in five runs:
-#: its heading loop cycles at rest, so each attempt ends within 0.1 degree by chance; the noise
-#: scenario 2, 3 and 6).
-MAX_CORRECTIONS = 10
+#: Corrections the planner may plan. The heavier robot needed 1, 1, 3, 4 and 3 in five runs
+#: when every correction was the paper's three phases (its heading rings at rest after each
+#: 90 degree turn, so an attempt ended within 0.1 degree by chance); rolling back when that
+#: turns less and turning in place when only the heading is out (docs/tracking.md), it needs
+#: 2, 1, 2, 2, 2 (tolerances 1 mm, 0.1 degree) and 2, 2, 2 (its scenario's 0.5 mm, 0.05 degree):
+#: one correction for the roll's cross-track error, one turn in place ending within 0.0001
+#: degree.
+MAX_CORRECTIONS = 4
+#: With odometry noise: offline (the graph loop with the same noise, seeds 1 to 3) no
+#: correction at all, ends 0.17 to 0.39 mm and 0.006 to 0.026 degree off; live on a machine
+#: loaded by other live graphs (load average 7 to 11 on 2 cores) 3, 7 and more than 10, as
+#: on main (7, more than 10): each attempt then ends 1 to 4 mm and up to 1.2 degrees off, the
+#: planner's timing under load, not the corrections.
+NOISY_MAX_CORRECTIONS = 10
 
 
 def test_graph_loop_open_loop_is_the_bridge_loop():
@@ -124,7 +134,7 @@ def test_offline_feedback_reaches_the_goal_on_the_nominal_robot():
     assert set(run.modes) == {'stick'}
 
 
-def run_feedback(start_executable, scenario):
+def run_feedback(start_executable, scenario, max_corrections=MAX_CORRECTIONS):
     """Run the scenario's goal live with feedback; return (result, last odom, last truth)."""
     w = world(scenario)
     config = scenario.config_path()
@@ -148,7 +158,7 @@ def run_feedback(start_executable, scenario):
                              f'command_lead:={BRIDGE_LEAD}'),
             start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
                              'odom_timeout:=30.0', '-p', 'control:=feedback', '-p',
-                             f'max_corrections:={MAX_CORRECTIONS}', '-p',
+                             f'max_corrections:={max_corrections}', '-p',
                              f'control_settle_time:={CONTROL_SETTLE_TIME}', '-p',
                              f'settle_time:={SETTLE_TIME}', *scenario.planner_arguments()))
         probe.wait_odom(what='odometry from the simulator')
@@ -189,12 +199,16 @@ def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, n
 
 @pytest.mark.ros
 def test_feedback_with_noisy_odometry_stays_near_the_goal(start_executable):
-    w, result, _, truth = run_feedback(start_executable, SCENARIOS['noise'])
+    w, result, _, truth = run_feedback(start_executable, SCENARIOS['noise'],
+                                       NOISY_MAX_CORRECTIONS)
     assert truth is not None
     position = float(np.linalg.norm(truth.position - w.goal_position))
     heading = heading_error(truth.heading, w.goal_heading)
     print(f'noise, feedback (live): true end {position * 1e3:.4f} mm, '
           f'{math.degrees(heading):.4f} deg ({result["status"]}, '
           f'{result.get("corrections")} corrections)')
+    # SUCCEEDED: the mean pose at rest was within the scenario's tolerances, half the bounds;
+    # an ABORTED end is wherever the last attempt left the robot and meets the bounds by chance.
+    assert result['status'] == 'SUCCEEDED', result
     assert position <= NOISY_POSITION
     assert heading <= NOISY_HEADING
