@@ -22,15 +22,15 @@ against the config's goal, not taken from the planner's result.
 
 import math
 
-from geometry_msgs.msg import WrenchStamped
 from graph_probe import heading_error, NS, OdomSample, Probe, RELIABLE
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rolling_disk_ros.core.bridge_loop import run_with_bridge
 from rolling_disk_ros.core.graph_loop import GraphTiming, run_graph
-from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, CONTROL_SETTLE_TIME, \
-    offline_run, push_window, SCENARIOS, SETTLE_TIME, world
+from rolling_disk_ros.ros.disturbance import PushPublisher
+from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, offline_run, push_events, \
+    push_window, SCENARIOS, world
 
 pytestmark = [pytest.mark.slow]
 
@@ -53,20 +53,6 @@ LOCKSTEP_TIMEOUT = 60.0
 REAL_TIME_FACTOR = 1.0
 #: Wall time allowed for a goal, corrections included [s].
 TIMEOUT = 600.0
-#: Corrections the planner may plan. The heavier robot needed 1, 1, 3, 4 and 3 in five runs
-#: when every correction was the paper's three phases (its heading rings at rest after each
-#: 90 degree turn, so an attempt ended within 0.1 degree by chance); rolling back when that
-#: turns less and turning in place when only the heading is out (docs/tracking.md), it needs
-#: 2, 1, 2, 2, 2 (tolerances 1 mm, 0.1 degree) and 2, 2, 2 (its scenario's 0.5 mm, 0.05 degree):
-#: one correction for the roll's cross-track error, one turn in place ending within 0.0001
-#: degree.
-MAX_CORRECTIONS = 4
-#: With odometry noise: offline (the graph loop with the same noise, seeds 1 to 3) no
-#: correction at all, ends 0.17 to 0.39 mm and 0.006 to 0.026 degree off; live on a machine
-#: loaded by other live graphs (load average 7 to 11 on 2 cores) 3, 7 and more than 10, as
-#: on main (7, more than 10): each attempt then ends 1 to 4 mm and up to 1.2 degrees off, the
-#: planner's timing under load, not the corrections.
-NOISY_MAX_CORRECTIONS = 10
 
 
 def test_graph_loop_open_loop_is_the_bridge_loop():
@@ -134,7 +120,7 @@ def test_offline_feedback_reaches_the_goal_on_the_nominal_robot():
     assert set(run.modes) == {'stick'}
 
 
-def run_feedback(start_executable, scenario, max_corrections=MAX_CORRECTIONS):
+def run_feedback(start_executable, scenario):
     """Run the scenario's goal live with feedback; return (result, last odom, last truth)."""
     w = world(scenario)
     config = scenario.config_path()
@@ -144,38 +130,26 @@ def run_feedback(start_executable, scenario, max_corrections=MAX_CORRECTIONS):
     truth = []
     probe.node.create_subscription(Odometry, 'ground_truth',
                                    lambda m: truth.append(OdomSample(m, radius)), RELIABLE)
-    disturbance = probe.node.create_publisher(WrenchStamped, 'disturbance', RELIABLE)
-    period = 1.0 / BRIDGE_RATE
+    pusher = PushPublisher(probe.node)
     try:
         probe.watch(
-            start_executable('simulator', *common, '-p', 'model:=dynamic', '-p',
-                             'publish_clock:=true', '-p', f'real_time_factor:={REAL_TIME_FACTOR}',
-                             '-p', f'lockstep_period:={period}', '-p',
+            start_executable('simulator', *common, '-p', 'publish_clock:=true', '-p',
+                             f'real_time_factor:={REAL_TIME_FACTOR}', '-p',
                              f'lockstep_timeout:={LOCKSTEP_TIMEOUT}',
-                             *scenario.simulator_arguments()),
-            start_executable('command_bridge', *common, '-p', 'use_sim_time:=true', '-p',
-                             f'publish_rate:={BRIDGE_RATE}', '-p',
-                             f'command_lead:={BRIDGE_LEAD}'),
+                             *scenario.node_arguments('simulator')),
+            start_executable('command_bridge', *common, '-p', 'use_sim_time:=true',
+                             *scenario.node_arguments('command_bridge')),
             start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
-                             'odom_timeout:=30.0', '-p', 'control:=feedback', '-p',
-                             f'max_corrections:={max_corrections}', '-p',
-                             f'control_settle_time:={CONTROL_SETTLE_TIME}', '-p',
-                             f'settle_time:={SETTLE_TIME}', *scenario.planner_arguments()))
+                             'odom_timeout:=30.0', '-p', 'control:=feedback',
+                             *scenario.node_arguments('planner')))
         probe.wait_odom(what='odometry from the simulator')
         stamp = probe.send_goal(w.goal_position, w.goal_heading)
         executing = probe.result(stamp, ('EXECUTING',), timeout=TIMEOUT)
         push = push_window(scenario, w)
         if push is not None:
-            begin_ns = round((executing['plan_start'] + push.start) * NS)
-            end_ns = begin_ns + round(push.duration * NS)
-            for force, at_ns in ((push.force, begin_ns), ((0.0, 0.0, 0.0), end_ns)):
-                probe.spin_until(lambda: probe.odom[-1].stamp_ns >= at_ns, 'the push time',
-                                 TIMEOUT)
-                msg = WrenchStamped()
-                msg.header.frame_id = 'odom'
-                msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = \
-                    (float(c) for c in force)
-                disturbance.publish(msg)
+            pusher.arm(push_events(push, round(executing['plan_start'] * NS)))
+            probe.spin_until(lambda: pusher.update(probe.odom[-1].stamp_ns), 'the push times',
+                             TIMEOUT)
         result = probe.result(stamp, timeout=TIMEOUT)
         probe.spin_for(0.5)
     finally:
@@ -199,8 +173,7 @@ def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, n
 
 @pytest.mark.ros
 def test_feedback_with_noisy_odometry_stays_near_the_goal(start_executable):
-    w, result, _, truth = run_feedback(start_executable, SCENARIOS['noise'],
-                                       NOISY_MAX_CORRECTIONS)
+    w, result, _, truth = run_feedback(start_executable, SCENARIOS['noise'])
     assert truth is not None
     position = float(np.linalg.norm(truth.position - w.goal_position))
     heading = heading_error(truth.heading, w.goal_heading)

@@ -10,24 +10,27 @@ Figures of a recorded run, after the paper's Figs. 4-6 and 8-10, as PNG files.
   traction against the friction limit mu_s F_c.
 
 :func:`plot_closed_loop` compares the control modes on one scenario (runs of
-:mod:`rolling_disk_ros.core.graph_loop`): paths against the plan and tracking errors over time.
+:mod:`rolling_disk_ros.core.graph_loop`): paths against the plan and tracking errors over
+time; :func:`plot_comparison` the same from bags (:mod:`rolling_disk_ros.bags.plan_tracking`),
+the push shaded and the final errors in the legend.
 
 matplotlib runs with the Agg backend: no display is needed.
 """
 
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict, List, Sequence, Tuple
 
 import matplotlib
 
 matplotlib.use('Agg')
 
-import matplotlib.pyplot as plt  # noqa: E402, I100, I202 - the backend must be chosen first
+from matplotlib.figure import Figure  # noqa: E402, I100, I202 - the backend must be chosen first
+import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rolling_disk_ros.bags.analysis import RunData  # noqa: E402
 from rolling_disk_ros.bags.contact import MODES  # noqa: E402
-from rolling_disk_ros.core.graph_loop import GraphRun  # noqa: E402
+from rolling_disk_ros.bags.plan_tracking import PlanTracking, push_spans  # noqa: E402
 from rolling_disk_ros.core.surfaces import Surface  # noqa: E402
 
 #: Figure resolution [dots per inch].
@@ -232,42 +235,117 @@ def write_figures(run: RunData, directory: Path) -> List[Path]:
     return written
 
 
-def plot_closed_loop(plan_path: np.ndarray, runs: Dict[str, GraphRun], title: str,
-                     path: Path) -> Path:
+def _path_axes(points: np.ndarray) -> Tuple[int, int]:
+    """Return the two odom axes a path is drawn on: all but the one it moves least along."""
+    flat = int(np.argmin(np.ptp(points, axis=0)))
+    first, second = (i for i in range(3) if i != flat)
+    return first, second
+
+
+def plot_closed_loop(plan_path: np.ndarray, runs: Dict[str, object], title: str,
+                     path: Path, spans: Sequence[Tuple[float, float]] = ()) -> Path:
+    """Draw :func:`closed_loop_figure` into the PNG file ``path``; return it."""
+    return _save(closed_loop_figure(plan_path, runs, title, spans), path)
+
+
+def closed_loop_figure(plan_path: np.ndarray, runs: Dict[str, object], title: str,
+                       spans: Sequence[Tuple[float, float]] = ()) -> Figure:
     """
     Compare control modes on one scenario: paths against the plan, tracking errors over time.
 
     Parameters
     ----------
     plan_path : ndarray, shape (k, 3)
-        The planned contact points [m] (drawn in the odom frame's x-y plane).
-    runs : dict of str to GraphRun
-        Runs of :func:`rolling_disk_ros.core.graph_loop.run_graph` by label.
+        The planned contact points [m], drawn on the two odom axes it spans most (x-y on a
+        floor, y-z on a wall of normal x).
+    runs : dict of str to GraphRun or PlanTracking
+        By label: anything with ``positions`` (j, 3) [m] and ``errors`` (j, 4) (time since
+        the plan's start [s], along [m], cross [m], heading [rad]): runs of
+        :func:`rolling_disk_ros.core.graph_loop.run_graph` or bags read by
+        :func:`rolling_disk_ros.bags.plan_tracking.plan_tracking`.
     title : str
         The scenario, for the figure's title.
-    path : Path
-        The PNG file to write.
+    spans : sequence of (float, float)
+        Time intervals [s since the plan's start] shaded on the error plots (a push).
+
+    Returns
+    -------
+    Figure
+        Three axes: the paths (plan dashed, then each run), the position tracking error
+        hypot(along, cross) [mm] and the |heading tracking error| [deg] over time, both on a
+        log scale (floored at 1e-9).
 
     """
     fig, (ax_path, ax_position, ax_heading) = plt.subplots(1, 3, figsize=(13, 4))
-    ax_path.plot(plan_path[:, 0], plan_path[:, 1], 'k--', label='plan')
+    a, b = _path_axes(np.vstack([plan_path] + [run.positions for run in runs.values()]))
+    ax_path.plot(plan_path[:, a], plan_path[:, b], 'k--', label='plan', zorder=3)  # on top
     for label, run in runs.items():
-        ax_path.plot(run.positions[:, 0], run.positions[:, 1], label=label)
+        ax_path.plot(run.positions[:, a], run.positions[:, b], label=label)
         times = run.errors[:, 0]
         ax_position.semilogy(times, np.maximum(np.hypot(run.errors[:, 1], run.errors[:, 2]),
                                                1e-9) * 1e3, label=label)
         ax_heading.semilogy(times, np.maximum(np.degrees(np.abs(run.errors[:, 3])), 1e-9),
                             label=label)
-    ax_path.set_xlabel('x [m]')
-    ax_path.set_ylabel('y [m]')
+    names = 'xyz'
+    ax_path.set_xlabel(f'{names[a]} [m]')
+    ax_path.set_ylabel(f'{names[b]} [m]')
     ax_path.set_aspect('equal', adjustable='datalim')
     ax_path.grid(True, alpha=0.3)
     ax_path.legend(loc='best', fontsize='small')
     ax_position.set_ylabel('position tracking error [mm]')
     ax_heading.set_ylabel('heading tracking error [deg]')
     for ax in (ax_position, ax_heading):
+        for k, (start, end) in enumerate(spans):
+            ax.axvspan(start, end, color='0.85', label=None if k else 'push')
         ax.set_xlabel('time since the plan start [s]')
         ax.grid(True, alpha=0.3)
         ax.legend(loc='best', fontsize='small')
     fig.suptitle(title)
-    return _save(fig, path)
+    return fig
+
+
+def comparison_figure(runs: Dict[str, PlanTracking], title: str) -> Figure:
+    """
+    Compare recorded runs against their plan: :func:`closed_loop_figure` of bags.
+
+    Parameters
+    ----------
+    runs : dict of str to PlanTracking
+        By label (the control mode), runs read by
+        :func:`rolling_disk_ros.bags.plan_tracking.plan_tracking`; the first one's plan and
+        pushes are drawn.
+    title : str
+        The scenario, for the figure's title.
+
+    Returns
+    -------
+    Figure
+        Each run labelled with its final position [mm] and heading [deg] errors to the goal;
+        the start of each final correction a dotted line in the run's colour on the error plots.
+
+    """
+    labelled = {f'{label}: final {_length(run.final_position_error)}, '
+                f'{np.degrees(run.final_heading_error):.3g} deg': run
+                for label, run in runs.items()}
+    first = next(iter(runs.values()))
+    fig = closed_loop_figure(first.plan_points, labelled, title, push_spans(first))
+    for ax in fig.axes[1:]:
+        marked = False
+        for line, run in list(zip(ax.get_lines(), labelled.values())):
+            for start in run.plan_starts[1:]:
+                ax.axvline(start, color=line.get_color(), linestyle=':', linewidth=1.0,
+                           label=None if marked else 'correction starts')
+                marked = True
+        if marked:
+            ax.legend(loc='best', fontsize='small')
+    return fig
+
+
+def _length(metres: float) -> str:
+    """Return a distance [m] in mm below 1 m, else in m, to three digits."""
+    return f'{metres:.3g} m' if metres >= 1.0 else f'{metres * 1e3:.3g} mm'
+
+
+def plot_comparison(runs: Dict[str, PlanTracking], title: str, path: Path) -> Path:
+    """Draw :func:`comparison_figure` into the PNG file ``path``; return it."""
+    return _save(comparison_figure(runs, title), path)
