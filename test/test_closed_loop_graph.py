@@ -51,6 +51,12 @@ SIDEWAYS_SHIFT = 1e-4
 LOCKSTEP_TIMEOUT = 60.0
 #: Sim seconds per wall second asked for (the lockstep may hold it lower).
 REAL_TIME_FACTOR = 1.0
+#: With odometry noise, half real time: on a machine loaded by other live graphs (load average
+#: 5 to 7 on 2 cores) the noise scenario at 1 x ended SUCCEEDED in 4 of 5 runs (1, 3, 1, 1
+#: corrections; once ABORTED after 10, 3.8 mm off) and at 0.5 x in 5 of 5 (1, 2, 6, 3, 1
+#: corrections, true end 0.16 to 1.69 mm, 0.011 to 0.161 degree): a stall of the planner costs
+#: half the sim time, and the noise makes every late command count (docs/tracking.md).
+NOISY_REAL_TIME_FACTOR = 0.5
 #: Wall time allowed for a goal, corrections included [s].
 TIMEOUT = 600.0
 
@@ -120,7 +126,7 @@ def test_offline_feedback_reaches_the_goal_on_the_nominal_robot():
     assert set(run.modes) == {'stick'}
 
 
-def run_feedback(start_executable, scenario):
+def run_feedback(start_executable, scenario, real_time_factor=REAL_TIME_FACTOR):
     """Run the scenario's goal live with feedback; return (result, last odom, last truth)."""
     w = world(scenario)
     config = scenario.config_path()
@@ -134,7 +140,7 @@ def run_feedback(start_executable, scenario):
     try:
         probe.watch(
             start_executable('simulator', *common, '-p', 'publish_clock:=true', '-p',
-                             f'real_time_factor:={REAL_TIME_FACTOR}', '-p',
+                             f'real_time_factor:={real_time_factor}', '-p',
                              f'lockstep_timeout:={LOCKSTEP_TIMEOUT}',
                              *scenario.node_arguments('simulator')),
             start_executable('command_bridge', *common, '-p', 'use_sim_time:=true',
@@ -173,7 +179,8 @@ def test_feedback_reaches_the_goal_through_the_dynamic_graph(start_executable, n
 
 @pytest.mark.ros
 def test_feedback_with_noisy_odometry_stays_near_the_goal(start_executable):
-    w, result, _, truth = run_feedback(start_executable, SCENARIOS['noise'])
+    w, result, _, truth = run_feedback(start_executable, SCENARIOS['noise'],
+                                       NOISY_REAL_TIME_FACTOR)
     assert truth is not None
     position = float(np.linalg.norm(truth.position - w.goal_position))
     heading = heading_error(truth.heading, w.goal_heading)
