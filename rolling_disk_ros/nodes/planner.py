@@ -12,7 +12,9 @@ Plans are computed on a worker thread, so that the executor keeps serving odomet
 new goals meanwhile. With ``control: feedback`` the schedule goes out period by period at
 ``control_rate`` instead, corrected towards the plan by
 :func:`rolling_disk_ros.core.feedback_schedule.feedback_commands` (the tracking error on
-``tracking_error``, geometry_msgs/Vector3Stamped), with final corrections at rest. The
+``tracking_error``, geometry_msgs/Vector3Stamped; how far the commands are decided on
+``cmd_accel_until``, rosgraph_msgs/Clock, which the simulator's sim time waits for), with final
+corrections at rest. The
 ``get_plan`` service (nav_msgs/srv/GetPlan) plans with the same function without executing,
 served by a node of its own (``planner_get_plan``) on a thread of its own. docs/planner.md has
 the full contract.
@@ -65,6 +67,7 @@ from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
 from rolling_disk_ros.ros.robot import declare_phase_time, declare_robot, PHASE_TIME_MARGIN
 from rolling_disk_ros.ros.runner import run_node
 from rolling_disk_ros.ros.tracking_conversions import tracking_error_message
+from rosgraph_msgs.msg import Clock as ClockMessage
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -134,14 +137,15 @@ PARAMETERS = (
                   'with path plane_section: commands per half of the rolling phase (the end '
                   'error falls as their number squared: 7e-5 m on the cylinder example at 200)',
                   '', 1, 2000, read_only=True),
-    NodeParameter('control', OPEN_LOOP,
+    NodeParameter('control', FEEDBACK,
                   "open_loop: the paper's schedule, sent once; feedback: corrected commands at "
                   'control_rate towards the plan, then final corrections', read_only=True),
     NodeParameter('control_rate', 50.0, 'rate of the feedback commands', 'Hz', 1.0, 1e3,
                   read_only=True),
     NodeParameter('control_lead_time', 0.05,
-                  'feedback: wall-clock margin from computing a command to its taking effect '
-                  '(scaled by the real-time factor under sim time)', 's', 0.0, 10.0),
+                  'feedback: margin from computing a command to its taking effect (in sim '
+                  "seconds under sim time: the simulator's sim time waits for the commands)",
+                  's', 0.0, 10.0),
     NodeParameter('control_settle_time', 2.0,
                   'feedback: how long the loop keeps regulating towards the goal after the '
                   "plan's end, before braking to rest", 's', 0.0, 60.0),
@@ -245,10 +249,11 @@ class PlannerNode(Node):
         self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status',
                                                  qos.GOAL_STATUS)
         self._result_pub = self.create_publisher(String, 'goal_result', qos.RESULTS)
-        self._error_pub = None
+        self._error_pub = self._until_pub = None
         if self._control == FEEDBACK:
             self._error_pub = self.create_publisher(Vector3Stamped, 'tracking_error',
                                                     qos.STREAM)
+            self._until_pub = self.create_publisher(ClockMessage, 'cmd_accel_until', qos.STREAM)
             self.create_timer(self._control_period_ns / NS_PER_S, self._on_control)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos.STREAM)
@@ -327,6 +332,11 @@ class PlannerNode(Node):
                              'simulator restarted)')
         self._estimate_real_time_factor(self._odom_wall, stamp_ns)
         self._update()
+        if self._control == FEEDBACK:
+            # Each odometry sends the periods it brings within reach: under sim time the
+            # simulator waits for them (cmd_accel_until), and its clock, on which the timer
+            # runs, may stand still meanwhile.
+            self._on_control()
 
     def _estimate_real_time_factor(self, wall: float, stamp_ns: int) -> None:
         """Track odom seconds per wall second over windows of RATE_WINDOW s (at least 1)."""
@@ -562,8 +572,7 @@ class PlannerNode(Node):
                 goal.next_tick_ns > goal.control_end_ns:
             return
         now_ns = self._now_ns()
-        reach_ns = max(now_ns, self._odom[1]) + round(
-            self._control_lead_ns * (self._real_time_factor or 1.0))
+        reach_ns = max(now_ns, self._odom[1]) + self._control_lead_ns
         late_ns = max(now_ns, self._odom[1]) - goal.next_tick_ns
         if late_ns > 0:  # stalled: the periods already begun are lost (the next tick's
             # command carries the plan's input in force then, so a missed switch heals)
@@ -571,6 +580,7 @@ class PlannerNode(Node):
                 self._control_period_ns
         state, state_ns = self._odom
         bias = goal.observer.update(state, state_ns, self._sent)
+        first_tick_ns = goal.next_tick_ns
         for _ in range(MAX_TICKS_PER_CALL):
             if goal.next_tick_ns > reach_ns or goal.next_tick_ns > goal.control_end_ns:
                 break
@@ -586,7 +596,22 @@ class PlannerNode(Node):
             goal.next_tick_ns += self._control_period_ns
             self._record_error(goal, tick.error, tick_ns)
         if goal.next_tick_ns > goal.control_end_ns:
-            self._brake(goal)  # the loop ends: rest, then the end check (_update_feedback)
+            # The loop ends: brake from where its commands end, rest, then the end check
+            # (_update_feedback); cmd_accel_until then announces the braking's last command.
+            self._brake(goal, goal.next_tick_ns)
+        elif goal.next_tick_ns != first_tick_ns:
+            self._publish_until(goal.next_tick_ns)  # more commands follow from there
+
+    def _publish_until(self, stamp_ns: int) -> None:
+        """
+        Announce that the commands are decided up to ``stamp_ns`` (feedback).
+
+        Sim time does not pass the latest command received while a later time is announced
+        (:mod:`rolling_disk_ros.core.command_pacing`): announcing the stamp of the last
+        command sent lets it run freely once that command has arrived.
+        """
+        if self._until_pub is not None:
+            self._until_pub.publish(ClockMessage(clock=ns_to_time(max(stamp_ns, 0))))
 
     def _record_error(self, goal: Goal, error: TrackingError, stamp_ns: int) -> None:
         """Publish the tracking error and keep its peak and latest for goal_result."""
@@ -620,20 +645,21 @@ class PlannerNode(Node):
         now_ns = self._now_ns()
         return any(c[0] > now_ns for c in itertools.chain(goal.commands, self._sent))
 
-    def _brake(self, goal: Goal) -> None:
+    def _brake(self, goal: Goal, brake_ns: Optional[int] = None) -> None:
         """Bring the disk to rest before ``goal`` (see :meth:`_replace_schedule`)."""
         goal.brakings += 1
-        rest_ns = self._replace_schedule(f'before goal {goal.id_hex}')
+        rest_ns = self._replace_schedule(f'before goal {goal.id_hex}', brake_ns)
         if rest_ns is not None:
             goal.rest_after_ns = rest_ns
 
-    def _replace_schedule(self, why: str) -> Optional[int]:
+    def _replace_schedule(self, why: str, brake_ns: Optional[int] = None) -> Optional[int]:
         """
         Replace whatever is pending of the schedule sent, by the replacement rule.
 
-        From a known state: brake to rest from the state predicted at t_b = now + lead (one
-        command stamped t_b cancels everything sent from t_b on, then a zero command). From an
-        unknown state: one zero command stamped now, which cancels every pending command.
+        From a known state: brake to rest from the state predicted at t_b (``brake_ns``, by
+        default now + lead; one command stamped t_b cancels everything sent from t_b on, then a
+        zero command). From an unknown state: one zero command stamped now, which cancels every
+        pending command. In feedback, cmd_accel_until then announces the last command.
 
         Returns
         -------
@@ -641,22 +667,25 @@ class PlannerNode(Node):
             The stamp [ns] from which the disk is at rest; None when the state is unknown.
 
         """
-        commands, unknown = self._braking_commands()
+        commands, unknown = self._braking_commands(brake_ns)
         if commands is None:
             now_ns = self._now_ns()
             self._send([(now_ns, 0.0, 0.0)])
+            self._publish_until(now_ns)
             self._sent = []  # nothing to predict from: the state is unknown
             self.get_logger().warning(f'zero command from t = {now_ns / NS_PER_S:.3f} s '
                                       f'{why}: {unknown}')
             return None
         self._send(commands)
+        self._publish_until(commands[-1][0])
         return commands[-1][0]
 
-    def _braking_commands(self) -> Tuple[Optional[List[Command]], str]:
+    def _braking_commands(self, brake_ns: Optional[int] = None
+                          ) -> Tuple[Optional[List[Command]], str]:
         """
         Commands braking the disk to rest from its predicted state, or (None, why not).
 
-        Both rates decelerate uniformly to zero together (:mod:`rolling_disk_ros.core.braking`),
+        The braking starts at ``brake_ns`` (default: now + lead). Both rates decelerate uniformly to zero together (:mod:`rolling_disk_ros.core.braking`),
         at most ``brake_deceleration`` (and ``max_acceleration``), slower if needed so that the
         braking ends within ``command_horizon``.
         """
@@ -665,7 +694,7 @@ class PlannerNode(Node):
         if time.monotonic() - self._odom_wall > self._odom_timeout:
             return None, f'no odometry for more than {self._odom_timeout:g} s'
         state, stamp_ns = self._odom
-        brake_ns = self._command_base_ns()
+        brake_ns = self._command_base_ns() if brake_ns is None else brake_ns
         span = (brake_ns - stamp_ns) / NS_PER_S
         if not 0.0 <= span <= MAX_PREDICTION_TIME:
             return None, (f'the latest odometry is {span:.6g} s from the braking time, more '

@@ -8,7 +8,9 @@ accel.angular.z, each from its header.stamp) and ``initialpose``
 ``joint_states`` (sensor_msgs/JointState), ``surface_description`` (std_msgs/String, latched
 JSON of the surface), ``/tf`` (tf2_msgs/TFMessage: odom -> base_link, with ``publish_tf``
 where tf2_msgs is installed), ``markers`` (visualization_msgs/MarkerArray: the surface mesh,
-latched, the disk and its heading) and, with ``publish_clock``, ``/clock``.
+latched, the disk and its heading) and, with ``publish_clock``, ``/clock``; sim time then
+waits for the planner's feedback commands announced on ``cmd_accel_until``
+(rosgraph_msgs/Clock, :mod:`rolling_disk_ros.core.command_pacing`).
 The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; with ``model: dynamic``
 it is :class:`~rolling_disk_ros.ros.plant.DynamicPlant` instead (torques and magnet current in,
 stick, slip and lift-off, a ``contact`` status on ``/diagnostics``). docs/simulator.md has the
@@ -24,6 +26,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rolling_disk_ros.bags.surface_json import surface_to_json, SURFACE_TOPIC
 from rolling_disk_ros.core.braking import braking_commands
+from rolling_disk_ros.core.command_pacing import CommandPacing
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError, StateDomainError
 from rolling_disk_ros.core.limits import check_position, MotionLimits
@@ -31,7 +34,7 @@ from rolling_disk_ros.core.planner import project_pose
 from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, diagonal_covariance, \
-    pose_to_core, set_time, StateMessages
+    pose_to_core, set_time, StateMessages, valid_stamp_ns
 from rolling_disk_ros.ros.log_throttle import LogThrottle
 from rolling_disk_ros.ros.markers import MARKER_PARAMETERS, SimulatorMarkers
 from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
@@ -93,6 +96,11 @@ PARAMETERS = (
     NodeParameter('real_time_factor', 1.0,
                   'sim seconds per wall second with publish_clock (0: as fast as possible)', '',
                   0.0, 1e3, read_only=True),
+    NodeParameter('command_lockstep_timeout', 1.0,
+                  "with publish_clock: sim time does not pass the planner's latest command while "
+                  'more are announced on cmd_accel_until, waiting at most this wall time for '
+                  'the next (0: no lockstep with the planner)', 's', 0.0, 3600.0,
+                  read_only=True),
     ODOM_FRAME_ID,
     BASE_FRAME_ID,
     NodeParameter('joint_names', ('roll_joint', 'steer_joint'),
@@ -175,8 +183,18 @@ class SimulatorNode(Node):
         self.create_publisher(String, SURFACE_TOPIC, qos.LATCHED,
                               event_callbacks=qos.QUIET_PUBLISHER).publish(
             String(data=surface_to_json(self._surface)))
+        # Lockstep with the planner's feedback (sim time only): see core/command_pacing.py.
+        self._pacing_timeout = float(p['command_lockstep_timeout'])
+        self._pacing = CommandPacing(self._pacing_timeout) \
+            if self._publish_clock and self._pacing_timeout > 0.0 else None
         if self._plant is None:
             self.create_subscription(AccelStamped, 'cmd_accel', self._on_command, qos.COMMANDS)
+        elif self._pacing is not None:  # the bridge carries them out; their stamps pace time
+            self.create_subscription(AccelStamped, 'cmd_accel', self._on_paced_command,
+                                     qos.COMMANDS)
+        if self._pacing is not None:
+            self.create_subscription(Clock, 'cmd_accel_until', self._on_command_until,
+                                     qos.STREAM)
         self.create_subscription(PoseWithCovarianceStamped, 'initialpose', self._on_initial_pose,
                                  qos.STREAM)
         if self._publish_clock:
@@ -259,8 +277,17 @@ class SimulatorNode(Node):
         self._publish_time(sim_ns)
 
     def _lockstep_limit(self, sim_ns: int) -> Optional[int]:
-        """How far sim time may go while the dynamic plant waits for its inputs (None: any)."""
-        return None if self._plant is None else self._plant.lockstep_limit(sim_ns)
+        """How far sim time may go (None: any): the bridge's inputs, the planner's commands."""
+        limits = [] if self._plant is None else [self._plant.lockstep_limit(sim_ns)]
+        if self._pacing is not None:
+            limits.append(self._pacing.limit(time.monotonic()))
+            if self._pacing.timed_out and self._throttle.due('lockstep'):
+                self.get_logger().warning(
+                    f'lockstep: no command within {self._pacing_timeout:g} s of wall time '
+                    f'at t = {sim_ns / NS_PER_S:.3f} s though more were announced on '
+                    'cmd_accel_until; going on without them')
+        limits = [limit for limit in limits if limit is not None]
+        return min(limits) if limits else None
 
     def _publish_time(self, stamp_ns: int) -> None:
         set_time(self._clock_message.clock, stamp_ns)
@@ -352,6 +379,26 @@ class SimulatorNode(Node):
                 'arrival')
         self._last_command_ns = max(now_ns, stamp_ns)
         self._timeout_handled = False
+        if self._pacing is not None:
+            self._pacing.command(stamp_ns, time.monotonic())
+
+    def _on_paced_command(self, msg: AccelStamped) -> None:
+        """With the dynamic model, only the stamps of the commands (the lockstep's)."""
+        try:
+            stamp_ns = valid_stamp_ns(msg.header.stamp)
+        except ValueError:
+            return  # the bridge refuses it too
+        self._pacing.command(stamp_ns or self._schedule.time_ns, time.monotonic())
+
+    def _on_command_until(self, msg: Clock) -> None:
+        """The planner's commands are decided up to this stamp (core/command_pacing.py)."""
+        try:
+            until_ns = valid_stamp_ns(msg.clock)
+        except ValueError as error:
+            if self._throttle.due('cmd_accel_until'):
+                self.get_logger().error(f'cmd_accel_until ignored: {error}')
+            return
+        self._pacing.until(until_ns, time.monotonic())
 
     def _on_initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
         if msg.header.frame_id not in ('', self._odom_frame):
