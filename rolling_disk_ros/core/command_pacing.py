@@ -7,9 +7,9 @@ shrinks in wall time (5 ms at 10 x for 0.05 s): a planner that is a few millisec
 sends commands the simulator has already passed, which it applies on arrival, later than the
 stamp the planner's prediction assumed; the prediction is then wrong and the loop diverges
 (docs/planner.md, "Lead"). So the planner says how far its commands will reach: after each
-batch of commands it publishes ``cmd_accel_until``, the time up to which it has decided them
-(the next period's start while the loop runs; the stamp of its last command when the loop
-ends). :class:`CommandPacing` holds the simulator's side:
+batch of commands it publishes ``cmd_accel_until``, the time until which more commands follow
+(while the loop runs, its end, later than every command of it; when the loop ends, or a braking
+replaces it, the stamp of its last command). :class:`CommandPacing` holds the simulator's side:
 
 - while the announced time is later than the stamp of the latest command received, more
   commands are on their way: sim time does not pass that stamp (the commands are published in
@@ -57,7 +57,7 @@ class CommandPacing:
         self.timed_out = False
 
     def until(self, stamp_ns: int, wall: float) -> None:
-        """Take an announcement: the planner's commands are decided up to ``stamp_ns`` [ns]."""
+        """Take an announcement: more commands follow until ``stamp_ns`` [ns]."""
         self._until_ns = int(stamp_ns)
         self._since = wall
         self.timed_out = False

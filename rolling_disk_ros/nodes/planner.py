@@ -600,15 +600,18 @@ class PlannerNode(Node):
             # (_update_feedback); cmd_accel_until then announces the braking's last command.
             self._brake(goal, goal.next_tick_ns)
         elif goal.next_tick_ns != first_tick_ns:
-            self._publish_until(goal.next_tick_ns)  # more commands follow from there
+            # More commands follow, up to the loop's end: later than each of them and than
+            # the start of its braking (at most one period after the last tick).
+            self._publish_until(goal.control_end_ns + 2 * self._control_period_ns)
 
     def _publish_until(self, stamp_ns: int) -> None:
         """
-        Announce that the commands are decided up to ``stamp_ns`` (feedback).
+        Announce how far the commands go on (feedback: ``cmd_accel_until``).
 
         Sim time does not pass the latest command received while a later time is announced
-        (:mod:`rolling_disk_ros.core.command_pacing`): announcing the stamp of the last
-        command sent lets it run freely once that command has arrived.
+        (:mod:`rolling_disk_ros.core.command_pacing`): while the loop runs, its end; when it
+        ends (or a braking replaces it), the stamp of the last command sent, so that sim time
+        runs freely once that command has arrived.
         """
         if self._until_pub is not None:
             self._until_pub.publish(ClockMessage(clock=ns_to_time(max(stamp_ns, 0))))
