@@ -57,10 +57,12 @@ def probe():
 
 
 def start_planner(start_executable, probe, *params):
-    """Start the planner (flat example, T = 0.5 s) with extra ``-p`` params."""
+    """Start the planner (flat example, T = 0.5 s, open loop) with extra ``-p`` params."""
     # T = 0.5 s peaks at w_r = 224 rad/s on the flat example: above the default max_roll_rate.
+    # The paper's open-loop schedule, sent whole (the fake simulator's disk never moves: the
+    # feedback would correct towards the plan for ever); test_feedback_graph tests feedback.
     args = ['--ros-args', '-p', 'disk_radius:=0.2', '-p', f'phase_time:={T}', '-p',
-            'max_roll_rate:=1000.0']
+            'max_roll_rate:=1000.0', '-p', 'control:=open_loop']
     for param in params:
         args += ['-p', param]
     planner = start_executable('planner', *args)

@@ -121,7 +121,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--model', choices=MODELS, default='kinematic',
                         help="simulator model: 'dynamic' is driven by the bridge's torques and "
                         'magnet current, and can slip and fall (default %(default)s)')
-    parser.add_argument('--control', choices=CONTROLS, default='open_loop',
+    parser.add_argument('--control', choices=CONTROLS, default='feedback',
                         help="planner: 'feedback' corrects the commands at 50 Hz towards the "
                         'plan and plans final corrections (default %(default)s)')
     parser.add_argument('--plant-param', type=parameter_assignment, action='append',

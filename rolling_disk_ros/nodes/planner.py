@@ -572,7 +572,9 @@ class PlannerNode(Node):
                 goal.next_tick_ns > goal.control_end_ns:
             return
         now_ns = self._now_ns()
-        reach_ns = max(now_ns, self._odom[1]) + self._control_lead_ns
+        # The plan's first period goes out at once (from the disk at rest, the prediction to
+        # it is exact), so that under sim time the simulator waits at its start for the rest.
+        reach_ns = max(max(now_ns, self._odom[1]) + self._control_lead_ns, goal.start_ns)
         late_ns = max(now_ns, self._odom[1]) - goal.next_tick_ns
         if late_ns > 0:  # stalled: the periods already begun are lost (the next tick's
             # command carries the plan's input in force then, so a missed switch heals)
