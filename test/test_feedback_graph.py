@@ -3,9 +3,12 @@ The planner's feedback mode through the live graph (simulator and planner proces
 
 On the nominal model (the kinematic simulator integrates exactly what the planner predicts)
 the feedback's corrections vanish: the disk must end where the open loop ends, within 1e-6 m
-and 1e-6 rad, on the paper's flat and sphere examples. The reference is the open-loop run of
-the same graph, a second process pair; the tracking errors the planner publishes must vanish
-too (the state it predicts is the plan's own).
+and 1e-6 rad, on the paper's flat and sphere examples and on the torus config. The reference is
+the open-loop run of the same graph, a second process pair; the tracking errors the planner
+publishes must vanish too (the state it predicts is the plan's own). Both run at the planner's
+and the simulator's defaults (feedback is the default), under sim time at 10 x real time: the
+simulator's sim time waits for the planner's commands (cmd_accel_until), so none arrives after
+its stamp, which the simulator would log.
 """
 
 import math
@@ -24,14 +27,9 @@ SAME_END_TOLERANCE = 1e-6
 #: Largest tracking error published on the nominal model [m, rad]: the prediction is exact
 #: to the integrator's accuracy.
 NOMINAL_TRACKING_ERROR = 1e-6
-#: The planner's control_lead_time here [s, wall clock]: generous, so that a loaded machine
-#: never makes a command arrive after its stamp (it would then act late, off the nominal run:
-#: on two shared cores the planner was seen 0.8 s behind the simulator at 0.5 s).
-CONTROL_LEAD_TIME = 1.0
-#: Sim seconds per wall second: slower than real time, so that the planner, its odometry and
-#: its 50 Hz of feedback keep up with the simulator on a loaded machine (the planner counts
-#: its lead in sim time as if the factor were 1: twice the margin in wall time).
-REAL_TIME_FACTOR = 0.5
+#: Sim seconds per wall second asked for: the graph tests' (test_graph.py), at which the
+#: feedback diverged before the simulator waited for its commands (docs/planner.md, "Lead").
+REAL_TIME_FACTOR = 10.0
 #: Wall time allowed for one maneuver, feedback settling included [s].
 TIMEOUT = 240.0
 SQRT2 = math.sqrt(2.0)
@@ -39,6 +37,9 @@ EXAMPLES = {
     'flat': {'goal': (5.0, 10.0, 0.0), 'heading': (1.0, 0.0, 0.0), 'normal': (0.0, 0.0, 1.0)},
     'sphere': {'goal': (SQRT2, -SQRT2, 0.0), 'heading': (1.0 / SQRT2, 1.0 / SQRT2, 0.0),
                'normal': (SQRT2 / 2.0, -SQRT2 / 2.0, 0.0)},
+    # config/torus.yaml: the outer equator at azimuth 170 degrees, heading up.
+    'torus': {'goal': (-2.46201938253052, 0.4341204441673257, 0.0), 'heading': (0.0, 0.0, 1.0),
+              'normal': (math.cos(math.radians(170.0)), math.sin(math.radians(170.0)), 0.0)},
 }
 
 
@@ -48,15 +49,19 @@ def config(name):
 
 
 def run_mode(start_executable, example, control, namespace):
-    """Run the example's goal with ``control``; return (goal_result, tracking errors)."""
+    """
+    Run the example's goal; return (goal_result, tracking errors, simulator log).
+
+    ``control`` None: the planner's default.
+    """
     spec = EXAMPLES[example]
     common = ['--ros-args', '--params-file', config(example), '-r', f'__ns:={namespace}']
     simulator = start_executable('simulator', *common, '-p', 'publish_clock:=true', '-p',
                                  f'real_time_factor:={REAL_TIME_FACTOR}')
     planner = start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
-                               'odom_timeout:=30.0', '-p', f'control:={control}', '-p',
-                               f'control_lead_time:={CONTROL_LEAD_TIME}')
-    probe = Probe(namespace=namespace, name=f'probe_{control}')
+                               'odom_timeout:=30.0',
+                               *(['-p', f'control:={control}'] if control else []))
+    probe = Probe(namespace=namespace, name=f'probe_{control or "default"}')
     errors = []
     probe.node.create_subscription(Vector3Stamped, 'tracking_error', errors.append, RELIABLE)
     try:
@@ -69,14 +74,15 @@ def run_mode(start_executable, example, control, namespace):
         probe.close()
         simulator.stop()
         planner.stop()
-    return result, errors
+    return result, errors, simulator.stderr()
 
 
-@pytest.mark.parametrize('example', ['flat', 'sphere'])
+@pytest.mark.parametrize('example', ['flat', 'sphere', 'torus'])
 def test_feedback_ends_with_the_open_loop_on_the_nominal_model(start_executable, example):
-    open_loop, none = run_mode(start_executable, example, 'open_loop', '/open')
-    feedback, errors = run_mode(start_executable, example, 'feedback', '/closed')
+    open_loop, none, _ = run_mode(start_executable, example, 'open_loop', '/open')
+    feedback, errors, log = run_mode(start_executable, example, None, '/closed')
     assert none == []  # open loop publishes no tracking error
+    assert 'in the past' not in log  # every command arrived before it took effect
     gap = float(np.linalg.norm(np.subtract(feedback['final_position'],
                                            open_loop['final_position'])))
     turn = heading_error(feedback['final_heading'], open_loop['final_heading'])

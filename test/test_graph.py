@@ -58,13 +58,20 @@ def config(name):
 
 
 def start_graph(start_executable, example, timing, *extra, namespace=None,
-                rate=REAL_TIME_FACTOR):
-    """Start simulator and planner for an example; return (simulator, planner)."""
+                rate=REAL_TIME_FACTOR, control='open_loop'):
+    """
+    Start simulator and planner for an example; return (simulator, planner).
+
+    The planner sends the paper's schedule once (``control: open_loop``) unless told: these
+    tests measure that schedule and the simulator's own pace (in feedback sim time waits for
+    the planner's commands, test_feedback_graph.py).
+    """
     sim_args = ['--ros-args', '--params-file', config(example), *extra]
     # odom_timeout: a loaded 2-core machine can stall the simulator for over a second; a test
     # that wants the timeout sooner passes its own in ``extra`` (the later -p wins).
     planner_args = ['--ros-args', '--params-file', config(example), '-p',
-                    f'odom_timeout:={PLANNER_ODOM_TIMEOUT}', *extra]
+                    f'odom_timeout:={PLANNER_ODOM_TIMEOUT}', '-p', f'control:={control}',
+                    *extra]
     if namespace:
         sim_args += ['-r', f'__ns:={namespace}']
         planner_args += ['-r', f'__ns:={namespace}']
@@ -153,12 +160,14 @@ def test_paper_maneuver(start_executable, probe, example, timing):
         assert factor >= MIN_REAL_TIME_FACTOR
 
 
-def test_preemption_brakes_then_plans_the_new_goal(start_executable, probe):
+@pytest.mark.parametrize('control', ['open_loop', 'feedback'])
+def test_preemption_brakes_then_plans_the_new_goal(start_executable, probe, control):
     # At 3 x real time the planner's command lead (0.3 s of wall time) is 0.9 s of sim time,
-    # so the braking starts well inside the rolling phase.
+    # so the braking starts well inside the rolling phase (in feedback: where the loop's
+    # commands end, control_lead_time after the latest odometry).
     probe.watch(*start_graph(start_executable, 'flat', 'sim', '-p',
                              f'brake_deceleration:={BRAKE}', '-p', 'command_lead_time:=0.3',
-                             rate=3.0))
+                             rate=3.0, control=control))
     probe.wait_odom()
     first = probe.send_goal((5.0, 10.0, 0.0), (1.0, 0.0, 0.0))
     # Preempt in the middle of the rolling phase.

@@ -389,7 +389,7 @@ class PlannerNode(Node):
             f'goal {goal.id_hex}: {goal.position.round(6).tolist()} heading '
             f'{goal.heading.round(6).tolist()}')
         if braking:
-            self._brake(goal)
+            self._brake(goal, self._loop_brake_ns(previous))
         self._publish_status()
         self._update()
 
@@ -600,11 +600,26 @@ class PlannerNode(Node):
         if goal.next_tick_ns > goal.control_end_ns:
             # The loop ends: brake from where its commands end, rest, then the end check
             # (_update_feedback); cmd_accel_until then announces the braking's last command.
-            self._brake(goal, goal.next_tick_ns)
+            self._brake(goal, self._loop_brake_ns(goal, ended=True))
         elif goal.next_tick_ns != first_tick_ns:
             # More commands follow, up to the loop's end: later than each of them and than
             # the start of its braking (at most one period after the last tick).
             self._publish_until(goal.control_end_ns + 2 * self._control_period_ns)
+
+    def _loop_brake_ns(self, goal: Optional[Goal], ended: bool = False) -> Optional[int]:
+        """
+        Return when to brake a feedback loop that is running (or, ``ended``, ends now).
+
+        Its last command holds from its stamp until a braking replaces it, so the braking
+        starts where the commands sent end (the next tick; after the control lead if that is
+        later), not after the command lead of a whole schedule (which would hold the last
+        correction for seconds under sim time). None: no loop runs (the default braking time).
+        """
+        if goal is None or goal.tracker is None or goal.next_tick_ns <= goal.start_ns or \
+                (goal.next_tick_ns > goal.control_end_ns and not ended):
+            return None
+        return max(goal.next_tick_ns, self._now_ns() + self._control_lead_ns,
+                   (self._odom[1] if self._odom is not None else 0) + self._control_lead_ns)
 
     def _publish_until(self, stamp_ns: int) -> None:
         """
@@ -931,7 +946,8 @@ class PlannerNode(Node):
             self._active = None
         if active and replace and status != GoalStatus.STATUS_SUCCEEDED and \
                 self._pending(goal):
-            self._replace_schedule(f'for the dead plan of goal {goal.id_hex}')
+            self._replace_schedule(f'for the dead plan of goal {goal.id_hex}',
+                                   self._loop_brake_ns(goal))
         detail = ''
         if errors is not None:
             detail = (f': position error {errors.position:.3e} m, heading error '
