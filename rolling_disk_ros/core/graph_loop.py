@@ -4,8 +4,8 @@ The live graph's feedback loop offline: planner ticks, a sampling bridge, the dy
 What runs through ROS with ``control: feedback`` and ``model: dynamic`` (simulator in lockstep
 with the bridge), with the same timing and without ROS:
 
-- the planner's timer fires every control period; at each firing it computes, from the latest
-  odometry, the commands of every control tick up to ``lead`` ahead
+- at each odometry message (every bridge period, the simulator's lockstep) the planner
+  computes, from it, the commands of every control tick up to ``lead`` ahead
   (:func:`rolling_disk_ros.core.feedback_schedule.feedback_commands`: the state predicted under
   the commands already sent, the tracker's law), and sends them (the replacement rule: a
   command replaces every one sent for its stamp or later);
@@ -175,7 +175,7 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
         if open_loop and now_ns % control_ns == 0:
             error = tracker.error(now_ns / NS_PER_S, odom)
             errors.append((now_ns / NS_PER_S, error.along, error.cross, error.heading))
-        elif now_ns % control_ns == 0:
+        elif not open_loop:
             started = time.process_time()
             bias = observer.update(odom, now_ns, sent)
             while next_tick_ns <= min(now_ns + lead_ns, end_ns - control_ns):
