@@ -15,7 +15,7 @@ import math
 import os
 
 from geometry_msgs.msg import Vector3Stamped
-from graph_probe import heading_error, Probe, refusal_line, RELIABLE
+from graph_probe import DEEP, heading_error, Probe, refusal_line
 import numpy as np
 import pytest
 
@@ -63,7 +63,7 @@ def run_mode(start_executable, example, control, namespace):
                                *(['-p', f'control:={control}'] if control else []))
     probe = Probe(namespace=namespace, name=f'probe_{control or "default"}')
     errors = []
-    probe.node.create_subscription(Vector3Stamped, 'tracking_error', errors.append, RELIABLE)
+    probe.node.create_subscription(Vector3Stamped, 'tracking_error', errors.append, DEEP)
     try:
         probe.watch(simulator, planner)
         probe.wait_odom(what='odometry from the simulator')
