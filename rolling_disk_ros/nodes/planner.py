@@ -705,9 +705,10 @@ class PlannerNode(Node):
         """
         Commands braking the disk to rest from its predicted state, or (None, why not).
 
-        The braking starts at ``brake_ns`` (default: now + lead). Both rates decelerate uniformly to zero together (:mod:`rolling_disk_ros.core.braking`),
-        at most ``brake_deceleration`` (and ``max_acceleration``), slower if needed so that the
-        braking ends within ``command_horizon``.
+        The braking starts at ``brake_ns`` (default: now + lead). Both rates decelerate
+        uniformly to zero together (:mod:`rolling_disk_ros.core.braking`), at most
+        ``brake_deceleration`` (and ``max_acceleration``), slower if needed so that the braking
+        ends within ``command_horizon``.
         """
         if self._odom is None or self._odom_wall is None:
             return None, 'no odometry'

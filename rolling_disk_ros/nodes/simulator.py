@@ -383,7 +383,7 @@ class SimulatorNode(Node):
             self._pacing.command(stamp_ns, time.monotonic())
 
     def _on_paced_command(self, msg: AccelStamped) -> None:
-        """With the dynamic model, only the stamps of the commands (the lockstep's)."""
+        """Take a command's stamp only (dynamic model: the bridge carries it out)."""
         try:
             stamp_ns = valid_stamp_ns(msg.header.stamp)
         except ValueError:
@@ -391,7 +391,7 @@ class SimulatorNode(Node):
         self._pacing.command(stamp_ns or self._schedule.time_ns, time.monotonic())
 
     def _on_command_until(self, msg: Clock) -> None:
-        """The planner's commands are decided up to this stamp (core/command_pacing.py)."""
+        """Take the planner's announcement: more commands follow until this stamp."""
         try:
             until_ns = valid_stamp_ns(msg.clock)
         except ValueError as error:
