@@ -12,9 +12,9 @@ Plans are computed on a worker thread, so that the executor keeps serving odomet
 new goals meanwhile. With ``control: feedback`` the schedule goes out period by period at
 ``control_rate`` instead, corrected towards the plan by
 :func:`rolling_disk_ros.core.feedback_schedule.feedback_commands` (the tracking error on
-``tracking_error``, geometry_msgs/Vector3Stamped; how far the commands are decided on
-``cmd_accel_until``, rosgraph_msgs/Clock, which the simulator's sim time waits for), with final
-corrections at rest. The
+``tracking_error``, geometry_msgs/Vector3Stamped; until when more commands follow on
+``cmd_accel_until``, rosgraph_msgs/Clock, so that the simulator's sim time waits for them), with
+final corrections at rest. The
 ``get_plan`` service (nav_msgs/srv/GetPlan) plans with the same function without executing,
 served by a node of its own (``planner_get_plan``) on a thread of its own. docs/planner.md has
 the full contract.
