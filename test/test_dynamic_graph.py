@@ -79,7 +79,12 @@ def config(name):
 
 
 def start_dynamic_graph(start_executable, example, *plant, bridge=(), rate=CONTROL_RATE):
-    """Start simulator (dynamic, lockstep at ``rate``), planner and bridge on sim time."""
+    """
+    Start simulator (dynamic, lockstep at ``rate``), planner and bridge on sim time.
+
+    The planner sends the paper's schedule once (``control: open_loop``): the runs are compared
+    with the offline bridge loop (core/bridge_loop.py), which has no feedback.
+    """
     common = ['--ros-args', '--params-file', config(example)]
     simulator = start_executable(
         'simulator', *common, '-p', 'model:=dynamic', '-p', 'publish_clock:=true', '-p',
@@ -87,7 +92,7 @@ def start_dynamic_graph(start_executable, example, *plant, bridge=(), rate=CONTR
         '-p', f'lockstep_timeout:={LOCKSTEP_TIMEOUT}', '-p', f'publish_rate:={rate}',
         *(arg for p in plant for arg in ('-p', p)))
     planner = start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
-                               'odom_timeout:=30.0')
+                               'odom_timeout:=30.0', '-p', 'control:=open_loop')
     bridge = start_executable('command_bridge', *common, '-p', 'use_sim_time:=true', '-p',
                               f'publish_rate:={rate}',
                               *(arg for p in bridge for arg in ('-p', p)))
