@@ -13,9 +13,11 @@ its stamp, which the simulator would log.
 
 import math
 import os
+import signal
+import time
 
 from geometry_msgs.msg import Vector3Stamped
-from graph_probe import DEEP, heading_error, Probe, refusal_line
+from graph_probe import DEEP, heading_error, NS, Probe, refusal_line
 import numpy as np
 import pytest
 
@@ -30,6 +32,8 @@ NOMINAL_TRACKING_ERROR = 1e-6
 #: Sim seconds per wall second asked for: the graph tests' (test_graph.py), at which the
 #: feedback diverged before the simulator waited for its commands (docs/planner.md, "Lead").
 REAL_TIME_FACTOR = 10.0
+#: The simulator's command_lockstep_timeout in the killed-planner test [s, wall clock].
+LOCKSTEP_TIMEOUT = 1.0
 #: Wall time allowed for one maneuver, feedback settling included [s].
 TIMEOUT = 240.0
 SQRT2 = math.sqrt(2.0)
@@ -108,3 +112,42 @@ def test_feedback_ends_with_the_open_loop_on_the_nominal_model(start_executable,
 def test_bad_feedback_parameters_stop_the_planner_with_one_line(ros_env, params, named):
     line = refusal_line(ros_env, 'planner', params)
     assert named in line and 'allowed' in line, line
+
+
+def test_a_killed_planner_holds_sim_time_for_the_lockstep_timeout_only(start_executable):
+    # Mid-roll the planner dies: sim time stays at its last command (more were announced) for
+    # command_lockstep_timeout of wall time, then goes on, and the simulator's cmd_timeout
+    # brakes the disk. Without the lockstep 2 s of sim time pass in 0.2 s at 10 x. Sim time is
+    # read on /clock (the newest only: odometry at 1 kHz of wall time would lag in this probe).
+    spec = EXAMPLES['flat']
+    common = ['--ros-args', '--params-file', config('flat'), '-r', '__ns:=/killed']
+    simulator = start_executable('simulator', *common, '-p', 'publish_clock:=true', '-p',
+                                 f'real_time_factor:={REAL_TIME_FACTOR}', '-p',
+                                 f'command_lockstep_timeout:={LOCKSTEP_TIMEOUT}')
+    planner = start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
+                               'odom_timeout:=30.0')
+    probe = Probe(namespace='/killed', name='probe_killed',
+                  topics=('goal_result', 'goal_status', '/clock'))
+    try:
+        probe.watch(simulator, planner)
+        probe.spin_until(lambda: probe.clock, '/clock from the simulator')
+        goal = probe.send_goal(spec['goal'], spec['heading'], normal=spec['normal'])
+        start_ns = round(probe.result(goal, ('EXECUTING',), TIMEOUT)['plan_start'] * NS)
+        # The roll is the plan's second T = 2 s: kill in its middle.
+        probe.spin_until(lambda: probe.clock[-1][1] >= start_ns + 3 * NS, 'mid-roll', TIMEOUT)
+        os.kill(planner.popen.pid, signal.SIGKILL)
+        killed = time.monotonic()
+        probe.processes.remove(planner)  # its exit is the test's, no failure of the waits
+        at_ns = probe.clock[-1][1]
+        probe.spin_until(lambda: probe.clock[-1][1] > at_ns + 2 * NS,
+                         'sim time going on without the planner', TIMEOUT)
+        resumed = time.monotonic() - killed
+        probe.spin_until(lambda: 'braking to rest' in simulator.stderr(),
+                         "the simulator's cmd_timeout braking", TIMEOUT)
+    finally:
+        probe.close()
+        simulator.stop()
+        planner.stop()
+    print(f'sim time went 2 s on {resumed:.2f} s of wall time after the planner was killed')
+    assert resumed >= 0.8 * LOCKSTEP_TIMEOUT
+    assert 'lockstep: no command within' in simulator.stderr()
