@@ -68,10 +68,19 @@ def test_a_planner_that_stops_holds_sim_time_for_the_timeout_only():
     pacing.command(40 * MS, 10.0)
     pacing.until(LOOP_END, 10.0)
     assert pacing.limit(10.0 + 0.99 * TIMEOUT) == 40 * MS
-    assert pacing.limit(10.0 + 1.01 * TIMEOUT) is None and pacing.timed_out
-    assert pacing.limit(20.0) is None  # goes on until the next news
-    pacing.command(60 * MS, 30.0)  # the planner is back: held again
-    assert not pacing.timed_out and pacing.limit(30.0) == 60 * MS
+    assert not pacing.take_timeout()
+    assert pacing.limit(10.0 + 1.01 * TIMEOUT) is None
+    assert pacing.take_timeout() and not pacing.take_timeout()  # once per wait
+    assert pacing.limit(20.0) is None and not pacing.waiting
+    # The announcement is forgotten: the commands of an open-loop planner started instead
+    # (a schedule sent whole) do not hold sim time.
+    pacing.command(60 * MS, 30.0)
+    pacing.command(6000 * MS, 30.0)
+    assert pacing.limit(35.0) is None
+    # A feedback planner is back: held again from its announcement on.
+    pacing.command(7000 * MS, 40.0)
+    pacing.until(9000 * MS, 40.0)
+    assert pacing.limit(40.5) == 7000 * MS
 
 
 @pytest.mark.parametrize('timeout', [0.0, -1.0, math.nan, math.inf])

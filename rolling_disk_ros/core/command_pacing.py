@@ -16,8 +16,9 @@ replaces it, the stamp of its last command). :class:`CommandPacing` holds the si
   time order on one reliable topic, so every earlier one has arrived);
 - once a command stamped at or after the announced time has arrived, nothing more is coming:
   sim time runs freely (the loop has ended, or the open loop's schedule was sent whole);
-- a wait longer than ``timeout`` of wall time (a planner that died) lets sim time go on until
-  the next announcement.
+- a wait longer than ``timeout`` of wall time (a planner that died) forgets the announcement:
+  sim time goes on until the next one (a later command alone, of an open-loop planner started
+  instead, does not hold it).
 
 The order of the two topics does not matter: an announcement that overtakes its commands only
 holds sim time at the previous command a little longer.
@@ -48,36 +49,40 @@ class CommandPacing:
         self._until_ns = 0           # the latest announcement (0: none)
         self._latest_ns: Optional[int] = None  # the latest command's stamp
         self._since = 0.0            # wall time [s] of the latest command or announcement
-        self.timed_out = False       # the last wait ended by the timeout (until the next news)
+        self._timed_out = False      # a wait ended by the timeout, not yet taken
 
     def command(self, stamp_ns: int, wall: float) -> None:
         """Take a command stamped ``stamp_ns`` [ns] received at ``wall`` [s]."""
         self._latest_ns = int(stamp_ns)
         self._since = wall
-        self.timed_out = False
 
     def until(self, stamp_ns: int, wall: float) -> None:
         """Take an announcement: more commands follow until ``stamp_ns`` [ns]."""
         self._until_ns = int(stamp_ns)
         self._since = wall
-        self.timed_out = False
 
     @property
     def waiting(self) -> bool:
         """Whether commands announced have not all arrived (sim time is held)."""
-        return not self.timed_out and self._latest_ns is not None and \
-            self._until_ns > self._latest_ns
+        return self._latest_ns is not None and self._until_ns > self._latest_ns
 
     def limit(self, wall: float) -> Optional[int]:
         """
         Return the latest sim time [ns] the clock may reach now (None: no limit).
 
         Held at the latest command's stamp while more are announced, at most ``timeout`` of
-        wall time after the latest news; then :attr:`timed_out` is set and sim time goes on.
+        wall time after the latest news; then the announcement is forgotten (see
+        :meth:`take_timeout`) and sim time goes on.
         """
         if not self.waiting:
             return None
         if wall - self._since > self._timeout:
-            self.timed_out = True
+            self._until_ns = 0
+            self._timed_out = True
             return None
         return self._latest_ns
+
+    def take_timeout(self) -> bool:
+        """Return whether a wait ended by the timeout since the last call (once per wait)."""
+        timed_out, self._timed_out = self._timed_out, False
+        return timed_out

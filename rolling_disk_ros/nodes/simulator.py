@@ -281,7 +281,7 @@ class SimulatorNode(Node):
         limits = [] if self._plant is None else [self._plant.lockstep_limit(sim_ns)]
         if self._pacing is not None:
             limits.append(self._pacing.limit(time.monotonic()))
-            if self._pacing.timed_out and self._throttle.due('lockstep'):
+            if self._pacing.take_timeout():
                 self.get_logger().warning(
                     f'lockstep: no command within {self._pacing_timeout:g} s of wall time '
                     f'at t = {sim_ns / NS_PER_S:.3f} s though more were announced on '
