@@ -289,6 +289,7 @@ def test_sim_time_runs_faster_than_real_time(start_executable, probe):
     (['initial_heading:=[0.0, 0.0, 1.0]'], 'initial'),
     (['initial_position:=[0.0, 0.0, 1.0]'], 'initial'),
     (['publish_clock:=true', 'use_sim_time:=true'], 'use_sim_time'),
+    (['command_lockstep_timeout:=-1.0'], 'command_lockstep_timeout'),
 ])
 def test_bad_parameters_stop_the_node_with_one_line(ros_env, params, named):
     line = refusal_line(ros_env, 'simulator', params)
