@@ -44,12 +44,13 @@ SETTLE_TIME = 1.0
 #: when every correction was the paper's three phases (its heading rings at rest after each
 #: 90 degree turn, so an attempt ended within 0.1 degree by chance); rolling back when that
 #: turns less and turning in place when only the heading is out (docs/tracking.md) it needs
-#: 2, 1, 2, 2, 2 (tolerances 1 mm, 0.1 degree) and 2, 2, 2 (its own 0.5 mm, 0.05 degree): one
-#: correction for the roll's cross-track error, one turn in place ending within 0.0001 degree.
+#: 2, 1, 2, 2, 2 (tolerances 1 mm, 0.1 degree) and 2, 2, 2, 1, 2, 2, 2 (its own 0.5 mm,
+#: 0.05 degree): one correction for the roll's cross-track error, one turn in place ending
+#: within 0.0001 degree.
 MAX_CORRECTIONS = 4
 #: The noise scenario's max_corrections. Offline (the graph loop with the same noise, seeds 1
 #: to 3) it needs none and ends 0.17 to 0.39 mm and 0.006 to 0.026 degree off; live at half real
-#: time 1, 2, 6, 3 and 1 (load average 5 to 7 on 2 cores), at real time 1, 3, 1 and 1 at 5, but
+#: time 1, 2, 6, 3, 1, 0, 0 (load average 5 to 7 on 2 cores), at real time 1, 3, 1, 1 at 5, but
 #: 3, 7 and more than 10 at 7 to 11 (main's corrections too: 7 and more than 10), each attempt
 #: then ending 1 to 4 mm and up to 1.2 degrees off: the planner's timing under load, not the
 #: corrections (docs/tracking.md).
