@@ -40,10 +40,21 @@ CONTROL_SETTLE_TIME = 4.0
 #: the loop's last command the bridge's watchdog releases the wheel and the friction stops it
 #: before the planner checks for rest (a command of zero acceleration holds the rates).
 SETTLE_TIME = 1.0
-#: The planner's max_corrections (the heavier robot needed 1, 1, 3, 4 and 3 in five live runs:
-#: its heading loop cycles at rest, so each attempt ends within 0.1 degree by chance; the noise
-#: scenario 2, 3 and 6).
-MAX_CORRECTIONS = 10
+#: The planner's max_corrections. The heavier robot needed 1, 1, 3, 4 and 3 in five live runs
+#: when every correction was the paper's three phases (its heading rings at rest after each
+#: 90 degree turn, so an attempt ended within 0.1 degree by chance); rolling back when that
+#: turns less and turning in place when only the heading is out (docs/tracking.md) it needs
+#: 2, 1, 2, 2, 2 (tolerances 1 mm, 0.1 degree) and 2, 2, 2, 1, 2, 2, 2 (its own 0.5 mm,
+#: 0.05 degree): one correction for the roll's cross-track error, one turn in place ending
+#: within 0.0001 degree.
+MAX_CORRECTIONS = 4
+#: The noise scenario's max_corrections. Offline (the graph loop with the same noise, seeds 1
+#: to 3) it needs none and ends 0.17 to 0.39 mm and 0.006 to 0.026 degree off; live at half real
+#: time 1, 2, 6, 3, 1, 0, 0 (load average 5 to 7 on 2 cores), at real time 1, 3, 1, 1 at 5, but
+#: 3, 7 and more than 10 at 7 to 11 (main's corrections too: 7 and more than 10), each attempt
+#: then ending 1 to 4 mm and up to 1.2 degrees off: the planner's timing under load, not the
+#: corrections (docs/tracking.md).
+NOISY_MAX_CORRECTIONS = 10
 #: The command bridge for a robot model known only roughly (the wall scenarios of a wrong
 #: model): it compensates 95 % of the resistances, so its law stays dissipative with a contact
 #: force down to 95 % of the believed one (a magnet 5 % weaker), and it has integral action on
@@ -80,8 +91,8 @@ class Scenario:
         Command bridge parameters of this world (the robot model it believes in and how its
         torque law copes with being wrong about it).
     planner : dict
-        Planner parameters of this world (with noise: goal tolerances half the bound on the
-        true error, the rest a margin for the noise of the mean pose and the creep at rest).
+        Planner parameters of this world (goal tolerances half the bound on the final error,
+        the rest a margin: for the noise of the mean pose, the creep at rest).
 
     """
 
@@ -135,8 +146,13 @@ class Scenario:
 
 SCENARIOS = {s.name: s for s in (
     Scenario('nominal', 'closed_loop_flat', 'the robot the bridge believes in'),
+    # The heavier robot's goal tolerances are half the acceptance (1 mm, 0.1 degree), so that a
+    # correction ending near the bound is followed by another (a turn in place ends within
+    # 0.0001 degree, docs/tracking.md) instead of passing by a hair.
     Scenario('heavier', 'closed_loop_flat', 'the robot weighs 2.5 kg, the bridge believes 2.0 kg',
-             plant={'mass': 2.5}),
+             plant={'mass': 2.5},
+             planner={'goal_position_tolerance': 0.5e-3,
+                      'goal_heading_tolerance': math.radians(0.05)}),
     Scenario('push', 'closed_loop_flat', 'a 3 N sideways push for 1 s in the middle of the roll',
              push=3.0),
     Scenario('push_back', 'closed_loop_flat',
@@ -144,7 +160,8 @@ SCENARIOS = {s.name: s for s in (
              push=3.0, push_along='back'),
     Scenario('noise', 'closed_loop_flat', 'odometry noise of 1 mm and 0.1 degree',
              noise=(1e-3, math.radians(0.1)),
-             planner={'goal_position_tolerance': 1.5e-3,
+             planner={'max_corrections': NOISY_MAX_CORRECTIONS,
+                      'goal_position_tolerance': 1.5e-3,
                       'goal_heading_tolerance': math.radians(0.15)}),
     # On the wall the bridge holds at rest with SF m |g| / mu = 49 N, which carries exactly
     # 2.5 kg at mu = 0.5 (static friction at its limit), so the wall's heavier robot weighs

@@ -70,8 +70,8 @@ from rolling_disk_ros.config_files import config_path, example_names, read_param
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.disturbance import PushPublisher, TOPIC as DISTURBANCE_TOPIC
 from rolling_disk_ros.ros.goal_client import GoalClient
-from rolling_disk_ros.scenarios import CONTROL_SETTLE_TIME, MAX_CORRECTIONS, push_events, \
-    push_window, Scenario, SCENARIOS, SETTLE_TIME, world
+from rolling_disk_ros.scenarios import CONTROL_SETTLE_TIME, push_events, push_window, \
+    Scenario, SCENARIOS, SETTLE_TIME, world
 from std_msgs.msg import Float64MultiArray, String
 import yaml
 
@@ -497,7 +497,8 @@ class Demo:
         total = phases[-1].start + phases[-1].duration if phases else 0.0
         if self.scenario is not None:
             # Every attempt (the plan, then each correction's) may last as long, settling too.
-            total = (total + CONTROL_SETTLE_TIME + SETTLE_TIME) * (1 + MAX_CORRECTIONS)
+            total = (total + CONTROL_SETTLE_TIME + SETTLE_TIME) * (
+                1 + self.scenario.node_parameters()['planner']['max_corrections'])
         wall_budget = total / (self.args.rate if self.args.fast else 1.0) + OUTCOME_MARGIN
         deadline = time.monotonic() + wall_budget
         progress = PhaseProgress(phases, total)

@@ -12,7 +12,9 @@ Plans are computed on a worker thread, so that the executor keeps serving odomet
 new goals meanwhile. With ``control: feedback`` the schedule goes out period by period at
 ``control_rate`` instead, corrected towards the plan by
 :func:`rolling_disk_ros.core.feedback_schedule.feedback_commands` (the tracking error on
-``tracking_error``, geometry_msgs/Vector3Stamped), with final corrections at rest. The
+``tracking_error``, geometry_msgs/Vector3Stamped; until when more commands follow on
+``cmd_accel_until``, rosgraph_msgs/Clock, so that the simulator's sim time waits for them), with
+final corrections at rest. The
 ``get_plan`` service (nav_msgs/srv/GetPlan) plans with the same function without executing,
 served by a node of its own (``planner_get_plan``) on a thread of its own. docs/planner.md has
 the full contract.
@@ -38,6 +40,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rolling_disk_ros.core.braking import braking_accelerations, braking_time
+from rolling_disk_ros.core.corrections import correction_target
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
@@ -65,6 +68,7 @@ from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
 from rolling_disk_ros.ros.robot import declare_phase_time, declare_robot, PHASE_TIME_MARGIN
 from rolling_disk_ros.ros.runner import run_node
 from rolling_disk_ros.ros.tracking_conversions import tracking_error_message
+from rosgraph_msgs.msg import Clock as ClockMessage
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -134,14 +138,15 @@ PARAMETERS = (
                   'with path plane_section: commands per half of the rolling phase (the end '
                   'error falls as their number squared: 7e-5 m on the cylinder example at 200)',
                   '', 1, 2000, read_only=True),
-    NodeParameter('control', OPEN_LOOP,
+    NodeParameter('control', FEEDBACK,
                   "open_loop: the paper's schedule, sent once; feedback: corrected commands at "
                   'control_rate towards the plan, then final corrections', read_only=True),
     NodeParameter('control_rate', 50.0, 'rate of the feedback commands', 'Hz', 1.0, 1e3,
                   read_only=True),
     NodeParameter('control_lead_time', 0.05,
-                  'feedback: wall-clock margin from computing a command to its taking effect '
-                  '(scaled by the real-time factor under sim time)', 's', 0.0, 10.0),
+                  'feedback: margin from computing a command to its taking effect (in sim '
+                  "seconds under sim time: the simulator's sim time waits for the commands)",
+                  's', 0.0, 10.0),
     NodeParameter('control_settle_time', 2.0,
                   'feedback: how long the loop keeps regulating towards the goal after the '
                   "plan's end, before braking to rest", 's', 0.0, 60.0),
@@ -245,10 +250,11 @@ class PlannerNode(Node):
         self._status_pub = self.create_publisher(GoalStatusArray, 'goal_status',
                                                  qos.GOAL_STATUS)
         self._result_pub = self.create_publisher(String, 'goal_result', qos.RESULTS)
-        self._error_pub = None
+        self._error_pub = self._until_pub = None
         if self._control == FEEDBACK:
             self._error_pub = self.create_publisher(Vector3Stamped, 'tracking_error',
                                                     qos.STREAM)
+            self._until_pub = self.create_publisher(ClockMessage, 'cmd_accel_until', qos.STREAM)
             self.create_timer(self._control_period_ns / NS_PER_S, self._on_control)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos.STREAM)
@@ -327,6 +333,11 @@ class PlannerNode(Node):
                              'simulator restarted)')
         self._estimate_real_time_factor(self._odom_wall, stamp_ns)
         self._update()
+        if self._control == FEEDBACK:
+            # Each odometry sends the periods it brings within reach: under sim time the
+            # simulator waits for them (cmd_accel_until), and its clock, on which the timer
+            # runs, may stand still meanwhile.
+            self._on_control()
 
     def _estimate_real_time_factor(self, wall: float, stamp_ns: int) -> None:
         """Track odom seconds per wall second over windows of RATE_WINDOW s (at least 1)."""
@@ -379,7 +390,7 @@ class PlannerNode(Node):
             f'goal {goal.id_hex}: {goal.position.round(6).tolist()} heading '
             f'{goal.heading.round(6).tolist()}')
         if braking:
-            self._brake(goal)
+            self._brake(goal, self._loop_brake_ns(previous))
         self._publish_status()
         self._update()
 
@@ -562,8 +573,9 @@ class PlannerNode(Node):
                 goal.next_tick_ns > goal.control_end_ns:
             return
         now_ns = self._now_ns()
-        reach_ns = max(now_ns, self._odom[1]) + round(
-            self._control_lead_ns * (self._real_time_factor or 1.0))
+        # The plan's first period goes out at once (from the disk at rest, the prediction to
+        # it is exact), so that under sim time the simulator waits at its start for the rest.
+        reach_ns = max(max(now_ns, self._odom[1]) + self._control_lead_ns, goal.start_ns)
         late_ns = max(now_ns, self._odom[1]) - goal.next_tick_ns
         if late_ns > 0:  # stalled: the periods already begun are lost (the next tick's
             # command carries the plan's input in force then, so a missed switch heals)
@@ -571,6 +583,7 @@ class PlannerNode(Node):
                 self._control_period_ns
         state, state_ns = self._odom
         bias = goal.observer.update(state, state_ns, self._sent)
+        first_tick_ns = goal.next_tick_ns
         for _ in range(MAX_TICKS_PER_CALL):
             if goal.next_tick_ns > reach_ns or goal.next_tick_ns > goal.control_end_ns:
                 break
@@ -586,7 +599,40 @@ class PlannerNode(Node):
             goal.next_tick_ns += self._control_period_ns
             self._record_error(goal, tick.error, tick_ns)
         if goal.next_tick_ns > goal.control_end_ns:
-            self._brake(goal)  # the loop ends: rest, then the end check (_update_feedback)
+            # The loop ends: brake from where its commands end, rest, then the end check
+            # (_update_feedback); cmd_accel_until then announces the braking's last command.
+            self._brake(goal, self._loop_brake_ns(goal, ended=True))
+        elif goal.next_tick_ns != first_tick_ns:
+            # More commands follow, up to the loop's end: later than each of them and than
+            # the start of its braking (at most one period after the last tick).
+            self._publish_until(goal.control_end_ns + 2 * self._control_period_ns)
+
+    def _loop_brake_ns(self, goal: Optional[Goal], ended: bool = False) -> Optional[int]:
+        """
+        Return when to brake a feedback loop that is running (or, ``ended``, ends now).
+
+        Its last command holds from its stamp until a braking replaces it, so the braking
+        starts where the commands sent end (the next tick; after the control lead if that is
+        later), not after the command lead of a whole schedule (which would hold the last
+        correction for seconds under sim time). None: no loop runs (the default braking time).
+        """
+        if goal is None or goal.tracker is None or goal.next_tick_ns <= goal.start_ns or \
+                (goal.next_tick_ns > goal.control_end_ns and not ended):
+            return None
+        return max(goal.next_tick_ns, self._now_ns() + self._control_lead_ns,
+                   (self._odom[1] if self._odom is not None else 0) + self._control_lead_ns)
+
+    def _publish_until(self, stamp_ns: int) -> None:
+        """
+        Announce how far the commands go on (feedback: ``cmd_accel_until``).
+
+        Sim time does not pass the latest command received while a later time is announced
+        (:mod:`rolling_disk_ros.core.command_pacing`): while the loop runs, its end; when it
+        ends (or a braking replaces it), the stamp of the last command sent, so that sim time
+        runs freely once that command has arrived.
+        """
+        if self._until_pub is not None:
+            self._until_pub.publish(ClockMessage(clock=ns_to_time(max(stamp_ns, 0))))
 
     def _record_error(self, goal: Goal, error: TrackingError, stamp_ns: int) -> None:
         """Publish the tracking error and keep its peak and latest for goal_result."""
@@ -620,20 +666,21 @@ class PlannerNode(Node):
         now_ns = self._now_ns()
         return any(c[0] > now_ns for c in itertools.chain(goal.commands, self._sent))
 
-    def _brake(self, goal: Goal) -> None:
+    def _brake(self, goal: Goal, brake_ns: Optional[int] = None) -> None:
         """Bring the disk to rest before ``goal`` (see :meth:`_replace_schedule`)."""
         goal.brakings += 1
-        rest_ns = self._replace_schedule(f'before goal {goal.id_hex}')
+        rest_ns = self._replace_schedule(f'before goal {goal.id_hex}', brake_ns)
         if rest_ns is not None:
             goal.rest_after_ns = rest_ns
 
-    def _replace_schedule(self, why: str) -> Optional[int]:
+    def _replace_schedule(self, why: str, brake_ns: Optional[int] = None) -> Optional[int]:
         """
         Replace whatever is pending of the schedule sent, by the replacement rule.
 
-        From a known state: brake to rest from the state predicted at t_b = now + lead (one
-        command stamped t_b cancels everything sent from t_b on, then a zero command). From an
-        unknown state: one zero command stamped now, which cancels every pending command.
+        From a known state: brake to rest from the state predicted at t_b (``brake_ns``, by
+        default now + lead; one command stamped t_b cancels everything sent from t_b on, then a
+        zero command). From an unknown state: one zero command stamped now, which cancels every
+        pending command. In feedback, cmd_accel_until then announces the last command.
 
         Returns
         -------
@@ -641,31 +688,35 @@ class PlannerNode(Node):
             The stamp [ns] from which the disk is at rest; None when the state is unknown.
 
         """
-        commands, unknown = self._braking_commands()
+        commands, unknown = self._braking_commands(brake_ns)
         if commands is None:
             now_ns = self._now_ns()
             self._send([(now_ns, 0.0, 0.0)])
+            self._publish_until(now_ns)
             self._sent = []  # nothing to predict from: the state is unknown
             self.get_logger().warning(f'zero command from t = {now_ns / NS_PER_S:.3f} s '
                                       f'{why}: {unknown}')
             return None
         self._send(commands)
+        self._publish_until(commands[-1][0])
         return commands[-1][0]
 
-    def _braking_commands(self) -> Tuple[Optional[List[Command]], str]:
+    def _braking_commands(self, brake_ns: Optional[int] = None
+                          ) -> Tuple[Optional[List[Command]], str]:
         """
         Commands braking the disk to rest from its predicted state, or (None, why not).
 
-        Both rates decelerate uniformly to zero together (:mod:`rolling_disk_ros.core.braking`),
-        at most ``brake_deceleration`` (and ``max_acceleration``), slower if needed so that the
-        braking ends within ``command_horizon``.
+        The braking starts at ``brake_ns`` (default: now + lead). Both rates decelerate
+        uniformly to zero together (:mod:`rolling_disk_ros.core.braking`), at most
+        ``brake_deceleration`` (and ``max_acceleration``), slower if needed so that the braking
+        ends within ``command_horizon``.
         """
         if self._odom is None or self._odom_wall is None:
             return None, 'no odometry'
         if time.monotonic() - self._odom_wall > self._odom_timeout:
             return None, f'no odometry for more than {self._odom_timeout:g} s'
         state, stamp_ns = self._odom
-        brake_ns = self._command_base_ns()
+        brake_ns = self._command_base_ns() if brake_ns is None else brake_ns
         span = (brake_ns - stamp_ns) / NS_PER_S
         if not 0.0 <= span <= MAX_PREDICTION_TIME:
             return None, (f'the latest odometry is {span:.6g} s from the braking time, more '
@@ -719,14 +770,20 @@ class PlannerNode(Node):
         cannot stop the computation, so the next goal's planning starts after it.
         """
         goal.planning = True
-        compute = self._planning(state.position, state.heading, goal.position, goal.heading,
-                                 self._surface_tolerance)
+        target, direction = goal.position, 'forward'
+        if goal.corrections:  # roll whichever way turns less, or only turn (docs/tracking.md)
+            target = correction_target(self._surface, state, goal.position, goal.heading,
+                                       self._position_tolerance)
+            direction = 'shorter'
+        compute = self._planning(state.position, state.heading, target, goal.heading,
+                                 self._surface_tolerance, direction)
         self._worker = threading.Thread(target=self._plan_on_worker, args=(goal, compute),
                                         name=f'plan {goal.id_hex}', daemon=True)
         self._worker.start()
 
     def _planning(self, x0: np.ndarray, gamma0: np.ndarray, xf: np.ndarray, gammaf: np.ndarray,
-                  tolerance: float) -> Callable[[], Tuple[Plan, str]]:
+                  tolerance: float,
+                  direction: str = 'forward') -> Callable[[], Tuple[Plan, str]]:
         """
         Return the planning of a maneuver, to be run later: ``() -> (plan, note)``.
 
@@ -740,14 +797,14 @@ class PlannerNode(Node):
 
             def compute() -> Tuple[Plan, str]:
                 return plan_maneuver(surface, radius, x0, gamma0, xf, gammaf, phase_time,
-                                     tolerance, path, segments), ''
+                                     tolerance, path, segments, direction), ''
             return compute
         robot, margin, limits = self._robot, self._phase_time_margin, self._limits
 
         def compute_auto() -> Tuple[Plan, str]:
             phase_time, plan, load = shortest_feasible_phase_time(
                 robot, surface, x0, gamma0, xf, gammaf, margin, surface_tolerance=tolerance,
-                path=path, section_segments=segments, limits=limits)
+                path=path, section_segments=segments, limits=limits, direction=direction)
             return plan, (f'phase_time auto: T = {phase_time:.6g} s (margin '
                           f'{load.min_margin:.3g}, peak torques '
                           f'{load.peak_wheel_torque:.4g} / {load.peak_steer_torque:.4g} '
@@ -897,7 +954,8 @@ class PlannerNode(Node):
             self._active = None
         if active and replace and status != GoalStatus.STATUS_SUCCEEDED and \
                 self._pending(goal):
-            self._replace_schedule(f'for the dead plan of goal {goal.id_hex}')
+            self._replace_schedule(f'for the dead plan of goal {goal.id_hex}',
+                                   self._loop_brake_ns(goal))
         detail = ''
         if errors is not None:
             detail = (f': position error {errors.position:.3e} m, heading error '
