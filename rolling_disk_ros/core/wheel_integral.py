@@ -25,8 +25,8 @@ or ends). The contact then carries d / r more along the heading than the law bel
 law's magnet need is raised by SF |d| / (r mu) (:meth:`WheelIntegral.traction`, the law's
 ``extra_traction``): the friction margin the law keeps for the believed robot is kept for the
 real one (for 2.4 kg heading up: 58.9 N instead of 49 N), and the law compensates the
-resistances of that contact force. The wheel is held still, not at a position: what it rolls while d builds up stays
-(0.07 mm for the 2.4 kg robot at g = 0.5).
+resistances of that contact force. The wheel is held still, not at a position: what it rolls
+while d builds up stays (0.07 mm for the 2.4 kg robot at g = 0.5).
 
 Stability, with the error e = D - d: where inertia acts (the wheel rolls, or there is no
 resistance) the map of (w_r, e) at rest has trace 2 - q - g q and determinant 1 - q, q = I / I'
