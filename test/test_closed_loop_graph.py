@@ -46,6 +46,8 @@ NOISY_HEADING = math.radians(0.3)
 #: The offline graph loop and the bridge's offline loop are the same computation in open loop
 #: when every switch of the plan falls on a bridge tick [m, 1].
 SAME_RUN_TOLERANCE = 1e-9
+#: Sim time after which the bridge's idle hold has caught the robot (wheel integral) [s].
+HOLD_SETTLED = 0.5
 #: Longest slip counted as brief [s].
 MAX_BRIEF_SLIP = 1.0
 #: Largest shift of the open loop's end by the sideways push [m] (friction carries it).
@@ -168,7 +170,10 @@ def run_goal(start_executable, scenario, control='feedback',
             start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
                              'odom_timeout:=30.0', '-p', f'control:={control}',
                              *scenario.node_arguments('planner')))
-        probe.wait_odom(what='odometry from the simulator')
+        # The goal goes to a robot at rest: a heavier robot on the wall creeps until the
+        # bridge's wheel integral has learnt its weight (within 0.2 s), and a goal that
+        # arrives meanwhile has the planner brake a robot the bridge is still catching.
+        probe.final_rest(round(HOLD_SETTLED * NS), 'the robot held at rest by the bridge')
         stamp = probe.send_goal(w.goal_position, w.goal_heading)
         executing = probe.result(stamp, ('EXECUTING',), timeout=TIMEOUT)
         push = push_window(scenario, w)
