@@ -23,13 +23,14 @@ Conventions (documented in docs/simulator.md and docs/planner.md):
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Sequence, Tuple, Union
 
 from action_msgs.msg import GoalStatus, GoalStatusArray
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import AccelStamped, Pose, PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
+from rolling_disk_ros.core.contact_dynamics import DynamicState
 from rolling_disk_ros.core.dynamics import DiskState
 from rolling_disk_ros.core.frames import pose_quaternion
 from rolling_disk_ros.core.kinematics import body_twist
@@ -253,6 +254,17 @@ def joint_state_from_state(state: DiskState, stamp_ns: int,
 
     """
     _check_state(state)
+    return joint_state(state, stamp_ns, names)
+
+
+def joint_state(state: Union[DiskState, DynamicState], stamp_ns: int,
+                names: Sequence[str]) -> JointState:
+    """
+    Return a ``sensor_msgs/JointState`` of any state with the wheel's and steering's angles.
+
+    (roll_angle, steer_angle) [rad] and (rolling_rate, steering_rate) [rad/s], unchecked (the
+    kinematic state: :func:`joint_state_from_state`).
+    """
     msg = JointState()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.name = list(names)

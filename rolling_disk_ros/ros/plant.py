@@ -40,11 +40,10 @@ from rolling_disk_ros.core.robot import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
 from rolling_disk_ros.core.units import NS_PER_S
 from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.conversions import ns_to_time
+from rolling_disk_ros.ros.conversions import joint_state, ns_to_time
 from rolling_disk_ros.ros.parameters import declare_parameters, NodeParameter
 from rolling_disk_ros.ros.plant_conversions import contact_status, current_from_message, \
-    force_from_wrench, joint_state_from_dynamic_state, odometry_from_dynamic_state, \
-    torques_from_message
+    force_from_wrench, odometry_from_dynamic_state, torques_from_message
 from rolling_disk_ros.ros.robot import CONTROLLER_NAME, effort_interface, EFFORT_JOINTS, \
     ROBOT_PARAMETERS, robot_parameters
 from sensor_msgs.msg import JointState
@@ -265,7 +264,7 @@ class DynamicPlant:
 
     def joint_state(self, stamp_ns: int, names: Sequence[str]) -> JointState:
         """Wheel and steering joints: angles and rates."""
-        return joint_state_from_dynamic_state(self._state, stamp_ns, names)
+        return joint_state(self._state, stamp_ns, names)
 
     def publish_contact(self, stamp_ns: int, mode: Optional[str] = None) -> None:
         """Publish the ``contact`` status (``mode``: the one entered at ``stamp_ns``)."""

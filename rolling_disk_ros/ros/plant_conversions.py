@@ -27,7 +27,6 @@ from rolling_disk_ros.core.contact_dynamics import ContactReport, DETACHED, Dyna
 from rolling_disk_ros.core.kinematics import contact_twist
 from rolling_disk_ros.core.surfaces import Surface
 from rolling_disk_ros.ros.conversions import ns_to_time, pose_from_core
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 #: Largest |torque| accepted [N m]: the upper end of the bridge's torque limit parameters.
@@ -131,17 +130,6 @@ def odometry_from_dynamic_state(surface: Surface, state: DynamicState, velocity:
     twist = msg.twist.twist
     twist.angular.x, twist.angular.y, twist.angular.z = (float(c) for c in angular)
     twist.linear.x, twist.linear.y, twist.linear.z = (float(c) for c in linear)
-    return msg
-
-
-def joint_state_from_dynamic_state(state: DynamicState, stamp_ns: int,
-                                   names: Sequence[str]) -> JointState:
-    """``sensor_msgs/JointState``: wheel and steering angles [rad] and rates [rad/s]."""
-    msg = JointState()
-    msg.header.stamp = ns_to_time(stamp_ns)
-    msg.name = list(names)
-    msg.position = [float(state.roll_angle), float(state.steer_angle)]
-    msg.velocity = [float(state.rolling_rate), float(state.steering_rate)]
     return msg
 
 
