@@ -153,8 +153,13 @@ def test_the_auto_plan_passes_check_plan(x, y, yaw, roll_rate, steer_rate, accel
     shorter = phase_time * (1.0 - SHORTER)
     if shorter < PHASE_TIME_RANGE[0]:
         return
-    quicker = plan_maneuver(surface, bot.disk_radius, start, START_HEADING, goal, heading,
-                            shorter)
-    if plan_load(bot, surface, quicker).min_margin > DEFAULT_PLAN_MARGIN + 1e-3:
+    # The search stops within PHASE_TIME_TOLERANCE above the shortest T the margin allows: if
+    # a T shorter by that much still keeps the margin, the margin did not stop it, a motion
+    # limit did, and a slightly shorter plan must be refused.
+    tighter = plan_maneuver(surface, bot.disk_radius, start, START_HEADING, goal, heading,
+                            phase_time * (1.0 - PHASE_TIME_TOLERANCE))
+    if plan_load(bot, surface, tighter).min_margin >= DEFAULT_PLAN_MARGIN:
+        quicker = plan_maneuver(surface, bot.disk_radius, start, START_HEADING, goal, heading,
+                                shorter)
         with pytest.raises(PlanLimitError):
             check_plan(quicker.segments, limits)
