@@ -22,6 +22,9 @@ pytestmark = pytest.mark.ros
 R = 0.2
 T = 0.5
 TOPICS = ('cmd_accel', 'goal_result', 'goal_status', 'plan', 'plan_trajectory')
+#: Wall time after a goal's acceptance by which its plan is computing [s] (five odometry
+#: periods of the fake simulator).
+PLAN_STARTED = 0.05
 
 
 class FakeSimulator:
@@ -296,6 +299,9 @@ def test_planning_runs_off_the_executor_and_a_new_goal_drops_it(start_executable
                    for status in probe.statuses for s in status.status_list)
 
     probe.spin_until(accepted, 'the slow goal accepted on goal_status')
+    # The plan starts after two odometry messages at rest (100 Hz here) and then computes for
+    # 0.1 to 0.5 s (the planner's first geodesic loads SciPy): the next goals come meanwhile.
+    probe.spin_for(PLAN_STARTED)
     sent = time.monotonic()
     rejected = probe.result(probe.send_goal((2.5, 0.0, 0.0), (0.0, 1.0, 0.0), frame='map'))
     answered = time.monotonic() - sent
