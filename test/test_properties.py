@@ -138,6 +138,11 @@ def check_maneuver(kind, params, offsets, headings, radius, phase_time):
     try:
         x0 = surface_point(surface, offsets[0])
         xf = surface_point(surface, offsets[1])
+    except ValueError as error:
+        # A sampled point at the centre or on the axis: no point of M is nearest to it.
+        assert_domain_error(error)
+        return 'unprojectable'
+    try:
         gamma0, gammaf = tangent(surface, x0, headings[0]), tangent(surface, xf, headings[1])
         plan = plan_maneuver(surface, radius, x0, gamma0, xf, gammaf, phase_time)
     except ValueError as error:
