@@ -32,6 +32,8 @@ NOMINAL_TRACKING_ERROR = 1e-6
 #: Sim seconds per wall second asked for: the graph tests' (test_graph.py), at which the
 #: feedback diverged before the simulator waited for its commands (docs/planner.md, "Lead").
 REAL_TIME_FACTOR = 10.0
+#: The open-loop reference's control_lead_time [s of wall time]: its schedule is not paced.
+OPEN_LOOP_LEAD = 0.5
 #: The simulator's command_lockstep_timeout in the killed-planner test [s, wall clock].
 LOCKSTEP_TIMEOUT = 1.0
 #: Wall time allowed for one maneuver, feedback settling included [s].
@@ -64,7 +66,11 @@ def run_mode(start_executable, example, control, namespace):
                                  f'real_time_factor:={REAL_TIME_FACTOR}')
     planner = start_executable('planner', *common, '-p', 'use_sim_time:=true', '-p',
                                'odom_timeout:=30.0',
-                               *(['-p', f'control:={control}'] if control else []))
+                               *(['-p', f'control:={control}'] if control else []),
+                               # The open loop's schedule goes out at once, its lead in wall
+                               # time: 0.05 s (0.5 s of sim time) lost one command to a hiccup.
+                               *(['-p', f'control_lead_time:={OPEN_LOOP_LEAD}']
+                                 if control == 'open_loop' else []))
     probe = Probe(namespace=namespace, name=f'probe_{control or "default"}')
     errors = []
     probe.node.create_subscription(Vector3Stamped, 'tracking_error', errors.append, DEEP)

@@ -25,6 +25,8 @@ TOPICS = ('cmd_accel', 'goal_result', 'goal_status', 'plan', 'plan_trajectory')
 #: Wall time after a goal's acceptance by which its plan is computing [s] (five odometry
 #: periods of the fake simulator).
 PLAN_STARTED = 0.05
+#: Wall time of odometry after which the planner knows its pace [s].
+PACE_MEASURED = 1.0
 
 
 class FakeSimulator:
@@ -291,6 +293,8 @@ def test_planning_runs_off_the_executor_and_a_new_goal_drops_it(start_executable
                             'surface.major_radius:=2.0', 'surface.minor_radius:=0.5',
                             'phase_time:=2.0')
     FakeSimulator(probe, (2.5, 0.0, 0.0), (0.0, 1.0, 0.0))
+    # A goal is planned once the planner has measured the odometry's pace (0.3 s windows).
+    probe.spin_for(PACE_MEASURED)
     slow = probe.send_goal((-2.5, 0.0, 0.0), (0.0, 0.0, 1.0), normal=(1.0, 0.0, 0.0))
 
     def accepted():
