@@ -13,11 +13,11 @@ Run: ``python bench/bench_actuation.py``.
 
 import numpy as np
 
-from rolling_disk_ros.core.actuation import actuate_ahead
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.feasibility import plan_load, shortest_feasible_phase_time
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.feasibility.phase_time import plan_load, shortest_feasible_phase_time
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
+from rolling_disk_ros.core.robot.actuation import actuate_ahead
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 from timing import timed
 

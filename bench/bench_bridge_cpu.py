@@ -51,10 +51,10 @@ FLAT = os.path.join(REPO, 'config', 'flat.yaml')
 #: What the bridge subscribes to during a maneuver: odometry of a disk rolling at 1 m/s and
 #: turning at 0.5 rad/s on the plane z = 0 (100 Hz), a command in force every 100 ms.
 FEEDER = """
-import math
-import rclpy
 from geometry_msgs.msg import AccelStamped
+import math
 from nav_msgs.msg import Odometry
+import rclpy
 from rolling_disk_ros.ros import qos
 rclpy.init()
 node = rclpy.create_node('bridge_feeder')
@@ -93,10 +93,10 @@ except KeyboardInterrupt:
 
 #: The peer: the bridge's subscriptions and publications at its rates, and nothing else.
 PEER = """
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+import rclpy
 from rolling_disk_ros.ros import qos
 from std_msgs.msg import Bool, Float64, Float64MultiArray
 rclpy.init()
@@ -147,7 +147,7 @@ def callbacks(calls):
     """Print the CPU time [us] per odometry message, per output and per torque law call."""
     from nav_msgs.msg import Odometry
     from geometry_msgs.msg import AccelStamped
-    from rolling_disk_ros.core.actuation import actuate_ahead
+    from rolling_disk_ros.core.robot.actuation import actuate_ahead
     from rolling_disk_ros.nodes.command_bridge import CommandBridgeNode
     rclpy.init(args=['--ros-args', '--params-file', FLAT])
     bridge = CommandBridgeNode()

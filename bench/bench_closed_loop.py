@@ -2,7 +2,7 @@
 The planner node's CPU per second of control: feedback ticks against the open loop.
 
 The open-loop planner sends a plan's schedule once (``plan_commands``); in feedback it runs one
-:func:`rolling_disk_ros.core.feedback_schedule.feedback_commands` per tick (the prediction
+:func:`rolling_disk_ros.core.control.feedback_schedule.feedback_commands` per tick (the prediction
 from the latest odometry over the lead, the reference, the law), at ``control_rate``. For the
 paper's flat and sphere examples this times both over the whole plan, the feedback at 50 Hz
 with the odometry 10 ms old plus a lead of 0.05 s (the default) and of 1 s, and prints the CPU
@@ -33,12 +33,12 @@ import numpy as np
 from rolling_disk_ros.bags.figures import plot_closed_loop
 from rolling_disk_ros.bags.surface_json import surface_from_parameters
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.feedback_schedule import feedback_commands
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.schedule import CommandSchedule, plan_commands
-from rolling_disk_ros.core.tracking import Tracker
-from rolling_disk_ros.core.units import NS_PER_S
+from rolling_disk_ros.core.base.units import NS_PER_S
+from rolling_disk_ros.core.control.feedback_schedule import feedback_commands
+from rolling_disk_ros.core.control.schedule import CommandSchedule, plan_commands
+from rolling_disk_ros.core.control.tracking import Tracker
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.scenarios import offline_run, SCENARIOS
 
 PERIOD_NS = 20_000_000

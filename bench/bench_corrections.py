@@ -10,7 +10,8 @@ run the same way from its pose at rest, until the disk is within 1 mm and 0.1 de
 
 - ``paper``: the paper's three phases to the goal every time (turn to face the goal, roll
   forwards, turn to the goal heading), the corrections before the reverse roll;
-- ``default``: :func:`~rolling_disk_ros.core.corrections.plan_correction` as the planner node
+- ``default``: :func:`~rolling_disk_ros.core.planning.corrections.plan_correction` as the planner
+node
   plans them, rolling backwards when that turns less and only turning in place when the
   position is already within its tolerance.
 
@@ -29,9 +30,9 @@ import math
 
 import numpy as np
 
-from rolling_disk_ros.core.corrections import goal_error, plan_correction
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.graph_loop import GraphTiming, run_graph
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.offline.graph_loop import GraphTiming, run_graph
+from rolling_disk_ros.core.planning.corrections import goal_error, plan_correction
 from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, CONTROL_SETTLE_TIME, \
     offline_run, SCENARIOS
 

@@ -17,10 +17,10 @@ import time
 from typing import Callable, Tuple
 
 import numpy as np
-from rolling_disk_ros.core.contact_dynamics import DynamicInputs, DynamicModel, DynamicState, \
-    kinematic_state
-from rolling_disk_ros.core.integrator import integrate_segment
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.model.integrator import integrate_segment
+from rolling_disk_ros.core.robot.contact_dynamics import DynamicInputs, DynamicModel, \
+    DynamicState, kinematic_state
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface, Surface
 
 

@@ -33,14 +33,16 @@ import time
 import numpy as np
 
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.errors import PlanningError
+from rolling_disk_ros.core.base.errors import PlanningError
 # Imported here so that the first plan does not count the import of scipy.integrate.
-import rolling_disk_ros.core.geodesic  # noqa: F401, I100
-from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.planner import PATHS, plan_maneuver
+from rolling_disk_ros.core.geodesics import shortest_geodesic
+import rolling_disk_ros.core.geodesics.solver  # noqa: F401, I100
+from rolling_disk_ros.core.model.integrator import simulate
+from rolling_disk_ros.core.planning import maneuver
+from rolling_disk_ros.core.planning.maneuver import PATHS, plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 
-#: The previous solver: core/geodesic.py as it was before multiple shooting.
+#: The previous solver: core/geodesics/solver.py as it was before multiple shooting.
 PEER_REVISION = 'df2ea4ff21a81b9ab9e73e40e5f0fa0136463856'
 #: Targets of issue 12 for the numerical plans: median and largest CPU time [s].
 TARGET_MEDIAN = 0.050
@@ -59,6 +61,14 @@ HARD_CASES = (
     ('implicit quartic x^4+y^4+z^4=1', 'implicit', {'phi': 'x**4 + y**4 + z**4 - 1'},
      (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (-0.7, 0.6, 0.7), (0.0, 0.0, 1.0)),
 )
+
+
+#: Where the modules the previous solver imports live now (it predates the core's subpackages).
+PEER_MODULES = {
+    'arc': 'surfaces.geodesic_arc', 'errors': 'base.errors', 'geodesic_fan': 'geodesics.fan',
+    'geodesic_integration': 'geodesics.integration', 'geodesic_shooting': 'geodesics.shooting',
+    'surfaces': 'surfaces',
+}
 
 
 def cases():
@@ -87,6 +97,8 @@ def load_peer(revision):
     except (OSError, subprocess.CalledProcessError) as error:
         print(f'no peer: cannot read the previous solver at {revision[:12]} ({error})')
         return None
+    for old, new in PEER_MODULES.items():
+        source = source.replace(f'rolling_disk_ros.core.{old} ', f'rolling_disk_ros.core.{new} ')
     with tempfile.NamedTemporaryFile('w', suffix='.py', delete=False) as handle:
         handle.write(source)
     try:
@@ -103,8 +115,8 @@ def timed_plan(surface, radius, start, heading, goal, goal_heading, phase_time, 
                repeats, solver=None):
     """Median CPU time [s] of ``repeats`` plans and the plan; ``solver`` replaces the surface's."""
     if solver is not None:
-        surface.shortest_geodesic = (lambda x0, xf, gamma, samples=65:
-                                     solver.shortest_geodesic(surface, x0, xf, gamma, samples))
+        maneuver.shortest_geodesic = (lambda surface, x0, xf, gamma, samples=65:
+                                      solver.shortest_geodesic(surface, x0, xf, gamma, samples))
     try:
         times = []
         for _ in range(repeats):
@@ -114,7 +126,7 @@ def timed_plan(surface, radius, start, heading, goal, goal_heading, phase_time, 
             times.append(time.process_time() - cpu)
     finally:
         if solver is not None:
-            del surface.shortest_geodesic
+            maneuver.shortest_geodesic = shortest_geodesic
     return float(np.median(times)), plan
 
 

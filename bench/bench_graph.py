@@ -36,8 +36,8 @@ import numpy as np  # noqa: E402
 from proc_cpu import load_line  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rolling_disk_ros.core.dynamics import DiskState  # noqa: E402
-from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S  # noqa: E402
+from rolling_disk_ros.core.control.schedule import CommandSchedule, NS_PER_S  # noqa: E402
+from rolling_disk_ros.core.model.dynamics import DiskState  # noqa: E402
 from rolling_disk_ros.core.surfaces import make_surface  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 

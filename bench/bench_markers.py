@@ -19,8 +19,8 @@ from rclpy.serialization import serialize_message
 
 from rolling_disk_ros.bags.surface_json import surface_from_parameters
 from rolling_disk_ros.config_files import read_parameters
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.surface_mesh import surface_mesh
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.surfaces.display_mesh import surface_mesh
 from rolling_disk_ros.ros.conversions import diagonal_covariance, odometry_from_state
 from rolling_disk_ros.ros.markers import disk_markers, surface_markers
 from rolling_disk_ros.ros.transforms import TFMessage, transform_from_odometry

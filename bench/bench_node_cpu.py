@@ -26,7 +26,7 @@ from bench_graph import core_factor, REPO, sim_time_factors, spin_until, start, 
 from geometry_msgs.msg import PoseStamped
 from proc_cpu import cpu_seconds, load_line
 import rclpy
-from rolling_disk_ros.core.units import NS_PER_S
+from rolling_disk_ros.core.base.units import NS_PER_S
 
 FLAT = os.path.join(REPO, 'config', 'flat.yaml')
 

@@ -2,13 +2,14 @@
 Maneuvers per second of ``rolling-disk reach``: the arrays against the scalar search.
 
 For the flat and the sphere configs (closed-form geodesics), the goals of a 32 x 32 grid
-(1024 maneuvers) go through :func:`~rolling_disk_ros.core.reachability.plan_maneuvers` and
-:func:`~rolling_disk_ros.core.reachability.reach` (the arrays), and a random sample of the same
-goals through :func:`~rolling_disk_ros.core.feasibility.shortest_feasible_phase_time` one by one
-(the scalar search the planner node runs: the baseline), interleaved, ``--repeats`` times; the
-medians are printed as CPU time and maneuvers per second, with the wall time of the 1024
-maneuvers (the issue's target: under 1 s). ``--numerical`` adds the torus config on a small grid
-(numerical geodesics, goal by goal) against the scalar search on the same goals.
+(1024 maneuvers) go through :func:`~rolling_disk_ros.core.feasibility.reachability.plan_maneuvers`
+and :func:`~rolling_disk_ros.core.feasibility.reachability.reach` (the arrays), and a random sample
+of the same goals through
+:func:`~rolling_disk_ros.core.feasibility.phase_time.shortest_feasible_phase_time` one by one (the
+scalar search the planner node runs: the baseline), interleaved, ``--repeats`` times; the medians
+are printed as CPU time and maneuvers per second, with the wall time of the 1024 maneuvers (the
+issue's target: under 1 s). ``--numerical`` adds the torus config on a small grid (numerical
+geodesics, goal by goal) against the scalar search on the same goals.
 
 Run: ``python bench/bench_reach.py [--repeats N] [--numerical]``.
 """
@@ -22,10 +23,10 @@ import numpy as np
 from rolling_disk_ros.bags.surface_json import surface_from_parameters
 from rolling_disk_ros.cli.simulate import _robot
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.errors import PlanningError
-from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
-from rolling_disk_ros.core.goal_grid import goal_grid
-from rolling_disk_ros.core.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.base.errors import PlanningError
+from rolling_disk_ros.core.feasibility.goal_grid import goal_grid
+from rolling_disk_ros.core.feasibility.phase_time import shortest_feasible_phase_time
+from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
 
 #: Goals per side of the grid of the closed-form configs (32 x 32 = 1024 maneuvers).
 GRID = 32

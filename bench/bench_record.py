@@ -35,11 +35,11 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 
+from nav_msgs.msg import Odometry  # noqa: E402, I100
 import numpy as np  # noqa: E402
+from proc_cpu import cpu_seconds  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402, I100
-from proc_cpu import cpu_seconds  # noqa: E402
 from rolling_disk_ros.bags.reader import open_bag  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 

@@ -27,9 +27,9 @@ from typing import Callable, List, Tuple
 
 import numpy as np
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.dynamics import vector_field
-from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.planner import Plan, plan_maneuver
+from rolling_disk_ros.core.model.dynamics import vector_field
+from rolling_disk_ros.core.model.integrator import simulate
+from rolling_disk_ros.core.planning.maneuver import Plan, plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface, Surface
 from scipy.integrate import solve_ivp
 

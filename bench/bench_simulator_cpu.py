@@ -38,9 +38,9 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from proc_cpu import load_line, schedstat_seconds
 import rclpy
-from rolling_disk_ros.core.dynamics import DiskState
+from rolling_disk_ros.core.base.units import NS_PER_S
+from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.surfaces import make_surface
-from rolling_disk_ros.core.units import NS_PER_S
 from rosgraph_msgs.msg import Clock
 
 FLAT = os.path.join(REPO, 'config', 'flat.yaml')

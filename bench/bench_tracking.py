@@ -22,13 +22,13 @@ import time
 import numpy as np
 
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.closed_loop import bridge_plant, kinematic_plant, Push, \
+from rolling_disk_ros.core.control.tracking import Tracker
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.offline.closed_loop import bridge_plant, kinematic_plant, Push, \
     reach_goal
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
-from rolling_disk_ros.core.tracking import Tracker
 
 PERIOD = 0.02
 SCALE = 0.8

@@ -12,8 +12,8 @@ For each parameter file in ``config/`` (or ``--configs``), one after the other, 
 sim time (and, with ``--record``, the recorder) are started as a user starts them; this process
 sends one goal after another on ``goal_pose``, each a random point of the surface with a random
 tangent heading that the core plans within the default motion limits
-(:class:`rolling_disk_ros.core.limits.MotionLimits`) from the pose the disk is at, and waits for
-its outcome on ``goal_result``. Meanwhile it counts the non-finite numbers in every message of
+(:class:`rolling_disk_ros.core.base.limits.MotionLimits`) from the pose the disk is at, and waits
+for its outcome on ``goal_result``. Meanwhile it counts the non-finite numbers in every message of
 every topic the nodes publish (strings: the numbers of the JSON results and of the
 ``/diagnostics`` values), watches the processes (a process that exits is a crash: counted, its
 last log line kept, restarted) and samples their resident memory (VmRSS from /proc) every
@@ -57,10 +57,10 @@ from rclpy.node import Node  # noqa: E402
 from rolling_disk_ros.bags.surface_json import surface_from_parameters  # noqa: E402
 from rolling_disk_ros.cli.demo import demo_environment, Process  # noqa: E402
 from rolling_disk_ros.config_files import read_parameters  # noqa: E402
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError  # noqa: E402
-from rolling_disk_ros.core.frames import matrix_from_quaternion  # noqa: E402
-from rolling_disk_ros.core.limits import check_plan, MotionLimits  # noqa: E402
-from rolling_disk_ros.core.planner import plan_maneuver  # noqa: E402
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError  # noqa: E402
+from rolling_disk_ros.core.base.limits import check_plan, MotionLimits  # noqa: E402
+from rolling_disk_ros.core.model.frames import matrix_from_quaternion  # noqa: E402
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver  # noqa: E402
 from rolling_disk_ros.ros import qos  # noqa: E402
 from rolling_disk_ros.ros.conversions import goal_pose  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402

@@ -6,7 +6,7 @@ overrides of the dynamic simulator (the robot as it really is), a sideways push 
 of the rolling phase (the simulator's ``disturbance`` topic) and odometry noise. The graph
 tests, the demo and ``bench/bench_closed_loop.py`` take them from here, so they run the same
 worlds. :func:`offline_run` carries one out without ROS with the live graph's timing
-(:mod:`rolling_disk_ros.core.graph_loop`).
+(:mod:`rolling_disk_ros.core.offline.graph_loop`).
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ import numpy as np
 
 from rolling_disk_ros.bags.surface_json import surface_from_parameters
 from rolling_disk_ros.config_files import read_parameters
-from rolling_disk_ros.core.closed_loop import Push
-from rolling_disk_ros.core.graph_loop import GraphRun, GraphTiming, run_graph
-from rolling_disk_ros.core.planner import Plan, plan_maneuver
-from rolling_disk_ros.core.robot import RobotParameters
+from rolling_disk_ros.core.base.units import NS_PER_S
+from rolling_disk_ros.core.offline.closed_loop import Push
+from rolling_disk_ros.core.offline.graph_loop import GraphRun, GraphTiming, run_graph
+from rolling_disk_ros.core.planning.maneuver import Plan, plan_maneuver
+from rolling_disk_ros.core.robot.parameters import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
-from rolling_disk_ros.core.units import NS_PER_S
 from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
 
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),

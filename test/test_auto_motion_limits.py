@@ -1,5 +1,5 @@
 """
-``phase_time: auto`` within the planner's motion limits (core/feasibility.py, reachability.py).
+``phase_time: auto`` within the planner's motion limits (core/feasibility).
 
 The shortest feasible T must also keep the plan's peak rates and accelerations within
 MotionLimits, which the planner checks (check_plan) after the search. Checked against the closed
@@ -13,13 +13,13 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from rolling_disk_ros.core.errors import InfeasiblePlanError
-from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, PHASE_TIME_TOLERANCE, \
-    plan_load, shortest_feasible_phase_time
-from rolling_disk_ros.core.limits import check_plan, MotionLimits, PlanLimitError
-from rolling_disk_ros.core.planner import PHASE_TIME_RANGE, plan_maneuver
-from rolling_disk_ros.core.reachability import plan_maneuvers, reach
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.base.errors import InfeasiblePlanError
+from rolling_disk_ros.core.base.limits import check_plan, MotionLimits, PlanLimitError
+from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN, \
+    PHASE_TIME_TOLERANCE, plan_load, shortest_feasible_phase_time
+from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.planning.maneuver import PHASE_TIME_RANGE, plan_maneuver
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: Both searches stop within PHASE_TIME_TOLERANCE above the true shortest T (and take T_min

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from rolling_disk_ros.core.braking import braking_accelerations, braking_commands, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError, StateDomainError
+from rolling_disk_ros.core.base.limits import MAX_RATE
+from rolling_disk_ros.core.model.braking import braking_accelerations, braking_commands, \
     braking_time, MAX_BRAKING_TIME
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError, StateDomainError
-from rolling_disk_ros.core.integrator import integrate_segment
-from rolling_disk_ros.core.limits import MAX_RATE
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.integrator import integrate_segment
 from rolling_disk_ros.core.surfaces import make_surface
 
 

@@ -5,7 +5,7 @@ import json
 
 import pytest
 from rolling_disk_ros.cli.main import main
-from rolling_disk_ros.core.feasibility import PHASE_TIME_TOLERANCE
+from rolling_disk_ros.core.feasibility.phase_time import PHASE_TIME_TOLERANCE
 
 #: ``plan`` runs the scalar search, ``reach`` the arrays: both stop within PHASE_TIME_TOLERANCE
 #: above the shortest T.

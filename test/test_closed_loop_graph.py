@@ -14,11 +14,12 @@ friction_compensation and wheel_integral_gain (scenarios.ROBUST_BRIDGE: with the
 the idle hold lets the heavier robot fall before the goal arrives, and the heading cycles under
 the weaker magnet; docs/tracking.md).
 
-The open-loop baselines run offline, through :func:`rolling_disk_ros.core.graph_loop.run_graph`
-(the live graph's timing without ROS; checked here against the bridge's own offline loop): a
-live open loop would cost as much as the feedback run and prove nothing more. The feedback runs
-are live; their end is measured on the probe's own odometry (or ``ground_truth`` with noise)
-against the config's goal, not taken from the planner's result.
+The open-loop baselines run offline, through
+:func:`rolling_disk_ros.core.offline.graph_loop.run_graph` (the live graph's timing without ROS;
+checked here against the bridge's own offline loop): a live open loop would cost as much as the
+feedback run and prove nothing more. The feedback runs are live; their end is measured on the
+probe's own odometry (or ``ground_truth`` with noise) against the config's goal, not taken from
+the planner's result.
 """
 
 from dataclasses import replace
@@ -29,8 +30,8 @@ from graph_probe import heading_error, NS, OdomSample, Probe, RELIABLE, stamp_ns
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from rolling_disk_ros.core.bridge_loop import run_with_bridge
-from rolling_disk_ros.core.graph_loop import GraphTiming, run_graph
+from rolling_disk_ros.core.offline.bridge_loop import run_with_bridge
+from rolling_disk_ros.core.offline.graph_loop import GraphTiming, run_graph
 from rolling_disk_ros.ros.disturbance import PushPublisher
 from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, offline_run, push_events, \
     push_window, SCENARIOS, world

@@ -1,9 +1,9 @@
-"""The simulator's lockstep with the planner's feedback (core/command_pacing.py)."""
+"""The simulator's lockstep with the planner's feedback (core/control/command_pacing.py)."""
 
 import math
 
 import pytest
-from rolling_disk_ros.core.command_pacing import CommandPacing
+from rolling_disk_ros.core.control.command_pacing import CommandPacing
 
 MS = 1_000_000  # ns
 TIMEOUT = 1.0  # s of wall time

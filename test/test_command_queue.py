@@ -1,5 +1,5 @@
 """
-The command bridge's queue (core.command_queue): in force, replacement rule, forgetting.
+The command bridge's queue (core.model.command_timeline): in force, replacement rule, forgetting.
 
 The replacement rule is checked against the simulator's own implementation of it
 (core.schedule.CommandSchedule) on random sequences of commands and clock advances.
@@ -8,16 +8,16 @@ The replacement rule is checked against the simulator's own implementation of it
 from hypothesis import given, settings, strategies as st
 import numpy as np
 
-from rolling_disk_ros.core.command_queue import CommandQueue
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.schedule import CommandSchedule
+from rolling_disk_ros.core.control.schedule import CommandSchedule
+from rolling_disk_ros.core.model.command_timeline import CommandTimeline
+from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.surfaces import make_surface
 
 S = 1_000_000_000
 
 
 def test_nothing_is_in_force_before_the_first_command():
-    queue = CommandQueue()
+    queue = CommandTimeline()
     assert queue.in_force(0) == (0.0, 0.0)
     queue.push(2 * S, 1.0, -1.0, 0)
     assert queue.in_force(2 * S - 1) == (0.0, 0.0)
@@ -26,7 +26,7 @@ def test_nothing_is_in_force_before_the_first_command():
 
 
 def test_a_command_replaces_every_later_one_and_late_ones_apply_from_now():
-    queue = CommandQueue()
+    queue = CommandTimeline()
     for k in range(5):
         queue.push(k * S, float(k), 0.0, 0)
     queue.push(int(2.5 * S), -1.0, 0.0, 0)   # cancels the commands at 3 s and 4 s
@@ -37,7 +37,7 @@ def test_a_command_replaces_every_later_one_and_late_ones_apply_from_now():
 
 
 def test_between_lists_every_command_in_force_and_forget_keeps_the_one_in_force():
-    queue = CommandQueue()
+    queue = CommandTimeline()
     for k in range(1, 5):
         queue.push(k * S, float(k), 0.0, 0)
     # In force at some time of [1.5 s, 3 s]: the one of 1 s, then those of 2 s and 3 s.
@@ -65,7 +65,7 @@ def test_the_queue_follows_the_simulators_replacement_rule(steps):
     # moment must be the queue's, whatever the order of stamps, late ones included.
     plane = make_surface('plane', {})
     schedule = CommandSchedule(plane, 0.2, DiskState(np.zeros(3), np.array([1.0, 0.0, 0.0])), 0)
-    queue = CommandQueue()
+    queue = CommandTimeline()
     now = 0
     for kind, milliseconds, u2 in steps:
         if kind == 'push':

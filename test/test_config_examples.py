@@ -4,8 +4,8 @@ Every shipped config's example maneuver is feasible for the robot the config set
 The demo (and ``rolling-disk simulate --example NAME``) runs the command bridge on each config's
 example goal at its own phase time, with the robot parameters of the same file (the bridge's
 defaults for the others). Offline and without ROS running, as ``rolling-disk plan`` does: the
-planned maneuver run through the bridge's torque law (core/feasibility.py ``plan_load``) must
-keep every limit (margin >= 0) and pass the planner's motion limits. The paper's two examples
+planned maneuver run through the bridge's torque law (core/feasibility/phase_time.py ``plan_load``)
+must keep every limit (margin >= 0) and pass the planner's motion limits. The paper's two examples
 keep the paper's T = 2 s.
 """
 
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from rolling_disk_ros.cli.plan import plan_goal
 from rolling_disk_ros.config_files import config_path, example_names, read_parameters
-from rolling_disk_ros.core.planner import SURFACE_TOLERANCE
+from rolling_disk_ros.core.planning.maneuver import SURFACE_TOLERANCE
 
 #: The paper's examples and their phase time (section IV-C and V-C).
 PAPER_PHASE_TIME = {'flat': 2.0, 'sphere': 2.0}

@@ -15,14 +15,14 @@ import math
 import numpy as np
 import pytest
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.actuation import actuate
-from rolling_disk_ros.core.contact_dynamics import DETACHED, dynamic_state_from, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.model.dynamics import DiskState, max_invariant_residual
+from rolling_disk_ros.core.model.integrator import simulate
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
+from rolling_disk_ros.core.robot.actuation import actuate
+from rolling_disk_ros.core.robot.contact_dynamics import DETACHED, dynamic_state_from, \
     DynamicInputs, DynamicModel, DynamicState, kinematic_state, SLIP, STICK
-from rolling_disk_ros.core.dynamics import DiskState, max_invariant_residual
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 G = 9.81

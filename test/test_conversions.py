@@ -7,9 +7,9 @@ from graph_probe import quaternion_x_axis, quaternion_z_axis
 import numpy as np
 import pytest
 
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.limits import MAX_COORDINATE, MAX_RATE, MotionLimits
-from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.base.limits import MAX_COORDINATE, MAX_RATE, MotionLimits
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 from rolling_disk_ros.ros.conversions import accel_command, checked_command, goal_pose, \
     goal_status_array, joint_state_from_state, joint_trajectory_from_plan, ns_to_time, \

@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.controllability import controllability_rank, equilibrium_brackets
-from rolling_disk_ros.core.dynamics import vector_field
+from rolling_disk_ros.core.model.controllability import controllability_rank, equilibrium_brackets
+from rolling_disk_ros.core.model.dynamics import vector_field
 from rolling_disk_ros.core.surfaces import make_surface, Surface
 
 #: Step of the directional central differences, per nesting level.

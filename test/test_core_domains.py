@@ -13,12 +13,14 @@ import time
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.implicit import MAX_CONSTANT, MAX_EXPONENT, MAX_NESTING, MAX_NODES
-from rolling_disk_ros.core.limits import MAX_COORDINATE
-from rolling_disk_ros.core.planner import DISK_RADIUS_RANGE, PHASE_TIME_RANGE, plan_maneuver
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.base.limits import MAX_COORDINATE
+from rolling_disk_ros.core.planning.maneuver import DISK_RADIUS_RANGE, PHASE_TIME_RANGE, \
+    plan_maneuver
 from rolling_disk_ros.core.surfaces import LENGTH_RANGE, make_surface, safe_unit, \
     surface_kinds, surface_parameters
+from rolling_disk_ros.core.surfaces.implicit import MAX_CONSTANT, MAX_EXPONENT, MAX_NESTING, \
+    MAX_NODES
 
 PLANE = make_surface('plane', {})
 #: A refusal of a bounded phi must come quickly [s] (generous: a loaded 2-core machine).
@@ -224,8 +226,8 @@ def test_surface_tolerance_outside_its_range_is_refused(value):
 
 @pytest.mark.parametrize('distance', [1e-6, 1e-9])
 def test_auto_phase_time_of_a_tiny_move_is_the_shortest_allowed(distance):
-    from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
-    from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+    from rolling_disk_ros.core.feasibility.phase_time import shortest_feasible_phase_time
+    from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
     bot = RobotParameters(mass=2.0, disk_radius=0.05, friction_coefficient=0.5,
                           gravity=(0.0, 0.0, -9.81), max_wheel_torque=50.0,
                           max_steer_torque=20.0, max_magnet_force=300.0,

@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.frames import (body_frame, heading_from_quaternion,
-                                          matrix_from_quaternion, pose_quaternion,
-                                          quaternion_from_matrix)
+from rolling_disk_ros.core.model.frames import (body_frame, heading_from_quaternion,
+                                                matrix_from_quaternion, pose_quaternion,
+                                                quaternion_from_matrix)
 from scipy.spatial.transform import Rotation
 
 #: Round trips of rotation matrices and quaternions agree to a few ulps.

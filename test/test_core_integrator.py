@@ -12,10 +12,10 @@ import time
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.dynamics import DiskState, invariant_residuals, vector_field
-from rolling_disk_ros.core.errors import IntegrationError
-from rolling_disk_ros.core.integrator import integrate_segment, simulate
-from rolling_disk_ros.core.profiles import Segment
+from rolling_disk_ros.core.base.errors import IntegrationError
+from rolling_disk_ros.core.base.profiles import Segment
+from rolling_disk_ros.core.model.dynamics import DiskState, invariant_residuals, vector_field
+from rolling_disk_ros.core.model.integrator import integrate_segment, simulate
 from rolling_disk_ros.core.surfaces import make_surface
 from scipy.integrate import quad, solve_ivp
 

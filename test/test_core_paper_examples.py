@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.integrator import integrate_segment, simulate
-from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.integrator import integrate_segment, simulate
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: The issue's acceptance figures.

@@ -10,9 +10,9 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.planner import plan_maneuver, project_pose, steering_angle
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.model.integrator import simulate
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver, project_pose, steering_angle
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: The issue's acceptance figures.

@@ -9,7 +9,8 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.geodesics import shortest_geodesic
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, surface_parameters
 from scipy.spatial.transform import Rotation
 
@@ -229,7 +230,7 @@ def test_sphere_shortest_geodesic_against_chord_geometry():
         n0 = (x0 - sphere.center) / sphere.radius
         nf = (xf - sphere.center) / sphere.radius
         heading = np.cross(n0, rng.normal(size=3))
-        path = sphere.shortest_geodesic(x0, xf, heading)
+        path = shortest_geodesic(sphere, x0, xf, heading)
         central = math.acos(float(np.clip(n0 @ nf, -1.0, 1.0)))
         assert path.length == pytest.approx(sphere.radius * central, rel=1e-10)
         # The great circle leaves x0 toward xf: the chord's tangential part.
@@ -256,7 +257,7 @@ def test_sphere_shortest_geodesic_antipodal_follows_the_heading():
     x0 = sphere.center + np.array([0.0, 0.0, 1.5])
     xf = sphere.center - np.array([0.0, 0.0, 1.5])
     heading = np.array([1.0, 1.0, 0.3])  # not tangent, not unit
-    path = sphere.shortest_geodesic(x0, xf, heading)
+    path = shortest_geodesic(sphere, x0, xf, heading)
     assert path.length == pytest.approx(1.5 * math.pi, rel=1e-14)
     np.testing.assert_allclose(path.start_tangent, [2 ** -0.5, 2 ** -0.5, 0.0], atol=EXACT)
     np.testing.assert_allclose(path.end_tangent, [-2 ** -0.5, -2 ** -0.5, 0.0], atol=1e-12)
@@ -268,11 +269,11 @@ def test_sphere_shortest_geodesic_antipodal_follows_the_heading():
 def test_plane_shortest_geodesic_is_the_segment():
     plane = make_surface('plane', {'normal': (0.0, 0.0, 2.0)})
     x0, xf = np.array([1.0, 1.0, 0.0]), np.array([4.0, 5.0, 0.0])
-    path = plane.shortest_geodesic(x0, xf, np.array([0.0, 1.0, 0.0]))
+    path = shortest_geodesic(plane, x0, xf, np.array([0.0, 1.0, 0.0]))
     assert path.length == pytest.approx(5.0, rel=1e-15)
     np.testing.assert_allclose(path.start_tangent, [0.6, 0.8, 0.0], atol=EXACT)
     np.testing.assert_allclose(path.end_tangent, [0.6, 0.8, 0.0], atol=EXACT)
     np.testing.assert_allclose(path.points[[0, -1]], [x0, xf], atol=EXACT)
-    same = plane.shortest_geodesic(x0, x0, np.array([0.0, 2.0, 0.0]))
+    same = shortest_geodesic(plane, x0, x0, np.array([0.0, 2.0, 0.0]))
     assert same.length == 0.0
     np.testing.assert_allclose(same.start_tangent, [0.0, 1.0, 0.0], atol=EXACT)

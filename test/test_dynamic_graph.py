@@ -5,7 +5,7 @@ The simulator integrates the contact dynamics under the bridge's torques and mag
 in sim time, waiting for the bridge at each of its ticks (``lockstep_period`` = the bridge's
 1 / publish_rate), and publishes the state at each of them (its ``publish_rate`` = the
 bridge's). The reference is a second, offline computation of the same loop
-(:func:`rolling_disk_ros.core.bridge_loop.run_with_bridge`: the bridge's law at every tick,
+(:func:`rolling_disk_ros.core.offline.bridge_loop.run_with_bridge`: the bridge's law at every tick,
 the torques held in between), which the live graph must reproduce to round-off: that proves
 the timing (switches on ticks, the state the bridge sees, the held inputs), not the physics.
 
@@ -27,8 +27,8 @@ import numpy as np
 import pytest
 from rolling_disk_ros.bags.surface_json import surface_from_parameters
 from rolling_disk_ros.config_files import read_parameters
-from rolling_disk_ros.core.bridge_loop import run_with_bridge
-from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.offline.bridge_loop import run_with_bridge
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -83,7 +83,7 @@ def start_dynamic_graph(start_executable, example, *plant, bridge=(), rate=CONTR
     Start simulator (dynamic, lockstep at ``rate``), planner and bridge on sim time.
 
     The planner sends the paper's schedule once (``control: open_loop``): the runs are compared
-    with the offline bridge loop (core/bridge_loop.py), which has no feedback.
+    with the offline bridge loop (core/offline/bridge_loop.py), which has no feedback.
     """
     common = ['--ros-args', '--params-file', config(example)]
     simulator = start_executable(

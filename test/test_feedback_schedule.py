@@ -1,5 +1,5 @@
 """
-The feedback tick of the planner (core/feedback_schedule.py).
+The feedback tick of the planner (core/control/feedback_schedule.py).
 
 Rate changes, the acceleration observer and its compensation, against closed forms and the
 kinematic model.
@@ -7,14 +7,14 @@ kinematic model.
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.closed_loop import kinematic_plant
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.feedback_schedule import AccelerationObserver, biased, \
+from rolling_disk_ros.core.base.units import NS_PER_S
+from rolling_disk_ros.core.control.feedback_schedule import AccelerationObserver, biased, \
     feedback_commands, OBSERVER_TIME_CONSTANT, rate_change
-from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.control.tracking import Tracker
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.offline.closed_loop import kinematic_plant
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.surfaces import Plane
-from rolling_disk_ros.core.tracking import Tracker
-from rolling_disk_ros.core.units import NS_PER_S
 
 PLANE = Plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
 RADIUS = 0.05

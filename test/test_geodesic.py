@@ -1,5 +1,5 @@
 """
-The numerical shortest geodesic of rolling_disk_ros.core.geodesic (issue 6).
+The numerical shortest geodesic of rolling_disk_ros.core.geodesics.solver (issue 6).
 
 Checked against closed forms (great circles, helices of the unrolled cylinder, straight lines of
 the unrolled cone, rulings of the hyperboloid, torus equators) and, on the torus and the
@@ -13,10 +13,11 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core import geodesic
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import PlanningError
-from rolling_disk_ros.core.integrator import integrate_segment
+from rolling_disk_ros.core.base.errors import PlanningError
+from rolling_disk_ros.core.geodesics import shortest_geodesic
+from rolling_disk_ros.core.geodesics import solver as geodesic
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.integrator import integrate_segment
 from rolling_disk_ros.core.surfaces import make_surface
 from scipy.optimize import minimize
 from scipy.sparse import coo_matrix
@@ -156,8 +157,8 @@ def test_great_circles_of_the_sphere(rng):
     for _ in range(3):
         x0, xf = (sphere.project(sphere.center + rng.normal(size=3)) for _ in range(2))
         heading = np.cross(sphere.normal(x0), rng.normal(size=3))
-        assert_same_geodesic(geodesic.shortest_geodesic(sphere, x0, xf, heading),
-                             sphere.shortest_geodesic(x0, xf, heading))
+        assert_same_geodesic(geodesic.numerical_shortest_geodesic(sphere, x0, xf, heading),
+                             shortest_geodesic(sphere, x0, xf, heading))
 
 
 @pytest.mark.parametrize('turn', [0.4, 2.5, -3.0])
@@ -167,20 +168,21 @@ def test_helices_of_the_cylinder(turn):
     x0 = np.array([a, 0.0, 0.3])
     xf = np.array([a * math.cos(turn), a * math.sin(turn), 1.5])
     heading = np.array([0.0, 1.0, 0.0])
-    closed = cylinder.shortest_geodesic(x0, xf, heading)
+    closed = shortest_geodesic(cylinder, x0, xf, heading)
     # Unrolled: a straight line from (0, 0.3) to (a turn, 1.5).
     assert closed.length == pytest.approx(math.hypot(a * turn, 1.2), rel=1e-14)
-    assert_same_geodesic(geodesic.shortest_geodesic(cylinder, x0, xf, heading), closed)
+    assert_same_geodesic(geodesic.numerical_shortest_geodesic(cylinder, x0, xf, heading), closed)
 
 
 def test_cylinder_ties_go_the_way_of_the_heading():
     cylinder = make_surface('cylinder', {'radius': 1.0})
     x0, xf = np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 1.0])
     for side in (1.0, -1.0):
-        path = cylinder.shortest_geodesic(x0, xf, np.array([0.0, side, 1.0]))
+        path = shortest_geodesic(cylinder, x0, xf, np.array([0.0, side, 1.0]))
         assert path.length == pytest.approx(math.hypot(math.pi, 1.0), rel=1e-14)
         assert math.copysign(1.0, path.start_tangent[1]) == side
-        numerical = geodesic.shortest_geodesic(cylinder, x0, xf, np.array([0.0, side, 1.0]))
+        numerical = geodesic.numerical_shortest_geodesic(cylinder, x0, xf,
+                                                         np.array([0.0, side, 1.0]))
         assert_same_geodesic(numerical, path)
 
 
@@ -192,16 +194,16 @@ def test_straight_lines_of_the_cone():
     xf = cone.center + 1.2 * np.array([math.sin(alpha) * math.cos(theta),
                                        math.sin(alpha) * math.sin(theta), math.cos(alpha)])
     heading = np.array([0.0, 1.0, 0.0])
-    closed = cone.shortest_geodesic(x0, xf, heading)
+    closed = shortest_geodesic(cone, x0, xf, heading)
     assert closed.length == pytest.approx(
         math.sqrt(4.0 + 1.44 - 4.8 * math.cos(theta * math.sin(alpha))), rel=1e-13)
-    assert_same_geodesic(geodesic.shortest_geodesic(cone, x0, xf, heading), closed)
+    assert_same_geodesic(geodesic.numerical_shortest_geodesic(cone, x0, xf, heading), closed)
 
 
 def test_ruling_of_the_hyperboloid_is_the_shortest_path():
     hyperboloid = make_surface('hyperboloid', {'semi_axes': (1.0, 1.0, 1.0)})
     x0, xf = np.array([1.0, 0.0, 0.0]), np.array([1.0, 1.0, 1.0])
-    path = hyperboloid.shortest_geodesic(x0, xf, np.array([0.0, 1.0, 0.0]))
+    path = shortest_geodesic(hyperboloid, x0, xf, np.array([0.0, 1.0, 0.0]))
     assert path.length == pytest.approx(math.sqrt(2.0), abs=CLOSED_FORM_TOLERANCE)
     np.testing.assert_allclose(path.start_tangent, [0.0, 1.0 / math.sqrt(2.0),
                                                     1.0 / math.sqrt(2.0)],
@@ -216,7 +218,7 @@ def test_hyperboloid_geodesic_of_the_reference_notes():
     x0 = np.array([1.0, 0.0, 0.0])
     xf = np.array([math.cosh(0.5) * math.cos(1.0), math.cosh(0.5) * math.sin(1.0),
                    math.sinh(0.5)])
-    path = hyperboloid.shortest_geodesic(x0, xf, np.array([0.0, 1.0, 0.0]))
+    path = shortest_geodesic(hyperboloid, x0, xf, np.array([0.0, 1.0, 0.0]))
     assert path.length == pytest.approx(1.172496, abs=1e-6)
     assert 'shooting' in path.method
     end = roll_along(hyperboloid, path, x0)
@@ -230,7 +232,7 @@ def test_outer_equator_arc_of_the_torus():
     angle = 0.5
     x0 = np.array([big + small, 0.0, 0.0])
     xf = (big + small) * np.array([math.cos(angle), math.sin(angle), 0.0])
-    path = torus.shortest_geodesic(x0, xf, np.array([0.0, 0.0, 1.0]))
+    path = shortest_geodesic(torus, x0, xf, np.array([0.0, 0.0, 1.0]))
     assert path.length == pytest.approx((big + small) * angle, abs=CLOSED_FORM_TOLERANCE)
     np.testing.assert_allclose(path.points[:, 2], 0.0, atol=1e-9)
 
@@ -250,7 +252,7 @@ def test_lengths_against_an_independent_polyline_estimate(surface_kind, params,
     for (u0, v0), (uf, vf) in pairs:
         x0, xf = point(np.array(u0), np.array(v0)), point(np.array(uf), np.array(vf))
         heading = np.cross(surface.normal(x0), rng.normal(size=3))
-        path = surface.shortest_geodesic(x0, xf, heading)
+        path = shortest_geodesic(surface, x0, xf, heading)
         reference = reference_length(parametrisation, x0, xf)
         assert path.length == pytest.approx(reference, rel=REFERENCE_TOLERANCE)
         end = roll_along(surface, path, x0)
@@ -263,7 +265,7 @@ def test_long_torus_path_takes_the_shorter_of_several_geodesics():
     torus = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 0.5})
     x0 = np.array([2.5, 0.0, 0.0])
     xf = torus.project(np.array([-2.5, 0.01, 0.0]))
-    path = torus.shortest_geodesic(x0, xf, np.array([0.0, 1.0, 0.0]))
+    path = shortest_geodesic(torus, x0, xf, np.array([0.0, 1.0, 0.0]))
     equator = 2.5 * (math.pi - math.atan2(xf[1], -xf[0]))
     assert path.length < equator - 1.0
     # Several geodesics of nearly equal length join these points; the polyline estimate
@@ -280,7 +282,7 @@ def test_long_torus_path_takes_the_shorter_of_several_geodesics():
 def test_coincident_points_give_a_zero_length_geodesic_along_the_heading():
     torus = make_surface('torus', {})
     x0 = np.array([2.5, 0.0, 0.0])
-    path = geodesic.shortest_geodesic(torus, x0, x0.copy(), np.array([0.0, 2.0, 0.0]))
+    path = geodesic.numerical_shortest_geodesic(torus, x0, x0.copy(), np.array([0.0, 2.0, 0.0]))
     assert path.length == 0.0
     np.testing.assert_allclose(path.start_tangent, [0.0, 1.0, 0.0])
 
@@ -290,14 +292,14 @@ def test_no_geodesic_between_components_is_an_error_not_a_path():
         'phi': '(x**2 + y**2 + z**2 - 1)*((x - 2.5)**2 + y**2 + z**2 - 1)'})
     x0, xf = np.array([1.0, 0.0, 0.0]), np.array([1.5, 0.0, 0.0])
     with pytest.raises(PlanningError, match='no geodesic found'):
-        two_spheres.shortest_geodesic(x0, xf, np.array([0.0, 1.0, 0.0]))
+        shortest_geodesic(two_spheres, x0, xf, np.array([0.0, 1.0, 0.0]))
 
 
 def test_degenerate_start_is_an_error():
     cone = make_surface('implicit', {'phi': 'x**2 + y**2 - z**2'})
     with pytest.raises(PlanningError, match='gradient'):
-        geodesic.shortest_geodesic(cone, np.zeros(3), np.array([1.0, 0.0, 1.0]),
-                                   np.array([1.0, 0.0, 0.0]))
+        geodesic.numerical_shortest_geodesic(cone, np.zeros(3), np.array([1.0, 0.0, 1.0]),
+                                             np.array([1.0, 0.0, 0.0]))
 
 
 def test_rays_leaving_the_domain_of_phi_are_dropped_not_raised():
@@ -307,7 +309,7 @@ def test_rays_leaving_the_domain_of_phi_are_dropped_not_raised():
     x0 = surface.project(np.array([0.25, 0.8, 0.0]))
     xf = surface.project(np.array([0.25, -0.8, 0.3]))
     with np.errstate(invalid='ignore'):
-        path = geodesic.shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
+        path = geodesic.numerical_shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
     end = roll_along(surface, path, x0)
     np.testing.assert_allclose(end.position, xf, atol=1e-9)
 
@@ -317,7 +319,7 @@ def test_steep_surface_without_a_geodesic_is_one_line_planning_error():
     x0 = surface.project(np.array([1.0, 0.0, 0.0]))
     xf = surface.project(np.array([-1.0, 0.0, 0.5]))
     with np.errstate(all='ignore'), pytest.raises(PlanningError) as caught:
-        geodesic.shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
+        geodesic.numerical_shortest_geodesic(surface, x0, xf, np.array([0.0, 1.0, 1.0]))
     assert '\n' not in str(caught.value)
 
 
@@ -326,7 +328,7 @@ def test_thin_torus_finds_the_geodesic_past_the_inner_equator():
     torus = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 0.2})
     x0 = np.array([2.2, 0.0, 0.0])
     xf = torus.project(np.array([-2.2, 0.05, 0.0]))
-    path = torus.shortest_geodesic(x0, xf, np.array([0.0, 1.0, 0.0]))
+    path = shortest_geodesic(torus, x0, xf, np.array([0.0, 1.0, 0.0]))
     # 60 segments keep the reference cheap; it then lies about 7e-7 above the true length.
     reference = reference_length(torus_parametrisation(2.0, 0.2), x0, xf, segments=60)
     assert path.length <= reference
@@ -415,7 +417,7 @@ def test_the_shortest_of_competing_geodesics_against_a_dense_fan(kind, params, s
     surface = make_surface(kind, params)
     x0, xf = surface.project(np.array(start)), surface.project(np.array(goal))
     heading = np.cross(surface.normal(x0), [0.0, 0.0, 1.0])
-    path = surface.shortest_geodesic(x0, xf, heading)
+    path = shortest_geodesic(surface, x0, xf, heading)
     lengths = dense_fan_geodesics(surface, x0, xf, heading, 1.3 * path.length)
     assert len(lengths) >= 2 and lengths[1] - lengths[0] > 1e-6, lengths
     assert path.length == pytest.approx(lengths[0], abs=1e-8)

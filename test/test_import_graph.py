@@ -1,5 +1,5 @@
 """
-The package's modules import each other without circles (README, Layout).
+The package's modules import each other without circles, and the core's subpackages in one order.
 
 An import anywhere in a module counts, inside functions too (a function-level import only
 hides a circle until the function runs); imports under ``if TYPE_CHECKING:`` do not (they never
@@ -91,10 +91,56 @@ def find_cycle(graph):
 
 def test_the_package_has_no_import_circle():
     graph = import_graph()
-    assert len(graph) > 50 and 'rolling_disk_ros.core.geodesic' in graph
-    assert 'rolling_disk_ros.core.errors' in graph['rolling_disk_ros.core.geodesic']
+    assert len(graph) > 50 and 'rolling_disk_ros.core.geodesics.solver' in graph
+    assert 'rolling_disk_ros.core.base.errors' in graph['rolling_disk_ros.core.geodesics.solver']
     cycle = find_cycle(graph)
     assert cycle is None, 'import circle: ' + ' -> '.join(cycle)
+
+
+#: The core's subpackages, each importing only from itself and those before it.
+CORE_ORDER = ('base', 'surfaces', 'geodesics', 'model', 'robot', 'planning', 'feasibility',
+              'control', 'offline')
+CORE = PACKAGE + '.core'
+
+
+def core_layer_imports():
+    """Yield (module, imported core module) for every core import, ``__init__`` files included."""
+    for folder, _, files in os.walk(os.path.join(REPO_ROOT, PACKAGE, 'core')):
+        for file_name in files:
+            if not file_name.endswith('.py'):
+                continue
+            path = os.path.join(folder, file_name)
+            with open(path, encoding='utf-8') as f:
+                tree = ast.parse(f.read(), path)
+            for node in ast.walk(tree):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                         [node.module] if isinstance(node, ast.ImportFrom) and node.module
+                         else [])
+                for name in names:
+                    if name.startswith(CORE + '.'):
+                        yield module_name(path), name
+
+
+def layer(module):
+    """Return the index in CORE_ORDER of a core module's subpackage."""
+    return CORE_ORDER.index(module[len(CORE) + 1:].split('.')[0])
+
+
+def test_the_core_subpackages_import_in_one_order():
+    folders = sorted(entry.name for entry in os.scandir(os.path.join(REPO_ROOT, PACKAGE, 'core'))
+                     if entry.is_dir() and not entry.name.startswith('_'))
+    assert folders == sorted(CORE_ORDER)
+    edges = list(core_layer_imports())
+    assert len(edges) > 100
+    backwards = sorted(f'{source} imports {target}' for source, target in edges
+                       if layer(target) > layer(source))
+    assert not backwards, 'against the core order %s:\n%s' % (
+        ' < '.join(CORE_ORDER), '\n'.join(backwards))
+
+
+def test_the_order_check_sees_a_backward_import():
+    assert layer(CORE + '.surfaces.surface') < layer(CORE + '.geodesics.solver')
+    assert layer(CORE + '.offline.graph_loop') == len(CORE_ORDER) - 1
 
 
 def test_the_circle_finder_finds_circles():

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.frames import body_frame
-from rolling_disk_ros.core.integrator import integrate_segment
-from rolling_disk_ros.core.kinematics import body_twist
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.frames import body_frame
+from rolling_disk_ros.core.model.integrator import integrate_segment
+from rolling_disk_ros.core.model.kinematics import body_twist
 from rolling_disk_ros.core.surfaces import make_surface
 
 RADIUS = 0.2

@@ -15,8 +15,8 @@ from graph_probe import OdomSample, Probe, RELIABLE
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.odometry_noise import MAX_SIGMAS, OdometryNoise
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.robot.odometry_noise import MAX_SIGMAS, OdometryNoise
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 POSITION_STD = 1e-3

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from rolling_disk_ros.bags.contact import contact_data, contact_sample
 from rolling_disk_ros.cli.main import main
-from rolling_disk_ros.core.contact_dynamics import ContactReport, DynamicState
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.kinematics import body_twist, contact_twist
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.kinematics import body_twist, contact_twist
+from rolling_disk_ros.core.robot.contact_dynamics import ContactReport, DynamicState
 from rolling_disk_ros.core.surfaces import make_surface
 from rolling_disk_ros.ros.plant_conversions import contact_status, current_from_message, \
     force_from_wrench, odometry_from_dynamic_state, torques_from_message

@@ -5,7 +5,7 @@ For random surfaces of every kind and side (random valid parameters), random sta
 goals: planning and simulating either ends at the goal within tolerance, with the invariants
 phi = 0, |gamma| = 1 and gamma . n = 0 holding along the way (computed here from phi and its
 gradient, not with the core's residual), or raises one of the core's domain errors (ValueError
-subclasses of core/errors.py) with a one-line message. Surfaces with closed-form paths (plane,
+subclasses of core/base/errors.py) with a one-line message. Surfaces with closed-form paths (plane,
 sphere, cylinder) must always be planned. Parameters drawn over their whole documented ranges
 give finite geometry or a domain error, never a non-finite number.
 
@@ -19,12 +19,12 @@ import math
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 import pytest
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.limits import MAX_COORDINATE
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.quadrics import HALF_ANGLE_RANGE
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.base.limits import MAX_COORDINATE
+from rolling_disk_ros.core.model.integrator import simulate
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.surfaces import LENGTH_RANGE, make_surface, SIDES, surface_kinds
+from rolling_disk_ros.core.surfaces.quadrics import HALF_ANGLE_RANGE
 
 #: Final position [m] and heading [rad] errors of a successful maneuver (the numerical
 #: geodesics are verified to 1e-10; the example configs reach 1e-6).

@@ -1,10 +1,11 @@
 """
-The reachability search on arrays of maneuvers (core/reachability.py, core/goal_grid.py).
+The reachability search on arrays of maneuvers (core/feasibility: reachability, goal_grid).
 
 Checked against a second method, the scalar planner and search
-(:func:`~rolling_disk_ros.core.feasibility.shortest_feasible_phase_time`, which integrates each
-plan and samples it 200 times per phase), on random goals of a grid on the plane and the sphere,
-and on a small grid of the torus (numerical geodesics); against a closed form on a floor; and
+(:func:`~rolling_disk_ros.core.feasibility.phase_time.shortest_feasible_phase_time`, which
+integrates each plan and samples it 200 times per phase), on random goals of a grid on the plane
+and the sphere, and on a small grid of the torus (numerical geodesics); against a closed form on a
+floor; and
 for the reasons of unreachable goals.
 """
 
@@ -12,13 +13,13 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.errors import PlanningError
-from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, PHASE_TIME_TOLERANCE, \
-    plan_load, shortest_feasible_phase_time
-from rolling_disk_ros.core.goal_grid import goal_grid
-from rolling_disk_ros.core.limits import check_plan, MotionLimits
-from rolling_disk_ros.core.reachability import plan_maneuvers, reach
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.base.errors import PlanningError
+from rolling_disk_ros.core.base.limits import check_plan, MotionLimits
+from rolling_disk_ros.core.feasibility.goal_grid import goal_grid
+from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN, \
+    PHASE_TIME_TOLERANCE, plan_load, shortest_feasible_phase_time
+from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: Both searches stop within PHASE_TIME_TOLERANCE above the true shortest T, so they agree to
@@ -81,7 +82,7 @@ def compare_with_scalar(surface, bot, x0, gamma0, extent, heading=None, samples=
 
 def shortest_plan(surface, bot, x0, gamma0, goal, goal_heading, phase_time):
     """Plan as the planner does at a given phase time."""
-    from rolling_disk_ros.core.planner import plan_maneuver
+    from rolling_disk_ros.core.planning.maneuver import plan_maneuver
     return plan_maneuver(surface, bot.disk_radius, x0, gamma0, goal, goal_heading, phase_time)
 
 
@@ -270,7 +271,7 @@ def test_vectorised_normal_curvature_terms_match_the_hessians(kind, params):
 
 
 def test_searching_in_chunks_changes_nothing(monkeypatch):
-    import rolling_disk_ros.core.reachability as reachability
+    import rolling_disk_ros.core.feasibility.reachability as reachability
     surface = make_surface('sphere', {'radius': 2.0})
     x0, gamma0 = np.array([0.0, 0.0, 2.0]), np.array([1.0, 0.0, 0.0])
     maneuvers = plan_maneuvers(surface, x0, gamma0,

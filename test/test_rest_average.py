@@ -1,8 +1,8 @@
-"""The mean pose at rest (core/rest_average.py) against numpy's mean of the samples."""
+"""The mean pose at rest (core/control/rest_average.py) against numpy's mean of the samples."""
 
 import numpy as np
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.rest_average import RestAverage
+from rolling_disk_ros.core.control.rest_average import RestAverage
+from rolling_disk_ros.core.model.dynamics import DiskState
 
 #: Round-off of a running mean of a few hundred O(1) numbers.
 ROUND_OFF = 1e-12

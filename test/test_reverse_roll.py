@@ -12,14 +12,14 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from rolling_disk_ros.core.closed_loop import kinematic_plant, reach_goal
-from rolling_disk_ros.core.corrections import plan_correction
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.planner import plan_maneuver
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.control.tracking import Tracker
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.integrator import simulate
+from rolling_disk_ros.core.offline.closed_loop import kinematic_plant, reach_goal
+from rolling_disk_ros.core.planning.corrections import plan_correction
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
-from rolling_disk_ros.core.tracking import Tracker
 
 #: Reached poses and rates at the end of a simulated plan [m, 1, rad/s].
 GOAL_TOLERANCE = 1e-9

@@ -15,14 +15,14 @@ import math
 import numpy as np
 import pytest
 
-from rolling_disk_ros.core.actuation import actuate, actuate_ahead, brake_and_hold
-from rolling_disk_ros.core.contact_dynamics import dynamic_state_from, DynamicInputs, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.control.wheel_integral import WheelIntegral
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.robot.actuation import actuate, actuate_ahead, brake_and_hold
+from rolling_disk_ros.core.robot.contact_dynamics import dynamic_state_from, DynamicInputs, \
     DynamicModel, kinematic_state
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
-from rolling_disk_ros.core.wheel_integral import WheelIntegral
 
 G = 9.81
 M = 2.0

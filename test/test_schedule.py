@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import StateDomainError
-from rolling_disk_ros.core.limits import MAX_COORDINATE, MAX_RATE
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.profiles import Segment
-from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S, plan_commands, \
+from rolling_disk_ros.core.base.errors import StateDomainError
+from rolling_disk_ros.core.base.limits import MAX_COORDINATE, MAX_RATE
+from rolling_disk_ros.core.base.profiles import Segment
+from rolling_disk_ros.core.control.schedule import CommandSchedule, NS_PER_S, plan_commands, \
     plan_path, predict
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 
 PLANE = make_surface('plane', {})

@@ -14,11 +14,11 @@ import sys
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.bridge_loop import run_with_bridge
-from rolling_disk_ros.core.contact_dynamics import DETACHED, SLIP
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.offline.bridge_loop import run_with_bridge
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
+from rolling_disk_ros.core.robot.contact_dynamics import DETACHED, SLIP
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: A climb with a turn on a vertical steel wall (normal +x, gravity -z), r = 5 cm, 2 kg, no

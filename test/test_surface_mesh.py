@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from rolling_disk_ros.bags.surface_json import surface_from_parameters
 from rolling_disk_ros.config_files import read_parameters
-from rolling_disk_ros.core.surface_mesh import MAX_CELLS_PER_SIDE, surface_mesh
 from rolling_disk_ros.core.surfaces import make_surface
+from rolling_disk_ros.core.surfaces.display_mesh import MAX_CELLS_PER_SIDE, surface_mesh
 
 CONFIGS = sorted(glob.glob(os.path.join(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__))), 'config', '*.yaml')))

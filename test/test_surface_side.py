@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 from rolling_disk_ros.bags.surface_json import surface_from_json, surface_to_json
-from rolling_disk_ros.core.actuation import actuate, hold
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.integrator import integrate_segment, simulate
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.profiles import Segment
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.base.profiles import Segment
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.integrator import integrate_segment, simulate
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
+from rolling_disk_ros.core.robot.actuation import actuate, hold
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import InsideSurface, make_surface
 
 #: One surface of each kind (the implicit one a horizontal pipe along x).

@@ -12,12 +12,13 @@ import os
 import numpy as np
 import pytest
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.controllability import controllability_rank
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.integrator import integrate_segment, simulate
-from rolling_disk_ros.core.planner import plan_maneuver
-from rolling_disk_ros.core.profiles import Segment
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.base.profiles import Segment
+from rolling_disk_ros.core.geodesics import shortest_geodesic
+from rolling_disk_ros.core.model.controllability import controllability_rank
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.integrator import integrate_segment, simulate
+from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface, surface_kinds, surface_parameters
 
 NEW_KINDS = ('cylinder', 'torus', 'ellipsoid', 'hyperboloid', 'cone', 'implicit')
@@ -244,7 +245,7 @@ def test_cone_geodesics_are_straight_lines_of_the_unrolled_cone(rng):
     xf = 1.5 * np.array([math.sin(alpha) * math.cos(theta), math.sin(alpha) * math.sin(theta),
                          math.cos(alpha)])
     heading = np.array([0.0, 1.0, 0.0])
-    path = cone.shortest_geodesic(x0, xf, heading)
+    path = shortest_geodesic(cone, x0, xf, heading)
     # Unrolled: slant distances 2 and 1.5, developed angle theta sin(alpha).
     chord = math.sqrt(4.0 + 2.25 - 6.0 * math.cos(theta * math.sin(alpha)))
     assert path.length == pytest.approx(chord, rel=1e-13)

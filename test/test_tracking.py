@@ -14,19 +14,20 @@ import math
 from hypothesis import given, Phase, settings, strategies as st
 import numpy as np
 import pytest
-from rolling_disk_ros.core.closed_loop import bridge_plant, kinematic_plant, Push, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.base.limits import MotionLimits
+from rolling_disk_ros.core.base.profiles import Segment
+from rolling_disk_ros.core.control.tracking import Tracker, TrackingGains
+from rolling_disk_ros.core.geodesics import shortest_geodesic
+from rolling_disk_ros.core.model.dynamics import DiskState, project_state
+from rolling_disk_ros.core.model.integrator import simulate
+from rolling_disk_ros.core.offline.closed_loop import bridge_plant, kinematic_plant, Push, \
     reach_goal, run_tracking
-from rolling_disk_ros.core.corrections import correction_needed
-from rolling_disk_ros.core.dynamics import DiskState, project_state
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.limits import MotionLimits
-from rolling_disk_ros.core.planner import Plan, plan_maneuver
-from rolling_disk_ros.core.profiles import Segment
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.planning.corrections import correction_needed
+from rolling_disk_ros.core.planning.maneuver import Plan, plan_maneuver
+from rolling_disk_ros.core.planning.tracking_errors import log_map, tracking_error
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
-from rolling_disk_ros.core.tracking import Tracker, TrackingGains
-from rolling_disk_ros.core.tracking_errors import log_map, tracking_error
 
 R_DISK = 0.2
 T = 2.0
@@ -83,7 +84,7 @@ def cruise_plan(surface, speed=1.0, ramp=1.0, cruise=10.0):
     start = DiskState(np.zeros(3), np.array([1.0, 0.0, 0.0]))
     length = speed * (ramp + cruise)
     goal = np.array([length, 0.0, 0.0])
-    path = surface.shortest_geodesic(start.position, goal, start.heading)
+    path = shortest_geodesic(surface, start.position, goal, start.heading)
     return Plan(segments, (), start, goal, start.heading, path)
 
 

@@ -1,5 +1,5 @@
 """
-Rolling and steering at once on the plane and the sphere (core/umbilic.py).
+Rolling and steering at once on the plane and the sphere (core/model/umbilic.py).
 
 References independent of the code under test: (4)-(7) written out again here and integrated
 by scipy's solve_ivp (DOP853 at its tightest tolerance); the circle of radius v / w_s on the
@@ -11,11 +11,11 @@ import math
 
 import numpy as np
 import pytest
-from rolling_disk_ros.core.dynamics import DiskState, invariant_residuals, project_state
-from rolling_disk_ros.core.errors import IntegrationError
-from rolling_disk_ros.core.integrator import integrate_segment
+from rolling_disk_ros.core.base.errors import IntegrationError
+from rolling_disk_ros.core.model.dynamics import DiskState, invariant_residuals, project_state
+from rolling_disk_ros.core.model.integrator import integrate_segment
+from rolling_disk_ros.core.model.umbilic import umbilic_segment
 from rolling_disk_ros.core.surfaces import make_surface
-from rolling_disk_ros.core.umbilic import umbilic_segment
 from scipy.integrate import solve_ivp
 
 #: solve_ivp's tolerances for the reference (its floor: rtol 2.3e-14).

@@ -24,11 +24,11 @@ from rolling_disk_ros.bags.contact import contact_data, contact_sample, ContactD
 from rolling_disk_ros.bags.reader import Bag, BagError
 from rolling_disk_ros.bags.surface_json import (CUSTOM_DATA_KEY, surface_from_json,
                                                 SURFACE_TOPIC)
-from rolling_disk_ros.core.dynamics import invariant_residuals
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.frames import matrix_from_quaternion
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.base.units import NS_PER_S
+from rolling_disk_ros.core.model.dynamics import invariant_residuals
+from rolling_disk_ros.core.model.frames import matrix_from_quaternion
 from rolling_disk_ros.core.surfaces import Surface
-from rolling_disk_ros.core.units import NS_PER_S
 
 #: Relative topic names read, keyed by what they hold.
 TOPICS = {

@@ -10,7 +10,7 @@ Figures of a recorded run, after the paper's Figs. 4-6 and 8-10, as PNG files.
   traction against the friction limit mu_s F_c.
 
 :func:`plot_closed_loop` compares the control modes on one scenario (runs of
-:mod:`rolling_disk_ros.core.graph_loop`): paths against the plan and tracking errors over
+:mod:`rolling_disk_ros.core.offline.graph_loop`): paths against the plan and tracking errors over
 time; :func:`plot_comparison` the same from bags (:mod:`rolling_disk_ros.bags.plan_tracking`),
 the push shaded and the final errors in the legend.
 
@@ -261,7 +261,7 @@ def closed_loop_figure(plan_path: np.ndarray, runs: Dict[str, object], title: st
     runs : dict of str to GraphRun or PlanTracking
         By label: anything with ``positions`` (j, 3) [m] and ``errors`` (j, 4) (time since
         the plan's start [s], along [m], cross [m], heading [rad]): runs of
-        :func:`rolling_disk_ros.core.graph_loop.run_graph` or bags read by
+        :func:`rolling_disk_ros.core.offline.graph_loop.run_graph` or bags read by
         :func:`rolling_disk_ros.bags.plan_tracking.plan_tracking`.
     title : str
         The scenario, for the figure's title.

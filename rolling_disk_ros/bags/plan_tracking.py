@@ -5,13 +5,14 @@ The reference is rebuilt from what the planner recorded: each ``plan_trajectory`
 (trajectory_msgs/JointTrajectory: one point per input switch, ``time_from_start`` and the
 (u1, u2) applied from there as ``accelerations``, stamped with the plan's start) and the start
 pose of the ``plan`` (nav_msgs/Path) of the same stamp, integrated exactly on the bag's surface
-with the simulator's own :class:`~rolling_disk_ros.core.schedule.CommandSchedule` (the nominal,
-kinematic model). Each point's input holds until the next point: the planner's phases follow
-each other without gaps. A plan is the reference from its start to the next plan's (a final
+with the simulator's own
+:class:`~rolling_disk_ros.core.control.schedule.CommandSchedule` (the nominal, kinematic model).
+Each point's input holds until the next point: the planner's phases follow each other without
+gaps. A plan is the reference from its start to the next plan's (a final
 correction's), after its end its goal at rest, as the feedback's
-(:mod:`rolling_disk_ros.core.tracking`). The errors are those of the feedback law
-(:func:`rolling_disk_ros.core.tracking_errors.tracking_error`: along, cross, heading in the
-disk's frame), of ``ground_truth`` where the bag has it (the true state under odometry noise),
+(:mod:`rolling_disk_ros.core.control.tracking`). The errors are those of the feedback law
+(:func:`rolling_disk_ros.core.planning.tracking_errors.tracking_error`: along, cross, heading in
+the disk's frame), of ``ground_truth`` where the bag has it (the true state under odometry noise),
 else of ``odom``; so a bag of either control mode gives them, ``tracking_error`` or not.
 
 Also read: the last ``goal_pose`` (final errors as ``rolling-disk analyze`` measures them,
@@ -27,12 +28,12 @@ import numpy as np
 from rolling_disk_ros.bags.analysis import DISK_RADIUS_KEY, find_namespace
 from rolling_disk_ros.bags.reader import Bag, BagError
 from rolling_disk_ros.bags.surface_json import CUSTOM_DATA_KEY, surface_from_json
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.frames import matrix_from_quaternion
-from rolling_disk_ros.core.schedule import CommandSchedule
+from rolling_disk_ros.core.base.units import NS_PER_S
+from rolling_disk_ros.core.control.schedule import CommandSchedule
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.frames import matrix_from_quaternion
+from rolling_disk_ros.core.planning.tracking_errors import tracking_error
 from rolling_disk_ros.core.surfaces import Surface
-from rolling_disk_ros.core.tracking_errors import tracking_error
-from rolling_disk_ros.core.units import NS_PER_S
 
 #: Topics read (relative to the robot's namespace).
 ODOM, TRUTH, PLAN, TRAJECTORY, GOAL, DISTURBANCE = (
@@ -56,7 +57,7 @@ class PlanTracking:
         The contact point of the plan in force at ``times`` [m].
     errors : ndarray, shape (k, 4)
         (time [s], along [m], cross [m], heading [rad]), the layout of
-        :attr:`rolling_disk_ros.core.graph_loop.GraphRun.errors`.
+        :attr:`rolling_disk_ros.core.offline.graph_loop.GraphRun.errors`.
     plan_points : ndarray, shape (j, 3)
         The first plan's path (``plan``) [m].
     plan_start_ns : int

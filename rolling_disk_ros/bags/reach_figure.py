@@ -25,8 +25,8 @@ from matplotlib.colors import Normalize, TwoSlopeNorm  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from rolling_disk_ros.core.goal_grid import GoalGrid  # noqa: E402
-from rolling_disk_ros.core.reachability import Reach  # noqa: E402
+from rolling_disk_ros.core.feasibility.goal_grid import GoalGrid  # noqa: E402
+from rolling_disk_ros.core.feasibility.reachability import Reach  # noqa: E402
 
 #: Figure resolution [dots per inch].
 DPI = 110

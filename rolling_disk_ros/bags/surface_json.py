@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Dict, Mapping, Optional, Sequence, Tuple
 
 from rolling_disk_ros.config_files import read_parameters
-from rolling_disk_ros.core.errors import InvalidParameterError
+from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.surfaces import make_surface, Surface
 
 #: Relative name of the latched topic with the simulator's surface description.

@@ -22,7 +22,7 @@ import sys
 
 from rolling_disk_ros.cli.arguments import parameter_assignment
 from rolling_disk_ros.cli.progress import progress_bar
-from rolling_disk_ros.core.errors import InvalidParameterError
+from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.surfaces import surface_kinds
 
 #: Bags with fewer messages get no progress bar.

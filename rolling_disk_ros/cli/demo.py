@@ -531,7 +531,7 @@ class Demo:
     def _planned_phases(self, goal_position, goal_heading):
         """Return the phases of the example's plan, planned here with the core (for progress)."""
         from rolling_disk_ros.bags.surface_json import surface_from_parameters
-        from rolling_disk_ros.core.planner import plan_maneuver
+        from rolling_disk_ros.core.planning.maneuver import plan_maneuver
         p = self.parameters
         plan = plan_maneuver(surface_from_parameters(p), float(p['disk_radius']),
                              p['initial_position'], p['initial_heading'], goal_position,

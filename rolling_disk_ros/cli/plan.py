@@ -2,13 +2,14 @@ r"""
 ``rolling-disk plan X Y Z [--heading HX HY HZ | --yaw DEG] [--example NAME | --params-file F]``.
 
 Plans the maneuver to a goal offline, without a ROS graph and without moving anything, with
-the planner's own function (:func:`~rolling_disk_ros.core.planner.plan_maneuver`, or with
-``phase_time: auto`` :func:`~rolling_disk_ros.core.feasibility.shortest_feasible_phase_time`)
+the planner's own function (:func:`~rolling_disk_ros.core.planning.maneuver.plan_maneuver`, or
+with ``phase_time: auto``
+:func:`~rolling_disk_ros.core.feasibility.phase_time.shortest_feasible_phase_time`)
 and the parameters of a config file (the ``/**`` section the nodes read), and prints the
 phases, the duration, the path length and, for the robot parameters of that file (the command
 bridge's defaults for the others), the peak torques, the peak magnet force and the smallest
-margin on the limits (:func:`~rolling_disk_ros.core.feasibility.plan_load`). The start is
-``--start`` or the file's ``initial_position`` / ``initial_heading``.
+margin on the limits (:func:`~rolling_disk_ros.core.feasibility.phase_time.plan_load`). The start
+is ``--start`` or the file's ``initial_position`` / ``initial_heading``.
 
 Examples::
 
@@ -34,12 +35,12 @@ from rolling_disk_ros.cli.arguments import add_goal_pose_arguments, finite_float
     positive_float
 from rolling_disk_ros.cli.summary import phase_lines, surface_text
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN, plan_load, \
-    shortest_feasible_phase_time
-from rolling_disk_ros.core.limits import check_plan, DEFAULT_MAX_ACCELERATION, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.base.limits import check_plan, DEFAULT_MAX_ACCELERATION, \
     DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MotionLimits
-from rolling_disk_ros.core.planner import PATHS, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN, plan_load, \
+    shortest_feasible_phase_time
+from rolling_disk_ros.core.planning.maneuver import PATHS, plan_maneuver, SURFACE_TOLERANCE
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: Defaults of the planner node for what a config file may leave out.

@@ -2,11 +2,11 @@ r"""
 ``rolling-disk reach --example NAME [--grid N] [--out DIR] [--json]``: a reachability map.
 
 For the robot and the surface of a config file and a grid of N x N goal points over the surface
-(:func:`~rolling_disk_ros.core.goal_grid.goal_grid`), finds the shortest phase time T that
-``phase_time: auto`` would choose for the maneuver from the file's start pose to each goal
+(:func:`~rolling_disk_ros.core.feasibility.goal_grid.goal_grid`), finds the shortest phase time T
+that ``phase_time: auto`` would choose for the maneuver from the file's start pose to each goal
 (arriving along the geodesic, or with ``--heading``), or why there is none, and the smallest
-adhesion margin of that maneuver (:mod:`rolling_disk_ros.core.reachability`), offline, without
-ROS running. Writes into DIR (default ``reach_<NAME>``):
+adhesion margin of that maneuver (:mod:`rolling_disk_ros.core.feasibility.reachability`), offline,
+without ROS running. Writes into DIR (default ``reach_<NAME>``):
 
 - ``reach.png``: phase time and adhesion margin as colour maps on the surface, unreachable goals
   marked (:mod:`rolling_disk_ros.bags.reach_figure`);
@@ -41,13 +41,13 @@ import numpy as np
 from rolling_disk_ros.cli.arguments import finite_float, positive_float
 from rolling_disk_ros.cli.plan import DEFAULT_DISK_RADIUS, read_source, UsageError
 from rolling_disk_ros.cli.progress import progress_bar
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN
-from rolling_disk_ros.core.goal_grid import goal_grid, GRID_SIZE_RANGE
-from rolling_disk_ros.core.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.base.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
     DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MotionLimits
-from rolling_disk_ros.core.planner import SURFACE_TOLERANCE
-from rolling_disk_ros.core.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.feasibility.goal_grid import goal_grid, GRID_SIZE_RANGE
+from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN
+from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.planning.maneuver import SURFACE_TOLERANCE
 
 #: Default goal points per side of the grid (32 x 32 = 1024 maneuvers).
 DEFAULT_GRID = 32

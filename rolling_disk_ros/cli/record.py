@@ -21,7 +21,7 @@ import time
 
 from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
 from rolling_disk_ros.config_files import read_parameters
-from rolling_disk_ros.core.errors import InvalidParameterError
+from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.surfaces import surface_kinds
 
 #: Seconds between two looks at the graph for new topics.

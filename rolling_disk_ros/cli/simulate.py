@@ -29,14 +29,14 @@ import numpy as np
 from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment, positive_float
 from rolling_disk_ros.cli.summary import phase_lines, surface_text
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.bridge_loop import DEFAULT_MAGNET_LOOKAHEAD, run_with_bridge
-from rolling_disk_ros.core.dynamics import max_invariant_residual
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.integrator import simulate
-from rolling_disk_ros.core.limits import check_plan, DEFAULT_MAX_ACCELERATION, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.base.limits import check_plan, DEFAULT_MAX_ACCELERATION, \
     DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MotionLimits
-from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, SURFACE_TOLERANCE
-from rolling_disk_ros.core.robot import RobotParameters
+from rolling_disk_ros.core.model.dynamics import max_invariant_residual
+from rolling_disk_ros.core.model.integrator import simulate
+from rolling_disk_ros.core.offline.bridge_loop import DEFAULT_MAGNET_LOOKAHEAD, run_with_bridge
+from rolling_disk_ros.core.planning.maneuver import PATHS, Plan, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.robot.parameters import RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds
 
 DEFAULT_DISK_RADIUS = 0.2
@@ -363,7 +363,7 @@ def run(args: argparse.Namespace) -> int:
                                         args.surface_tolerance, not args.no_closed_forms,
                                         args.path, limits)
     except (ValueError, TypeError, OSError) as error:
-        # The core's domain errors are ValueErrors (core/errors.py); TypeError and OSError
+        # The core's domain errors are ValueErrors (core/base/errors.py); TypeError and OSError
         # come from a malformed or missing example file.
         return _fail(str(error))
     except ArithmeticError as error:

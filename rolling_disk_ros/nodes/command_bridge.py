@@ -9,17 +9,18 @@ steering torque] in N m, in ``joints`` order, for ros2_control's JointGroupEffor
 ``magnet/current`` (std_msgs/Float64, A), ``magnet/force`` (geometry_msgs/WrenchStamped in
 base_link, force.z = -F: the pull towards the surface; stamped with the odometry it was
 computed from) and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, on every change of
-status and every ``diagnostic_period``). The physics is :mod:`rolling_disk_ros.core.actuation`;
-docs/command_bridge.md has the full contract and the fail-safe behaviour.
+status and every ``diagnostic_period``). The physics is
+:mod:`rolling_disk_ros.core.robot.actuation`; docs/command_bridge.md has the full contract and the
+fail-safe behaviour.
 
 A managed (lifecycle) node: every parameter is declared and checked at construction (a bad
 one stops the node at start-up); ``on_configure`` creates the topics and the output timer,
 ``on_cleanup`` destroys them (unconfigured: nothing is published). Inactive, it brakes the
 robot to rest and holds it there (the holding torque against gravity, the holding magnet
 setpoint for the current orientation) and refuses commands; active, it drives.
-:func:`~rolling_disk_ros.core.actuation.brake_and_hold` (through
-:class:`~rolling_disk_ros.core.wheel_integral.WheelIntegral`, with integral action on the wheel
-when ``wheel_integral_gain`` > 0, as the law while driving) is also the output while idle and
+:func:`~rolling_disk_ros.core.robot.actuation.brake_and_hold` (through
+:class:`~rolling_disk_ros.core.control.wheel_integral.WheelIntegral`, with integral action on the
+wheel when ``wheel_integral_gain`` > 0, as the law while driving) is also the output while idle and
 after the watchdog; an e-stop, lost odometry and a shutdown give zero torque. With
 ``autostart`` (the default) it configures and activates itself at start-up. Transitions come
 through the standard ``~/change_state`` service.
@@ -36,14 +37,15 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
-from rolling_disk_ros.core.actuation import actuate_ahead, Actuation, hold, hold_without_state
-from rolling_disk_ros.core.command_queue import CommandQueue
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import PlanningError
-from rolling_disk_ros.core.limits import MotionLimits
-from rolling_disk_ros.core.planner import project_pose
-from rolling_disk_ros.core.schedule import NS_PER_S
-from rolling_disk_ros.core.wheel_integral import WheelIntegral
+from rolling_disk_ros.core.base.errors import PlanningError
+from rolling_disk_ros.core.base.limits import MotionLimits
+from rolling_disk_ros.core.control.schedule import NS_PER_S
+from rolling_disk_ros.core.control.wheel_integral import WheelIntegral
+from rolling_disk_ros.core.model.command_timeline import CommandTimeline
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.planning.maneuver import project_pose
+from rolling_disk_ros.core.robot.actuation import actuate_ahead, Actuation, hold, \
+    hold_without_state
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
     state_from_odometry, valid_stamp_ns
@@ -148,7 +150,7 @@ class CommandBridgeNode(LifecycleNode):
 
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Create the topics and the output timer; start with no command and no state."""
-        self._queue = CommandQueue()
+        self._queue = CommandTimeline()
         self._deadline_ns: Optional[int] = None      # commands are fresh until then
         self._state: Optional[DiskState] = None
         self._state_stamp_ns = 0

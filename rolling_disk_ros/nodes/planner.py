@@ -2,7 +2,7 @@
 The planner node: rest-to-rest maneuvers to goal poses, sent as timed commands.
 
 Subscribes ``goal_pose`` (geometry_msgs/PoseStamped, goal heading = the pose's x axis) and
-``odom``. For each goal it plans with :func:`rolling_disk_ros.core.planner.plan_maneuver`
+``odom``. For each goal it plans with :func:`rolling_disk_ros.core.planning.maneuver.plan_maneuver`
 from the state on ``odom`` and publishes the whole schedule ahead on ``cmd_accel`` (one
 AccelStamped per input switch, stamped with its switch time, then a zero command), the planned
 motion on ``plan`` (nav_msgs/Path), ``plan_trajectory`` (trajectory_msgs/JointTrajectory) and
@@ -11,7 +11,7 @@ on ``goal_status`` (action_msgs/GoalStatusArray) and ``goal_result`` (std_msgs/S
 Plans are computed on a worker thread, so that the executor keeps serving odometry, /clock and
 new goals meanwhile. With ``control: feedback`` the schedule goes out period by period at
 ``control_rate`` instead, corrected towards the plan by
-:func:`rolling_disk_ros.core.feedback_schedule.feedback_commands` (the tracking error on
+:func:`rolling_disk_ros.core.control.feedback_schedule.feedback_commands` (the tracking error on
 ``tracking_error``, geometry_msgs/Vector3Stamped; until when more commands follow on
 ``cmd_accel_until``, rosgraph_msgs/Clock, so that the simulator's sim time waits for them), with
 final corrections at rest. The
@@ -39,22 +39,23 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rolling_disk_ros.core.braking import braking_accelerations, braking_time
-from rolling_disk_ros.core.corrections import correction_target
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError
-from rolling_disk_ros.core.feasibility import shortest_feasible_phase_time
-from rolling_disk_ros.core.feedback_schedule import AccelerationObserver, feedback_commands
-from rolling_disk_ros.core.goals import goal_errors, GoalErrors
-from rolling_disk_ros.core.integrator import load_general_integrator
-from rolling_disk_ros.core.limits import check_plan, check_position, MotionLimits, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
+from rolling_disk_ros.core.base.limits import check_plan, check_position, MotionLimits, \
     PlanLimitError
-from rolling_disk_ros.core.planner import PATHS, Plan, plan_maneuver, project_pose
-from rolling_disk_ros.core.rest_average import RestAverage
-from rolling_disk_ros.core.schedule import Command, NS_PER_S, plan_commands, plan_path, \
+from rolling_disk_ros.core.control.feedback_schedule import AccelerationObserver, feedback_commands
+from rolling_disk_ros.core.control.rest_average import RestAverage
+from rolling_disk_ros.core.control.schedule import NS_PER_S, plan_commands, plan_path, \
     predict
-from rolling_disk_ros.core.tracking import Tracker
-from rolling_disk_ros.core.tracking_errors import TrackingError
+from rolling_disk_ros.core.control.tracking import Tracker
+from rolling_disk_ros.core.feasibility.phase_time import shortest_feasible_phase_time
+from rolling_disk_ros.core.model.braking import braking_accelerations, braking_time
+from rolling_disk_ros.core.model.command_timeline import Command
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.integrator import load_general_integrator
+from rolling_disk_ros.core.planning.corrections import correction_target
+from rolling_disk_ros.core.planning.goal_errors import goal_errors, GoalErrors
+from rolling_disk_ros.core.planning.maneuver import PATHS, Plan, plan_maneuver, project_pose
+from rolling_disk_ros.core.planning.tracking_errors import TrackingError
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
     joint_trajectory_from_plan, ns_to_time, path_from_samples, pose_to_core, \
@@ -561,7 +562,7 @@ class PlannerNode(Node):
         Return the pose at rest to plan and check from: ``state`` (the latest odometry).
 
         In feedback, the mean of the odometry since the disk came to rest
-        (:mod:`rolling_disk_ros.core.rest_average`: noise averaged out), when there is one.
+        (:mod:`rolling_disk_ros.core.control.rest_average`: noise averaged out), when there is one.
         """
         mean = self._rest_average.mean() if self._control == FEEDBACK else None
         return state if mean is None else mean
@@ -627,8 +628,8 @@ class PlannerNode(Node):
         Announce how far the commands go on (feedback: ``cmd_accel_until``).
 
         Sim time does not pass the latest command received while a later time is announced
-        (:mod:`rolling_disk_ros.core.command_pacing`): while the loop runs, its end; when it
-        ends (or a braking replaces it), the stamp of the last command sent, so that sim time
+        (:mod:`rolling_disk_ros.core.control.command_pacing`): while the loop runs, its end; when
+        it ends (or a braking replaces it), the stamp of the last command sent, so that sim time
         runs freely once that command has arrived.
         """
         if self._until_pub is not None:
@@ -707,7 +708,7 @@ class PlannerNode(Node):
         Commands braking the disk to rest from its predicted state, or (None, why not).
 
         The braking starts at ``brake_ns`` (default: now + lead). Both rates decelerate
-        uniformly to zero together (:mod:`rolling_disk_ros.core.braking`), at most
+        uniformly to zero together (:mod:`rolling_disk_ros.core.model.braking`), at most
         ``brake_deceleration`` (and ``max_acceleration``), slower if needed so that the braking
         ends within ``command_horizon``.
         """

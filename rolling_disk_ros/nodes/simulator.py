@@ -10,11 +10,11 @@ JSON of the surface), ``/tf`` (tf2_msgs/TFMessage: odom -> base_link, with ``pub
 where tf2_msgs is installed), ``markers`` (visualization_msgs/MarkerArray: the surface mesh,
 latched, the disk and its heading) and, with ``publish_clock``, ``/clock``; sim time then
 waits for the planner's feedback commands announced on ``cmd_accel_until``
-(rosgraph_msgs/Clock, :mod:`rolling_disk_ros.core.command_pacing`).
-The physics is :class:`~rolling_disk_ros.core.schedule.CommandSchedule`; with ``model: dynamic``
-it is :class:`~rolling_disk_ros.ros.plant.DynamicPlant` instead (torques and magnet current in,
-stick, slip and lift-off, a ``contact`` status on ``/diagnostics``). docs/simulator.md has the
-full contract.
+(rosgraph_msgs/Clock, :mod:`rolling_disk_ros.core.control.command_pacing`).
+The physics is :class:`~rolling_disk_ros.core.control.schedule.CommandSchedule`; with ``model:
+dynamic`` it is :class:`~rolling_disk_ros.ros.plant.DynamicPlant` instead (torques and magnet
+current in, stick, slip and lift-off, a ``contact`` status on ``/diagnostics``).
+docs/simulator.md has the full contract.
 """
 
 import sys
@@ -25,13 +25,14 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, PoseWithCovarianceStamp
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rolling_disk_ros.bags.surface_json import surface_to_json, SURFACE_TOPIC
-from rolling_disk_ros.core.braking import braking_commands
-from rolling_disk_ros.core.command_pacing import CommandPacing
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError, PlanningError, StateDomainError
-from rolling_disk_ros.core.limits import check_position, MotionLimits
-from rolling_disk_ros.core.planner import project_pose
-from rolling_disk_ros.core.schedule import CommandSchedule, NS_PER_S
+from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError, \
+    StateDomainError
+from rolling_disk_ros.core.base.limits import check_position, MotionLimits
+from rolling_disk_ros.core.control.command_pacing import CommandPacing
+from rolling_disk_ros.core.control.schedule import CommandSchedule, NS_PER_S
+from rolling_disk_ros.core.model.braking import braking_commands
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.planning.maneuver import project_pose
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, diagonal_covariance, \
     pose_to_core, set_time, StateMessages, valid_stamp_ns
@@ -183,7 +184,7 @@ class SimulatorNode(Node):
         self.create_publisher(String, SURFACE_TOPIC, qos.LATCHED,
                               event_callbacks=qos.QUIET_PUBLISHER).publish(
             String(data=surface_to_json(self._surface)))
-        # Lockstep with the planner's feedback (sim time only): see core/command_pacing.py.
+        # Lockstep with the planner's feedback (sim time only): see core/control/command_pacing.py.
         self._pacing_timeout = float(p['command_lockstep_timeout'])
         self._pacing = CommandPacing(self._pacing_timeout) \
             if self._publish_clock and self._pacing_timeout > 0.0 else None

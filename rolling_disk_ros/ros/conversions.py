@@ -30,13 +30,13 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import AccelStamped, Pose, PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
-from rolling_disk_ros.core.contact_dynamics import DynamicState
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.frames import pose_quaternion
-from rolling_disk_ros.core.kinematics import body_twist
-from rolling_disk_ros.core.limits import check_command, MAX_COORDINATE, MAX_RATE, MotionLimits
-from rolling_disk_ros.core.planner import Plan
-from rolling_disk_ros.core.schedule import NS_PER_S
+from rolling_disk_ros.core.base.limits import check_command, MAX_COORDINATE, MAX_RATE, MotionLimits
+from rolling_disk_ros.core.control.schedule import NS_PER_S
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.model.frames import pose_quaternion
+from rolling_disk_ros.core.model.kinematics import body_twist
+from rolling_disk_ros.core.planning.maneuver import Plan
+from rolling_disk_ros.core.robot.contact_dynamics import DynamicState
 from rolling_disk_ros.core.surfaces import Surface
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -92,8 +92,8 @@ def _heading_of(x: float, y: float, z: float, w: float) -> np.ndarray:
     """
     Return the x axis of quaternion (x, y, z, w), normalised first, shape (3,).
 
-    The first column of :func:`~rolling_disk_ros.core.frames.matrix_from_quaternion`, in plain
-    floats (every odometry message passes here).
+    The first column of :func:`~rolling_disk_ros.core.model.frames.matrix_from_quaternion`, in
+    plain floats (every odometry message passes here).
 
     Raises
     ------

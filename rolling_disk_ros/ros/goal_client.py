@@ -22,7 +22,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rolling_disk_ros.core.units import NS_PER_S
+from rolling_disk_ros.core.base.units import NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import goal_pose
 from std_msgs.msg import String

@@ -5,7 +5,7 @@ Every marker is in the odom frame with absolute coordinates (no TF needed to sho
 expires, and has its own namespace (id 0), so each new message replaces the previous one of
 its kind:
 
-- ``surface``: the surface as a TRIANGLE_LIST (:mod:`rolling_disk_ros.core.surface_mesh`,
+- ``surface``: the surface as a TRIANGLE_LIST (:mod:`rolling_disk_ros.core.surfaces.display_mesh`,
   every vertex on M), published once, latched;
 - ``disk``: a CYLINDER of radius r centred at x + r n, its axis along the axle sigma;
 - ``heading``: an ARROW from the disk's centre along gamma;
@@ -23,12 +23,13 @@ from geometry_msgs.msg import Point
 from nav_msgs.msg import Path
 import numpy as np
 from rclpy.node import Node
-from rolling_disk_ros.core.dynamics import cross3, DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.frames import quaternion_from_matrix
-from rolling_disk_ros.core.schedule import NS_PER_S
-from rolling_disk_ros.core.surface_mesh import MAX_CELLS_PER_SIDE, surface_mesh, SurfaceMesh
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.control.schedule import NS_PER_S
+from rolling_disk_ros.core.model.dynamics import cross3, DiskState
+from rolling_disk_ros.core.model.frames import quaternion_from_matrix
 from rolling_disk_ros.core.surfaces import Surface
+from rolling_disk_ros.core.surfaces.display_mesh import MAX_CELLS_PER_SIDE, surface_mesh, \
+    SurfaceMesh
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import ns_to_time
 from rolling_disk_ros.ros.parameters import NodeParameter

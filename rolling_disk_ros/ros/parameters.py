@@ -3,8 +3,8 @@ Declaring and validating node parameters, including the surface every node share
 
 Each parameter is declared with a ``ParameterDescriptor`` (description with its unit, range,
 read-only flag) so that ``ros2 param describe`` and rqt show it. Bad values stop the node at
-start-up with :class:`~rolling_disk_ros.core.errors.InvalidParameterError`, whose message names
-the parameter, the value and what is allowed; :func:`rolling_disk_ros.ros.runner.run_node`
+start-up with :class:`~rolling_disk_ros.core.base.errors.InvalidParameterError`, whose message
+names the parameter, the value and what is allowed; :func:`rolling_disk_ros.ros.runner.run_node`
 prints that one line and exits non-zero.
 
 The surface parameters are ``surface.kind`` (read-only string) plus ``surface.<name>`` for each
@@ -29,10 +29,10 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.base.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
     DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MAX_RATE
-from rolling_disk_ros.core.planner import DISK_RADIUS_RANGE
+from rolling_disk_ros.core.planning.maneuver import DISK_RADIUS_RANGE
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds, \
     surface_parameters
 import yaml
@@ -283,7 +283,7 @@ BASE_FRAME_ID = NodeParameter('base_frame_id', 'base_link',
                               'body frame (x forward, y along the axle, z along the normal)',
                               read_only=True)
 #: Largest time a command may be stamped ahead of now: later stamps are refused, so that no
-#: stamp can keep a command watchdog from firing (core/limits.py).
+#: stamp can keep a command watchdog from firing (core/base/limits.py).
 COMMAND_HORIZON = NodeParameter('command_horizon', DEFAULT_COMMAND_HORIZON,
                                 'largest time a command may be stamped ahead of now (later ones '
                                 'are refused; longer plans too)', 's', 1e-3, 86400.0)

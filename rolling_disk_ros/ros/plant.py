@@ -6,7 +6,7 @@ wheel and steering torques on ``<controller_name>/commands`` (std_msgs/Float64Mu
 command bridge's output), the last coil current on ``magnet/current`` (std_msgs/Float64,
 turned into a pull by the magnet model) and the last force on ``disturbance``
 (geometry_msgs/WrenchStamped, odom frame, on the contact point), and integrates
-:class:`~rolling_disk_ros.core.contact_dynamics.DynamicModel`, in which the contact sticks,
+:class:`~rolling_disk_ros.core.robot.contact_dynamics.DynamicModel`, in which the contact sticks,
 slips or detaches. Nothing received yet means zero torque, zero current and no disturbance.
 
 Robot parameters have the command bridge's names
@@ -32,13 +32,13 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
-from rolling_disk_ros.core.contact_dynamics import DETACHED, dynamic_state_from, \
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.base.units import NS_PER_S
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.robot.contact_dynamics import DETACHED, dynamic_state_from, \
     DynamicInputs, DynamicModel, DynamicState, STICK
-from rolling_disk_ros.core.dynamics import DiskState
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.robot import RobotParameters
+from rolling_disk_ros.core.robot.parameters import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
-from rolling_disk_ros.core.units import NS_PER_S
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import joint_state, ns_to_time
 from rolling_disk_ros.ros.parameters import declare_parameters, NodeParameter
@@ -119,7 +119,7 @@ class DynamicPlant:
     """
     The dynamic model with its held inputs, stepped by the simulator node.
 
-    It has what the node uses of :class:`~rolling_disk_ros.core.schedule.CommandSchedule`
+    It has what the node uses of :class:`~rolling_disk_ros.core.control.schedule.CommandSchedule`
     (``time_ns``, ``state``, ``advance``, ``reset``) plus the outputs of the dynamic model.
     """
 

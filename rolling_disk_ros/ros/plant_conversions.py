@@ -10,9 +10,9 @@ input it holds):
 - ``disturbance`` (geometry_msgs/WrenchStamped): force [N] on the contact point, in ``odom``.
 
 Outputs: ``nav_msgs/Odometry`` with the true body twist of a possibly slipping disk
-(:func:`rolling_disk_ros.core.kinematics.contact_twist`) and the ``contact`` status
+(:func:`rolling_disk_ros.core.model.kinematics.contact_twist`) and the ``contact`` status
 (diagnostic_msgs/DiagnosticStatus) of a
-:class:`~rolling_disk_ros.core.contact_dynamics.ContactReport`.
+:class:`~rolling_disk_ros.core.robot.contact_dynamics.ContactReport`.
 """
 
 import math
@@ -22,9 +22,9 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rolling_disk_ros.core.contact_dynamics import ContactReport, DETACHED, DynamicState, \
+from rolling_disk_ros.core.model.kinematics import contact_twist
+from rolling_disk_ros.core.robot.contact_dynamics import ContactReport, DETACHED, DynamicState, \
     SLIP, STICK
-from rolling_disk_ros.core.kinematics import contact_twist
 from rolling_disk_ros.core.surfaces import Surface
 from rolling_disk_ros.ros.conversions import ns_to_time, pose_from_core
 from std_msgs.msg import Float64, Float64MultiArray

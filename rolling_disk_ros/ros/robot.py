@@ -3,8 +3,8 @@ The robot model's node parameters, shared by the command bridge and the planner.
 
 The command bridge always declares them; the planner declares them only with
 ``phase_time: auto``, to choose the phase time the robot's limits allow
-(:func:`rolling_disk_ros.core.feasibility.shortest_feasible_phase_time`). One YAML file with
-these parameters under ``/**`` therefore configures both. docs/command_bridge.md lists them.
+(:func:`rolling_disk_ros.core.feasibility.phase_time.shortest_feasible_phase_time`). One YAML file
+with these parameters under ``/**`` therefore configures both. docs/command_bridge.md lists them.
 """
 
 import math
@@ -12,10 +12,10 @@ from typing import Dict, Optional, Tuple
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rolling_disk_ros.core.errors import InvalidParameterError
-from rolling_disk_ros.core.feasibility import DEFAULT_PLAN_MARGIN
-from rolling_disk_ros.core.planner import PHASE_TIME_RANGE
-from rolling_disk_ros.core.robot import MagnetModel, RobotParameters
+from rolling_disk_ros.core.base.errors import InvalidParameterError
+from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN
+from rolling_disk_ros.core.planning.maneuver import PHASE_TIME_RANGE
+from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.ros.parameters import declare_parameters, NodeParameter
 
 #: The value of ``phase_time`` that asks for the shortest feasible phase time.
@@ -138,7 +138,7 @@ def declare_phase_time(node: Node) -> Optional[float]:
     ------
     InvalidParameterError
         Anything else than 'auto' or a finite number in the planner's
-        :data:`~rolling_disk_ros.core.planner.PHASE_TIME_RANGE`.
+        :data:`~rolling_disk_ros.core.planning.maneuver.PHASE_TIME_RANGE`.
 
     """
     low, high = PHASE_TIME_RANGE

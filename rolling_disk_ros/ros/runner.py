@@ -12,7 +12,7 @@ part of that stop, not an error).
 
 One line on stderr, no traceback, for what is wrong at start-up:
 
-- a parameter refused (:class:`~rolling_disk_ros.core.errors.InvalidParameterError`):
+- a parameter refused (:class:`~rolling_disk_ros.core.base.errors.InvalidParameterError`):
   ``<program>: invalid <parameter>: <value> (allowed: ...)``, exit code
   :data:`EXIT_BAD_PARAMETER`;
 - ROS arguments rcl cannot parse (``-r __ns:=//bad``) or a node name or namespace it refuses:
@@ -29,7 +29,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger_level, LoggingSeverity, set_logger_level
 from rclpy.node import Node
 
-from rolling_disk_ros.core.errors import InvalidParameterError
+from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.ros.parameters import warn_undeclared
 
 #: Exit code of a node refused at start-up for a parameter.

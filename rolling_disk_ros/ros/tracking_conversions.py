@@ -6,9 +6,9 @@ Messages of the closed loop: the planner's tracking error, the simulator's noisy
   reference ahead: > 0), ``vector.y`` = cross-track error [m] (the reference to the left:
   > 0), ``vector.z`` = heading error [rad] in (-pi, pi] (the reference heading's angle about
   the surface normal from the disk's heading), as
-  :class:`~rolling_disk_ros.core.tracking_errors.TrackingError` defines them.
+  :class:`~rolling_disk_ros.core.planning.tracking_errors.TrackingError` defines them.
 - The simulator's noisy ``odom`` (:func:`noisy_odometry`): the pose moved by
-  :class:`~rolling_disk_ros.core.odometry_noise.OdometryNoise`, the twist unchanged.
+  :class:`~rolling_disk_ros.core.robot.odometry_noise.OdometryNoise`, the twist unchanged.
 """
 
 import copy
@@ -18,10 +18,10 @@ from typing import Dict, Optional
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
-from rolling_disk_ros.core.frames import matrix_from_quaternion
-from rolling_disk_ros.core.odometry_noise import MAX_HEADING_STD, MAX_POSITION_STD, \
+from rolling_disk_ros.core.model.frames import matrix_from_quaternion
+from rolling_disk_ros.core.planning.tracking_errors import TrackingError
+from rolling_disk_ros.core.robot.odometry_noise import MAX_HEADING_STD, MAX_POSITION_STD, \
     OdometryNoise
-from rolling_disk_ros.core.tracking_errors import TrackingError
 from rolling_disk_ros.ros.conversions import ns_to_time, pose_from_core, pose_to_core
 from rolling_disk_ros.ros.parameters import NodeParameter
 
