@@ -43,6 +43,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from proc_cpu import cpu_seconds, load_line
 import rclpy
+from rolling_disk_ros.graph.processes import localhost_environment
 from rolling_disk_ros.ros import qos
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -233,13 +234,11 @@ def main():
     measured = [bridge, peer]
     if args.compare:
         tree = os.path.abspath(args.compare)
-        measured.append(subprocess.Popen(
-            [sys.executable, '-m', 'rolling_disk_ros.nodes.command_bridge', '--ros-args',
-             '--params-file', FLAT, '-r', '__ns:=/before', '-r', 'odom:=/odom', '-r',
-             'cmd_accel:=/cmd_accel', '-r', 'e_stop:=/e_stop'],
-            env=dict(os.environ, PYTHONPATH=tree), stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL, start_new_session=True))
-        STARTED.append(measured[-1])
+        measured.append(start('-m', 'rolling_disk_ros.nodes.command_bridge', '--ros-args',
+                              '--params-file', FLAT, '-r', '__ns:=/before', '-r',
+                              'odom:=/odom', '-r', 'cmd_accel:=/cmd_accel', '-r',
+                              'e_stop:=/e_stop',
+                              env=dict(localhost_environment(), PYTHONPATH=tree)))
     # Start-up (imports, discovery, the first outputs) is not what is measured.
     window((), 8.0, node)
     received['torques'].clear()

@@ -21,25 +21,27 @@ Run (nodes stay on this machine; use the sandbox where there is one)::
 
 import argparse
 import os
-import signal
 import statistics
-import subprocess
 import sys
 import time
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 50))
+from geometry_msgs.msg import AccelStamped, PoseStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from proc_cpu import load_line
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rolling_disk_ros.core.control.schedule import CommandSchedule, NS_PER_S
+from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.surfaces import make_surface
+from rolling_disk_ros.graph.processes import keep_on_this_machine, localhost_environment, \
+    Process, stop_all
+from rosgraph_msgs.msg import Clock
 
-from geometry_msgs.msg import AccelStamped, PoseStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-import numpy as np  # noqa: E402
-from proc_cpu import load_line  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from rolling_disk_ros.core.control.schedule import CommandSchedule, NS_PER_S  # noqa: E402
-from rolling_disk_ros.core.model.dynamics import DiskState  # noqa: E402
-from rolling_disk_ros.core.surfaces import make_surface  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
+# A domain of the benches' own unless one is set; discovery on this machine only (the
+# middleware reads both when rclpy.init creates the context).
+os.environ.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 50))
+keep_on_this_machine(localhost_environment())
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FLAT = os.path.join(REPO, 'config', 'flat.yaml')
@@ -76,26 +78,17 @@ except KeyboardInterrupt:
 STARTED = []
 
 
-def start(*args):
-    """Start a Python process with the package on the path; return it."""
-    env = dict(os.environ, PYTHONPATH=REPO + os.pathsep + os.environ.get('PYTHONPATH', ''))
-    process = subprocess.Popen([sys.executable, *args], env=env, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, start_new_session=True)
+def start(*args, env=None):
+    """Start ``python ARGS`` on this machine only, the package on its path; return it."""
+    process = Process(' '.join(args[:2]), [sys.executable, *args],
+                      localhost_environment() if env is None else env, None)
     STARTED.append(process)
     return process
 
 
 def stop(*processes):
-    """Ctrl-C the processes and wait for them."""
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    for process in processes:
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+    """Ctrl-C the processes and wait for them (10 s, then SIGKILL)."""
+    stop_all(processes, timeout=10.0)
 
 
 def spin_until(node, condition, timeout=60.0):

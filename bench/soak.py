@@ -55,12 +55,13 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rolling_disk_ros.bags.surface_json import surface_from_parameters  # noqa: E402
-from rolling_disk_ros.cli.demo import demo_environment, Process  # noqa: E402
 from rolling_disk_ros.config_files import read_parameters  # noqa: E402
 from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError  # noqa: E402
 from rolling_disk_ros.core.base.limits import check_plan, MotionLimits  # noqa: E402
 from rolling_disk_ros.core.model.frames import matrix_from_quaternion  # noqa: E402
 from rolling_disk_ros.core.planning.maneuver import plan_maneuver  # noqa: E402
+from rolling_disk_ros.graph.processes import localhost_environment, node_argv, \
+    parameter_overlay, Process, record_argv, RECORDER, stop_graph  # noqa: E402
 from rolling_disk_ros.ros import qos  # noqa: E402
 from rolling_disk_ros.ros.conversions import goal_pose  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -272,22 +273,18 @@ class Graph:
         self.config = config
         self.logs = out / 'logs'
         self.logs.mkdir(parents=True, exist_ok=True)
-        self.env = demo_environment()
+        self.env = localhost_environment()
         overlay = {
             '/**/simulator': {'publish_clock': True, 'real_time_factor': rate},
             '/**/planner': {'use_sim_time': True, 'odom_timeout': PLANNER_ODOM_TIMEOUT},
             '/**/command_bridge': {'use_sim_time': True},
         }
         self.overlay = self.logs / 'soak_parameters.yaml'
-        self.overlay.write_text(yaml.safe_dump(
-            {node: {'ros__parameters': values} for node, values in overlay.items()}))
-        self.argv = {name: [sys.executable, '-m', 'rolling_disk_ros.cli.main', 'node', name,
-                            '--ros-args', '--params-file', str(config), '--params-file',
-                            str(self.overlay)] for name in self.NODES}
+        self.overlay.write_text(yaml.safe_dump(parameter_overlay(overlay)))
+        self.argv = {name: node_argv(name, ['--params-file', str(config), '--params-file',
+                                            str(self.overlay)]) for name in self.NODES}
         if record:
-            self.argv['recorder'] = [sys.executable, '-m', 'rolling_disk_ros.cli.main',
-                                     'record', '-o', str(out / 'bag'), '--params-file',
-                                     str(config)]
+            self.argv[RECORDER] = record_argv(out / 'bag', config)
         self.processes = {}
         self.starts = dict.fromkeys(self.argv, 0)
         self.crashes = []
@@ -303,18 +300,17 @@ class Graph:
         """Count and restart every process that exited (a crash)."""
         for name, process in list(self.processes.items()):
             if not process.running():
-                self.crashes.append({'process': name, 'exit_code': process.popen.returncode,
+                self.crashes.append({'process': name, 'exit_code': process.returncode,
                                      'last_line': process.last_line()})
                 self._start(name)
 
     def rss(self):
         """Return the resident memory [bytes] of each process now."""
-        return {name: rss_bytes(process.popen.pid) for name, process in self.processes.items()}
+        return {name: rss_bytes(process.pid) for name, process in self.processes.items()}
 
     def stop(self):
         """SIGINT every process (the recorder first); return their exit codes."""
-        order = sorted(self.processes, key=lambda name: name != 'recorder')
-        return {name: self.processes[name].stop() for name in order}
+        return stop_graph(self.processes)
 
     def warnings(self):
         """Return each node's warnings, grouped by kind, over all its starts."""

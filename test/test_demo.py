@@ -40,13 +40,7 @@ def _x_axis(q):
 @pytest.mark.slow
 def test_demo_sphere_fast(tmp_path, start_executable, capsys):
     out = tmp_path / 'demo'
-    demo = start_executable('rolling-disk', 'demo', '--example', 'sphere', '--fast',
-                            '--out', str(out))
-    try:
-        code = demo.popen.wait(DEMO_TIMEOUT)
-    except Exception:  # noqa: B902 - TimeoutExpired: report with the demo's output
-        pytest.fail(f'demo did not finish in {DEMO_TIMEOUT} s\n{demo.describe()}\n'
-                    f'{demo.stdout()}')
+    code, _, demo = _run_demo(start_executable, '--example', 'sphere', '--out', str(out))
     assert code == 0, f'{demo.describe()}\n{demo.stdout()}'
     assert 'SUCCEEDED' in demo.stdout()
 
@@ -101,6 +95,7 @@ def _config_with_bridge_parameters(tmp_path, **parameters):
 
 
 def _run_demo(start_executable, *args):
+    """Run ``rolling-disk demo --fast ARGS``; return its code, its stderr reasons, the process."""
     demo = start_executable('rolling-disk', 'demo', '--fast', *args)
     try:
         code = demo.popen.wait(DEMO_TIMEOUT)

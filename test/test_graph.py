@@ -10,12 +10,12 @@ w_r* = 2 * (path length / r) / T and the heading at the end of the rolling phase
 import math
 import os
 import subprocess
-import sys
 
 from geometry_msgs.msg import PoseStamped
 from graph_probe import GRAPH_TOPICS, heading_error, NS, Probe, stamp_ns
 import numpy as np
 import pytest
+from rolling_disk_ros.graph.processes import cli_argv
 import yaml
 
 pytestmark = pytest.mark.ros
@@ -264,8 +264,8 @@ def test_two_robots_in_two_namespaces(start_executable):
 
 def run_cli(ros_env, *args, timeout=120.0):
     """Run ``rolling-disk ARGS`` as a subprocess; return (exit code, stdout + stderr)."""
-    proc = subprocess.run([sys.executable, '-m', 'rolling_disk_ros.cli.main', *args],
-                          env=ros_env, capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(cli_argv(*args), env=ros_env, capture_output=True, text=True,
+                          timeout=timeout)
     return proc.returncode, proc.stdout + proc.stderr
 
 

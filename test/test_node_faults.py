@@ -17,6 +17,7 @@ import time
 
 from graph_probe import Probe, RELIABLE
 import pytest
+from rolling_disk_ros.graph.processes import cli_argv
 from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.ros
@@ -89,8 +90,8 @@ def test_killed_simulator_leaves_no_dead_plan_to_the_bridge(start_executable, pr
 
 def run_cli(ros_env, *args, timeout=120.0):
     """Run ``rolling-disk ARGS``; return (exit code, stdout, stderr)."""
-    proc = subprocess.run([sys.executable, '-m', 'rolling_disk_ros.cli.main', *args],
-                          env=ros_env, capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(cli_argv(*args), env=ros_env, capture_output=True, text=True,
+                          timeout=timeout)
     return proc.returncode, proc.stdout, proc.stderr
 
 
@@ -99,9 +100,8 @@ def test_killed_planner_ends_goal_wait_with_its_own_code(start_executable, ros_e
     planner = start_executable('planner', *node_args('phase_time:=3.0'))
     probe.watch(simulator)
     probe.wait_odom()
-    client = subprocess.Popen(
-        [sys.executable, '-u', '-m', 'rolling_disk_ros.cli.main', 'goal', *map(str, GOAL),
-         '--wait'], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    client = subprocess.Popen(cli_argv('goal', *map(str, GOAL), '--wait'), env=ros_env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = client.stdout.readline()
         assert line.startswith('published goal'), line + client.stderr.read()

@@ -49,30 +49,22 @@ legend; its exit code is the feedback run's.
 """
 
 import argparse
-import json
-import math
-import os
 from pathlib import Path
-import signal
-import subprocess
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, Optional
 
-from nav_msgs.msg import Odometry
 import rclpy
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS, MATCHED_TOPIC, \
-    NODE_NAME as RECORDER_NODE
+from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS
 from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
+from rolling_disk_ros.cli.progress import PhaseProgress
 from rolling_disk_ros.config_files import config_path, example_names, read_parameters
-from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.disturbance import PushPublisher, TOPIC as DISTURBANCE_TOPIC
-from rolling_disk_ros.ros.goal_client import GoalClient
+from rolling_disk_ros.graph.processes import keep_on_this_machine, localhost_environment, \
+    node_argv, parameter_overlay, Process, record_argv, RECORDER, stop_graph, STOP_TIMEOUT
+from rolling_disk_ros.graph.watcher import DemoWatcher
+from rolling_disk_ros.ros.disturbance import TOPIC as DISTURBANCE_TOPIC
 from rolling_disk_ros.scenarios import CONTROL_SETTLE_TIME, push_events, push_window, \
     Scenario, SCENARIOS, SETTLE_TIME, world
-from std_msgs.msg import Float64MultiArray, String
 import yaml
 
 EXIT_OK = 0
@@ -94,18 +86,10 @@ STARTUP_TIMEOUT = 120.0
 OUTCOME_MARGIN = 60.0
 #: Sim seconds recorded after the outcome, so the bag ends with the disk at rest.
 TAIL_TIME = 0.3
-#: Wall seconds a process gets to exit after SIGINT before it is killed.
-STOP_TIMEOUT = 20.0
 #: Topics whose publishers the recorder must have matched before the goal is sent.
 RECORDED_BEFORE_GOAL = ('odom', 'cmd_accel', 'goal_pose', 'goal_status', 'joint_states')
 #: The same for the bridge's topics, when it runs.
 BRIDGE_TOPICS = ('effort_controller/commands', 'magnet/current', 'magnet/force')
-#: The bag's last odometry must be this close to the goal [m] for exit code 0.
-BAG_GOAL_TOLERANCE = 1e-3
-#: With odometry noise (ground_truth in the bag), its last true pose must be this close [m]:
-#: the planner judges the goal on the noisy odometry, and with 1 mm and 0.1 degree of noise the
-#: closed loop keeps the true end within 3 mm (the noise scenario measured 0.06 to 1.1 mm).
-TRUE_GOAL_TOLERANCE = 3e-3
 #: The planner's odom_timeout in the demo [s, wall clock]: its default (1 s) aborts the goal
 #: when a loaded machine stalls the simulator that long.
 PLANNER_ODOM_TIMEOUT = 10.0
@@ -126,9 +110,6 @@ DYNAMIC_REST_RATE_TOLERANCE = 1e-3
 #: With --model dynamic --fast, how long sim time waits for the bridge at a tick [s, wall
 #: clock] once it has run (until its first outputs the simulator waits without a limit).
 LOCKSTEP_TIMEOUT = 30.0
-#: Environment variables that would send discovery elsewhere than this machine.
-UNSAFE_VARIABLES = ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
-                    'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 
 
 class DemoError(RuntimeError):
@@ -173,57 +154,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "bridge's in this robot parameter (the simulator's plant.NAME, e.g. "
                         'magnet_gain=14 magnet_saturation_force=70 for a magnet 30 %% weaker); '
                         'repeatable')
-
-
-def demo_environment() -> Dict[str, str]:
-    """Return the environment for the demo's processes: localhost discovery, own domain."""
-    env = dict(os.environ)
-    for name in UNSAFE_VARIABLES:
-        env.pop(name, None)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
-    env['PYTHONUNBUFFERED'] = '1'
-    package_root = str(Path(__file__).resolve().parent.parent.parent)
-    env['PYTHONPATH'] = os.pathsep.join(
-        [package_root] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
-    return env
-
-
-class Process:
-    """A background process of the demo, its output in a log file."""
-
-    def __init__(self, name: str, argv: List[str], env: Dict[str, str], log_dir: Path):
-        self.name = name
-        self.log_path = log_dir / f'{name}.log'
-        with open(self.log_path, 'wb') as log:
-            self.popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,
-                                          stderr=subprocess.STDOUT, env=env,
-                                          start_new_session=True)
-
-    def running(self) -> bool:
-        """Whether it has not exited yet."""
-        return self.popen.poll() is None
-
-    def last_line(self) -> str:
-        """Return the last line of its log (why it stopped, usually)."""
-        lines = self.log_path.read_text(errors='replace').strip().splitlines()
-        return lines[-1] if lines else '(no output)'
-
-    def stop(self, timeout: float = STOP_TIMEOUT) -> Optional[int]:
-        """SIGINT, wait, then SIGKILL its process group; return the exit code."""
-        if self.running():
-            self.popen.send_signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait()
-        return self.popen.returncode
-
-
-def _node_argv(name: str, ros_args: List[str]) -> List[str]:
-    return [sys.executable, '-m', 'rolling_disk_ros.cli.main', 'node', name, '--ros-args',
-            *ros_args]
 
 
 def _bridge_importable() -> Optional[str]:
@@ -314,10 +244,8 @@ def run(args: argparse.Namespace) -> int:
               'without it)', file=sys.stderr)
         return EXIT_FAILED
     out = Path(args.out or f'demo_{scenario.name if scenario else config.stem}')
-    env = demo_environment()
-    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID')})
-    for name in UNSAFE_VARIABLES:
-        os.environ.pop(name, None)
+    env = localhost_environment()
+    keep_on_this_machine(env)
     if not args.compare:
         return Demo(args, config, parameters, out, env, args.control, scenario).run()
     return _compare(args, config, parameters, out, env, scenario)
@@ -326,9 +254,9 @@ def run(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace, config: Path, parameters: Dict[str, object], out: Path,
              env: Dict[str, str], scenario: Optional[Scenario]) -> int:
     """Run each control mode of :data:`COMPARED`, then draw both; return the last one's code."""
+    from rolling_disk_ros.bags.demo_report import comparison_line, comparison_runs
     from rolling_disk_ros.bags.figures import plot_comparison
-    from rolling_disk_ros.bags.plan_tracking import plan_tracking
-    from rolling_disk_ros.bags.reader import BagError, open_bag
+    from rolling_disk_ros.bags.reader import BagError
     bags, code = {}, EXIT_FAILED
     for control in COMPARED:
         demo = Demo(args, config, parameters, out / control, env, control, scenario)
@@ -337,10 +265,7 @@ def _compare(args: argparse.Namespace, config: Path, parameters: Dict[str, objec
             return EXIT_FAILED
         bags[control] = demo.bag
     try:
-        runs = {}
-        for control, bag in bags.items():
-            with open_bag(bag) as opened:
-                runs[control.replace('_', ' ')] = plan_tracking(opened)
+        runs = comparison_runs(bags)
     except BagError as exc:
         print(f'rolling-disk demo: no comparison: {exc}', file=sys.stderr)
         return EXIT_FAILED
@@ -348,10 +273,7 @@ def _compare(args: argparse.Namespace, config: Path, parameters: Dict[str, objec
     title = (f'{scenario.description if scenario else config.stem} (live graph, dynamic '
              f'model, on {source})' if args.model == 'dynamic' else f'{config.stem} (live graph)')
     figure = plot_comparison(runs, title, out / COMPARISON_FIGURE)
-    _say(f'demo: comparison figure {figure}: ' + '; '.join(
-        f'{label} final {_mm(run.final_position_error)}, '
-        f'{_deg(math.degrees(run.final_heading_error))}, peak tracking error '
-        f'{_mm(run.peak_position_error)}' for label, run in runs.items()))
+    _say(comparison_line(figure, runs))
     return code
 
 
@@ -403,34 +325,30 @@ class Demo:
                 overlay['/**/simulator'].update(lockstep_period=1.0 / DYNAMIC_CONTROL_RATE,
                                                 lockstep_timeout=LOCKSTEP_TIMEOUT)
         overlay_path = self.out / 'logs' / 'demo_parameters.yaml'
-        overlay_path.write_text(yaml.safe_dump(
-            {node: {'ros__parameters': values} for node, values in overlay.items() if values}),
-            encoding='utf-8')
+        overlay_path.write_text(yaml.safe_dump(parameter_overlay(overlay)), encoding='utf-8')
         common = ['--params-file', str(self.config), '--params-file', str(overlay_path)]
         logs = self.out / 'logs'
-        record = [sys.executable, '-m', 'rolling_disk_ros.cli.main', 'record', '-o',
-                  str(self.bag), '--params-file', str(self.config)]
         # Neither /clock nor sim time for the recorder: following /clock costs a callback per
         # tick, and the receive time the middleware stamps does not lag behind a busy executor.
         # The analysis maps those times onto the messages' sim-time stamps.
-        record += [t for t in DEFAULT_TOPICS if t != '/clock']
-        self.processes['recorder'] = Process('recorder', record, self.env, logs)
+        record = record_argv(self.bag, self.config, [t for t in DEFAULT_TOPICS if t != '/clock'])
+        self.processes[RECORDER] = Process(RECORDER, record, self.env, logs)
         self.processes['simulator'] = Process(
-            'simulator', _node_argv('simulator', common), self.env, logs)
+            'simulator', node_argv('simulator', common), self.env, logs)
         self.processes['planner'] = Process(
-            'planner', _node_argv('planner', common), self.env, logs)
+            'planner', node_argv('planner', common), self.env, logs)
         if self.args.no_bridge:
             self.bridge_note = 'bridge not started (--no-bridge)'
         else:
             self.processes['bridge'] = Process(
-                'bridge', _node_argv('command_bridge', common), self.env, logs)
+                'bridge', node_argv('command_bridge', common), self.env, logs)
 
     def _check_alive(self) -> None:
         for name, process in list(self.processes.items()):
             if process.running():
                 continue
             hint = '; --no-bridge runs without it' if name == 'bridge' else ''
-            raise DemoError(f'{name} exited with code {process.popen.returncode}: '
+            raise DemoError(f'{name} exited with code {process.returncode}: '
                             f'{process.last_line()} (log: {process.log_path}{hint})')
 
     def run(self) -> int:
@@ -445,7 +363,7 @@ class Demo:
         self._start_processes()
         rclpy.init(args=['rolling-disk-demo'])
         try:
-            node = DemoNode(self.args.fast, self._push() is not None)
+            node = DemoWatcher(self.args.fast, self._push() is not None)
             try:
                 outcome = self._drive(node)
             finally:
@@ -539,110 +457,28 @@ class Demo:
         return plan.phases
 
     def _stop_all(self) -> None:
-        recorder = self.processes.pop('recorder', None)
-        if recorder is not None:
-            code = recorder.stop()
-            if code not in (0, None):
-                _say(f'demo: recorder exited with code {code}: {recorder.last_line()}')
-        for process in self.processes.values():
-            process.stop()
+        code = stop_graph(self.processes).get(RECORDER)
+        if code not in (0, None):
+            _say(f'demo: recorder exited with code {code}: '
+                 f'{self.processes[RECORDER].last_line()}')
 
     def _report(self, outcome: Optional[dict]) -> int:
         """Analyze the bag, print the summary; return the exit code."""
-        from rolling_disk_ros.bags.analysis import compute_metrics, load_run
-        from rolling_disk_ros.bags.figures import write_figures
-        from rolling_disk_ros.bags.reader import BagError, open_bag
+        from rolling_disk_ros.bags.demo_report import demo_metrics, summary_lines, verdict
+        from rolling_disk_ros.bags.reader import BagError
         try:
-            with open_bag(self.bag) as bag:
-                run_data = load_run(bag)
-                metrics = compute_metrics(run_data)
-                metrics.update({'bag': str(self.bag), 'storage': bag.storage,
-                                'bag_version': bag.version})
+            metrics, figures = demo_metrics(
+                self.bag, self.out, outcome,
+                None if self.scenario is None else self.scenario.name, self.control)
         except BagError as exc:
             print(f'rolling-disk demo: {exc}', file=sys.stderr)
             return EXIT_FAILED
-        figures = write_figures(run_data, self.out)
-        metrics['figures'] = [str(p) for p in figures]
-        metrics['outcome'] = outcome
-        metrics['scenario'] = None if self.scenario is None else self.scenario.name
-        metrics['control'] = self.control
-        metrics['plan_tracking'] = self._plan_tracking()
-        (self.out / 'metrics.json').write_text(json.dumps(metrics, indent=2) + '\n',
-                                               encoding='utf-8')
-        status = outcome['status'] if outcome else 'no outcome'
-        _say(f'demo: goal {status}' + (f': {outcome["reason"]}' if outcome and
-                                       outcome.get('reason') else ''))
-        _say(f'  final position error {_mm(metrics["position_error_m"])}, heading error '
-             f'{_deg(metrics["heading_error_deg"])} (last odometry in the bag vs the goal)')
-        if metrics['true_position_error_m'] is not None:
-            _say(f'  true final error {_mm(metrics["true_position_error_m"])}, heading error '
-                 f'{_deg(math.degrees(metrics["true_heading_error_rad"]))} (last ground_truth '
-                 'in the bag vs the goal)')
-        against = metrics['plan_tracking']
-        if against is not None:
-            _say(f'  against the plan (from the bag, on {against["source"]}): peak tracking '
-                 f'error {_mm(against["peak_position_m"])}, '
-                 f'{_deg(math.degrees(against["peak_heading_rad"]))}'
-                 + ''.join(f'; push ({", ".join(f"{c:.3g}" for c in p["force_n"])}) N from '
-                           f't = {p["start_s"]:.3f} to {p["end_s"]:.3f} s'
-                           for p in against['pushes']))
-        tracking = metrics['tracking_error']
-        if tracking is not None:
-            _say(f'  tracking error: max {_mm(tracking["max_position_m"])}, '
-                 f'{_deg(math.degrees(tracking["max_heading_rad"]))}; final '
-                 f'{_mm(math.hypot(tracking["final"]["along_m"], tracking["final"]["cross_m"]))}'
-                 f', {_deg(math.degrees(tracking["final"]["heading_rad"]))}')
-        residuals = metrics['residuals']
-        if residuals is not None:
-            _say(f'  largest distance from the surface {residuals["max_distance_m"]:.2e} m, '
-                 f'|gamma.n| {residuals["max_heading_normal"]:.2e}')
-        torques = ', '.join(f'{k} {v:.3g} N m' for k, v in metrics['peak_torques'].items()
-                            if v is not None)
-        _say(f'  peak torques: {torques or "n/a"}' + (f' ({self.bridge_note})'
-                                                      if self.bridge_note else ''))
-        margin = metrics['min_adhesion_margin']
-        _say(f'  smallest adhesion margin: {"n/a" if margin is None else f"{margin:.3g}"}')
-        if metrics['contact_events'] is not None:
-            _say(f'  contact: {metrics["slip_events"]} slip events; '
-                 + ', '.join(f'{e["mode"]} at {e["time"]:.3f} s'
-                             for e in metrics['contact_events'][:8]))
-        messages = sum(info['count'] for info in metrics['topics'].values())
-        _say(f'  bag: {self.bag} ({metrics["storage"]}, metadata version '
-             f'{metrics["bag_version"]}, {messages} messages, '
-             f'{metrics["odometry_samples"]} odometry)')
-        _say(f'  figures: {", ".join(p.name for p in figures)} in {self.out}; metrics.json')
-        if not (outcome and outcome['status'] == 'SUCCEEDED'):
-            return EXIT_FAILED
-        true = metrics['true_position_error_m']
-        if true is not None:
-            if true > TRUE_GOAL_TOLERANCE:
-                _say(f'demo: the true end (the last ground_truth in the bag) is {_mm(true)} '
-                     f'from the goal, more than {_mm(TRUE_GOAL_TOLERANCE)}')
-                return EXIT_FAILED
-            return EXIT_OK
-        error = metrics['position_error_m']
-        if error is None or error > BAG_GOAL_TOLERANCE:
-            _say(f'demo: the bag disagrees: its last odometry is {_mm(error)} from the goal '
-                 f'(more than {_mm(BAG_GOAL_TOLERANCE)}); the recording missed the end')
-            return EXIT_FAILED
-        return EXIT_OK
-
-    def _plan_tracking(self) -> Optional[dict]:
-        """Return the run against its plans, from the bag (None without a plan)."""
-        from rolling_disk_ros.bags.plan_tracking import plan_tracking, push_spans
-        from rolling_disk_ros.bags.reader import BagError, open_bag
-        try:
-            with open_bag(self.bag) as bag:
-                run = plan_tracking(bag)
-        except BagError:
-            return None
-        forces = [f for _, f in run.disturbances if any(f)]
-        return {'source': run.source, 'peak_position_m': run.peak_position_error,
-                'peak_heading_rad': run.peak_heading_error,
-                'final_position_m': run.final_position_error,
-                'final_heading_rad': run.final_heading_error,
-                'pushes': [{'start_s': a, 'end_s': b, 'force_n': [float(c) for c in f]}
-                           for (a, b), f in zip(push_spans(run), forces)]}
+        for line in summary_lines(metrics, figures, outcome, self.bridge_note, self.out):
+            _say(line)
+        reached, why_not = verdict(metrics, outcome)
+        if why_not:
+            _say(why_not)
+        return EXIT_OK if reached else EXIT_FAILED
 
 
 def _nested(values: Dict[str, object]) -> Dict[str, object]:
@@ -655,119 +491,3 @@ def _nested(values: Dict[str, object]) -> Dict[str, object]:
         else:
             nested[name] = value
     return nested
-
-
-def _mm(value: Optional[float]) -> str:
-    return 'n/a' if value is None else f'{value * 1e3:.3g} mm'
-
-
-def _deg(value: Optional[float]) -> str:
-    return 'n/a' if value is None else f'{value:.3g} deg'
-
-
-class DemoNode(Node):
-    """The demo's own node: watches the graph, sends the goal, follows its status."""
-
-    def __init__(self, sim_time: bool, pushes: bool = False) -> None:
-        super().__init__('rolling_disk_demo', parameter_overrides=[
-            Parameter('use_sim_time', value=sim_time)])
-        self.odom_count = 0
-        #: The latest odometry's stamp [ns] (the simulator's time; lockstep holds it).
-        self.odom_stamp_ns: Optional[int] = None
-        self.pusher = PushPublisher(self) if pushes else None
-        self.torque_count = 0
-        self._goals = GoalClient(self)
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos.STREAM)
-        self.create_subscription(Float64MultiArray, 'effort_controller/commands',
-                                 self._on_torque, qos.STREAM)
-        self._recorder_matched: Dict[str, int] = {}
-        self.create_subscription(String, f'/{RECORDER_NODE}/{MATCHED_TOPIC[2:]}',
-                                 self._on_matched, qos.LATCHED)
-
-    def _on_matched(self, msg: String) -> None:
-        try:
-            self._recorder_matched = dict(json.loads(msg.data))
-        except (TypeError, ValueError):
-            pass
-
-    def _on_odom(self, msg: Odometry) -> None:
-        self.odom_count += 1
-        self.odom_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-    def _on_torque(self, msg: Float64MultiArray) -> None:
-        self.torque_count += 1
-
-    @property
-    def outcome(self) -> Optional[dict]:
-        """Return the goal's final result (goal_result JSON), None while it runs."""
-        return self._goals.outcome
-
-    @property
-    def plan_start_ns(self) -> Optional[int]:
-        """Return the start of the goal's plan [ns], once it executes."""
-        return self._goals.plan_start_ns
-
-    def _recorded(self, topic: str) -> bool:
-        """Whether the recorder's subscription has matched every publisher of the topic."""
-        name = self.resolve_topic_name(topic)
-        publishers = self.count_publishers(name)
-        return publishers > 0 and self._recorder_matched.get(name, 0) >= publishers
-
-    def missing(self, topics) -> str:
-        """Say what the graph still lacks before the goal can go out ('' when ready)."""
-        lacking = []
-        if self.odom_count == 0:
-            lacking.append('no odometry from the simulator')
-        if not any(info.node_name == 'planner' for info in
-                   self.get_subscriptions_info_by_topic(self._goals.topic)) \
-                or self._goals.publisher.get_subscription_count() < 2:
-            lacking.append('planner and recorder not both matched on goal_pose')
-        unrecorded = [t for t in topics if not self._recorded(t)]
-        if unrecorded:
-            lacking.append(f'recorder not yet on {", ".join(unrecorded)}')
-        return '; '.join(lacking)
-
-    def send_goal(self, position, heading) -> None:
-        """Publish the goal, stamped with the wall time that identifies it in the results."""
-        self._goals.send(position, heading)
-
-    def now_ns(self) -> int:
-        """Return the node's time (sim time with --fast) [ns]."""
-        return self.get_clock().now().nanoseconds
-
-    def spin_once(self, timeout: float) -> None:
-        """Handle callbacks for up to ``timeout`` s."""
-        rclpy.spin_once(self, timeout_sec=timeout)
-
-
-class PhaseProgress:
-    """Shows which phase runs: a bar on a terminal, one line per phase otherwise."""
-
-    WIDTH = 30
-
-    def __init__(self, phases, total: float) -> None:
-        self.phases = phases
-        self.total = total
-        self.current = -1
-        self.tty = sys.stdout.isatty()
-
-    def show(self, elapsed_ns: int) -> None:
-        """Update the display for the time since the plan's start [ns]."""
-        t = max(0.0, elapsed_ns / 1e9)
-        index = next((i for i, p in enumerate(self.phases) if t < p.start + p.duration),
-                     len(self.phases) - 1)
-        phase = self.phases[index]
-        label = (f'phase {index + 1}/{len(self.phases)} {phase.kind} '
-                 f'{phase.angle:+.4f} rad')
-        if self.tty:
-            filled = int(self.WIDTH * min(t / self.total, 1.0)) if self.total else self.WIDTH
-            print(f'\r  [{"#" * filled}{"." * (self.WIDTH - filled)}] t = {t:6.2f} s  '
-                  f'{label}   ', end='', flush=True)
-        elif index != self.current:
-            _say(f'  t = {t:.2f} s: {label}')
-        self.current = index
-
-    def finish(self) -> None:
-        """End the bar's line."""
-        if self.tty and self.current >= 0:
-            print(flush=True)
