@@ -65,6 +65,7 @@ def demo_metrics(bag_path: Path, out: Path, outcome: Optional[dict], scenario: O
     ------
     BagError
         If the bag cannot be read.
+
     """
     with open_bag(bag_path) as bag:
         run_data = load_run(bag)

@@ -46,12 +46,17 @@ final error on ``ground_truth`` where the bag has it (with noise; the exit code 
 ``OUT/feedback``, and draws both from their bags into ``OUT/comparison.png``: paths against
 the plan, position and heading tracking errors over time, the push shaded, final errors in the
 legend; its exit code is the feedback run's.
+
+This verb holds the options and the demo's node settings; the pieces it calls are
+:mod:`rolling_disk_ros.graph.processes` (the processes and their environment),
+:mod:`rolling_disk_ros.graph.watcher` (the demo's node: the graph coming up, the goal's
+outcome), :class:`rolling_disk_ros.cli.progress.PhaseProgress` and
+:mod:`rolling_disk_ros.bags.demo_report` (metrics, figures, summary and verdict from the bag).
 """
 
 import argparse
 from pathlib import Path
 import sys
-import time
 from typing import Dict, Optional
 
 import rclpy
@@ -59,12 +64,12 @@ from rolling_disk_ros.bags.recorder import DEFAULT_TOPICS
 from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment
 from rolling_disk_ros.cli.progress import PhaseProgress
 from rolling_disk_ros.config_files import config_path, example_names, read_parameters
-from rolling_disk_ros.graph.processes import keep_on_this_machine, localhost_environment, \
-    node_argv, parameter_overlay, Process, record_argv, RECORDER, stop_graph, STOP_TIMEOUT
-from rolling_disk_ros.graph.watcher import DemoWatcher
-from rolling_disk_ros.ros.disturbance import TOPIC as DISTURBANCE_TOPIC
-from rolling_disk_ros.scenarios import CONTROL_SETTLE_TIME, push_events, push_window, \
-    Scenario, SCENARIOS, SETTLE_TIME, world
+from rolling_disk_ros.graph.processes import GraphError, keep_on_this_machine, \
+    localhost_environment, node_argv, parameter_overlay, Process, record_argv, RECORDER, \
+    stop_graph, STOP_TIMEOUT
+from rolling_disk_ros.graph.watcher import BRIDGE, DemoWatcher
+from rolling_disk_ros.scenarios import CONTROL_SETTLE_TIME, push_window, Scenario, SCENARIOS, \
+    SETTLE_TIME, world
 import yaml
 
 EXIT_OK = 0
@@ -80,21 +85,13 @@ LIST = 'list'
 COMPARED = ('open_loop', 'feedback')
 #: The --compare figure, in OUT.
 COMPARISON_FIGURE = 'comparison.png'
-#: Wall seconds to wait for the graph to come up (processes start, discover each other).
-STARTUP_TIMEOUT = 120.0
 #: Wall seconds allowed beyond the plan's duration (scaled to wall time) for the outcome.
 OUTCOME_MARGIN = 60.0
 #: Sim seconds recorded after the outcome, so the bag ends with the disk at rest.
 TAIL_TIME = 0.3
-#: Topics whose publishers the recorder must have matched before the goal is sent.
-RECORDED_BEFORE_GOAL = ('odom', 'cmd_accel', 'goal_pose', 'goal_status', 'joint_states')
-#: The same for the bridge's topics, when it runs.
-BRIDGE_TOPICS = ('effort_controller/commands', 'magnet/current', 'magnet/force')
 #: The planner's odom_timeout in the demo [s, wall clock]: its default (1 s) aborts the goal
 #: when a loaded machine stalls the simulator that long.
 PLANNER_ODOM_TIMEOUT = 10.0
-#: Wall seconds to wait for the bridge's first torque once everything else is ready.
-BRIDGE_WAIT = 30.0
 #: The simulator models ``--model`` chooses from.
 MODELS = ('kinematic', 'dynamic')
 #: Bridge output rate with --model dynamic [Hz]: also the simulator's publish_rate and, with
@@ -112,8 +109,8 @@ DYNAMIC_REST_RATE_TOLERANCE = 1e-3
 LOCKSTEP_TIMEOUT = 30.0
 
 
-class DemoError(RuntimeError):
-    """The demo cannot go on (a node died, the graph did not come up); one-line message."""
+#: What the demo's messages about a process add, by process name.
+HINTS = {BRIDGE: '; --no-bridge runs without it'}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -340,16 +337,8 @@ class Demo:
         if self.args.no_bridge:
             self.bridge_note = 'bridge not started (--no-bridge)'
         else:
-            self.processes['bridge'] = Process(
-                'bridge', node_argv('command_bridge', common), self.env, logs)
-
-    def _check_alive(self) -> None:
-        for name, process in list(self.processes.items()):
-            if process.running():
-                continue
-            hint = '; --no-bridge runs without it' if name == 'bridge' else ''
-            raise DemoError(f'{name} exited with code {process.returncode}: '
-                            f'{process.last_line()} (log: {process.log_path}{hint})')
+            self.processes[BRIDGE] = Process(
+                BRIDGE, node_argv('command_bridge', common), self.env, logs)
 
     def run(self) -> int:
         """Start everything, run the goal, stop everything, analyze; return the exit code."""
@@ -368,7 +357,7 @@ class Demo:
                 outcome = self._drive(node)
             finally:
                 node.destroy_node()
-        except DemoError as exc:
+        except GraphError as exc:
             failed = True
             print(f'rolling-disk demo: {exc}', file=sys.stderr)
         except KeyboardInterrupt:
@@ -383,29 +372,8 @@ class Demo:
 
     def _drive(self, node) -> Optional[dict]:
         """Wait for the graph, send the goal, follow it; return the outcome (None: none)."""
-        deadline = time.monotonic() + STARTUP_TIMEOUT
         _say('demo: waiting for simulator, planner and recorder ...')
-        bridge_deadline = None
-        while True:
-            self._check_alive()
-            bridge = 'bridge' in self.processes
-            missing = node.missing(RECORDED_BEFORE_GOAL + (BRIDGE_TOPICS if bridge else ())
-                                   + ((DISTURBANCE_TOPIC,) if node.pusher else ()))
-            if bridge and node.torque_count == 0 and not node.missing(RECORDED_BEFORE_GOAL):
-                # Its timers run on /clock: silent means it has no time (or no state) yet.
-                bridge_deadline = bridge_deadline or time.monotonic() + BRIDGE_WAIT
-                if time.monotonic() > bridge_deadline:
-                    raise DemoError(f'the command bridge published no torque on '
-                                    f'{node.resolve_topic_name(BRIDGE_TOPICS[0])} in '
-                                    f'{BRIDGE_WAIT:g} s (log: {self.processes["bridge"].log_path}'
-                                    '; --no-bridge runs without it)')
-                missing = missing or 'no torque from the bridge yet'
-            if not missing:
-                break
-            if time.monotonic() > deadline:
-                raise DemoError(f'the graph did not come up in {STARTUP_TIMEOUT:g} s: '
-                                f'{missing} (logs in {self.out / "logs"})')
-            node.spin_once(0.05)
+        node.wait_for_graph(self.processes, self.out / 'logs', HINTS)
         goal_position = [float(v) for v in self.parameters['example.goal_position']]
         goal_heading = [float(v) for v in self.parameters['example.goal_heading']]
         phases = self._planned_phases(goal_position, goal_heading)
@@ -418,27 +386,9 @@ class Demo:
             total = (total + CONTROL_SETTLE_TIME + SETTLE_TIME) * (
                 1 + self.scenario.node_parameters()['planner']['max_corrections'])
         wall_budget = total / (self.args.rate if self.args.fast else 1.0) + OUTCOME_MARGIN
-        deadline = time.monotonic() + wall_budget
-        progress = PhaseProgress(phases, total)
-        push, plan_start_ns = self._push(), None
-        while node.outcome is None:
-            self._check_alive()
-            if time.monotonic() > deadline:
-                raise DemoError(f'no outcome on goal_status within {wall_budget:.0f} s')
-            node.spin_once(0.05)
-            if node.plan_start_ns is not None:
-                if push is not None and plan_start_ns is None:
-                    # The first plan's start (corrections start later plans without a push).
-                    plan_start_ns = node.plan_start_ns
-                    node.pusher.arm(push_events(push, plan_start_ns))
-                progress.show(node.now_ns() - node.plan_start_ns)
-            if node.pusher is not None and node.odom_stamp_ns is not None:
-                node.pusher.update(node.odom_stamp_ns)
-        progress.finish()
-        tail_end = node.now_ns() + round(TAIL_TIME * 1e9)
-        tail_deadline = time.monotonic() + STOP_TIMEOUT
-        while node.now_ns() < tail_end and time.monotonic() < tail_deadline:
-            node.spin_once(0.05)
+        node.follow_goal(PhaseProgress(phases, total), wall_budget, self._push(), self.processes,
+                         HINTS)
+        node.spin_for(TAIL_TIME, STOP_TIMEOUT)
         return node.outcome
 
     def _push(self):

@@ -25,6 +25,10 @@ STOP_TIMEOUT = 20.0
 RECORDER = 'recorder'
 
 
+class GraphError(RuntimeError):
+    """A graph cannot go on (a process exited, it did not come up in time); one-line message."""
+
+
 def localhost_environment() -> Dict[str, str]:
     """Return the environment for a graph's processes: localhost discovery, own domain."""
     env = dict(os.environ)
@@ -154,3 +158,16 @@ def stop_graph(processes: Mapping[str, Process],
     """
     order = sorted(processes, key=lambda name: name != RECORDER)
     return {name: processes[name].stop(timeout) for name in order}
+
+
+def check_running(processes: Mapping[str, Process], hints: Mapping[str, str]) -> None:
+    """
+    Raise :class:`GraphError` naming the first process that exited, with its last log line.
+
+    ``hints`` (by process name) end the message: what to do about that process.
+    """
+    for name, process in processes.items():
+        if not process.running():
+            raise GraphError(f'{name} exited with code {process.returncode}: '
+                             f'{process.last_line()} (log: {process.log_path}'
+                             f'{hints.get(name, "")})')

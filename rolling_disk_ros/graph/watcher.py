@@ -5,24 +5,41 @@ It counts the simulator's odometry and the bridge's torques, reads which publish
 recorder has matched (the recorder's ``matched`` topic, :mod:`rolling_disk_ros.bags.recorder`),
 sends the goal through :class:`rolling_disk_ros.ros.goal_client.GoalClient` and, for a
 scenario's push, publishes on ``disturbance``
-(:class:`rolling_disk_ros.ros.disturbance.PushPublisher`).
+(:class:`rolling_disk_ros.ros.disturbance.PushPublisher`). It waits for the graph to come up
+(:meth:`DemoWatcher.wait_for_graph`), follows the goal to its outcome
+(:meth:`DemoWatcher.follow_goal`) and, meanwhile, that every process of the graph still runs
+(:func:`rolling_disk_ros.graph.processes.check_running`).
 """
 
 import json
-from typing import Dict, Optional
+from pathlib import Path
+import time
+from typing import Dict, Mapping, Optional, Sequence
 
 from nav_msgs.msg import Odometry
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rolling_disk_ros.bags.recorder import MATCHED_TOPIC, NODE_NAME as RECORDER_NODE
+from rolling_disk_ros.graph.processes import check_running, GraphError, Process
 from rolling_disk_ros.ros import qos
-from rolling_disk_ros.ros.disturbance import PushPublisher
+from rolling_disk_ros.ros.disturbance import PushPublisher, TOPIC as DISTURBANCE_TOPIC
 from rolling_disk_ros.ros.goal_client import GoalClient
+from rolling_disk_ros.scenarios import push_events
 from std_msgs.msg import Float64MultiArray, String
 
 #: The node's name.
 NODE_NAME = 'rolling_disk_demo'
+#: The name of the command bridge's process: its first torque is awaited.
+BRIDGE = 'bridge'
+#: Wall seconds to wait for the graph to come up (processes start, discover each other).
+STARTUP_TIMEOUT = 120.0
+#: Topics whose publishers the recorder must have matched before the goal is sent.
+RECORDED_BEFORE_GOAL = ('odom', 'cmd_accel', 'goal_pose', 'goal_status', 'joint_states')
+#: The same for the bridge's topics, when it runs.
+BRIDGE_TOPICS = ('effort_controller/commands', 'magnet/current', 'magnet/force')
+#: Wall seconds to wait for the bridge's first torque once everything else is ready.
+BRIDGE_WAIT = 30.0
 
 
 class DemoWatcher(Node):
@@ -98,3 +115,72 @@ class DemoWatcher(Node):
     def spin_once(self, timeout: float) -> None:
         """Handle callbacks for up to ``timeout`` s."""
         rclpy.spin_once(self, timeout_sec=timeout)
+
+    def wait_for_graph(self, processes: Mapping[str, Process], logs: Path,
+                       hints: Mapping[str, str]) -> None:
+        """
+        Spin until the graph can take the goal; raise :class:`GraphError` if it cannot.
+
+        Ready: odometry, planner and recorder matched on goal_pose, the recorder matched on
+        every publisher of :data:`RECORDED_BEFORE_GOAL` (and of :data:`BRIDGE_TOPICS` with a
+        :data:`BRIDGE` process, of ``disturbance`` with pushes), and the bridge's first torque
+        within :data:`BRIDGE_WAIT` of the rest being ready; all within
+        :data:`STARTUP_TIMEOUT`. ``hints`` (by process name) end the messages about a process.
+        """
+        deadline = time.monotonic() + STARTUP_TIMEOUT
+        bridge_deadline = None
+        while True:
+            check_running(processes, hints)
+            bridge = BRIDGE in processes
+            missing = self.missing(RECORDED_BEFORE_GOAL + (BRIDGE_TOPICS if bridge else ())
+                                   + ((DISTURBANCE_TOPIC,) if self.pusher else ()))
+            if bridge and self.torque_count == 0 and not self.missing(RECORDED_BEFORE_GOAL):
+                # Its timers run on /clock: silent means it has no time (or no state) yet.
+                bridge_deadline = bridge_deadline or time.monotonic() + BRIDGE_WAIT
+                if time.monotonic() > bridge_deadline:
+                    raise GraphError(f'the command bridge published no torque on '
+                                     f'{self.resolve_topic_name(BRIDGE_TOPICS[0])} in '
+                                     f'{BRIDGE_WAIT:g} s (log: {processes[BRIDGE].log_path}'
+                                     f'{hints.get(BRIDGE, "")})')
+                missing = missing or 'no torque from the bridge yet'
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise GraphError(f'the graph did not come up in {STARTUP_TIMEOUT:g} s: '
+                                 f'{missing} (logs in {logs})')
+            self.spin_once(0.05)
+
+    def follow_goal(self, progress, wall_budget: float, push: Optional[Sequence],
+                    processes: Mapping[str, Process], hints: Mapping[str, str]) -> dict:
+        """
+        Spin until the goal sent has its outcome; return it (goal_result JSON).
+
+        Meanwhile ``progress.show(ns since the plan's start)`` (``progress.finish()`` at the
+        end) and, with a ``push`` (:func:`rolling_disk_ros.scenarios.push_window`), its forces
+        from the first plan's start on. Raises :class:`GraphError` if a process exits
+        (``hints`` as for :meth:`wait_for_graph`) or no outcome comes in ``wall_budget`` s.
+        """
+        deadline = time.monotonic() + wall_budget
+        plan_start_ns = None
+        while self.outcome is None:
+            check_running(processes, hints)
+            if time.monotonic() > deadline:
+                raise GraphError(f'no outcome on goal_status within {wall_budget:.0f} s')
+            self.spin_once(0.05)
+            if self.plan_start_ns is not None:
+                if push is not None and plan_start_ns is None:
+                    # The first plan's start (corrections start later plans without a push).
+                    plan_start_ns = self.plan_start_ns
+                    self.pusher.arm(push_events(push, plan_start_ns))
+                progress.show(self.now_ns() - self.plan_start_ns)
+            if self.pusher is not None and self.odom_stamp_ns is not None:
+                self.pusher.update(self.odom_stamp_ns)
+        progress.finish()
+        return self.outcome
+
+    def spin_for(self, seconds: float, wall_timeout: float) -> None:
+        """Spin for ``seconds`` of the node's clock [s] (sim time), ``wall_timeout`` s at most."""
+        end = self.now_ns() + round(seconds * 1e9)
+        wall_deadline = time.monotonic() + wall_timeout
+        while self.now_ns() < end and time.monotonic() < wall_deadline:
+            self.spin_once(0.05)
