@@ -43,7 +43,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from proc_cpu import cpu_seconds, load_line
 import rclpy
-from rolling_disk_ros.graph.processes import localhost_environment
 from rolling_disk_ros.ros import qos
 from std_msgs.msg import Float64, Float64MultiArray
 
@@ -237,8 +236,7 @@ def main():
         measured.append(start('-m', 'rolling_disk_ros.nodes.command_bridge', '--ros-args',
                               '--params-file', FLAT, '-r', '__ns:=/before', '-r',
                               'odom:=/odom', '-r', 'cmd_accel:=/cmd_accel', '-r',
-                              'e_stop:=/e_stop',
-                              env=dict(localhost_environment(), PYTHONPATH=tree)))
+                              'e_stop:=/e_stop', pythonpath=tree))
     # Start-up (imports, discovery, the first outputs) is not what is measured.
     window((), 8.0, node)
     received['torques'].clear()

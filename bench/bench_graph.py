@@ -25,23 +25,19 @@ import statistics
 import sys
 import time
 
-from geometry_msgs.msg import AccelStamped, PoseStamped
-from nav_msgs.msg import Odometry
-import numpy as np
-from proc_cpu import load_line
-import rclpy
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rolling_disk_ros.core.control.schedule import CommandSchedule, NS_PER_S
-from rolling_disk_ros.core.model.dynamics import DiskState
-from rolling_disk_ros.core.surfaces import make_surface
-from rolling_disk_ros.graph.processes import keep_on_this_machine, localhost_environment, \
-    Process, stop_all
-from rosgraph_msgs.msg import Clock
-
-# A domain of the benches' own unless one is set; discovery on this machine only (the
-# middleware reads both when rclpy.init creates the context).
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 50))
-keep_on_this_machine(localhost_environment())
+
+from geometry_msgs.msg import AccelStamped, PoseStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+import numpy as np  # noqa: E402
+from proc_cpu import load_line  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rolling_disk_ros.core.control.schedule import CommandSchedule, NS_PER_S  # noqa: E402
+from rolling_disk_ros.core.model.dynamics import DiskState  # noqa: E402
+from rolling_disk_ros.core.surfaces import make_surface  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FLAT = os.path.join(REPO, 'config', 'flat.yaml')
@@ -78,17 +74,28 @@ except KeyboardInterrupt:
 STARTED = []
 
 
-def start(*args, env=None):
-    """Start ``python ARGS`` on this machine only, the package on its path; return it."""
-    process = Process(' '.join(args[:2]), [sys.executable, *args],
-                      localhost_environment() if env is None else env, None)
+def start(*args, pythonpath=None):
+    """
+    Start ``python ARGS`` on this machine only, the package on its path; return it.
+
+    ``pythonpath`` replaces the path: the package of another checkout.
+    """
+    # Imported here, not above: bench_bridge_cpu.py --callbacks-only imports this module with
+    # another checkout's package on the path, which may have no graph/.
+    from rolling_disk_ros.graph.processes import localhost_environment, Process
+    env = localhost_environment()
+    if pythonpath is not None:
+        env['PYTHONPATH'] = pythonpath
+    process = Process(' '.join(args[:2]), [sys.executable, *args], env, None)
     STARTED.append(process)
     return process
 
 
 def stop(*processes):
     """Ctrl-C the processes and wait for them (10 s, then SIGKILL)."""
-    stop_all(processes, timeout=10.0)
+    if processes:  # none with --callbacks-only (see start)
+        from rolling_disk_ros.graph.processes import stop_all
+        stop_all(processes, timeout=10.0)
 
 
 def spin_until(node, condition, timeout=60.0):
