@@ -5,8 +5,8 @@ Every process gets :func:`localhost_environment`: ``ROS_AUTOMATIC_DISCOVERY_RANG
 a ``ROS_DOMAIN_ID`` of its own unless one is set, none of the variables that would send
 discovery elsewhere (:data:`UNSAFE_VARIABLES`), and this package on ``PYTHONPATH``. A
 :class:`Process` runs in a session of its own (a Ctrl-C at the terminal reaches only the
-launcher), its output in ``LOG_DIR/NAME.log``; it stops with SIGINT (a node's clean shutdown,
-a recorder's closed bag) and, after :data:`STOP_TIMEOUT`, SIGKILL to its process group.
+launcher), its output in ``LOG_DIR/NAME.log`` (or discarded); it stops with SIGINT (a clean
+shutdown, a closed bag) and, after :data:`STOP_TIMEOUT`, SIGKILL to its process group.
 """
 
 import os
