@@ -21,9 +21,7 @@ Run (nodes stay on this machine; use the sandbox where there is one)::
 
 import argparse
 import os
-import signal
 import statistics
-import subprocess
 import sys
 import time
 
@@ -76,26 +74,28 @@ except KeyboardInterrupt:
 STARTED = []
 
 
-def start(*args):
-    """Start a Python process with the package on the path; return it."""
-    env = dict(os.environ, PYTHONPATH=REPO + os.pathsep + os.environ.get('PYTHONPATH', ''))
-    process = subprocess.Popen([sys.executable, *args], env=env, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL, start_new_session=True)
+def start(*args, pythonpath=None):
+    """
+    Start ``python ARGS`` on this machine only, the package on its path; return it.
+
+    ``pythonpath`` replaces the path: the package of another checkout.
+    """
+    # Imported here, not above: bench_bridge_cpu.py --callbacks-only imports this module with
+    # another checkout's package on the path, which may have no graph/.
+    from rolling_disk_ros.graph.processes import localhost_environment, Process
+    env = localhost_environment()
+    if pythonpath is not None:
+        env['PYTHONPATH'] = pythonpath
+    process = Process(' '.join(args[:2]), [sys.executable, *args], env, None)
     STARTED.append(process)
     return process
 
 
 def stop(*processes):
-    """Ctrl-C the processes and wait for them."""
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    for process in processes:
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+    """Ctrl-C the processes and wait for them (10 s, then SIGKILL)."""
+    if processes:  # none with --callbacks-only (see start)
+        from rolling_disk_ros.graph.processes import stop_all
+        stop_all(processes, timeout=10.0)
 
 
 def spin_until(node, condition, timeout=60.0):
