@@ -38,7 +38,7 @@ import subprocess
 import sys
 import time
 
-from bench_graph import REPO, start, STARTED, stop
+from bench_graph import REPO, run, start, STARTED, stop
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from proc_cpu import cpu_seconds, load_line
@@ -276,7 +276,4 @@ def main():
 
 
 if __name__ == '__main__':
-    try:
-        main()
-    finally:
-        stop(*STARTED)
+    run(main)

@@ -1,13 +1,13 @@
 """
 Planning a geodesic maneuver on every surface: time to plan and final error, beside a peer.
 
-For each example config (config/<kind>.yaml of the issue-6 surfaces, plus a few harder cases:
-a thin and a fat torus, a flat ellipsoid, a narrow-waisted hyperboloid, a quartic implicit
-surface) it times ``plan_maneuver`` (the shortest geodesic: closed form on cylinder and cone,
-the numerical solver otherwise), then integrates the plan with the projected integrator and
-prints the path length, the final position and heading errors, the largest invariant residual
-and the solver's method, then the median and largest plan time of the numerical solver against
-the targets, beside the closed forms' (the floor).
+For each example config of a surface beyond the plane and the sphere (config/<kind>.yaml), plus a
+few harder cases (a thin and a fat torus, a flat ellipsoid, a narrow-waisted hyperboloid, a quartic
+implicit surface), it times ``plan_maneuver`` (the shortest geodesic: closed form on cylinder and
+cone, the numerical solver otherwise), then integrates the plan with the projected integrator and
+prints the path length, the final position and heading errors, the largest invariant residual and
+the solver's method, then the median and largest plan time of the numerical solver against the
+targets, beside the closed forms' (the floor).
 
 The peer, in the same run: the same plans with the previous numerical solver (single shooting,
 verified with twice the steps), loaded from the git history of this repository
@@ -44,7 +44,7 @@ from rolling_disk_ros.core.surfaces import make_surface
 
 #: The previous solver: core/geodesics/solver.py as it was before multiple shooting.
 PEER_REVISION = 'df2ea4ff21a81b9ab9e73e40e5f0fa0136463856'
-#: Targets of issue 12 for the numerical plans: median and largest CPU time [s].
+#: Targets for the numerical plans: median and largest CPU time [s] of one plan.
 TARGET_MEDIAN = 0.050
 TARGET_LARGEST = 0.3
 CONFIGS = ('cylinder', 'cone', 'torus', 'ellipsoid', 'hyperboloid', 'implicit')

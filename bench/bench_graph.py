@@ -98,6 +98,14 @@ def stop(*processes):
             process.wait()
 
 
+def run(main):
+    """Run a graph benchmark's ``main``, then stop every process it started, whatever happens."""
+    try:
+        main()
+    finally:
+        stop(*STARTED)
+
+
 def spin_until(node, condition, timeout=60.0):
     """Spin ``node`` until ``condition()``; raise after ``timeout`` s."""
     deadline = time.monotonic() + timeout
@@ -266,7 +274,4 @@ def main():
 
 
 if __name__ == '__main__':
-    try:
-        main()
-    finally:
-        stop(*STARTED)
+    run(main)

@@ -21,8 +21,8 @@ import argparse
 import os
 import time
 
-from bench_graph import core_factor, REPO, sim_time_factors, spin_until, start, STARTED, \
-    stop, TIMER
+from bench_graph import core_factor, REPO, run, sim_time_factors, spin_until, start, stop, \
+    TIMER
 from geometry_msgs.msg import PoseStamped
 from proc_cpu import cpu_seconds, load_line
 import rclpy
@@ -100,7 +100,4 @@ def main():
 
 
 if __name__ == '__main__':
-    try:
-        main()
-    finally:
-        stop(*STARTED)
+    run(main)

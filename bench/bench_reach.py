@@ -8,7 +8,7 @@ of the same goals through
 :func:`~rolling_disk_ros.core.feasibility.phase_time.shortest_feasible_phase_time` one by one (the
 scalar search the planner node runs: the baseline), interleaved, ``--repeats`` times; the medians
 are printed as CPU time and maneuvers per second, with the wall time of the 1024 maneuvers (the
-issue's target: under 1 s). ``--numerical`` adds the torus config on a small grid (numerical
+target: under 1 s). ``--numerical`` adds the torus config on a small grid (numerical
 geodesics, goal by goal) against the scalar search on the same goals.
 
 Run: ``python bench/bench_reach.py [--repeats N] [--numerical]``.

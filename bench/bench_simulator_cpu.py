@@ -32,7 +32,7 @@ import os
 import statistics
 import time
 
-from bench_graph import BEST_EFFORT, core_factor, REPO, spin_until, start, STARTED, stop
+from bench_graph import BEST_EFFORT, core_factor, REPO, run, spin_until, start, stop
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -204,7 +204,4 @@ def main():
 
 
 if __name__ == '__main__':
-    try:
-        main()
-    finally:
-        stop(*STARTED)
+    run(main)

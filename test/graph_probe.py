@@ -70,6 +70,26 @@ def quaternion_with_axes(x_axis, z_axis):
     return Rotation.from_matrix(matrix).as_quat()
 
 
+def describe(processes):
+    """Return the stderr of ``processes`` (started by conftest's start_executable)."""
+    return '\n'.join(p.describe() for p in processes)
+
+
+def spin_until(executor, processes, condition, what, timeout=TIMEOUT):
+    """
+    Spin ``executor`` until ``condition()`` is true.
+
+    Fail, with the stderr of ``processes``, if one of them exits first or after ``timeout`` [s].
+    """
+    deadline = time.monotonic() + timeout
+    while not condition():
+        for process in processes:
+            assert process.poll() is None, f'{process.name} exited\n' + describe(processes)
+        assert time.monotonic() < deadline, f'timed out waiting for {what}\n' + \
+            describe(processes)
+        executor.spin_once(timeout_sec=0.01)
+
+
 class OdomSample:
     """One odometry message, unpacked: wall receipt time, stamp, pose, rates."""
 
@@ -155,17 +175,11 @@ class Probe:
 
     def describe(self):
         """Return the stderr of the watched processes, for assertion messages."""
-        return '\n'.join(p.describe() for p in self.processes)
+        return describe(self.processes)
 
     def spin_until(self, condition, what, timeout=TIMEOUT):
         """Spin until ``condition()`` is true; fail after ``timeout`` s."""
-        deadline = time.monotonic() + timeout
-        while not condition():
-            for process in self.processes:
-                assert process.poll() is None, f'{process.name} exited\n' + self.describe()
-            assert time.monotonic() < deadline, f'timed out waiting for {what}\n' + \
-                self.describe()
-            self.executor.spin_once(timeout_sec=0.01)
+        spin_until(self.executor, self.processes, condition, what, timeout)
 
     def spin_for(self, seconds):
         """Spin for ``seconds`` of wall time (only to let something *not* happen)."""

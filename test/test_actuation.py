@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from robots import bridge_robot, strong_robot
 from rolling_disk_ros.core.base.errors import InfeasiblePlanError, InvalidParameterError
 from rolling_disk_ros.core.feasibility.phase_time import plan_load, shortest_feasible_phase_time
 from rolling_disk_ros.core.model.dynamics import DiskState
@@ -20,7 +21,7 @@ from rolling_disk_ros.core.robot.actuation import _actuate, _contact, actuate, a
     required_magnet_force, rolling_torque, steering_torque, worst_case_holding_force
 from rolling_disk_ros.core.robot.contact_dynamics import dynamic_state_from, DynamicInputs, \
     DynamicModel
-from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
+from rolling_disk_ros.core.robot.parameters import MagnetModel
 from rolling_disk_ros.core.surfaces import make_surface
 
 REL = 1e-9
@@ -37,12 +38,8 @@ MAGNET = MagnetModel(gain=20.0, saturation_force=400.0)
 
 def robot(gravity=(0.0, 0.0, -G), **changes):
     """Return a 2 kg robot with r = 5 cm, mu 0.5, SF 1.25 and generous limits."""
-    values = {'mass': M, 'disk_radius': R, 'friction_coefficient': MU, 'gravity': gravity,
-              'max_wheel_torque': 50.0, 'max_steer_torque': 20.0, 'max_magnet_force': 300.0,
-              'magnet': MAGNET, 'safety_factor': SF, 'rolling_resistance_arm': ARM,
-              'contact_patch_radius': PATCH, 'friction_smoothing_rate': EPS}
-    values.update(changes)
-    return RobotParameters(**values)
+    return strong_robot(gravity, **{'rolling_resistance_arm': ARM, 'contact_patch_radius': PATCH,
+                                    **changes})
 
 
 I_A = M * R * R / 2.0
@@ -295,12 +292,7 @@ DIRECTION = np.array([1.0, 2.0, 0.0]) / math.sqrt(5.0)
 
 def paper_robot(gravity, **changes):
     """Return the paper's r = 0.2 m disk as a 2 kg robot: mu 0.5, 60 N magnet, 6 N m wheel."""
-    values = {'mass': 2.0, 'disk_radius': 0.2, 'friction_coefficient': 0.5, 'gravity': gravity,
-              'max_wheel_torque': 6.0, 'max_steer_torque': 2.0, 'max_magnet_force': 60.0,
-              'magnet': MagnetModel(gain=20.0, saturation_force=100.0), 'safety_factor': 1.25,
-              'rolling_resistance_arm': 0.002, 'contact_patch_radius': 0.005}
-    values.update(changes)
-    return RobotParameters(**values)
+    return bridge_robot(2.0, 0.2, gravity, **changes)
 
 
 def test_paper_flat_plan_loads_on_floor_wall_and_ceiling():

@@ -13,13 +13,13 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
+from robots import bridge_robot
 from rolling_disk_ros.core.base.errors import InfeasiblePlanError
 from rolling_disk_ros.core.base.limits import check_plan, MotionLimits, PlanLimitError
 from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN, \
     PHASE_TIME_TOLERANCE, plan_load, shortest_feasible_phase_time
 from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
 from rolling_disk_ros.core.planning.maneuver import PHASE_TIME_RANGE, plan_maneuver
-from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: Both searches stop within PHASE_TIME_TOLERANCE above the true shortest T (and take T_min
@@ -30,15 +30,6 @@ SAME_PHASE_TIME = 2.0 * PHASE_TIME_TOLERANCE
 SHORTER = 1e-6
 START = np.zeros(3)
 START_HEADING = np.array([0.0, 1.0, 0.0])
-
-
-def robot(mass=1.0, max_wheel_torque=6.0, max_steer_torque=2.0):
-    """Build the 1 kg example robot of config/flat.yaml (the bridge's other defaults)."""
-    return RobotParameters(
-        mass=mass, disk_radius=0.2, friction_coefficient=0.5,
-        gravity=np.array([0.0, 0.0, -9.81]), max_wheel_torque=max_wheel_torque,
-        max_steer_torque=max_steer_torque, max_magnet_force=60.0, magnet=MagnetModel(20.0, 100.0),
-        rolling_resistance_arm=0.002, contact_patch_radius=0.005)
 
 
 def both_searches(surface, bot, goal, heading, limits):
@@ -67,8 +58,8 @@ def test_a_turn_in_place_takes_the_closed_form_phase_time(angle, max_steer_rate,
     limits = MotionLimits(max_steer_rate=max_steer_rate, max_acceleration=max_acceleration)
     expected = max(2.0 * abs(angle) / max_steer_rate,
                    2.0 * math.sqrt(abs(angle) / max_acceleration))
-    phase_time, plan, array_time = both_searches(surface, robot(max_steer_torque=50.0), START,
-                                                 heading, limits)
+    bot = bridge_robot(max_steer_torque=50.0)
+    phase_time, plan, array_time = both_searches(surface, bot, START, heading, limits)
     assert len(plan.phases) == 1 and plan.phases[0].kind == 'steer'
     assert plan.phases[0].angle == pytest.approx(angle, abs=1e-12)
     assert phase_time == pytest.approx(expected, rel=1e-8)
@@ -85,8 +76,8 @@ def test_a_long_roll_takes_the_roll_rate_bound():
     goal, heading = np.array([0.0, 10.0, 0.0]), START_HEADING
     limits = MotionLimits(max_roll_rate=20.0)
     expected = 2.0 * (10.0 / 0.2) / 20.0
-    phase_time, plan, array_time = both_searches(surface, robot(max_wheel_torque=100.0), goal,
-                                                 heading, limits)
+    bot = bridge_robot(max_wheel_torque=100.0)
+    phase_time, plan, array_time = both_searches(surface, bot, goal, heading, limits)
     assert phase_time == pytest.approx(expected, rel=1e-8)
     assert array_time == pytest.approx(expected, rel=1e-8)
     check_plan(plan.segments, limits)
@@ -98,8 +89,8 @@ def test_where_the_torques_bind_the_limits_change_nothing():
     surface = make_surface('plane', {})
     goal = np.array([0.0, 5.0, 0.0])
     loose = MotionLimits(1e3, 1e3, 1e6)
-    tight_t = both_searches(surface, robot(), goal, START_HEADING, MotionLimits())
-    loose_t = both_searches(surface, robot(), goal, START_HEADING, loose)
+    tight_t = both_searches(surface, bridge_robot(), goal, START_HEADING, MotionLimits())
+    loose_t = both_searches(surface, bridge_robot(), goal, START_HEADING, loose)
     assert tight_t[0] == pytest.approx(loose_t[0], rel=1e-12)
     assert tight_t[2] == pytest.approx(loose_t[2], rel=1e-12)
 
@@ -111,10 +102,10 @@ def test_limits_no_phase_time_can_meet_say_so():
     limits = MotionLimits(max_steer_rate=1e-3)
     assert 2.0 * math.pi / 1e-3 > PHASE_TIME_RANGE[1]
     with pytest.raises(InfeasiblePlanError, match='max_steer_rate needs a phase time'):
-        shortest_feasible_phase_time(robot(), surface, START, START_HEADING, START, heading,
+        shortest_feasible_phase_time(bridge_robot(), surface, START, START_HEADING, START, heading,
                                      limits=limits)
     maneuvers = plan_maneuvers(surface, START, START_HEADING, np.array([START]), heading)
-    result = reach(robot(), surface, maneuvers, limits=limits)
+    result = reach(bridge_robot(), surface, maneuvers, limits=limits)
     assert not result.reachable[0]
     assert 'max_steer_rate needs a phase time' in result.reasons[0]
 
@@ -139,7 +130,7 @@ def test_the_auto_plan_passes_check_plan(x, y, yaw, roll_rate, steer_rate, accel
                                math.sin(polar) * math.sin(azimuth), math.cos(polar)])
     heading = np.array([math.cos(yaw), math.sin(yaw), 0.0])
     limits = MotionLimits(roll_rate, steer_rate, acceleration)
-    bot = robot()
+    bot = bridge_robot()
     phase_time, plan, load = shortest_feasible_phase_time(
         bot, surface, start, START_HEADING, goal, heading, DEFAULT_PLAN_MARGIN, limits=limits)
     if not plan.phases:

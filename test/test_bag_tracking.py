@@ -8,13 +8,12 @@ known distance and angle from the goal while the (noisy) odometry ends elsewhere
 
 import math
 
+from bag_builders import header, odometry, pose, topic_writer, TS, vector3, yaw_quaternion
 import numpy as np
 from rolling_disk_ros.bags.analysis import compute_metrics, load_run
 from rolling_disk_ros.bags.reader import open_bag
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import get_typestore, Stores
 
-TS = get_typestore(Stores.ROS2_JAZZY)
 START_NS = 1_700_000_000_000_000_000
 PERIOD_NS = 20_000_000
 TICKS = 101
@@ -23,29 +22,8 @@ TRUE_OFFSET = 2e-3
 TRUE_TURN = math.radians(0.2)
 
 
-def _header(stamp_ns, frame='odom'):
-    sec, nsec = divmod(stamp_ns, 1_000_000_000)
-    return TS.types['std_msgs/msg/Header'](
-        stamp=TS.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=frame)
-
-
-def _pose(x, y, yaw):
-    return TS.types['geometry_msgs/msg/Pose'](
-        position=TS.types['geometry_msgs/msg/Point'](x=x, y=y, z=0.0),
-        orientation=TS.types['geometry_msgs/msg/Quaternion'](
-            x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)))
-
-
 def _odometry(stamp_ns, x, y, yaw):
-    vector = TS.types['geometry_msgs/msg/Vector3']
-    return TS.types['nav_msgs/msg/Odometry'](
-        header=_header(stamp_ns), child_frame_id='base_link',
-        pose=TS.types['geometry_msgs/msg/PoseWithCovariance'](
-            pose=_pose(x, y, yaw), covariance=np.zeros(36)),
-        twist=TS.types['geometry_msgs/msg/TwistWithCovariance'](
-            twist=TS.types['geometry_msgs/msg/Twist'](linear=vector(x=0.0, y=0.0, z=0.0),
-                                                      angular=vector(x=0.0, y=0.0, z=0.0)),
-            covariance=np.zeros(36)))
+    return odometry(stamp_ns, pose((x, y, 0.0), yaw_quaternion(yaw)))
 
 
 def write_bag(path, with_tracking=True):
@@ -58,23 +36,16 @@ def write_bag(path, with_tracking=True):
                  'ground_truth': 'nav_msgs/msg/Odometry'}
         if with_tracking:
             names['tracking_error'] = 'geometry_msgs/msg/Vector3Stamped'
-        conns = {name: writer.add_connection(f'/{name}', kind, typestore=TS)
-                 for name, kind in names.items()}
-
-        def put(name, stamp, msg):
-            writer.write(conns[name], stamp, TS.serialize_cdr(msg, conns[name].msgtype))
-
+        put = topic_writer(writer, names)
         put('goal_pose', START_NS, TS.types['geometry_msgs/msg/PoseStamped'](
-            header=_header(START_NS), pose=_pose(1.0, 0.5, 0.0)))
+            header=header(START_NS), pose=pose((1.0, 0.5, 0.0), yaw_quaternion(0.0))))
         for k in range(TICKS):
             stamp = START_NS + k * PERIOD_NS
             put('odom', stamp, _odometry(stamp, 1.0 + 5e-3, 0.5, 0.0))
             put('ground_truth', stamp, _odometry(stamp, 1.0, 0.5 + TRUE_OFFSET, TRUE_TURN))
             if with_tracking:
                 put('tracking_error', stamp, TS.types['geometry_msgs/msg/Vector3Stamped'](
-                    header=_header(stamp, 'base_link'),
-                    vector=TS.types['geometry_msgs/msg/Vector3'](
-                        x=errors[k, 0], y=errors[k, 1], z=errors[k, 2])))
+                    header=header(stamp, 'base_link'), vector=vector3(*errors[k])))
     return errors
 
 

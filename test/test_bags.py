@@ -12,16 +12,15 @@ import os
 from pathlib import Path
 import time
 
+from bag_builders import header, odometry, pose, topic_writer, TS, vector3
 from conftest import ROS_TEST_ENV  # noqa: F401 - conftest sets the network env first
 import numpy as np
 import pytest
 from rolling_disk_ros.cli.main import main
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import get_typestore, Stores
 import yaml
 
-TS = get_typestore(Stores.ROS2_JAZZY)
 CONFIG = Path(__file__).parent.parent / 'config'
 R = 2.0
 #: The last odometry stops this far [rad of central angle] short of the goal.
@@ -36,23 +35,10 @@ MIN_MARGIN = 0.35
 TIGHT = 1e-12
 
 
-def _header(stamp_ns, frame='odom'):
-    sec, nsec = divmod(stamp_ns, 1_000_000_000)
-    return TS.types['std_msgs/msg/Header'](
-        stamp=TS.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=frame)
-
-
 def _pose(theta, radial=R):
     """Pose on the great circle x = R (sin t, 0, cos t): frame = rotation about y by t."""
-    point = TS.types['geometry_msgs/msg/Point'](
-        x=radial * math.sin(theta), y=0.0, z=radial * math.cos(theta))
-    quat = TS.types['geometry_msgs/msg/Quaternion'](
-        x=0.0, y=math.sin(theta / 2), z=0.0, w=math.cos(theta / 2))
-    return TS.types['geometry_msgs/msg/Pose'](position=point, orientation=quat)
-
-
-def _vector3(x=0.0, y=0.0, z=0.0):
-    return TS.types['geometry_msgs/msg/Vector3'](x=x, y=y, z=z)
+    return pose((radial * math.sin(theta), 0.0, radial * math.cos(theta)),
+                (0.0, math.sin(theta / 2), 0.0, math.cos(theta / 2)))
 
 
 def write_synthetic_bag(path, storage, surface_in_topic, namespaces=('',), sim_rate=None):
@@ -62,9 +48,6 @@ def write_synthetic_bag(path, storage, surface_in_topic, namespaces=('',), sim_r
     With ``sim_rate`` the header stamps are sim time from 0 (the first odometry at exactly 0)
     and the receive times run on the system clock, ``sim_rate`` times slower.
     """
-    odometry = TS.types['nav_msgs/msg/Odometry']
-    twist = TS.types['geometry_msgs/msg/TwistWithCovariance']
-    pose_cov = TS.types['geometry_msgs/msg/PoseWithCovariance']
     thetas = np.linspace(0.0, math.pi / 2 - SHORTFALL, 201)
     origin = 0 if sim_rate else START_NS
     stamps = origin + ODOM_PERIOD_NS * np.arange(len(thetas))
@@ -80,35 +63,28 @@ def write_synthetic_bag(path, storage, surface_in_topic, namespaces=('',), sim_r
                   ('effort_controller/commands', 'std_msgs/msg/Float64MultiArray'),
                   ('adhesion_margin', 'std_msgs/msg/Float64'),
                   ('surface_description', 'std_msgs/msg/String'))
-        conns = {(ns, name): writer.add_connection(f'{ns}/{name}', msgtype, typestore=TS)
-                 for ns in namespaces for name, msgtype in topics}
+        puts = [topic_writer(writer, topics, ns) for ns in namespaces]
 
         def put(name, stamp, msg):
-            for ns in namespaces:
-                conn = conns[ns, name]
-                receive = int(stamp) if sim_rate is None else START_NS + int(stamp) // sim_rate
-                writer.write(conn, receive, TS.serialize_cdr(msg, conn.msgtype))
+            receive = int(stamp) if sim_rate is None else START_NS + int(stamp) // sim_rate
+            for put_in_namespace in puts:
+                put_in_namespace(name, receive, msg)
 
         if surface_in_topic:
             put('surface_description', origin, TS.types['std_msgs/msg/String'](
                 data=json.dumps({'kind': 'sphere', 'radius': R, 'center': [0.0, 0.0, 0.0]})))
         goal = TS.types['geometry_msgs/msg/PoseStamped'](
-            header=_header(origin), pose=_pose(math.pi / 2))
+            header=header(origin), pose=_pose(math.pi / 2))
         put('goal_pose', origin, goal)
         accel = TS.types['geometry_msgs/msg/AccelStamped']
         for k, (u1, u2) in enumerate(((1.0, 0.0), (-1.0, 0.0), (0.0, 0.0))):
             stamp = int(stamps[0]) + k * 500_000_000
-            put('cmd_accel', stamp, accel(header=_header(stamp, 'base_link'),
+            put('cmd_accel', stamp, accel(header=header(stamp, 'base_link'),
                                           accel=TS.types['geometry_msgs/msg/Accel'](
-                                              linear=_vector3(), angular=_vector3(y=u1, z=u2))))
+                                              linear=vector3(), angular=vector3(y=u1, z=u2))))
         for k, (theta, stamp) in enumerate(zip(thetas, stamps)):
             radial = R + OFFSET if k == off_surface else R
-            msg = odometry(
-                header=_header(int(stamp)), child_frame_id='base_link',
-                pose=pose_cov(pose=_pose(theta, radial), covariance=np.zeros(36)),
-                twist=twist(twist=TS.types['geometry_msgs/msg/Twist'](
-                    linear=_vector3(x=0.1), angular=_vector3(z=0.0)), covariance=np.zeros(36)))
-            put('odom', stamp, msg)
+            put('odom', stamp, odometry(stamp, _pose(theta, radial), linear=(0.1, 0.0, 0.0)))
             scale = math.sin(math.pi * k / (len(thetas) - 1))
             put('effort_controller/commands', stamp, TS.types['std_msgs/msg/Float64MultiArray'](
                 layout=TS.types['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0),

@@ -1,5 +1,5 @@
 """
-Fuzz of every ``rolling-disk`` verb's argument parser (issue 13, item 8): parse only.
+Fuzz of every ``rolling-disk`` verb's argument parser with hostile arguments: parse only.
 
 Random argv built from each verb's own options (read from its parser), numbers of every kind
 (nan, inf, 1e308, -0, huge integers, hex), ROS arguments and junk must end in a clean parse or

@@ -2,31 +2,16 @@
 
 import json
 import math
-import subprocess
-import sys
 
+from cli_runner import simulate, simulate_json
 import numpy as np
 import pytest
 
 SQRT2 = math.sqrt(2.0)
 
 
-def simulate(*args: str) -> subprocess.CompletedProcess:
-    """Run ``rolling-disk simulate ARGS`` in a fresh interpreter."""
-    return subprocess.run([sys.executable, '-m', 'rolling_disk_ros.cli.main', 'simulate', *args],
-                          capture_output=True, text=True, timeout=120)
-
-
-def simulate_json(*args: str) -> dict:
-    """Run with --json and return the parsed object, checking that stdout is one object."""
-    done = simulate(*args, '--json')
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.count('\n') == 1
-    return json.loads(done.stdout)
-
-
 def assert_reached(result: dict, goal_position, goal_heading) -> None:
-    """Assert the issue's acceptance: 1e-9 m, 1e-9 rad, rates below 1e-9, residual below 1e-10."""
+    """Assert the goal is reached at rest: 1e-9 m, 1e-9 rad, rates below 1e-9, residual 1e-10."""
     heading = np.asarray(goal_heading, float) / np.linalg.norm(goal_heading)
     assert np.linalg.norm(np.subtract(result['final_position'], goal_position)) < 1e-9
     assert np.linalg.norm(np.subtract(result['final_heading'], heading)) < 1e-9
@@ -113,7 +98,8 @@ def test_invalid_input_exits_2_with_one_line(args, words):
         assert word in lines[0], lines[0]
 
 
-# The cases of issue 13: each ends with exit code 2 and one line, or a finite result.
+# Extreme numbers and hostile implicit surfaces: each ends with exit code 2 and one line, or a
+# finite result.
 IMPLICIT_POSE = ['--start', '1', '0', '0', '0', '1', '0', '--goal', '0', '1', '0', '1', '0', '0']
 
 
@@ -141,7 +127,7 @@ IMPLICIT_POSE = ['--start', '1', '0', '0', '0', '1', '0', '--goal', '0', '1', '0
     (['--surface', 'implicit', '--param', 'phi=sin(x', *IMPLICIT_POSE], ['phi']),
     (['--example', 'nowhere'], ['nowhere.yaml']),
 ])
-def test_issue_13_cases_exit_2_with_one_line(args, words):
+def test_extreme_input_exits_2_with_one_line(args, words):
     test_invalid_input_exits_2_with_one_line(args, words)
 
 

@@ -38,7 +38,8 @@ from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, offline_run, pu
 
 pytestmark = [pytest.mark.slow]
 
-#: Acceptance (the closed-loop issue's done-when).
+#: The closed loop's marks [m, rad]: the open loop's miss it must beat, its own end, and its end
+#: with noisy odometry.
 OPEN_LOOP_MISS = 5e-3
 FEEDBACK_POSITION = 1e-3
 FEEDBACK_HEADING = math.radians(0.1)

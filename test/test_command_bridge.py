@@ -13,6 +13,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, WrenchStamped
+from graph_probe import spin_until
 from nav_msgs.msg import Odometry
 import pytest
 import rclpy
@@ -72,12 +73,7 @@ class Probe:
 
     def spin_until(self, condition, proc, what, timeout=TIMEOUT):
         """Spin until ``condition()``; fail with the bridge's stderr after ``timeout`` s."""
-        deadline = time.monotonic() + timeout
-        while not condition():
-            assert proc.poll() is None, proc.describe()
-            assert time.monotonic() < deadline, f'timed out waiting for {what}\n' \
-                + proc.describe()
-            self.executor.spin_once(timeout_sec=0.02)
+        spin_until(self.executor, (proc,), condition, what, timeout)
 
     def fresh(self, proc, count=3, what='outputs'):
         """Forget what was recorded, wait for ``count`` new torque and force messages."""

@@ -8,11 +8,12 @@ from, so the test recomputes the requirement for exactly that state and the comm
 then, from the equations, independently of the bridge's code.
 """
 
+import functools
 import math
 import os
-import time
 
 from geometry_msgs.msg import AccelStamped, PoseStamped, WrenchStamped
+import graph_probe
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -106,13 +107,8 @@ def test_sphere_maneuver_keeps_the_magnet_above_the_requirement(start_executable
                                  QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         goal_pub = node.create_publisher(PoseStamped, 'goal_pose', RELIABLE)
 
-        def spin_until(condition, what):
-            deadline = time.monotonic() + TIMEOUT
-            while not condition():
-                for proc in (planner, bridge):
-                    assert proc.poll() is None, proc.describe()
-                assert time.monotonic() < deadline, f'timed out waiting for {what}'
-                executor.spin_once(timeout_sec=0.02)
+        spin_until = functools.partial(graph_probe.spin_until, executor, (planner, bridge),
+                                       timeout=TIMEOUT)
 
         spin_until(lambda: odoms and forces and goal_pub.get_subscription_count() > 0
                    and planner.stderr().count('waiting for goals'), 'the graph')

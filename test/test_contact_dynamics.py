@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from robots import strong_robot
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.model.dynamics import DiskState, max_invariant_residual
@@ -22,14 +23,13 @@ from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.robot.actuation import actuate
 from rolling_disk_ros.core.robot.contact_dynamics import DETACHED, dynamic_state_from, \
     DynamicInputs, DynamicModel, DynamicState, kinematic_state, SLIP, STICK
-from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 G = 9.81
 M = 2.0
 R = 0.05
 MU = 0.5
-#: The issue's tolerance on the closed-form motions (relative).
+#: The dynamic model follows the closed-form motions to this (relative).
 CLOSED_FORM = 1e-6
 #: Switch instants are located to 1e-12 s; summed substep times add round-off.
 SWITCH_TIME = 1e-9
@@ -40,15 +40,6 @@ DOWN = np.array([0.0, 0.0, -1.0])
 SIDEWAYS = np.array([0.0, 1.0, 0.0])
 
 
-def robot(**changes):
-    """Return a 2 kg, r = 5 cm robot, mu 0.5, gravity -z, with no resistances."""
-    values = {'mass': M, 'disk_radius': R, 'friction_coefficient': MU, 'gravity': (0.0, 0.0, -G),
-              'max_wheel_torque': 50.0, 'max_steer_torque': 20.0, 'max_magnet_force': 300.0,
-              'magnet': MagnetModel(gain=20.0, saturation_force=400.0)}
-    values.update(changes)
-    return RobotParameters(**values)
-
-
 def at(position, heading, w_r=0.0, w_s=0.0, slip=(0.0, 0.0, 0.0), mode=STICK):
     """Return a dynamic state."""
     return DynamicState(np.asarray(position, float), np.asarray(heading, float), w_r, w_s,
@@ -57,7 +48,7 @@ def at(position, heading, w_r=0.0, w_s=0.0, slip=(0.0, 0.0, 0.0), mode=STICK):
 
 @pytest.mark.parametrize('inertia', [None, 0.3 * M * R * R])
 def test_released_heading_down_a_wall_it_rolls_at_the_closed_form_acceleration(inertia):
-    bot = robot(wheel_inertia=inertia)
+    bot = strong_robot(wheel_inertia=inertia)
     i_a = bot.wheel_inertia
     accel = M * R * R / (i_a + M * R * R) * G
     if inertia is None:
@@ -85,7 +76,7 @@ def test_released_heading_down_a_wall_it_rolls_at_the_closed_form_acceleration(i
 
 def test_heading_down_with_too_weak_a_magnet_it_slips_at_once():
     # Sticking needs m |g| / 3 (solid disk); mu F = 5 N is less.
-    model = DynamicModel(WALL, robot())
+    model = DynamicModel(WALL, strong_robot())
     state, events = model.advance(at((0.0, 0.0, 0.0), DOWN), DynamicInputs(magnet_force=10.0),
                                   0.2)
     assert events == [(0.0, SLIP)] and state.mode == SLIP
@@ -99,7 +90,7 @@ def test_heading_down_with_too_weak_a_magnet_it_slips_at_once():
 @pytest.mark.parametrize('mu_k', [None, 0.3])
 @pytest.mark.parametrize('excess', [1.0, 1.05])
 def test_heading_sideways_it_holds_when_mu_s_f_carries_the_weight(mu_k, excess):
-    bot = robot(kinetic_friction_coefficient=mu_k)
+    bot = strong_robot(kinetic_friction_coefficient=mu_k)
     force = excess * M * G / MU
     model = DynamicModel(WALL, bot)
     start = at((0.0, 0.2, 0.1), SIDEWAYS)
@@ -112,7 +103,7 @@ def test_heading_sideways_it_holds_when_mu_s_f_carries_the_weight(mu_k, excess):
 
 @pytest.mark.parametrize('mu_k', [None, 0.3])
 def test_heading_sideways_with_a_weak_magnet_it_slides_down_at_g_minus_mu_k_f_over_m(mu_k):
-    bot = robot(kinetic_friction_coefficient=mu_k)
+    bot = strong_robot(kinetic_friction_coefficient=mu_k)
     mu_k = bot.kinetic_friction_coefficient
     force = 0.8 * M * G / MU
     accel = G - mu_k * force / M
@@ -136,7 +127,7 @@ def test_a_slide_that_friction_stops_sticks_at_the_closed_form_instant():
     force = 1.6 * M * G / MU
     decel = MU * force / M - G
     v0 = 0.8
-    model = DynamicModel(WALL, robot())
+    model = DynamicModel(WALL, strong_robot())
     start = at((0.0, 0.0, 0.0), SIDEWAYS, slip=(0.0, 0.0, -v0), mode=SLIP)
     state, events = model.advance(start, DynamicInputs(magnet_force=force), 0.5)
     stop = v0 / decel
@@ -148,7 +139,7 @@ def test_a_slide_that_friction_stops_sticks_at_the_closed_form_instant():
 
 def test_slip_starts_when_the_turn_needs_more_than_mu_s_f_c():
     floor = make_surface('plane', {})
-    bot = robot()
+    bot = strong_robot()
     model = DynamicModel(floor, bot)
     w_r, w_s0, u2, magnet = 20.0, 0.1, 2.0, 5.0
     normal_force = magnet + M * G
@@ -168,7 +159,7 @@ def test_slip_starts_when_the_turn_needs_more_than_mu_s_f_c():
 
 def test_under_a_ceiling_too_little_magnet_detaches_at_once_and_the_disk_stops():
     ceiling = make_surface('plane', {'point': (0.0, 0.0, 2.0), 'normal': (0.0, 0.0, -1.0)})
-    model = DynamicModel(ceiling, robot())
+    model = DynamicModel(ceiling, strong_robot())
     start = at((0.3, 0.0, 2.0), (1.0, 0.0, 0.0), w_r=4.0, w_s=0.5)
     hold = DynamicInputs(magnet_force=1.2 * M * G)
     state, events = model.advance(start, hold, 0.01)
@@ -194,7 +185,7 @@ def test_lift_off_inside_a_step_is_located_like_fine_steps_find_it():
     # Over the top of a sphere with no magnet: F_c = m |g| cos(theta) - m v^2 / R falls to zero
     # as the disk runs down; it slips first (the slope asks for more traction), then lifts off.
     sphere = make_surface('sphere', {'radius': 1.0})
-    model = DynamicModel(sphere, robot())
+    model = DynamicModel(sphere, strong_robot())
     start = at((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), w_r=1.0 / R)
     inputs = DynamicInputs()
     coarse, events = model.advance(start, inputs, 2.0)
@@ -214,8 +205,8 @@ def test_lift_off_inside_a_step_is_located_like_fine_steps_find_it():
 
 def test_invariants_hold_at_round_off_while_slipping_on_a_sphere():
     sphere = make_surface('sphere', {'radius': 2.0})
-    bot = robot(rolling_resistance_arm=0.002, contact_patch_radius=0.005,
-                kinetic_friction_coefficient=0.35)
+    bot = strong_robot(rolling_resistance_arm=0.002, contact_patch_radius=0.005,
+                       kinetic_friction_coefficient=0.35)
     model = DynamicModel(sphere, bot)
     x = np.array([1.0, 1.0, math.sqrt(2.0)])
     heading = np.cross(x / 2.0, [0.0, 0.0, 1.0])
@@ -233,7 +224,7 @@ def test_invariants_hold_at_round_off_while_slipping_on_a_sphere():
 
 def test_a_tangential_disturbance_accelerates_a_sticking_disk_like_gravity():
     floor = make_surface('plane', {})
-    bot = robot()
+    bot = strong_robot()
     model = DynamicModel(floor, bot)
     push = 3.0
     state, events = model.advance(at((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
@@ -248,7 +239,7 @@ def test_a_tangential_disturbance_accelerates_a_sticking_disk_like_gravity():
 
 def test_inside_a_horizontal_pipe_the_top_hangs_on_the_magnet():
     pipe = make_surface('cylinder', {'radius': 0.5, 'side': 'inside'})
-    bot = robot(gravity=(0.0, -G, 0.0))
+    bot = strong_robot(gravity=(0.0, -G, 0.0))
     model = DynamicModel(pipe, bot)
     top = at((0.0, 0.5, 0.0), (0.0, 0.0, 1.0))
     assert model.report(top, DynamicInputs(magnet_force=1.1 * M * G)).normal_force == \
@@ -331,7 +322,7 @@ def test_an_unknown_mode_is_refused():
 def test_a_torque_below_the_pivot_scrub_creeps_at_the_smooth_sign_equilibrium():
     # I_s w_s' = tau - S tanh(w_s / w_e) with S = (2/3) mu F_c a: w_s -> w_e atanh(tau / S),
     # reached at the rate S / (I_s w_e) = 6500 1/s here, far beyond what 1 ms RK4 steps bear.
-    bot = robot(contact_patch_radius=0.005, friction_smoothing_rate=0.01)
+    bot = strong_robot(contact_patch_radius=0.005, friction_smoothing_rate=0.01)
     model = DynamicModel(WALL, bot)
     force = 49.0
     scrub = (2.0 / 3.0) * MU * force * 0.005

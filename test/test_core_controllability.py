@@ -69,6 +69,22 @@ def random_equilibrium(rng, surface):
     return x, gamma / np.linalg.norm(gamma)
 
 
+def drift_from(normal_and_shape, radius):
+    """
+    Return the drift field of (4)-(7) on z = (x, gamma, w_r, w_s), shape (8,).
+
+    ``normal_and_shape(x)`` gives the unit normal n (3,) and the shape operator N (3, 3) at x;
+    off Q the heading enters normalised: kappa = gamma^T N gamma / |gamma|^2.
+    """
+    def field(z):
+        x, gamma, w_r, w_s = z[:3], z[3:6], z[6], z[7]
+        n, shape = normal_and_shape(x)
+        kappa = gamma @ shape @ gamma / (gamma @ gamma)
+        v = radius * w_r
+        return np.concatenate((v * gamma, w_s * np.cross(n, gamma) - v * kappa * n, [0.0, 0.0]))
+    return field
+
+
 def own_drift(surface, radius):
     """
     Drift of (4)-(7) with n and N written out here, extended off Q differently.
@@ -94,13 +110,7 @@ def own_drift(surface, radius):
         def normal_and_shape(x):
             return unit, np.zeros((3, 3))
 
-    def field(z):
-        x, gamma, w_r, w_s = z[:3], z[3:6], z[6], z[7]
-        n, shape = normal_and_shape(x)
-        kappa = gamma @ shape @ gamma / (gamma @ gamma)
-        v = radius * w_r
-        return np.concatenate((v * gamma, w_s * np.cross(n, gamma) - v * kappa * n, [0.0, 0.0]))
-    return field
+    return drift_from(normal_and_shape, radius)
 
 
 def constant(index):
@@ -209,7 +219,8 @@ def test_sphere_brackets_are_the_papers_section_v_fields():
                                    atol=1e-14)
 
 
-# Off the plane and the sphere (issue 13, item 10): the rank of the analytic brackets is 5 by
+# Off the plane and the sphere (torus, cone, hyperboloid, implicit: CURVED below): the rank of
+# the analytic brackets is 5 by
 # construction (g1, g2, r gamma, S(n) gamma and r S(n) gamma are independent on any surface),
 # so the brackets themselves are checked against numerical Lie brackets of (4)-(7), with n and
 # N written out here in a second way for each surface, and the numerical brackets must span the
@@ -269,16 +280,6 @@ CURVED = {
         HYPERBOLOID['center'])),
     'implicit': ({'phi': IMPLICIT}, implicit_normal_and_shape),
 }
-
-
-def drift_from(normal_and_shape, radius):
-    def field(z):
-        x, gamma, w_r, w_s = z[:3], z[3:6], z[6], z[7]
-        n, shape = normal_and_shape(x)
-        kappa = gamma @ shape @ gamma / (gamma @ gamma)
-        v = radius * w_r
-        return np.concatenate((v * gamma, w_s * np.cross(n, gamma) - v * kappa * n, [0.0, 0.0]))
-    return field
 
 
 def curved_equilibrium(rng, surface):

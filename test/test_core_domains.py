@@ -1,5 +1,5 @@
 """
-Physical input domains of the core (issue 13).
+Physical input domains of the core: the ranges it accepts, and how it refuses the rest.
 
 Every surface parameter, the disk radius, the phase time and the start and goal positions are
 finite numbers within documented ranges, and an implicit phi is bounded before sympy sees it.
@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import pytest
+from robots import strong_robot
 from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.base.limits import MAX_COORDINATE
 from rolling_disk_ros.core.planning.maneuver import DISK_RADIUS_RANGE, PHASE_TIME_RANGE, \
@@ -227,11 +228,7 @@ def test_surface_tolerance_outside_its_range_is_refused(value):
 @pytest.mark.parametrize('distance', [1e-6, 1e-9])
 def test_auto_phase_time_of_a_tiny_move_is_the_shortest_allowed(distance):
     from rolling_disk_ros.core.feasibility.phase_time import shortest_feasible_phase_time
-    from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
-    bot = RobotParameters(mass=2.0, disk_radius=0.05, friction_coefficient=0.5,
-                          gravity=(0.0, 0.0, -9.81), max_wheel_torque=50.0,
-                          max_steer_torque=20.0, max_magnet_force=300.0,
-                          magnet=MagnetModel(gain=20.0, saturation_force=400.0))
+    bot = strong_robot()
     phase_time, plan, load = shortest_feasible_phase_time(
         bot, PLANE, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [distance, 0.0, 0.0], [1.0, 0.0, 0.0],
         0.1)

@@ -346,7 +346,8 @@ def test_vector_field_is_equations_4_to_7():
 
 @pytest.mark.parametrize('u1, u2', [(1e20, 0.0), (1e20, 1e20), (-1e308, 30.0), (0.0, 1e300)])
 def test_absurd_inputs_end_in_an_integration_error_not_a_crawl(u1, u2):
-    # Issue 13: u1 = 1e20 froze the simulator at 100 % CPU inside the integrator.
+    # Such an input must not crawl: u1 = 1e20 once kept the simulator at 100 % CPU inside the
+    # integrator.
     surface = make_surface(*OFF_CENTRE_SPHERE)
     x0 = surface.project(surface.center + np.array([0.0, 0.0, 2.0]))
     state = DiskState(x0, np.array([1.0, 0.0, 0.0]))

@@ -16,7 +16,8 @@ from rolling_disk_ros.core.model.integrator import integrate_segment, simulate
 from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.surfaces import make_surface
 
-#: The issue's acceptance figures.
+#: A simulated plan reaches its goal at rest: position and heading [m, 1], rates [rad/s] and the
+#: invariants' residual.
 GOAL_TOLERANCE = 1e-9
 RATE_TOLERANCE = 1e-9
 RESIDUAL_TOLERANCE = 1e-10

@@ -8,6 +8,7 @@ and every plan is simulated to check that it really reaches the goal at rest.
 
 import math
 
+from geometry_helpers import signed_angle, tangent_unit, unit
 import numpy as np
 import pytest
 from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
@@ -15,7 +16,8 @@ from rolling_disk_ros.core.model.integrator import simulate
 from rolling_disk_ros.core.planning.maneuver import plan_maneuver, project_pose, steering_angle
 from rolling_disk_ros.core.surfaces import make_surface
 
-#: The issue's acceptance figures.
+#: A simulated plan reaches its goal at rest: position and heading [m, 1], rates [rad/s] and the
+#: invariants' residual.
 GOAL_TOLERANCE = 1e-9
 RATE_TOLERANCE = 1e-9
 RESIDUAL_TOLERANCE = 1e-10
@@ -23,23 +25,6 @@ RESIDUAL_TOLERANCE = 1e-10
 ANGLE_TOLERANCE = 1e-9
 #: The planner's default: goals up to this far off the surface are projected [m].
 DEFAULT_SURFACE_TOLERANCE = 0.01
-
-
-def unit(v):
-    return np.asarray(v, dtype=float) / np.linalg.norm(v)
-
-
-def tangent_unit(v, n):
-    v = np.asarray(v, dtype=float)
-    return unit(v - (v @ n) * n)
-
-
-def signed_angle(a, b, n):
-    """Angle turning a into b about n, from the angles of both in a tangent basis of n."""
-    e1 = tangent_unit(a, n)
-    e2 = np.cross(n, e1)
-    angle = math.atan2(b @ e2, b @ e1)
-    return angle
 
 
 def sphere_normal(sphere, x):

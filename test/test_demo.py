@@ -11,6 +11,7 @@ import json
 import math
 from pathlib import Path
 
+from cli_runner import wait_for_exit
 from conftest import ROS_TEST_ENV  # noqa: F401 - conftest sets the network env first
 import numpy as np
 import pytest
@@ -21,7 +22,7 @@ import yaml
 #: The paper's sphere example goal (section V-C).
 GOAL_POSITION = np.array([math.sqrt(2.0), -math.sqrt(2.0), 0.0])
 GOAL_HEADING = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
-#: Done-when of issue 5: last odometry within 1 mm of the goal.
+#: The demo succeeds when its last odometry lies within 1 mm of the goal.
 POSITION_TOLERANCE = 1e-3
 #: 0.1 degree, as the planner's acceptance.
 HEADING_TOLERANCE = math.radians(0.1)
@@ -42,11 +43,7 @@ def test_demo_sphere_fast(tmp_path, start_executable, capsys):
     out = tmp_path / 'demo'
     demo = start_executable('rolling-disk', 'demo', '--example', 'sphere', '--fast',
                             '--out', str(out))
-    try:
-        code = demo.popen.wait(DEMO_TIMEOUT)
-    except Exception:  # noqa: B902 - TimeoutExpired: report with the demo's output
-        pytest.fail(f'demo did not finish in {DEMO_TIMEOUT} s\n{demo.describe()}\n'
-                    f'{demo.stdout()}')
+    code = wait_for_exit(demo, DEMO_TIMEOUT)
     assert code == 0, f'{demo.describe()}\n{demo.stdout()}'
     assert 'SUCCEEDED' in demo.stdout()
 
@@ -102,11 +99,7 @@ def _config_with_bridge_parameters(tmp_path, **parameters):
 
 def _run_demo(start_executable, *args):
     demo = start_executable('rolling-disk', 'demo', '--fast', *args)
-    try:
-        code = demo.popen.wait(DEMO_TIMEOUT)
-    except Exception:  # noqa: B902 - TimeoutExpired: report with the demo's output
-        pytest.fail(f'demo did not finish in {DEMO_TIMEOUT} s\n{demo.describe()}\n'
-                    f'{demo.stdout()}')
+    code = wait_for_exit(demo, DEMO_TIMEOUT)
     reasons = [line for line in demo.stderr().splitlines() if line.startswith('rolling-disk')]
     return code, reasons, demo
 

@@ -15,6 +15,7 @@ demo exits 1.
 
 import json
 
+from cli_runner import wait_for_exit
 from conftest import ROS_TEST_ENV  # noqa: F401 - conftest sets the network env first
 import pytest
 from rosbags.highlevel import AnyReader
@@ -40,11 +41,7 @@ def run_demo(start_executable, out, *args):
     """Run ``rolling-disk demo ARGS --model dynamic --fast``; return the process and its code."""
     demo = start_executable('rolling-disk', 'demo', *args, '--model', 'dynamic', '--fast',
                             '--out', str(out))
-    try:
-        return demo, demo.popen.wait(DEMO_TIMEOUT)
-    except Exception:  # noqa: B902 - TimeoutExpired: report with the demo's output
-        pytest.fail(f'demo did not finish in {DEMO_TIMEOUT} s\n{demo.describe()}\n'
-                    f'{demo.stdout()}')
+    return demo, wait_for_exit(demo, DEMO_TIMEOUT)
 
 
 @pytest.mark.ros

@@ -15,6 +15,7 @@ import json
 import math
 import re
 
+from cli_runner import wait_for_exit
 from conftest import ROS_TEST_ENV  # noqa: F401 - conftest sets the network env first
 import numpy as np
 import pytest
@@ -71,11 +72,7 @@ def test_demo_scenario_push_back_in_feedback(tmp_path, start_executable):
     out = tmp_path / 'demo'
     demo = start_executable('rolling-disk', 'demo', '--scenario', 'push_back', '--control',
                             'feedback', '--out', str(out))
-    try:
-        code = demo.popen.wait(DEMO_TIMEOUT)
-    except Exception:  # noqa: B902 - TimeoutExpired: report with the demo's output
-        pytest.fail(f'demo did not finish in {DEMO_TIMEOUT} s\n{demo.describe()}\n'
-                    f'{demo.stdout()}')
+    code = wait_for_exit(demo, DEMO_TIMEOUT)
     assert code == 0, f'{demo.describe()}\n{demo.stdout()}'
     bag = read_bag(out / 'bag')
 

@@ -47,7 +47,7 @@ MAGNET_LOOKAHEAD = 0.0455
 #: Idle on the wall, the robot must not move by more than this [m] (round-off of the heading
 #: the bridge reads from odometry: the hold balances gravity to about 1e-15 of it).
 HOLD_TOLERANCE = 1e-9
-#: The issue's bound on the end of the paper's maneuvers through the bridge [m, degree].
+#: The paper's maneuvers through the bridge end within this of their goals [m, degree].
 GOAL_POSITION_TOLERANCE = 1e-3
 GOAL_HEADING_TOLERANCE = 0.1
 #: Live and offline runs are the same computation [m, 1, rad/s]: they agree to round-off, except

@@ -24,7 +24,8 @@ import pytest
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-#: Feedback and open loop on the nominal model end this close [m, rad] (issue 10).
+#: Feedback and open loop on the nominal model end this close [m, rad]: there the feedback has
+#: no error to correct.
 SAME_END_TOLERANCE = 1e-6
 #: Largest tracking error published on the nominal model [m, rad]: the prediction is exact
 #: to the integrator's accuracy.

@@ -1,5 +1,5 @@
 """
-The numerical shortest geodesic of rolling_disk_ros.core.geodesics.solver (issue 6).
+The numerical shortest geodesic of rolling_disk_ros.core.geodesics.solver.
 
 Checked against closed forms (great circles, helices of the unrolled cylinder, straight lines of
 the unrolled cone, rulings of the hyperboloid, torus equators) and, on the torus and the
@@ -303,8 +303,9 @@ def test_degenerate_start_is_an_error():
 
 
 def test_rays_leaving_the_domain_of_phi_are_dropped_not_raised():
-    # Issue 13: an internal exception (_ShotFailed) escaped from `simulate` when a shot met
-    # non-finite numbers. Here half of the fan leaves the domain of sqrt(x) (NaN from there).
+    # A shot that meets non-finite numbers is dropped: its internal exception (_ShotFailed)
+    # once escaped from `simulate`. Here half of the fan leaves the domain of sqrt(x) (NaN from
+    # there).
     surface = make_surface('implicit', {'phi': 'sqrt(x) - 1 + y**2'})
     x0 = surface.project(np.array([0.25, 0.8, 0.0]))
     xf = surface.project(np.array([0.25, -0.8, 0.3]))

@@ -28,7 +28,8 @@ REPO = os.path.dirname(TEST_DIR)
 SAME_PATH = 1e-9
 #: The path ends at the goal, which lies on the surface: to round-off [m] and [1].
 AT_GOAL = 1e-9
-#: The turn in place must be answered this fast while a slow plan computes [s] (issue 11).
+#: The turn in place must be answered this fast while a slow plan computes [s]: planning
+#: never blocks the node.
 QUICK_ANSWER = 0.05
 #: Longest wait for the slow goal's plan [s] (11 s unloaded).
 SLOW_PLAN_TIMEOUT = 120.0
@@ -43,7 +44,7 @@ ODOM_RATE = 10.0
 #: step) and leaves the slow goal's start heading, so its geodesic search, as it is.
 ODOM_STEP = 1e-8
 #: While a goal plans, the planner's latest odometry is at most this many periods behind an
-#: independent subscriber's (issue 11: no gap over 3 periods).
+#: independent subscriber's: planning does not hold up the planner's odometry intake.
 ODOM_GAP = 3
 #: Pause between two get_plan queries [s]: the queries sample the planner densely without
 #: loading it much.

@@ -9,9 +9,8 @@ w_r* = 2 * (path length / r) / T and the heading at the end of the rolling phase
 
 import math
 import os
-import subprocess
-import sys
 
+from cli_runner import run_cli
 from geometry_msgs.msg import PoseStamped
 from graph_probe import GRAPH_TOPICS, heading_error, NS, Probe, stamp_ns
 import numpy as np
@@ -21,7 +20,7 @@ import yaml
 pytestmark = pytest.mark.ros
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-#: Acceptance (issue 3): within 1 mm and 0.1 degree of the goal on odom, at rest.
+#: A goal is reached within 1 mm and 0.1 degree of it on odom, at rest.
 POSITION_TOLERANCE = 1e-3
 HEADING_TOLERANCE = math.radians(0.1)
 REST_TOLERANCE = 1e-6
@@ -262,13 +261,6 @@ def test_two_robots_in_two_namespaces(start_executable):
             p.close()
 
 
-def run_cli(ros_env, *args, timeout=120.0):
-    """Run ``rolling-disk ARGS`` as a subprocess; return (exit code, stdout + stderr)."""
-    proc = subprocess.run([sys.executable, '-m', 'rolling_disk_ros.cli.main', *args],
-                          env=ros_env, capture_output=True, text=True, timeout=timeout)
-    return proc.returncode, proc.stdout + proc.stderr
-
-
 def test_goal_command_line(start_executable, ros_env, probe):
     # The nodes started the way users do without colcon: rolling-disk node NAME --ros-args.
     flat = ['--ros-args', '--params-file', config('flat')]
@@ -279,21 +271,23 @@ def test_goal_command_line(start_executable, ros_env, probe):
     # A goal sent before the simulator publishes is aborted (no odometry for 1 s): wait for it.
     probe.watch(simulator, planner)
     probe.wait_odom(what='odometry from the simulator')
-    code, out = run_cli(ros_env, 'goal', '5', '10', '0', '--heading', '1', '0', '0', '--wait',
-                        '--timeout', '60')
+
+    def goal(*args):
+        done = run_cli('goal', *args, env=ros_env)
+        return done.returncode, done.stdout + done.stderr
+
+    code, out = goal('5', '10', '0', '--heading', '1', '0', '0', '--wait', '--timeout', '60')
     assert code == 0, out + simulator.describe() + planner.describe()
     assert 'SUCCEEDED' in out and 'position error' in out, out
-    code, out = run_cli(ros_env, 'goal', '5', '10', '3', '--wait', '--timeout', '60')
+    code, out = goal('5', '10', '3', '--wait', '--timeout', '60')
     assert code == 1 and 'rejected' in out and 'off the plane' in out, out
-    code, out = run_cli(ros_env, 'goal', '5', '9', '0', '--yaw', '90', '--wait', '--timeout',
-                        '60')
+    code, out = goal('5', '9', '0', '--yaw', '90', '--wait', '--timeout', '60')
     assert code == 0 and 'SUCCEEDED' in out, out
-    code, out = run_cli(ros_env, 'goal', '5', '9')
+    code, out = goal('5', '9')
     assert code == 2, out
-    code, out = run_cli(ros_env, 'goal', '1', '2', '0', '--timeout', '1', '--ros-args', '-r',
-                        '__ns:=/nobody')
+    code, out = goal('1', '2', '0', '--timeout', '1', '--ros-args', '-r', '__ns:=/nobody')
     assert code == 3 and 'no subscriber on /nobody/goal_pose' in out, out
-    code, out = run_cli(ros_env, 'goal', '0', '0', '0')  # no --wait: published, delivered
+    code, out = goal('0', '0', '0')  # no --wait: published, delivered
     assert code == 0 and 'published goal' in out, out
     assert simulator.poll() is None and planner.poll() is None
 

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 
+from cli_runner import run_cli
 from graph_probe import Probe, RELIABLE
 import pytest
 from std_msgs.msg import Float64MultiArray
@@ -87,13 +88,6 @@ def test_killed_simulator_leaves_no_dead_plan_to_the_bridge(start_executable, pr
     assert planner.poll() is None and bridge.poll() is None
 
 
-def run_cli(ros_env, *args, timeout=120.0):
-    """Run ``rolling-disk ARGS``; return (exit code, stdout, stderr)."""
-    proc = subprocess.run([sys.executable, '-m', 'rolling_disk_ros.cli.main', *args],
-                          env=ros_env, capture_output=True, text=True, timeout=timeout)
-    return proc.returncode, proc.stdout, proc.stderr
-
-
 def test_killed_planner_ends_goal_wait_with_its_own_code(start_executable, ros_env, probe):
     simulator = start_executable('simulator', *node_args())
     planner = start_executable('planner', *node_args('phase_time:=3.0'))
@@ -127,9 +121,8 @@ def test_killed_planner_ends_goal_wait_with_its_own_code(start_executable, ros_e
     # longer command lead keeps late commands from distorting the maneuver on a loaded machine.
     start_executable('planner', *node_args('phase_time:=3.0', 'odom_timeout:=10.0',
                                            'command_lead_time:=1.5'))
-    code, out, err = run_cli(ros_env, 'goal', '0', '1', '0', '--yaw', '90', '--wait',
-                             '--timeout', '90')
-    assert code == 0 and 'SUCCEEDED' in out, out + err
+    done = run_cli('goal', '0', '1', '0', '--yaw', '90', '--wait', '--timeout', '90', env=ros_env)
+    assert done.returncode == 0 and 'SUCCEEDED' in done.stdout, done.stdout + done.stderr
     assert simulator.poll() is None
 
 
@@ -139,10 +132,10 @@ def test_killed_planner_ends_goal_wait_with_its_own_code(start_executable, ros_e
     (['--heading', '0', '0', '0'], 'finite non-zero'),
 ])
 def test_goal_command_line_errors_are_one_line(ros_env, args, named):
-    code, out, err = run_cli(ros_env, 'goal', '1', '0', '0', *args, timeout=60.0)
-    lines = err.strip().splitlines()
-    assert code == 2 and len(lines) == 1, err
-    assert lines[0].startswith('rolling-disk goal: ') and named in lines[0], err
+    done = run_cli('goal', '1', '0', '0', *args, env=ros_env, timeout=60.0)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert lines[0].startswith('rolling-disk goal: ') and named in lines[0], done.stderr
 
 
 @pytest.mark.parametrize('node', ['simulator', 'planner', 'command_bridge'])

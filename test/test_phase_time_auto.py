@@ -7,14 +7,15 @@ file with the robot's parameters configures both the planner and the bridge. The
 the closed form of the magnet's binding constraint, computed here.
 """
 
+import functools
 import json
 import math
 import os
 import re
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+import graph_probe
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -97,14 +98,8 @@ def run_graph(start_executable, tmp_path, magnet):
                                  lambda m: seen['plans'].append(m), LATCHED)
         goal_pub = node.create_publisher(PoseStamped, 'goal_pose', RELIABLE)
 
-        def spin_until(condition, what):
-            deadline = time.monotonic() + TIMEOUT
-            while not condition():
-                for proc in (planner, bridge):
-                    assert proc.poll() is None, proc.describe()
-                assert time.monotonic() < deadline, f'timed out waiting for {what}\n' + \
-                    planner.describe()
-                executor.spin_once(timeout_sec=0.02)
+        spin_until = functools.partial(graph_probe.spin_until, executor, (planner, bridge),
+                                       timeout=TIMEOUT)
 
         # Until its first odometry the bridge holds with the worst-case force of any
         # orientation (above this test's cap); the bound is for the outputs with a state.

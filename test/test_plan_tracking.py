@@ -13,6 +13,7 @@ those of the truth. A third has a final correction: a plan that starts at 4.5 s 
 
 import math
 
+from bag_builders import header, odometry, pose, topic_writer, TS, vector3, yaw_quaternion
 from matplotlib.patches import Polygon, Rectangle
 import numpy as np
 import pytest
@@ -23,9 +24,7 @@ from rolling_disk_ros.bags.reader import BagError, open_bag
 from rolling_disk_ros.bags.surface_json import CUSTOM_DATA_KEY, surface_to_json
 from rolling_disk_ros.core.surfaces import Plane
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import get_typestore, Stores
 
-TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
 START_NS = 1_700_000_000_000_000_000
 RADIUS = 0.05
@@ -69,32 +68,8 @@ def offset(t):
     return 2e-3 * np.sin(t) + 1e-3 * t, 0.01 * t
 
 
-def _time(ns):
-    return T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def _header(ns, frame='odom'):
-    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id=frame)
-
-
 def _pose(x, gamma):
-    yaw = math.atan2(gamma[1], gamma[0])
-    return T['geometry_msgs/msg/Pose'](
-        position=T['geometry_msgs/msg/Point'](x=float(x[0]), y=float(x[1]), z=float(x[2])),
-        orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=math.sin(yaw / 2),
-                                                      w=math.cos(yaw / 2)))
-
-
-def _odometry(ns, x, gamma):
-    vector = T['geometry_msgs/msg/Vector3']
-    return T['nav_msgs/msg/Odometry'](
-        header=_header(ns), child_frame_id='base_link',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](
-            pose=_pose(x, gamma), covariance=np.zeros(36)),
-        twist=T['geometry_msgs/msg/TwistWithCovariance'](
-            twist=T['geometry_msgs/msg/Twist'](linear=vector(x=0.0, y=0.0, z=0.0),
-                                               angular=vector(x=0.0, y=0.0, z=0.0)),
-            covariance=np.zeros(36)))
+    return pose(x, yaw_quaternion(math.atan2(gamma[1], gamma[0])))
 
 
 def _trajectory(start_ns=START_NS, switches=((0, (0.0, B)), (1, (0.0, -B)), (2, (A, 0.0)),
@@ -106,7 +81,7 @@ def _trajectory(start_ns=START_NS, switches=((0, (0.0, B)), (1, (0.0, -B)), (2, 
             effort=np.zeros(0),
             time_from_start=T['builtin_interfaces/msg/Duration'](sec=t, nanosec=0)))
     return T['trajectory_msgs/msg/JointTrajectory'](
-        header=_header(start_ns, 'base_link'), joint_names=['roll', 'steer'], points=points)
+        header=header(start_ns, 'base_link'), joint_names=['roll', 'steer'], points=points)
 
 
 def reference_in_force(t, correction):
@@ -137,44 +112,38 @@ def write_bag(path, truth=False, plan=True, correction=False):
                  'plan_trajectory': 'trajectory_msgs/msg/JointTrajectory',
                  'disturbance': 'geometry_msgs/msg/WrenchStamped',
                  'ground_truth': 'nav_msgs/msg/Odometry'}
-        conns = {name: writer.add_connection(f'/{name}', kind, typestore=TS)
-                 for name, kind in kinds.items()}
-
-        def put(name, ns, msg):
-            writer.write(conns[name], ns, TS.serialize_cdr(msg, conns[name].msgtype))
-
+        put = topic_writer(writer, kinds)
         goal = reference(np.array([LAST]))
         put('goal_pose', START_NS - 10**9, T['geometry_msgs/msg/PoseStamped'](
-            header=_header(START_NS - 10**9), pose=_pose(goal[0][0], goal[1][0])))
+            header=header(START_NS - 10**9), pose=_pose(goal[0][0], goal[1][0])))
         if plan:
             plan_times = np.linspace(0.0, 4.0, 41)
             x_r, gamma_r, _ = reference(plan_times)
             put('plan_trajectory', START_NS, _trajectory())
-            put('plan', START_NS, T['nav_msgs/msg/Path'](header=_header(START_NS), poses=[
+            put('plan', START_NS, T['nav_msgs/msg/Path'](header=header(START_NS), poses=[
                 T['geometry_msgs/msg/PoseStamped'](
-                    header=_header(START_NS + round(t * 1e9)), pose=_pose(x, g))
+                    header=header(START_NS + round(t * 1e9)), pose=_pose(x, g))
                 for t, x, g in zip(plan_times, x_r, gamma_r)]))
         if correction:
             ns = START_NS + round(CORRECTION * 1e9)
             end = reference(np.array([LAST]))
             put('plan_trajectory', ns, _trajectory(ns, ((0, (0.0, 0.0)),)))
-            put('plan', ns, T['nav_msgs/msg/Path'](header=_header(ns), poses=[
-                T['geometry_msgs/msg/PoseStamped'](header=_header(ns),
+            put('plan', ns, T['nav_msgs/msg/Path'](header=header(ns), poses=[
+                T['geometry_msgs/msg/PoseStamped'](header=header(ns),
                                                    pose=_pose(end[0][0] + SHIFT, end[1][0]))]))
         for start, end, force in (PUSH,):
             for at, f in ((start, force), (end, (0.0, 0.0, 0.0))):
                 ns = START_NS + round(at * 1e9)
                 put('disturbance', ns, T['geometry_msgs/msg/WrenchStamped'](
-                    header=_header(ns), wrench=T['geometry_msgs/msg/Wrench'](
-                        force=T['geometry_msgs/msg/Vector3'](x=f[0], y=f[1], z=f[2]),
-                        torque=T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0))))
+                    header=header(ns), wrench=T['geometry_msgs/msg/Wrench'](
+                        force=vector3(*f), torque=vector3())))
         for t, x, gamma in zip(times, positions, headings):
             ns = START_NS + round(t * 1e9)
             if truth:
-                put('ground_truth', ns, _odometry(ns, x, gamma))
-                put('odom', ns, _odometry(ns, x + np.array([5e-3, 0.0, 0.0]), gamma))
+                put('ground_truth', ns, odometry(ns, _pose(x, gamma)))
+                put('odom', ns, odometry(ns, _pose(x + np.array([5e-3, 0.0, 0.0]), gamma)))
             else:
-                put('odom', ns, _odometry(ns, x, gamma))
+                put('odom', ns, odometry(ns, _pose(x, gamma)))
 
 
 def read(path):

@@ -1,5 +1,5 @@
 """
-The paper's plane-section path, followed with steering w_s = kappa_g v (issue 6).
+The paper's plane-section path, followed with steering w_s = kappa_g v.
 
 References: the reference notes' hyperboloid case (section 2.4: length 1.178067 m, steering
 integral -0.347 rad, |kappa_g| up to 0.66 1/m), the cylinder's section written out as a curve

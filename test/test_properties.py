@@ -1,5 +1,5 @@
 """
-Property-based tests of the core (issue 13, item 8), bounded and seeded.
+Property-based tests of the core, bounded and seeded.
 
 For random surfaces of every kind and side (random valid parameters), random start poses and
 goals: planning and simulating either ends at the goal within tolerance, with the invariants

@@ -13,13 +13,13 @@ import math
 
 import numpy as np
 import pytest
+from robots import bridge_robot, NO_RESISTANCES
 from rolling_disk_ros.core.base.errors import PlanningError
 from rolling_disk_ros.core.base.limits import check_plan, MotionLimits
 from rolling_disk_ros.core.feasibility.goal_grid import goal_grid
 from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN, \
     PHASE_TIME_TOLERANCE, plan_load, shortest_feasible_phase_time
 from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
-from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: Both searches stop within PHASE_TIME_TOLERANCE above the true shortest T, so they agree to
@@ -38,12 +38,9 @@ G = 9.81
 def robot(mass=1.0, radius=0.2, max_wheel_torque=6.0, max_magnet_force=60.0,
           gravity=(0.0, 0.0, -G), resistances=True):
     """Build the bridge's default robot, 1 kg as in config/flat.yaml, with the changes given."""
-    return RobotParameters(
-        mass=mass, disk_radius=radius, friction_coefficient=0.5, gravity=np.array(gravity),
-        max_wheel_torque=max_wheel_torque, max_steer_torque=2.0,
-        max_magnet_force=max_magnet_force, magnet=MagnetModel(20.0, 100.0),
-        rolling_resistance_arm=0.002 if resistances else 0.0,
-        contact_patch_radius=0.005 if resistances else 0.0)
+    return bridge_robot(mass, radius, gravity, max_wheel_torque=max_wheel_torque,
+                        max_magnet_force=max_magnet_force,
+                        **({} if resistances else NO_RESISTANCES))
 
 
 def compare_with_scalar(surface, bot, x0, gamma0, extent, heading=None, samples=SAMPLES,

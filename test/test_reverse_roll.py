@@ -9,6 +9,7 @@ backward plan through a plant that delivers 80 % of the accelerations.
 
 import math
 
+from geometry_helpers import signed_angle, tangent_unit, unit
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
@@ -35,21 +36,6 @@ PLANE = make_surface('plane', {'point': (0.0, 0.0, 0.0), 'normal': (0.0, 0.0, 1.
 TILTED = make_surface('plane', {'point': (0.5, 1.0, -2.0), 'normal': (0.0, 3.0, 4.0)})
 SPHERE = make_surface('sphere', {'radius': 2.0, 'center': (1.0, -1.0, 0.5)})
 CYLINDER = make_surface('cylinder', {'radius': 1.0})
-
-
-def unit(v):
-    return np.asarray(v, dtype=float) / np.linalg.norm(v)
-
-
-def tangent_unit(v, n):
-    v = np.asarray(v, dtype=float)
-    return unit(v - (v @ n) * n)
-
-
-def signed_angle(a, b, n):
-    """Angle in (-pi, pi] turning a into b about n, from their angles in a tangent basis."""
-    e1 = tangent_unit(a, n)
-    return math.atan2(b @ np.cross(n, e1), b @ e1)
 
 
 def reaches(surface, plan, goal_x, goal_gamma):

@@ -15,13 +15,14 @@ import math
 import numpy as np
 import pytest
 
+from robots import bridge_robot
 from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.control.wheel_integral import WheelIntegral
 from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.robot.actuation import actuate, actuate_ahead, brake_and_hold
 from rolling_disk_ros.core.robot.contact_dynamics import dynamic_state_from, DynamicInputs, \
     DynamicModel, kinematic_state
-from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
+from rolling_disk_ros.core.robot.parameters import MagnetModel
 from rolling_disk_ros.core.surfaces import make_surface
 
 G = 9.81
@@ -51,13 +52,7 @@ DECAY_TOLERANCE = 0.05
 
 def believed(**changes):
     """Return the bridge's robot: the wall config's 2 kg robot, resistances at the defaults."""
-    values = {'mass': M, 'disk_radius': R, 'friction_coefficient': 0.5,
-              'gravity': (0.0, 0.0, -G), 'max_wheel_torque': 6.0, 'max_steer_torque': 2.0,
-              'max_magnet_force': 60.0, 'magnet': MagnetModel(20.0, 100.0),
-              'rolling_resistance_arm': 0.002, 'contact_patch_radius': 0.005,
-              'friction_smoothing_rate': 0.01}
-    values.update(changes)
-    return RobotParameters(**values)
+    return bridge_robot(**{'mass': M, 'disk_radius': R, **changes})
 
 
 def actual(mass=M, magnet_share=1.0, **changes):

@@ -8,17 +8,15 @@ cannot hold the robot on a wall (the bridge sets SF m |g| / mu with SF = 1.25, t
 pulls 0.875 m |g| / mu); under a ceiling a magnet far too weak drops the robot at once.
 """
 
-import json
-import subprocess
-import sys
-
+from cli_runner import simulate, simulate_json
 import numpy as np
 import pytest
+from robots import bridge_robot, NO_RESISTANCES
 from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.offline.bridge_loop import run_with_bridge
 from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.robot.contact_dynamics import DETACHED, SLIP
-from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
+from rolling_disk_ros.core.robot.parameters import MagnetModel
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: A climb with a turn on a vertical steel wall (normal +x, gravity -z), r = 5 cm, 2 kg, no
@@ -28,20 +26,6 @@ WALL = ('--surface', 'plane', '--param', 'normal=1,0,0', '--start', '0', '0', '0
         '1', '--goal', '0', '0.3', '0.6', '0', '1', '0', '--disk-radius', '0.05',
         '--robot-param', 'mass=2', '--phase-time', '2',
         '--robot-param', 'contact_patch_radius=0')
-
-
-def simulate(*args):
-    """Run ``rolling-disk simulate ARGS`` in a fresh interpreter."""
-    return subprocess.run([sys.executable, '-m', 'rolling_disk_ros.cli.main', 'simulate', *args],
-                          capture_output=True, text=True, timeout=300)
-
-
-def simulate_json(*args):
-    """Run with --json; return the one JSON object printed."""
-    done = simulate(*args, '--json')
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.count('\n') == 1
-    return json.loads(done.stdout)
 
 
 def test_flat_example_without_resistances_lands_on_the_goal_at_round_off():
@@ -90,12 +74,8 @@ def test_bad_dynamic_options_exit_2_with_one_line(args, named):
 
 
 def robot(gravity, **changes):
-    """Return a 2 kg, r = 5 cm robot with mu 0.5 and the bridge's default magnet."""
-    values = {'mass': 2.0, 'disk_radius': 0.05, 'friction_coefficient': 0.5,
-              'gravity': gravity, 'max_wheel_torque': 6.0, 'max_steer_torque': 2.0,
-              'max_magnet_force': 60.0, 'magnet': MagnetModel(20.0, 100.0)}
-    values.update(changes)
-    return RobotParameters(**values)
+    """Return the 2 kg, r = 5 cm robot with the bridge's limits and magnet, no resistances."""
+    return bridge_robot(2.0, 0.05, gravity, **NO_RESISTANCES, **changes)
 
 
 def test_under_a_ceiling_a_far_too_weak_magnet_drops_the_robot_at_the_start():
@@ -129,7 +109,7 @@ def test_the_loop_holds_each_output_until_the_next_instant_and_splits_at_switche
 def test_with_half_a_period_of_lead_the_sphere_example_ends_within_a_millimetre():
     # The bridge's torques held for 1 ms: computed for the measured state they miss the pivot
     # scrub from rest and the gravity torque's drift; computed half a period ahead they are the
-    # mean need to second order. The issue's mark: 1 mm and 0.1 degree, no slip.
+    # mean need to second order. It must end within 1 mm and 0.1 degree, with no slip.
     from test_contact_dynamics import example
     surface, bot, plan = example('sphere')
     errors = []

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from robots import strong_robot
 from rolling_disk_ros.bags.surface_json import surface_from_json, surface_to_json
 from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningError
 from rolling_disk_ros.core.base.profiles import Segment
@@ -19,7 +20,6 @@ from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.model.integrator import integrate_segment, simulate
 from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.robot.actuation import actuate, hold
-from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import InsideSurface, make_surface
 
 #: One surface of each kind (the implicit one a horizontal pipe along x).
@@ -181,15 +181,6 @@ def test_inside_plans_mirror_the_outside_ones_and_reach_the_goal(kind, path):
     assert np.linalg.norm(final.heading - plans[1].goal_heading) < reach
 
 
-def bridge_robot(gravity):
-    """Return a 2 kg, r = 5 cm robot with mu 0.5, SF 1.25 and no resistances."""
-    return RobotParameters(mass=2.0, disk_radius=0.05, friction_coefficient=0.5,
-                           gravity=gravity, max_wheel_torque=50.0, max_steer_torque=20.0,
-                           max_magnet_force=300.0,
-                           magnet=MagnetModel(gain=20.0, saturation_force=400.0),
-                           safety_factor=1.25)
-
-
 @pytest.mark.parametrize('kind, params, top, along_axis, gravity', [
     ('cylinder', {'radius': 0.5}, (0.0, 0.5, 0.0), (0.0, 0.0, 1.0), (0.0, -G, 0.0)),
     ('implicit', {'phi': 'y**2 + z**2 - 0.25'}, (0.3, 0.0, 0.5), (1.0, 0.0, 0.0),
@@ -198,7 +189,7 @@ def bridge_robot(gravity):
 def test_magnet_at_the_top_of_a_horizontal_pipe_interior_carries_the_hanging_weight(
         kind, params, top, along_axis, gravity):
     m, sf, mu, a, r = 2.0, 1.25, 0.5, 0.5, 0.05
-    robot = bridge_robot(gravity)
+    robot = strong_robot(gravity)
     inside = make_surface(kind, {**params, 'side': 'inside'})
     outside = make_surface(kind, params)
     x = np.asarray(top, dtype=float)

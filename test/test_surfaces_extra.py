@@ -1,5 +1,5 @@
 """
-Cylinder, torus, ellipsoid, hyperboloid, cone and implicit surfaces (issue 6).
+Cylinder, torus, ellipsoid, hyperboloid, cone and implicit surfaces.
 
 References are independent of the code under test: finite differences of phi, closed forms of
 the reference notes (section 0.2) written out here, the projected integrator of (4)-(5), and

@@ -14,6 +14,7 @@ import math
 from hypothesis import given, Phase, settings, strategies as st
 import numpy as np
 import pytest
+from robots import bridge_robot, NO_RESISTANCES
 from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.base.limits import MotionLimits
 from rolling_disk_ros.core.base.profiles import Segment
@@ -26,13 +27,13 @@ from rolling_disk_ros.core.offline.closed_loop import bridge_plant, kinematic_pl
 from rolling_disk_ros.core.planning.corrections import correction_needed
 from rolling_disk_ros.core.planning.maneuver import Plan, plan_maneuver
 from rolling_disk_ros.core.planning.tracking_errors import log_map, tracking_error
-from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
+from rolling_disk_ros.core.robot.parameters import MagnetModel
 from rolling_disk_ros.core.surfaces import make_surface
 
 R_DISK = 0.2
 T = 2.0
 SQRT2 = math.sqrt(2.0)
-#: The issue's figures: closed loop equals open loop on the nominal model to this [m] ...
+#: Closed loop equals open loop on the nominal model to this [m] ...
 NOMINAL_AGREEMENT = 1e-9
 #: ... and the corrections vanish to round-off of the plan's inputs (relative).
 NOMINAL_CORRECTION = 1e-9
@@ -418,11 +419,8 @@ DYNAMIC_PHASE_TIME = 3.0
 
 
 def robot(mass):
-    """Return a robot of ``mass`` [kg], r = 5 cm, mu 0.5, on a floor."""
-    return RobotParameters(mass=mass, disk_radius=DYNAMIC_RADIUS, friction_coefficient=0.5,
-                           gravity=np.array([0.0, 0.0, -9.81]), max_wheel_torque=6.0,
-                           max_steer_torque=2.0, max_magnet_force=60.0,
-                           magnet=MagnetModel(20.0, 100.0))
+    """Return a robot of ``mass`` [kg], r = 5 cm, with the bridge's limits, no resistances."""
+    return bridge_robot(mass, DYNAMIC_RADIUS, **NO_RESISTANCES)
 
 
 def dynamic_plan(plane):
