@@ -2,8 +2,9 @@
 Maneuvers per second of ``rolling-disk reach``: the arrays against the scalar search.
 
 For the flat and the sphere configs (closed-form geodesics), the goals of a 32 x 32 grid
-(1024 maneuvers) go through :func:`~rolling_disk_ros.core.feasibility.reachability.plan_maneuvers`
-and :func:`~rolling_disk_ros.core.feasibility.reachability.reach` (the arrays), and a random sample
+(1024 maneuvers) go through
+:func:`~rolling_disk_ros.core.feasibility.maneuver_layout.plan_maneuvers` and
+:func:`~rolling_disk_ros.core.feasibility.reachability.reach` (the arrays), and a random sample
 of the same goals through
 :func:`~rolling_disk_ros.core.feasibility.phase_time.shortest_feasible_phase_time` one by one (the
 scalar search the planner node runs: the baseline), interleaved, ``--repeats`` times; the medians
@@ -21,12 +22,13 @@ import time
 import numpy as np
 
 from rolling_disk_ros.bags.surface_json import surface_from_parameters
-from rolling_disk_ros.cli.simulate import _robot
 from rolling_disk_ros.config_files import config_path, read_parameters
 from rolling_disk_ros.core.base.errors import PlanningError
 from rolling_disk_ros.core.feasibility.goal_grid import goal_grid
+from rolling_disk_ros.core.feasibility.maneuver_layout import plan_maneuvers
 from rolling_disk_ros.core.feasibility.phase_time import shortest_feasible_phase_time
-from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.feasibility.reachability import reach
+from rolling_disk_ros.core.robot.parameter_specs import robot_from_values
 
 #: Goals per side of the grid of the closed-form configs (32 x 32 = 1024 maneuvers).
 GRID = 32
@@ -40,8 +42,8 @@ def setup(name):
     """Return surface, robot, start position, start heading and grid extent of a config."""
     values = read_parameters(config_path(name))
     surface = surface_from_parameters(values)
-    robot = _robot({k: v for k, v in values.items() if '.' not in k},
-                   float(values['disk_radius']), [], name)
+    robot = robot_from_values({k: v for k, v in values.items() if '.' not in k},
+                              float(values['disk_radius']))
     x0 = np.array(values['initial_position'], dtype=float)
     gamma0 = np.array(values['initial_heading'], dtype=float)
     extent = 1.5 * float(np.linalg.norm(np.array(values['example.goal_position']) - x0))

@@ -24,9 +24,9 @@ from rolling_disk_ros.core.base.units import NS_PER_S
 from rolling_disk_ros.core.offline.closed_loop import Push
 from rolling_disk_ros.core.offline.graph_loop import GraphRun, GraphTiming, run_graph
 from rolling_disk_ros.core.planning.maneuver import Plan, plan_maneuver
+from rolling_disk_ros.core.robot.parameter_specs import robot_from_values
 from rolling_disk_ros.core.robot.parameters import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
-from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
 
 CONFIG_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                           'config')
@@ -195,18 +195,14 @@ def world(scenario: Scenario) -> World:
     """Read the scenario's config; return its surface, both robots and the plan."""
     p = read_parameters(scenario.config_path())
     radius = float(p['disk_radius'])
-    values = {spec.name: spec.default for spec in ROBOT_PARAMETERS}
-    values.update({name: value for name, value in p.items() if name in values})
-    values.update({name: value for name, value in scenario.bridge.items() if name in values})
-    actual = dict(values)
-    actual.update(scenario.plant)
+    believed = {**p, **scenario.bridge}
     surface = surface_from_parameters(p)
     goal, heading = (np.asarray(p[f'example.goal_{k}'], dtype=float)
                      for k in ('position', 'heading'))
     plan = plan_maneuver(surface, radius, p['initial_position'], p['initial_heading'], goal,
                          heading, float(p['phase_time']))
-    return World(surface, robot_parameters(values, radius), robot_parameters(actual, radius),
-                 plan, goal, heading)
+    return World(surface, robot_from_values(believed, radius),
+                 robot_from_values({**believed, **scenario.plant}, radius), plan, goal, heading)
 
 
 def push_window(scenario: Scenario, w: World) -> Optional[Push]:

@@ -1,5 +1,5 @@
 """
-The actuation model against hand computations, and ``phase_time: auto`` on a wall climb.
+The torque law and the bridge's output against hand computations; ``phase_time: auto`` on a wall.
 
 Every expected value is derived here from the physics (docs/command_bridge.md), written out with
 plain floats for each case: contact geometry, the point-mass force balance, the torque
@@ -16,11 +16,13 @@ from rolling_disk_ros.core.feasibility.phase_time import plan_load, shortest_fea
 from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.planning.maneuver import plan_maneuver
 from rolling_disk_ros.core.robot.actuation import _actuate, _contact, actuate, actuate_ahead, \
-    contact_normal_force, hold, hold_without_state, holding_force, limit_margin, \
-    required_magnet_force, rolling_torque, steering_torque, worst_case_holding_force
+    hold, hold_without_state
 from rolling_disk_ros.core.robot.contact_dynamics import dynamic_state_from, DynamicInputs, \
     DynamicModel
 from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
+from rolling_disk_ros.core.robot.torque_law import contact_normal_force, holding_force, \
+    limit_margin, required_magnet_force, rolling_torque, steering_torque, \
+    worst_case_holding_force
 from rolling_disk_ros.core.surfaces import make_surface
 
 REL = 1e-9
@@ -532,7 +534,7 @@ def test_scalar_law_is_the_array_law_and_the_dynamic_models_exact_inverse(surfac
 @pytest.mark.parametrize('rate, spread', [(0.0, 0.004), (0.007, 0.003), (-0.02, 0.01),
                                           (3.0, 0.5), (0.004, 1e-9)])
 def test_smooth_sign_spread_is_the_mean_of_tanh_over_the_swept_rates(rate, spread):
-    from rolling_disk_ros.core.robot.actuation import mean_smooth_sign
+    from rolling_disk_ros.core.robot.smooth_sign import mean_smooth_sign
     # Reference: Gauss-Legendre quadrature of tanh(w / w_e) over [rate - spread, rate + spread].
     nodes, weights = np.polynomial.legendre.leggauss(40)
     mean = 0.5 * float(weights @ np.tanh((rate + spread * nodes) / EPS))
@@ -565,7 +567,6 @@ def test_a_steering_torque_held_for_a_period_ends_it_at_the_commanded_rate(w0, u
     # hold = T / 2, the dynamic model's steering must end the period at w0 + u2 T, where the
     # plain mid-period torque lags. The stiffness R / (I_s w_e) is 4000 / s here (a T = 4 at
     # 1 kHz, 40 at 100 Hz).
-    from rolling_disk_ros.core.robot.actuation import steering_torque
     r = robot()
     contact = 30.0
     inertia, scrub = r.steer_inertia, (2.0 / 3.0) * MU * contact * PATCH
@@ -583,7 +584,7 @@ def test_a_steering_torque_held_for_a_period_ends_it_at_the_commanded_rate(w0, u
 def test_the_held_sign_absorbs_a_changing_gravity_torque(u1, slope):
     # The wheel, sticking: I w' = tau - R tanh(w / w_e) - slope (t - T / 2) (gravity along a
     # turning heading). With tau = I u1 + R m, m = held_sign(...), the period ends at w0 + u1 T.
-    from rolling_disk_ros.core.robot.actuation import held_sign
+    from rolling_disk_ros.core.robot.smooth_sign import held_sign
     inertia, resistance, period, w0 = 1.5 * M * R * R, ARM * 49.05, 1e-3, 1e-4
     middle = w0 + u1 * period / 2.0
     sign = held_sign(inertia, resistance, middle, u1, period / 2.0, EPS, slope)

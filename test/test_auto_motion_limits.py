@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 from rolling_disk_ros.core.base.errors import InfeasiblePlanError
 from rolling_disk_ros.core.base.limits import check_plan, MotionLimits, PlanLimitError
+from rolling_disk_ros.core.feasibility.maneuver_layout import plan_maneuvers
 from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN, \
     PHASE_TIME_TOLERANCE, plan_load, shortest_feasible_phase_time
-from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.feasibility.reachability import reach
 from rolling_disk_ros.core.planning.maneuver import PHASE_TIME_RANGE, plan_maneuver
 from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface

@@ -265,16 +265,14 @@ def test_inside_a_horizontal_pipe_the_top_hangs_on_the_magnet():
 def example(name):
     """Return (surface, robot, plan) of config/<name>.yaml with the bridge's robot defaults."""
     from rolling_disk_ros.bags.surface_json import surface_from_parameters
-    from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
+    from rolling_disk_ros.core.robot.parameter_specs import robot_from_values
     values = read_parameters(config_path(name))
-    params = {p.name: p.default for p in ROBOT_PARAMETERS}
-    params.update({k: v for k, v in values.items() if k in params})
     radius = values['disk_radius']
     surface = surface_from_parameters(values)
     plan = plan_maneuver(surface, radius, values['initial_position'], values['initial_heading'],
                          values['example.goal_position'], values['example.goal_heading'],
                          values['phase_time'])
-    return surface, robot_parameters(params, radius), plan
+    return surface, robot_from_values(values, radius), plan
 
 
 @pytest.mark.parametrize('name', ['flat', 'sphere'])

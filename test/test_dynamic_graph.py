@@ -29,7 +29,7 @@ from rolling_disk_ros.bags.surface_json import surface_from_parameters
 from rolling_disk_ros.config_files import read_parameters
 from rolling_disk_ros.core.offline.bridge_loop import run_with_bridge
 from rolling_disk_ros.core.planning.maneuver import plan_maneuver
-from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
+from rolling_disk_ros.core.robot.parameter_specs import robot_from_values
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -125,9 +125,7 @@ def send_example(probe, example):
 def offline_bridge_run(example):
     """Run the example's plan through the bridge's law and the dynamic model, offline (core)."""
     p = read_parameters(config(example))
-    values = {spec.name: spec.default for spec in ROBOT_PARAMETERS}
-    values.update({name: value for name, value in p.items() if name in values})
-    robot = robot_parameters(values, float(p['disk_radius']))
+    robot = robot_from_values(p, float(p['disk_radius']))
     surface = surface_from_parameters(p)
     plan = plan_maneuver(surface, float(p['disk_radius']), p['initial_position'],
                          p['initial_heading'], p['example.goal_position'],

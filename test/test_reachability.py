@@ -9,6 +9,7 @@ floor; and
 for the reasons of unreachable goals.
 """
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -16,9 +17,10 @@ import pytest
 from rolling_disk_ros.core.base.errors import PlanningError
 from rolling_disk_ros.core.base.limits import check_plan, MotionLimits
 from rolling_disk_ros.core.feasibility.goal_grid import goal_grid
+from rolling_disk_ros.core.feasibility.maneuver_layout import plan_maneuvers
 from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN, \
     PHASE_TIME_TOLERANCE, plan_load, shortest_feasible_phase_time
-from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.feasibility.reachability import reach
 from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface
 
@@ -90,6 +92,17 @@ def test_plane_goals_match_the_scalar_search():
     surface = make_surface('plane', {})
     verdicts = compare_with_scalar(surface, robot(), np.zeros(3), np.array([0.0, 1.0, 0.0]),
                                    12.0, margin_tolerance=SAME_MARGIN_PLANE)
+    assert verdicts and all(verdicts)
+
+
+def test_a_law_compensating_part_of_the_resistances_matches_the_scalar_search():
+    # With friction_compensation below 1 the bridge's law carries only that share of the
+    # rolling resistance in the wheel torque, whose long lever arm here makes it bind: both
+    # searches must evaluate that same law.
+    bot = replace(robot(mass=2.0), friction_compensation=0.9, rolling_resistance_arm=0.02)
+    verdicts = compare_with_scalar(make_surface('plane', {}), bot, np.zeros(3),
+                                   np.array([1.0, 0.0, 0.0]), 3.0,
+                                   margin_tolerance=SAME_MARGIN_PLANE)
     assert verdicts and all(verdicts)
 
 

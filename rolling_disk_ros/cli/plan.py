@@ -41,6 +41,7 @@ from rolling_disk_ros.core.base.limits import check_plan, DEFAULT_MAX_ACCELERATI
 from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN, plan_load, \
     shortest_feasible_phase_time
 from rolling_disk_ros.core.planning.maneuver import PATHS, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.robot.parameter_specs import robot_from_values
 from rolling_disk_ros.core.surfaces import make_surface
 
 #: Defaults of the planner node for what a config file may leave out.
@@ -92,8 +93,6 @@ def read_source(args: argparse.Namespace) -> Dict[str, object]:
 def plan_goal(values: Dict[str, object], start: Optional[List[float]], goal: List[float],
               phase_time: Optional[str], surface_tolerance: float) -> Dict[str, Any]:
     """Plan as the planner node would with these parameters; return a JSON-ready summary."""
-    # ros.robot holds the bridge's parameter defaults; rclpy is imported with it, on demand.
-    from rolling_disk_ros.cli.simulate import _robot
     kind = str(values.get('surface.kind', 'plane'))
     surface = make_surface(kind, {k.split('.', 1)[1]: v for k, v in values.items()
                                   if k.startswith('surface.') and k != 'surface.kind'})
@@ -109,8 +108,7 @@ def plan_goal(values: Dict[str, object], start: Optional[List[float]], goal: Lis
     path = str(values.get('path', 'geodesic'))
     if path not in PATHS:
         raise UsageError(f'path {path!r} in the file: one of {", ".join(PATHS)}')
-    robot = _robot({k: v for k, v in values.items() if '.' not in k}, radius, [],
-                   'the parameter file')
+    robot = robot_from_values({k: v for k, v in values.items() if '.' not in k}, radius)
     x0, gamma0 = np.array(start[:3]), np.array(start[3:])
     xf, gammaf = np.array(goal[:3]), np.array(goal[3:])
     limits = MotionLimits(float(values.get('max_roll_rate', DEFAULT_MAX_ROLL_RATE)),

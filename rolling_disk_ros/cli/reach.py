@@ -45,9 +45,11 @@ from rolling_disk_ros.core.base.errors import InvalidParameterError, PlanningErr
 from rolling_disk_ros.core.base.limits import DEFAULT_COMMAND_HORIZON, DEFAULT_MAX_ACCELERATION, \
     DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MotionLimits
 from rolling_disk_ros.core.feasibility.goal_grid import goal_grid, GRID_SIZE_RANGE
+from rolling_disk_ros.core.feasibility.maneuver_layout import plan_maneuvers
 from rolling_disk_ros.core.feasibility.phase_time import DEFAULT_PLAN_MARGIN
-from rolling_disk_ros.core.feasibility.reachability import plan_maneuvers, reach
+from rolling_disk_ros.core.feasibility.reachability import reach
 from rolling_disk_ros.core.planning.maneuver import SURFACE_TOLERANCE
+from rolling_disk_ros.core.robot.parameter_specs import robot_from_values
 
 #: Default goal points per side of the grid (32 x 32 = 1024 maneuvers).
 DEFAULT_GRID = 32
@@ -125,15 +127,12 @@ def _number(value: float) -> Any:
 
 def reach_map(values: Dict[str, object], args: argparse.Namespace) -> Dict[str, Any]:
     """Map the reachable goals as the planner with ``phase_time: auto`` would plan them."""
-    # ros.robot holds the bridge's parameter defaults; rclpy is imported with it, on demand.
     from rolling_disk_ros.bags.surface_json import surface_from_parameters
-    from rolling_disk_ros.cli.simulate import _robot
     surface = surface_from_parameters(values)
     if str(values.get('path', 'geodesic')) != 'geodesic':
         raise UsageError(f"path {values['path']!r} in the file: reach maps the geodesic path")
     radius = float(values.get('disk_radius', DEFAULT_DISK_RADIUS))
-    robot = _robot({k: v for k, v in values.items() if '.' not in k}, radius, [],
-                   'the parameter file')
+    robot = robot_from_values({k: v for k, v in values.items() if '.' not in k}, radius)
     start = args.start or (list(values.get('initial_position', []))
                            + list(values.get('initial_heading', [])))
     if len(start) != 6:

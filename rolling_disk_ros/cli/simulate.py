@@ -22,20 +22,20 @@ from dataclasses import dataclass, field
 import json
 import math
 import sys
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
 from rolling_disk_ros.cli.arguments import finite_float, parameter_assignment, positive_float
 from rolling_disk_ros.cli.summary import phase_lines, surface_text
 from rolling_disk_ros.config_files import config_path, read_parameters
-from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.base.limits import check_plan, DEFAULT_MAX_ACCELERATION, \
     DEFAULT_MAX_ROLL_RATE, DEFAULT_MAX_STEER_RATE, MotionLimits
 from rolling_disk_ros.core.model.dynamics import max_invariant_residual
 from rolling_disk_ros.core.model.integrator import simulate
 from rolling_disk_ros.core.offline.bridge_loop import DEFAULT_MAGNET_LOOKAHEAD, run_with_bridge
 from rolling_disk_ros.core.planning.maneuver import PATHS, Plan, plan_maneuver, SURFACE_TOLERANCE
+from rolling_disk_ros.core.robot.parameter_specs import robot_from_values
 from rolling_disk_ros.core.robot.parameters import RobotParameters
 from rolling_disk_ros.core.surfaces import make_surface, Surface, surface_kinds
 
@@ -226,24 +226,6 @@ def run_simulation(surface: Surface, radius: float, start: Sequence[float],
     }
 
 
-def _robot(params: Dict[str, object], radius: float, overrides: Sequence[Tuple[str, object]],
-           what: str) -> RobotParameters:
-    """
-    Build a robot from the bridge's parameter defaults, ``params`` and ``overrides``.
-
-    Raises InvalidParameterError for an unknown name or a value out of range.
-    """
-    # ros.robot holds the node parameter defaults; it imports rclpy, so only on demand.
-    from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
-    values = {p.name: p.default for p in ROBOT_PARAMETERS}
-    values.update({k: v for k, v in params.items() if k in values})
-    for name, value in overrides:
-        if name not in values:
-            raise InvalidParameterError(what, name, ', '.join(sorted(values)))
-        values[name] = tuple(value) if isinstance(value, list) else value
-    return robot_parameters(values, radius)
-
-
 def run_dynamic(surface: Surface, radius: float, start: Sequence[float],
                 goal: Sequence[float], phase_time: float, surface_tolerance: float,
                 path: str, robot: RobotParameters, plant: RobotParameters,
@@ -349,10 +331,11 @@ def run(args: argparse.Namespace) -> int:
         # below, not in warnings on stderr.
         with np.errstate(all='ignore'):
             if args.model == 'dynamic':
-                robot = _robot(settings.robot_params, settings.disk_radius, args.robot_param,
-                               '--robot-param')
-                plant = _robot(settings.robot_params, settings.disk_radius,
-                               list(args.robot_param) + list(args.plant_param), '--plant-param')
+                robot = robot_from_values(settings.robot_params, settings.disk_radius,
+                                          args.robot_param, '--robot-param')
+                plant = robot_from_values(settings.robot_params, settings.disk_radius,
+                                          list(args.robot_param) + list(args.plant_param),
+                                          '--plant-param')
                 result = run_dynamic(surface, settings.disk_radius, settings.start,
                                      settings.goal, settings.phase_time, args.surface_tolerance,
                                      args.path, robot, plant, 1.0 / args.control_rate,

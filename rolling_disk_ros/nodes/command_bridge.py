@@ -39,6 +39,7 @@ from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 from rolling_disk_ros.core.base.errors import PlanningError
 from rolling_disk_ros.core.base.limits import MotionLimits
+from rolling_disk_ros.core.control.bridge_status import bridge_status, OK, WARN
 from rolling_disk_ros.core.control.schedule import NS_PER_S
 from rolling_disk_ros.core.control.wheel_integral import WheelIntegral
 from rolling_disk_ros.core.model.command_timeline import CommandTimeline
@@ -46,6 +47,7 @@ from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.planning.maneuver import project_pose
 from rolling_disk_ros.core.robot.actuation import actuate_ahead, Actuation, hold, \
     hold_without_state
+from rolling_disk_ros.core.robot.parameter_specs import robot_parameters
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import checked_command, ns_to_time, \
     state_from_odometry, valid_stamp_ns
@@ -55,11 +57,10 @@ from rolling_disk_ros.ros.parameters import BASE_FRAME_ID, COMMAND_HORIZON, \
     declare_parameter, declare_parameters, declare_surface, DISK_RADIUS, MAX_ACCELERATION, \
     NodeParameter, ODOM_FRAME_ID
 from rolling_disk_ros.ros.robot import CONTROLLER_NAME, effort_interface, EFFORT_JOINTS, \
-    ROBOT_PARAMETERS, robot_parameters
+    ROBOT_PARAMETERS
 from rolling_disk_ros.ros.runner import run_node
 from std_msgs.msg import Bool, Float64, Float64MultiArray
 
-OK, WARN, ERROR, STALE = 0, 1, 2, 3
 SUCCESS = TransitionCallbackReturn.SUCCESS
 
 #: Configure and activate at start-up (false: wait for ``change_state``, unconfigured).
@@ -414,7 +415,12 @@ class CommandBridgeNode(LifecycleNode):
 
     def _report(self, out: Actuation, now_ns: int, running: bool, have_state: bool,
                 command: Sequence[float]) -> None:
-        level, conditions, message = self._status(out, now_ns, running, have_state)
+        level, conditions, message = bridge_status(
+            self._robot, out, e_stop=self._e_stop, active=self._active, running=running,
+            have_state=have_state, state_seen=self._state is not None,
+            commanded=self._deadline_ns is not None,
+            state_timeout=self._state_timeout_ns / NS_PER_S,
+            cmd_timeout=self._cmd_timeout_ns / NS_PER_S)
         changed = (level, conditions) != self._last_status
         due = self._last_diagnostic_ns is None or \
             now_ns - self._last_diagnostic_ns >= self._diagnostic_period_ns or \
@@ -458,50 +464,6 @@ class CommandBridgeNode(LifecycleNode):
         array = DiagnosticArray(status=[status])
         array.header.stamp = ns_to_time(max(now_ns, 0))
         self._diagnostic_pub.publish(array)
-
-    def _status(self, out: Actuation, now_ns: int, running: bool,
-                have_state: bool) -> Tuple[int, Tuple[str, ...], str]:
-        """Level, condition tags and message: every active condition, the worst first."""
-        robot = self._robot
-        found = []
-        if self._e_stop:
-            found.append((ERROR, 'e_stop', 'e-stop engaged: zero torque, magnet holding'))
-        if not have_state:
-            lost = 'no odometry yet' if self._state is None else \
-                f'no odometry for more than {self._state_timeout_ns / NS_PER_S:g} s'
-            found.append((STALE, 'state',
-                          f'{lost}: zero torque, magnet at the worst-case holding force '
-                          f'{out.required_magnet_force:.4g} N'))
-        if out.magnet_need > robot.max_magnet_force:
-            # The full need: the command in force, those within magnet_lookahead, holding.
-            scaled = f'accelerations scaled by {out.acceleration_scale:.3g}' \
-                if out.adhesion_limited else \
-                f'the command in force needs {max(out.required_magnet_force, 0.0):.1f} N'
-            found.append((ERROR, 'adhesion',
-                          f'infeasible: {out.magnet_need:.4g} N of magnet force needed (with '
-                          f'the holding force and the commands due within magnet_lookahead), '
-                          f'max_magnet_force is {robot.max_magnet_force:.4g} N; {scaled}'))
-        if out.torque_saturated:
-            found.append((WARN, 'torque',
-                          f'torque saturated: demand {out.wheel_torque_demand:.4g} / '
-                          f'{out.steer_torque_demand:.4g} N m, limits '
-                          f'{robot.max_wheel_torque:.4g} / {robot.max_steer_torque:.4g}'))
-        if not self._active:
-            found.append((WARN, 'inactive', 'inactive (lifecycle): braking to rest and holding, '
-                          'magnet holding, commands refused'))
-        elif not running and not self._e_stop:
-            if self._deadline_ns is None:
-                found.append((OK, 'idle', 'idle: no command yet, braking to rest and holding, '
-                              'magnet holding'))
-            else:
-                found.append((WARN, 'watchdog',
-                              f'watchdog: no command for more than '
-                              f'{self._cmd_timeout_ns / NS_PER_S:g} s, braking to rest and '
-                              'holding, magnet holding'))
-        if not found:
-            return OK, ('ok',), 'ok'
-        found.sort(key=lambda f: -f[0])
-        return found[0][0], tuple(f[1] for f in found), '; '.join(f[2] for f in found)
 
 
 def main(args: Optional[List[str]] = None) -> int:

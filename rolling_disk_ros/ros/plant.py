@@ -37,6 +37,7 @@ from rolling_disk_ros.core.base.units import NS_PER_S
 from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.robot.contact_dynamics import DETACHED, dynamic_state_from, \
     DynamicInputs, DynamicModel, DynamicState, STICK
+from rolling_disk_ros.core.robot.parameter_specs import robot_parameters
 from rolling_disk_ros.core.robot.parameters import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
 from rolling_disk_ros.ros import qos
@@ -45,7 +46,7 @@ from rolling_disk_ros.ros.parameters import declare_parameters, NodeParameter
 from rolling_disk_ros.ros.plant_conversions import contact_status, current_from_message, \
     force_from_wrench, odometry_from_dynamic_state, torques_from_message
 from rolling_disk_ros.ros.robot import CONTROLLER_NAME, effort_interface, EFFORT_JOINTS, \
-    ROBOT_PARAMETERS, robot_parameters
+    ROBOT_PARAMETERS
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 

@@ -1,15 +1,16 @@
 """
 Timed commands: a time-ordered queue of (u1, u2) switches integrated exactly.
 
-A command says from when it applies. The schedule keeps the commands still to come and
-integrates (4)-(7) exactly up to each switch time with :func:`integrate_segment`, never across
-one, so transport delay and the executor's tick do not move the switches.
+A command says from when it applies. The schedule keeps the command in force and those still to
+come in a :class:`~rolling_disk_ros.core.model.command_timeline.CommandTimeline` and integrates
+(4)-(7) exactly up to each switch time with :func:`integrate_segment`, never across one, so
+transport delay and the executor's tick do not move the switches.
 
-Replacement rule: a command stamped t replaces every pending command stamped t or later.
-Publishing a plan in time order therefore queues all of it, and one command stamped t cancels
-whatever was planned from t on (the planner's preemption). A command stamped before the
-schedule's current time is applied from the current time (its lateness is returned so the
-caller can report it). Times are integer nanoseconds, as in ROS stamps.
+Replacement rule: the timeline's (a command stamped t replaces every pending command stamped t
+or later; one stamped before the schedule's current time applies from the current time, and
+its lateness is returned so the caller can report it). Publishing a plan in time order
+therefore queues all of it, and one command stamped t cancels whatever was planned from t on
+(the planner's preemption). Times are integer nanoseconds, as in ROS stamps.
 
 Domain: the schedule integrates finite inputs only, and only while both rates stay within
 :data:`~rolling_disk_ros.core.base.limits.MAX_RATE` and the contact point within
@@ -20,7 +21,6 @@ that absurd but finite commands can neither overflow nor make the integrator cra
 
 from __future__ import annotations
 
-import bisect
 import math
 from typing import List, Sequence, Tuple
 
@@ -30,7 +30,7 @@ from rolling_disk_ros.core.base.errors import StateDomainError
 from rolling_disk_ros.core.base.limits import MAX_COORDINATE, MAX_RATE
 from rolling_disk_ros.core.base.profiles import ROLL, Segment
 from rolling_disk_ros.core.base.units import NS_PER_S
-from rolling_disk_ros.core.model.command_timeline import Command
+from rolling_disk_ros.core.model.command_timeline import Command, CommandTimeline
 from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.model.integrator import integrate_segment
 from rolling_disk_ros.core.planning.maneuver import Plan
@@ -62,8 +62,9 @@ class CommandSchedule:
         self._radius = radius
         self._state = state
         self._time_ns = int(time_ns)
-        self._command = (float(command[0]), float(command[1]))
-        self._pending: List[Command] = []
+        # The command in force now (stamped at or before it) and those still to come.
+        self._timeline = CommandTimeline()
+        self._timeline.push(self._time_ns, command[0], command[1])
         self._origin = (self._time_ns, state)
 
     @property
@@ -79,12 +80,12 @@ class CommandSchedule:
     @property
     def command(self) -> Tuple[float, float]:
         """(u1, u2) [rad/s^2] in force now."""
-        return self._command
+        return self._timeline.in_force(self._time_ns)
 
     @property
     def pending(self) -> Tuple[Command, ...]:
         """Commands still to come, as (time_ns, u1, u2), in time order (all after now)."""
-        return tuple(self._pending)
+        return self._timeline.after(self._time_ns)
 
     def push(self, time_ns: int, u1: float, u2: float) -> int:
         """
@@ -104,19 +105,17 @@ class CommandSchedule:
         """
         if not (math.isfinite(u1) and math.isfinite(u2)):
             raise StateDomainError(f'command u1 = {u1!r}, u2 = {u2!r} rad/s^2 is not finite')
-        effective = max(int(time_ns), self._time_ns)
-        del self._pending[bisect.bisect_left(self._pending, (effective,)):]
-        if effective == self._time_ns:
-            self._switch(float(u1), float(u2))
-        else:
-            self._pending.append((effective, float(u1), float(u2)))
-        return effective - int(time_ns)
+        late_ns = self._timeline.push(time_ns, u1, u2, self._time_ns)
+        if late_ns or int(time_ns) == self._time_ns:
+            self._switch()
+        return late_ns
 
     def reset(self, state: DiskState) -> None:
         """Replace the state (now), drop every pending command and set the input to zero."""
         self._state = state
-        self._pending.clear()
-        self._switch(0.0, 0.0)
+        self._timeline.clear()
+        self._timeline.push(self._time_ns, 0.0, 0.0)
+        self._switch()
 
     def advance(self, time_ns: int) -> None:
         """
@@ -130,16 +129,16 @@ class CommandSchedule:
             piece.
 
         """
-        while self._pending and self._pending[0][0] <= time_ns:
-            switch, u1, u2 = self._pending[0]
-            self._integrate_to(switch)
-            self._pending.pop(0)
-            self._switch(u1, u2)
+        for switch_ns, _, _ in self._timeline.after(self._time_ns):
+            if switch_ns > time_ns:
+                break
+            self._integrate_to(switch_ns)
+            self._switch()
+        self._timeline.forget(self._time_ns)
         self._integrate_to(int(time_ns))
 
-    def _switch(self, u1: float, u2: float) -> None:
-        """Change the input now; the rates and angles are exact polynomials from here."""
-        self._command = (u1, u2)
+    def _switch(self) -> None:
+        """Take the input changed now: the rates and angles are exact polynomials from here."""
         self._origin = (self._time_ns, self._state)
 
     def _integrate_to(self, time_ns: int) -> None:
@@ -154,7 +153,7 @@ class CommandSchedule:
         if time_ns <= self._time_ns:
             return
         duration = (time_ns - self._time_ns) / NS_PER_S
-        u1, u2 = self._command
+        u1, u2 = self.command
         origin_ns, origin = self._origin
         t = (time_ns - origin_ns) / NS_PER_S
         rates = (origin.rolling_rate + u1 * t, origin.steering_rate + u2 * t)

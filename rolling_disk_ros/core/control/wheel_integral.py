@@ -9,7 +9,7 @@ deficit), and while driving it falls behind the accelerations commanded. :class:
 estimates the unbalanced torque d from the rolling rate measured against the one the law
 expects at the next odometry, w_x = w_r + u1 T (T the time between them; the law's held
 torques end each period at the commanded rate,
-:func:`~rolling_disk_ros.core.robot.actuation.held_sign`; the hold's last braking period ends at
+:func:`~rolling_disk_ros.core.robot.smooth_sign.held_sign`; the hold's last braking period ends at
 rest), and subtracts it:
 
     d_{k+1} = d_k + g [I (w_r - w_x) / T + R (tanh(w_r / w_e) - tanh(w_x / w_e))],
@@ -154,7 +154,7 @@ class WheelIntegral:
                     else (stamp_ns - last[0]) / NS_PER_S
                 expected = last[1] + last[2] * elapsed
                 rate = state.rolling_rate
-                inertia = robot.wheel_inertia + robot.mass * robot.disk_radius ** 2
+                inertia = robot.rolling_inertia
                 resistance = robot.rolling_resistance_arm * max(out.contact_force, 0.0)
                 smoothing = robot.friction_smoothing_rate
                 if elapsed > 0.0:

@@ -2,7 +2,7 @@
 Plan feasibility: a whole plan run through the bridge's torque law, and ``phase_time: auto``.
 
 :func:`plan_load` evaluates the torques and the magnet force of
-:mod:`rolling_disk_ros.core.robot.actuation` along a sampled plan (peaks and the least margin, the
+:mod:`rolling_disk_ros.core.robot.torque_law` along a sampled plan (peaks and the least margin, the
 smallest unused fraction of the magnet and torque limits); :func:`shortest_feasible_phase_time`
 searches the shortest phase time whose plan keeps a given margin and stays within the planner's
 motion limits, by time scaling one integrated plan (see its docstring for why bisection is
@@ -24,9 +24,9 @@ from rolling_disk_ros.core.model.integrator import simulate, Trajectory
 from rolling_disk_ros.core.planning.maneuver import PHASE_TIME_RANGE, Plan, plan_maneuver, \
     SURFACE_TOLERANCE
 from rolling_disk_ros.core.planning.plane_section import ROLL_SUBSEGMENTS
-from rolling_disk_ros.core.robot.actuation import contact_normal_force, holding_force, \
-    limit_margin, required_magnet_force, rolling_torque, steering_torque
 from rolling_disk_ros.core.robot.parameters import check_number, RobotParameters
+from rolling_disk_ros.core.robot.torque_law import contact_normal_force, holding_force, \
+    limit_margin, required_magnet_force, rolling_torque, steering_torque
 from rolling_disk_ros.core.surfaces import Surface
 
 #: Samples per phase when a plan is run through the model (switch instants are always sampled).

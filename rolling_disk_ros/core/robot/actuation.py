@@ -1,57 +1,23 @@
 """
-From commanded accelerations (u1, u2) to wheel and steering torques and a magnet setpoint.
+The command bridge's output for one state: the torque law in plain floats, scaled and clamped.
 
-The robot is treated as a point mass m at the contact point x, carried by a disk of radius r
-(docs/command_bridge.md). With the body frame (gamma, sigma = n x gamma, n), the speed
-v = r w_r and the normal curvature kappa_n = gamma^T N gamma, the contact point accelerates by
-
-    x'' = a_t - v^2 kappa_n n,        a_t = r u1 gamma + v w_s sigma        (tangential part)
-
-Forces on the robot: gravity m g (g a vector in the odom frame), the magnet's pull F_mag along
--n, the surface reaction F_c along +n and the tangential traction f. Hence
-
-    F_c = F_mag - m (g . n) - m v^2 kappa_n        (contact normal force)
-    f   = m (a_t - g_t),  g_t = g - (g . n) n      (traction the contact must carry)
-
-No slip needs |f| <= mu F_c and no lift-off F_c >= 0, so with a safety factor SF the magnet
-must pull at least
-
-    F_req = SF m (|a_t - g_t| / mu + g . n + v^2 kappa_n).
-
-On a floor g . n = -|g| and gravity presses the robot on; on a wall at rest F_req = SF m |g|/mu.
-The commanded force is F_req raised to the holding force at rest for the current orientation,
-F_hold = SF m [|g_t| / mu + g . n]_+, so that a robot that stops at once is still held, and
-capped at ``max_magnet_force``. Torques (N m, positive forward about sigma and counter-clockwise
-about n):
-
-    tau_roll  = (I_a + m r^2) u1 - m r (g . gamma) + f_rr [F_c]_+ sgn_e(w_r)
-    tau_steer = I_s u2 + (2/3) mu [F_c]_+ a_patch sgn_e(w_s)
-
-with the rolling-resistance lever arm f_rr, the Coulomb pivot-scrub torque of a circular contact
-patch of radius a_patch, and the smooth sign sgn_e(w) = tanh(w / w_e) (w_e =
-``friction_smoothing_rate``) that makes both resistances vanish continuously at rest.
-
-Feasibility and margin: a command is feasible when F_req <= ``max_magnet_force`` and both
-torques are within their limits. The margin is the smallest unused fraction of the three limits,
-
-    margin = min(1 - max(F_req, F_hold, 0) / F_max, 1 - |tau_roll| / tau_roll_max,
-                 1 - |tau_steer| / tau_steer_max),
-
-so margin >= 0 exactly when feasible. When F_req exceeds F_max the bridge scales both commanded
-accelerations by the largest s in [0, 1] for which the requirement meets F_max (this keeps the
-ratio u2 / u1 and so the path's geodesic curvature), then clamps each torque to its limit.
-
-The robot and its magnet are :mod:`rolling_disk_ros.core.robot.parameters`; whole plans run through
-these functions in :mod:`rolling_disk_ros.core.feasibility.phase_time`; while the disk sticks, the
-dynamic model :mod:`rolling_disk_ros.core.robot.contact_dynamics` is the exact inverse of this
-torque law.
+:func:`actuate` applies the torque law (:mod:`rolling_disk_ros.core.robot.torque_law`, whose
+module docstring has the model) to one state and command, written out on the components (the
+bridge runs it at every output, where numpy's per-call cost on 3-vectors would dominate; it is
+tested against the law's array functions). On top of the law it decides what is sent: when
+F_req exceeds F_max both commanded accelerations are scaled by the largest s in [0, 1] for which
+the requirement meets F_max (this keeps the ratio u2 / u1 and so the path's geodesic curvature),
+then each torque is clamped to its limit. :func:`actuate_ahead` raises the magnet to cover the
+commands due soon and evaluates the law for the state the command leads to over the output
+period; :func:`brake_and_hold`, :func:`hold` and :func:`hold_without_state` are the safe outputs
+with nothing to carry out (idle, e-stop, no state).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
-from typing import Optional, Sequence, Tuple, Union
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -59,6 +25,8 @@ from rolling_disk_ros.core.model.braking import braking_time
 from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.model.integrator import integrate_segment
 from rolling_disk_ros.core.robot.parameters import RobotParameters
+from rolling_disk_ros.core.robot.smooth_sign import held_sign
+from rolling_disk_ros.core.robot.torque_law import worst_case_holding_force
 from rolling_disk_ros.core.surfaces import Surface
 
 
@@ -122,246 +90,6 @@ class Actuation:
     def feasible(self) -> bool:
         """Whether the command can be carried out within every limit (margin >= 0)."""
         return self.margin >= 0.0
-
-
-#: Spreads of the averaged smooth sign below this (in units of w_e) take its midpoint value:
-#: the mean differs from it by at most spread^2 / 9 (tanh'' <= 0.77, over 6).
-MIN_SIGN_SPREAD = 1e-5
-#: :func:`held_sign` takes the mean of tanh over the sweep when the stiffness there times the
-#: period, a T, is below this (the lag it corrects is of the order (a T)^2 / 12 of the rate
-#: swept, and a T s T^2 / (12 I) from the gravity torque's change: below 1e-13) ...
-STIFF_HOLD = 1e-6
-#: ... its RK4 substeps keep h x (the largest stiffness over the sweep) below this
-#: (RK4 is unstable beyond 2.8; at 0.25 it leaves about 1e-5 of the rate swept) ...
-HOLD_STEP = 0.25
-#: ... and are at most this many per period (a stiffer resistance than that, at that period,
-#: is compensated less exactly) ...
-MAX_HOLD_STEPS = 64
-#: ... Newton's iterations stop when the end rate misses by less than this share of the rate
-#: swept (it converges quadratically: two or three iterations) ...
-HOLD_RATE_TOLERANCE = 1e-12
-#: ... or after this many.
-HOLD_ITERATIONS = 6
-#: A scalar, or an array of many samples (every model function below takes either).
-Values = Union[float, np.ndarray]
-
-
-def smooth_sign(rate: Values, smoothing_rate: float) -> Values:
-    """tanh(rate / smoothing_rate): the sign of ``rate``, continuous through zero."""
-    return np.tanh(rate / smoothing_rate)
-
-
-def mean_smooth_sign(rate: float, spread: float, smoothing_rate: float) -> float:
-    """
-    Mean of tanh(w / w_e) over w in [rate - spread, rate + spread] (a float).
-
-    The rates a constant acceleration sweeps through while a torque is held:
-    (w_e / 2 h) [ln cosh((w + h) / w_e) - ln cosh((w - h) / w_e)], written with
-    ln cosh x = |x| + ln(1 + exp(-2 |x|)) - ln 2 so that nothing overflows or cancels; spreads
-    below MIN_SIGN_SPREAD w_e take the midpoint value tanh(w / w_e) (an error below 1e-10).
-    """
-    x, h = rate / smoothing_rate, abs(spread) / smoothing_rate
-    if h < MIN_SIGN_SPREAD:
-        return math.tanh(x)
-    hi, lo = abs(x + h), abs(x - h)
-    return (hi - lo + math.log1p(math.exp(-2.0 * hi)) - math.log1p(math.exp(-2.0 * lo))) \
-        / (2.0 * h)
-
-
-def _dot(vectors: np.ndarray, g: np.ndarray) -> Values:
-    return vectors @ g
-
-
-def _tangential_gravity(g: np.ndarray, normal: np.ndarray) -> Tuple[Values, np.ndarray]:
-    """(g . n, g_t = g - (g . n) n) for normals of shape (..., 3)."""
-    g_n = _dot(normal, g)
-    return g_n, g - np.multiply.outer(g_n, np.ones(3)) * normal
-
-
-def holding_force(robot: RobotParameters, normal: np.ndarray) -> Values:
-    """
-    F_hold = SF m [|g_t| / mu + g . n]_+ [N]: the pull that holds the robot at rest.
-
-    Parameters
-    ----------
-    robot : RobotParameters
-        The robot.
-    normal : ndarray, shape (..., 3)
-        Unit surface normal n (away from the surface) in the odom frame.
-
-    """
-    g_n, g_t = _tangential_gravity(robot.gravity, normal)
-    g_t_norm = np.linalg.norm(g_t, axis=-1)
-    return np.maximum(0.0, robot.safety_factor * robot.mass
-                      * (g_t_norm / robot.friction_coefficient + g_n))
-
-
-def worst_case_holding_force(robot: RobotParameters) -> float:
-    """
-    Largest holding force over all orientations, SF m |g| sqrt(1 + 1 / mu^2) [N].
-
-    With psi the angle between n and g, |g_t| / mu + g . n = |g| (sin psi / mu + cos psi), whose
-    maximum over psi in [0, pi] is |g| sqrt(1 / mu^2 + 1), at tan psi = 1 / mu: an overhang
-    leaning 90 - atan(1 / mu) degrees past vertical (26.6 degrees at mu = 0.5), worse than both
-    the wall (|g| / mu) and the ceiling (|g|). Used when the orientation is unknown.
-    """
-    mu = robot.friction_coefficient
-    return (robot.safety_factor * robot.mass * float(np.linalg.norm(robot.gravity))
-            * math.sqrt(1.0 + 1.0 / (mu * mu)))
-
-
-def required_magnet_force(robot: RobotParameters, normal: np.ndarray,
-                          tangential_acceleration: np.ndarray, speed: Values,
-                          normal_curvature: Values) -> Values:
-    """
-    F_req = SF m (|a_t - g_t| / mu + g . n + v^2 kappa_n) [N], unclamped (may be < 0).
-
-    Parameters
-    ----------
-    robot : RobotParameters
-        The robot.
-    normal : ndarray, shape (..., 3)
-        Unit normal n.
-    tangential_acceleration : ndarray, shape (..., 3)
-        a_t = r u1 gamma + v w_s sigma [m/s^2].
-    speed : float or ndarray, shape (...)
-        v = r w_r [m/s].
-    normal_curvature : float or ndarray, shape (...)
-        kappa_n = gamma^T N gamma [1/m] (positive on the outside of a sphere).
-
-    """
-    g_n, g_t = _tangential_gravity(robot.gravity, normal)
-    traction = np.linalg.norm(tangential_acceleration - g_t, axis=-1)
-    return robot.safety_factor * robot.mass * (traction / robot.friction_coefficient + g_n
-                                               + speed * speed * normal_curvature)
-
-
-def contact_normal_force(robot: RobotParameters, normal: np.ndarray, speed: Values,
-                         normal_curvature: Values, magnet_force: Values) -> Values:
-    """F_c = F_mag - m (g . n) - m v^2 kappa_n [N] (negative means lift-off)."""
-    return magnet_force - robot.mass * (_dot(normal, robot.gravity)
-                                        + speed * speed * normal_curvature)
-
-
-def held_sign(inertia: float, resistance: float, rate: float, u: float, hold: float,
-              smoothing_rate: float, need_slope: float = 0.0) -> float:
-    """
-    Return the sign m to compensate R tanh(w / w_e) with, a torque held for T = 2 ``hold``.
-
-    A resistance R tanh(w / w_e) makes the rate stiff: with the held torque tau = I u + R m
-    (plus terms that do not depend on the rate), the rate follows I w' = I u + R (m -
-    tanh(w / w_e)), whose stiffness R sech^2(w / w_e) / (I w_e) reaches thousands per second at
-    rest (the 2 kg wall robot's pivot scrub: 6500 / s). Within the period the rate then falls
-    behind the sweep w0 + u t, and what is left at the end of a turn is held against the scrub
-    for the whole roll after it. The other needs of the channel change over the period too
-    (the gravity torque -m r (g . gamma) while the disk turns): the torque held at their mean
-    leaves the rate the excursion -``need_slope`` (t - T / 2) / I, which the stiffness turns into
-    a net drift of the order a ``need_slope`` T^3 / (12 I) per period, of one sign all through a
-    turn. m is solved so that the period ends exactly at w0 + u T, w0 = ``rate`` - u ``hold``
-    the rate at its start, under I w' = I u + R (m - tanh(w / w_e)) - ``need_slope`` (t -
-    T / 2): Newton's method on m, the rate and its
-    sensitivity to m integrated with RK4 substeps that keep h x stiffness <= HOLD_STEP, from
-    the mean of tanh over the sweep (:func:`mean_smooth_sign`).
-
-    Parameters
-    ----------
-    inertia : float
-        I [kg m^2] > 0 (I_a + m r^2 for the wheel of a sticking disk, I_s for the steering).
-    resistance : float
-        R [N m] >= 0 (f [F_c]_+ or (2/3) mu [F_c]_+ a).
-    rate : float
-        The rate in the middle of the period [rad/s].
-    u : float
-        The commanded acceleration [rad/s^2].
-    hold : float
-        Half the period [s], > 0.
-    smoothing_rate : float
-        w_e [rad/s].
-    need_slope : float
-        Rate of change of the channel's other torque needs over the period [N m/s].
-
-    """
-    spread = u * hold
-    mean = mean_smooth_sign(rate, spread, smoothing_rate)
-    if resistance == 0.0 or (spread == 0.0 and need_slope == 0.0):
-        return mean
-    period = 2.0 * hold
-    start, target = rate - spread, rate + spread
-    # The stiffness is largest where the sweep comes closest to w = 0.
-    nearest = 0.0 if start * target <= 0.0 else min(abs(start), abs(target))
-    slope_of_sign = 1.0 - math.tanh(nearest / smoothing_rate) ** 2
-    gain = resistance / inertia
-    stiffness = gain / smoothing_rate * slope_of_sign
-    if stiffness * period <= STIFF_HOLD:
-        # tanh is constant over the sweep: its mean is the answer, whatever need_slope.
-        return mean
-    steps = min(max(math.ceil(stiffness * period / HOLD_STEP), 2), MAX_HOLD_STEPS)
-    h = period / steps
-    drift = need_slope / inertia
-    scale = abs(2.0 * spread) + abs(drift) * period * period
-    sign = mean
-    for _ in range(HOLD_ITERATIONS):
-        w, sensitivity = start, 0.0
-        for step in range(steps):
-            t0 = step * h - hold
-            k_w, k_s = [], []
-            for c in (0.0, 0.5, 0.5, 1.0):
-                ww = w + c * h * (k_w[-1] if k_w else 0.0)
-                ss = sensitivity + c * h * (k_s[-1] if k_s else 0.0)
-                t = math.tanh(ww / smoothing_rate)
-                k_w.append(u + gain * (sign - t) - drift * (t0 + c * h))
-                k_s.append(gain * (1.0 - (1.0 - t * t) / smoothing_rate * ss))
-            w += h * (k_w[0] + 2.0 * k_w[1] + 2.0 * k_w[2] + k_w[3]) / 6.0
-            sensitivity += h * (k_s[0] + 2.0 * k_s[1] + 2.0 * k_s[2] + k_s[3]) / 6.0
-        miss = w - target
-        sign -= miss / sensitivity
-        if abs(miss) <= HOLD_RATE_TOLERANCE * scale:
-            break
-    return sign
-
-
-def rolling_torque(robot: RobotParameters, heading: np.ndarray, u1: Values,
-                   rolling_rate: Values, contact_force: Values, hold: float = 0.0,
-                   need_slope: float = 0.0) -> Values:
-    """
-    tau_roll = (I_a + m r^2) u1 - m r (g . gamma) + f_rr [F_c]_+ sgn_e(w_r) [N m].
-
-    ``hold`` [s]: the torque is held for 2 ``hold`` about this state; sgn_e is then
-    :func:`held_sign`, which ends the period at the commanded rate (scalars only; ``need_slope``
-    [N m/s] the rate of change of the gravity torque over the period).
-    """
-    m, r = robot.mass, robot.disk_radius
-    inertia = robot.wheel_inertia + m * r * r
-    resistance = robot.friction_compensation * robot.rolling_resistance_arm \
-        * np.maximum(contact_force, 0.0)
-    smoothing = robot.friction_smoothing_rate
-    sign = held_sign(inertia, float(resistance), float(rolling_rate), float(u1), hold,
-                     smoothing, need_slope) if hold > 0.0 \
-        else smooth_sign(rolling_rate, smoothing)
-    return inertia * u1 - m * r * _dot(heading, robot.gravity) + resistance * sign
-
-
-def steering_torque(robot: RobotParameters, u2: Values, steering_rate: Values,
-                    contact_force: Values, hold: float = 0.0) -> Values:
-    """
-    tau_steer = I_s u2 + (2/3) mu [F_c]_+ a_patch sgn_e(w_s) [N m].
-
-    ``hold`` [s]: as for :func:`rolling_torque`.
-    """
-    scrub = robot.friction_compensation * (2.0 / 3.0) * robot.friction_coefficient \
-        * np.maximum(contact_force, 0.0) * robot.contact_patch_radius
-    smoothing = robot.friction_smoothing_rate
-    sign = held_sign(robot.steer_inertia, float(scrub), float(steering_rate), float(u2), hold,
-                     smoothing) if hold > 0.0 else smooth_sign(steering_rate, smoothing)
-    return robot.steer_inertia * u2 + scrub * sign
-
-
-def limit_margin(robot: RobotParameters, magnet_need: Values, wheel: Values,
-                 steer: Values) -> Values:
-    """Smallest unused fraction of the magnet and both torque limits (< 0: infeasible)."""
-    return np.minimum(1.0 - magnet_need / robot.max_magnet_force,
-                      np.minimum(1.0 - np.abs(wheel) / robot.max_wheel_torque,
-                                 1.0 - np.abs(steer) / robot.max_steer_torque))
 
 
 @dataclass(frozen=True)
@@ -445,7 +173,8 @@ def actuate(robot: RobotParameters, surface: Surface, state: DiskState, u1: floa
     Returns
     -------
     Actuation
-        Demand, the outputs sent and the flags (see the module docstring for the model).
+        Demand, the outputs sent and the flags (the model:
+        :mod:`~rolling_disk_ros.core.robot.torque_law`).
 
     """
     contact = _contact(surface, robot, state.position, state.heading, state.rolling_rate,
@@ -460,16 +189,17 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
              headings: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None,
              extra_traction: float = 0.0) -> Actuation:
     """
-    Apply the module docstring's law to one state, in plain floats.
+    Apply the torque law to one state, in plain floats; then scale and clamp (module docstring).
 
-    The same formulas as the array functions above (:func:`required_magnet_force`,
-    :func:`holding_force`, :func:`contact_normal_force`, :func:`rolling_torque`,
-    :func:`steering_torque`, :func:`limit_margin`), written out on the components: the bridge
-    runs this at every output, where numpy's per-call cost on 3-vectors would dominate. With a
-    ``window`` > 0 (:func:`actuate_ahead`) the resistances are :func:`held_sign`'s and the
-    gravity torque is the mean over ``headings`` (the start, middle and end of the hold), as in
-    :func:`rolling_torque` and :func:`steering_torque`. ``extra_traction``: as for
-    :func:`actuate`.
+    The same formulas as the law's array functions
+    (:mod:`~rolling_disk_ros.core.robot.torque_law`: ``required_magnet_force``,
+    ``holding_force``, ``contact_normal_force``, ``rolling_torque``, ``steering_torque``,
+    ``limit_margin``), written out on the components: the bridge runs this at every output,
+    where numpy's per-call cost on 3-vectors would dominate. With a ``window`` > 0
+    (:func:`actuate_ahead`) the resistances are
+    :func:`~rolling_disk_ros.core.robot.smooth_sign.held_sign`'s and the gravity torque is the
+    mean over ``headings`` (the start, middle and end of the hold), as the law's torques are
+    when held over a period. ``extra_traction``: as for :func:`actuate`.
     """
     m, r, mu = robot.mass, robot.disk_radius, robot.friction_coefficient
     f_max = robot.max_magnet_force
@@ -495,7 +225,7 @@ def _actuate(robot: RobotParameters, contact: _Contact, rolling_rate: float,
     magnet = min(need, f_max)
     contact_force = magnet - m * (g_n + centripetal)
     pressed = max(contact_force, 0.0)
-    wheel_slope = robot.wheel_inertia + m * r * r
+    wheel_slope = robot.rolling_inertia
     # The share c of each resistance the law compensates (and believes in, for held_sign).
     share = robot.friction_compensation
     rolling_arm = share * robot.rolling_resistance_arm * pressed
@@ -575,8 +305,9 @@ def actuate_ahead(robot: RobotParameters, surface: Surface, state: DiskState,
     state ``command`` leads to after ``lead`` seconds (the kinematic model (4)-(7)), so that
     the held torque is the mean need over the period to second order in T. Over the hold
     [lead - window, lead + window] the gravity torque is averaged by Simpson's rule and each
-    resistance is compensated with :func:`held_sign`, so that the period ends at the
-    commanded rates despite the stiffness the resistances give them (docs/dynamics.md).
+    resistance is compensated with :func:`~rolling_disk_ros.core.robot.smooth_sign.held_sign`,
+    so that the period ends at the commanded rates despite the stiffness the resistances give
+    them (docs/dynamics.md).
 
     Parameters
     ----------
@@ -676,9 +407,10 @@ def hold_without_state(robot: RobotParameters) -> Actuation:
     """
     Safe output when the state is unknown: zero torques, worst-case holding force.
 
-    The setpoint is :func:`worst_case_holding_force`, capped at ``max_magnet_force`` (flagged
-    ``adhesion_limited`` and with a negative margin when the magnet cannot cover it). The contact
-    and traction forces are unknown and reported as 0.0.
+    The setpoint is :func:`~rolling_disk_ros.core.robot.torque_law.worst_case_holding_force`,
+    capped at ``max_magnet_force`` (flagged ``adhesion_limited`` and with a negative margin when
+    the magnet cannot cover it). The contact and traction forces are unknown and reported as
+    0.0.
     """
     need = worst_case_holding_force(robot)
     magnet = min(need, robot.max_magnet_force)

@@ -18,8 +18,9 @@ contact point, so with no moment about the axle) and its tangential part L_t = L
 
 f is the tangential friction force on the robot. The resistances, their smooth sign
 sgn_e(w) = tanh(w / w_e) and every parameter are those of the bridge's torque law
-(:mod:`rolling_disk_ros.core.robot.actuation`, whose functions are called here), so that while the
-disk sticks this model is its exact inverse.
+(:mod:`rolling_disk_ros.core.robot.torque_law`), so that while the disk sticks this model is its
+exact inverse. :mod:`rolling_disk_ros.core.robot.contact_equations` evaluates these equations at
+one state; this module steps them and switches the modes.
 
 Modes:
 
@@ -41,7 +42,8 @@ classical RK4 substeps (at most :data:`MAX_SUBSTEP` long and turning the body fr
 onto the unit tangents, v onto the tangent plane), as :mod:`rolling_disk_ros.core.model.integrator`
 does. A slow slip is stiff: the wheel's spin takes up the slip along gamma, so the slip
 direction relaxes to the consistent one at the rate mu_k F_c (r^2 / I_a) / |v_s|, without bound
-as |v_s| -> 0. Where a substep h is longer than 1 / that rate (:data:`STIFF_SLIP`), the
+as |v_s| -> 0. Where a substep h is longer than 1 / that rate
+(:data:`~rolling_disk_ros.core.robot.contact_equations.STIFF_SLIP`), the
 friction direction is the backward-Euler one, parallel to v_s + h (b - mu_k F_c A e) (the same
 equation as the onset direction, to which it tends), so that RK4 stays stable at any slip
 speed. Events:
@@ -72,6 +74,8 @@ import numpy as np
 
 from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.model.dynamics import DiskState, project_state
+from rolling_disk_ros.core.robot.contact_equations import ContactEquations, GAMMA, ModeRates, \
+    ROLL, STEER, V, W_R, W_S, X
 from rolling_disk_ros.core.robot.parameters import RobotParameters
 from rolling_disk_ros.core.surfaces import Surface
 
@@ -83,10 +87,6 @@ MODES = (STICK, SLIP, DETACHED)
 MAX_SUBSTEP = 1e-3
 #: Largest turn of the body frame in one substep [rad], from |w_s| + |v| |N|_F.
 SUBSTEP_ANGLE = 1e-2
-#: A slow slip is stiff: its direction relaxes at k = mu_k F_c (r^2 / I_a) / |v_s|. Where a
-#: substep h has h k above this, the friction direction is taken implicitly (see
-#: :func:`_friction_direction`) instead of as v_s / |v_s|.
-STIFF_SLIP = 1.0
 #: The substep keeps h k below this for the stiff low-rate damping k of each resistance
 #: (see :meth:`DynamicModel._longest_substep`).
 RESISTANCE_STEP = 1.0
@@ -94,10 +94,6 @@ RESISTANCE_STEP = 1.0
 EVENT_TIME_TOLERANCE = 1e-12
 #: Sticking is kept while |f| <= mu_s F_c (1 + this) + this * 1 N: round-off at equality.
 TRACTION_TOLERANCE = 1e-12
-#: Newton iterations for a slip direction (quadratic convergence; a cap only), and the
-#: residual of |e|^2 - 1 at which they stop.
-DIRECTION_ITERATIONS = 60
-DIRECTION_TOLERANCE = 1e-15
 #: Shortest substep the step-size bounds may ask for [s]: extreme rates (far beyond any robot's
 #: limits) then cost at most 1 / MIN_SUBSTEP substeps per simulated second, at some accuracy.
 MIN_SUBSTEP = 1e-5
@@ -234,53 +230,6 @@ def kinematic_state(state: DynamicState) -> DiskState:
                      state.roll_angle, state.steer_angle)
 
 
-def _friction_direction(c_gamma: float, c_sigma: float, k_gamma: float,
-                        k_sigma: float) -> Tuple[float, float]:
-    """
-    Return the unit e parallel to c - K e, K = diag(k_gamma, k_sigma) >= 0.
-
-    In components e_i = c_i / (rho + k_i), where
-    rho > 0 solves sum_i c_i^2 / (rho + k_i)^2 = 1 (convex and decreasing in rho, so Newton's
-    method from rho = 0 increases monotonically to it). With c = b and K = mu_k F_c A this is
-    the consistent direction of a slip starting from rest (b the slip acceleration without
-    friction, A the compliance): b - mu_k F_c A e = rho e. With c = v_s + h b and K = h mu_k
-    F_c A it is the backward-Euler direction of a slow (stiff) slip over a substep h. Without
-    a root (the friction could stop the slip) the direction of K^-1 c is returned.
-    """
-    rho = 0.0
-    for _ in range(DIRECTION_ITERATIONS):
-        d_gamma, d_sigma = rho + k_gamma, rho + k_sigma
-        if d_gamma <= 0.0 or d_sigma <= 0.0:
-            break
-        excess = (c_gamma / d_gamma) ** 2 + (c_sigma / d_sigma) ** 2 - 1.0
-        if excess <= DIRECTION_TOLERANCE:
-            break
-        rho += excess / (2.0 * (c_gamma * c_gamma / d_gamma ** 3
-                                + c_sigma * c_sigma / d_sigma ** 3))
-    d_gamma, d_sigma = rho + k_gamma, rho + k_sigma
-    e_gamma = c_gamma / d_gamma if d_gamma > 0.0 else c_gamma
-    e_sigma = c_sigma / d_sigma if d_sigma > 0.0 else c_sigma
-    norm = math.hypot(e_gamma, e_sigma)
-    return (e_gamma / norm, e_sigma / norm) if norm > 0.0 else (1.0, 0.0)
-
-
-# The internal state vector y, shape (13,): x, gamma, v (the contact velocity), w_r, w_s, and
-# the two joint angles.
-_X, _GAMMA, _V = slice(0, 3), slice(3, 6), slice(6, 9)
-_W_R, _W_S, _ROLL, _STEER = 9, 10, 11, 12
-
-
-@dataclass(frozen=True, eq=False)
-class _Contact:
-    """Forces and rates at one point of the motion in one mode (vectors as float triples)."""
-
-    normal_force: float
-    friction: Tuple[float, float, float]
-    wheel_acceleration: float
-    steer_acceleration: float
-    rates: Tuple[float, ...]
-
-
 class DynamicModel:
     """
     The disk on ``surface`` with the physics of ``robot``; see the module docstring.
@@ -297,11 +246,7 @@ class DynamicModel:
     def __init__(self, surface: Surface, robot: RobotParameters) -> None:
         self.surface = surface
         self.robot = robot
-        m, r = robot.mass, robot.disk_radius
-        self._stick_inertia = robot.wheel_inertia + m * r * r
-        self._weight = tuple((m * robot.gravity).tolist())
-        # Diagonal of the compliance A in the (gamma, sigma) basis.
-        self._compliance = (1.0 / m + r * r / robot.wheel_inertia, 1.0 / m)
+        self._equations = ContactEquations(surface, robot)
 
     # ---- public --------------------------------------------------------------------------
 
@@ -374,82 +319,9 @@ class DynamicModel:
     # ---- the two modes' equations --------------------------------------------------------
 
     def _contact(self, mode: str, y: np.ndarray, inputs: DynamicInputs,
-                 horizon: float = 0.0) -> _Contact:
-        """
-        Return the forces and the time derivative of y in ``mode`` (``horizon``: the substep).
-
-        Written out in floats (the hot path: four calls per RK4 substep); the resistances are
-        the bridge's (:func:`~rolling_disk_ros.core.robot.actuation.rolling_torque` and
-        :func:`~rolling_disk_ros.core.robot.actuation.steering_torque` at zero acceleration).
-        """
-        robot = self.robot
-        m, r = robot.mass, robot.disk_radius
-        x0, x1, x2, c0, c1, c2, v0, v1, v2, w_r, w_s, _, _ = y.tolist()
-        normal, shape = self.surface.normal_and_shape_operator(y[_X])
-        n0, n1, n2 = normal.tolist()
-        (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = shape.tolist()
-        sig0, sig1, sig2 = n1 * c2 - n2 * c1, n2 * c0 - n0 * c2, n0 * c1 - n1 * c0
-        d0, d1, d2 = inputs.disturbance.tolist()
-        g0, g1, g2 = self._weight
-        l0, l1, l2 = g0 + d0, g1 + d1, g2 + d2
-        load_n = l0 * n0 + l1 * n1 + l2 * n2
-        t0, t1, t2 = l0 - load_n * n0, l1 - load_n * n1, l2 - load_n * n2
-        if mode == STICK:
-            speed = r * w_r
-            v0, v1, v2 = speed * c0, speed * c1, speed * c2
-        nv0 = s00 * v0 + s01 * v1 + s02 * v2
-        nv1 = s10 * v0 + s11 * v1 + s12 * v2
-        nv2 = s20 * v0 + s21 * v1 + s22 * v2
-        v_n_v = v0 * nv0 + v1 * nv1 + v2 * nv2
-        gamma_n_v = c0 * nv0 + c1 * nv1 + c2 * nv2
-        normal_force = inputs.magnet_force - load_n - m * v_n_v
-        pressed = max(normal_force, 0.0)
-        smoothing = robot.friction_smoothing_rate
-        scrub = (2.0 / 3.0) * robot.friction_coefficient * pressed * robot.contact_patch_radius
-        steer_acc = (inputs.steer_torque - scrub * math.tanh(w_s / smoothing)) \
-            / robot.steer_inertia
-        resistance = robot.rolling_resistance_arm * pressed * math.tanh(w_r / smoothing)
-        if mode == STICK:
-            wheel_acc = (inputs.wheel_torque + r * (l0 * c0 + l1 * c1 + l2 * c2)
-                         - resistance) / self._stick_inertia
-            a = r * wheel_acc
-            turn = r * w_r * w_s
-            f0 = m * (a * c0 + turn * sig0) - t0
-            f1 = m * (a * c1 + turn * sig1) - t1
-            f2 = m * (a * c2 + turn * sig2) - t2
-            dv = (0.0, 0.0, 0.0)
-        else:
-            speed = r * w_r
-            u0, u1, u2 = v0 - speed * c0, v1 - speed * c1, v2 - speed * c2
-            slip = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-            mu = robot.kinetic_friction_coefficient * pressed
-            a1, a2 = self._compliance
-            if slip > 0.0 and (horizon == 0.0 or slip >= STIFF_SLIP * horizon * mu * (a1 - a2)):
-                e0, e1, e2 = u0 / slip, u1 / slip, u2 / slip
-            else:
-                # The slip acceleration without friction, in the (gamma, sigma) basis.
-                b_gamma = (l0 * c0 + l1 * c1 + l2 * c2) / m \
-                    - r * (inputs.wheel_torque - resistance) / robot.wheel_inertia
-                b_sigma = (l0 * sig0 + l1 * sig1 + l2 * sig2) / m - r * w_r * w_s
-                u_gamma = u0 * c0 + u1 * c1 + u2 * c2
-                u_sigma = u0 * sig0 + u1 * sig1 + u2 * sig2
-                if horizon > 0.0:
-                    e_gamma, e_sigma = _friction_direction(
-                        u_gamma + horizon * b_gamma, u_sigma + horizon * b_sigma,
-                        horizon * mu * a1, horizon * mu * a2)
-                else:
-                    e_gamma, e_sigma = _friction_direction(b_gamma, b_sigma, mu * a1, mu * a2)
-                e0, e1, e2 = (e_gamma * c0 + e_sigma * sig0, e_gamma * c1 + e_sigma * sig1,
-                              e_gamma * c2 + e_sigma * sig2)
-            f0, f1, f2 = -mu * e0, -mu * e1, -mu * e2
-            wheel_acc = (inputs.wheel_torque - r * (f0 * c0 + f1 * c1 + f2 * c2)
-                         - resistance) / robot.wheel_inertia
-            dv = ((f0 + t0) / m - v_n_v * n0, (f1 + t1) / m - v_n_v * n1,
-                  (f2 + t2) / m - v_n_v * n2)
-        rates = (v0, v1, v2,
-                 w_s * sig0 - gamma_n_v * n0, w_s * sig1 - gamma_n_v * n1,
-                 w_s * sig2 - gamma_n_v * n2) + dv + (wheel_acc, steer_acc, w_r, w_s)
-        return _Contact(normal_force, (f0, f1, f2), wheel_acc, steer_acc, rates)
+                 horizon: float = 0.0) -> ModeRates:
+        """Return the forces and dy/dt in ``mode`` (stick or slip; ``horizon``: the substep)."""
+        return self._equations.evaluate(mode == STICK, y, inputs, horizon)
 
     def _rhs(self, mode: str, y: np.ndarray, inputs: DynamicInputs,
              horizon: float = 0.0) -> np.ndarray:
@@ -463,19 +335,19 @@ class DynamicModel:
         return self._project(mode, y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
 
     def _project(self, mode: str, y: np.ndarray) -> np.ndarray:
-        x, gamma = project_state(self.surface, y[_X], y[_GAMMA])
+        x, gamma = project_state(self.surface, y[X], y[GAMMA])
         out = y.copy()
-        out[_X], out[_GAMMA] = x, gamma
+        out[X], out[GAMMA] = x, gamma
         if mode == STICK:
-            out[_V] = self.robot.disk_radius * y[_W_R] * gamma
+            out[V] = self.robot.disk_radius * y[W_R] * gamma
         else:
             n = self.surface.normal(x)
-            out[_V] = y[_V] - float(y[_V] @ n) * n
+            out[V] = y[V] - float(y[V] @ n) * n
         return out
 
     # ---- events --------------------------------------------------------------------------
 
-    def _slips(self, contact: _Contact) -> bool:
+    def _slips(self, contact: ModeRates) -> bool:
         limit = self.robot.friction_coefficient * max(contact.normal_force, 0.0)
         traction = math.sqrt(sum(f * f for f in contact.friction))
         return traction > limit * (1.0 + TRACTION_TOLERANCE) + TRACTION_TOLERANCE
@@ -510,18 +382,18 @@ class DynamicModel:
         """
         robot = self.robot
         r = robot.disk_radius
-        v_s = y[_V] - r * y[_W_R] * y[_GAMMA]
+        v_s = y[V] - r * y[W_R] * y[GAMMA]
         speed = math.sqrt(float(v_s @ v_s))
         if speed > 0.0:
             along = v_s / speed
             rate = self._rhs(SLIP, y, inputs)
-            slip_rate = rate[_V] - r * (rate[_W_R] * y[_GAMMA] + y[_W_R] * rate[_GAMMA])
+            slip_rate = rate[V] - r * (rate[W_R] * y[GAMMA] + y[W_R] * rate[GAMMA])
             closing = -float(slip_rate @ along)
             if closing > 0.0:
                 stop = speed / closing
                 if stop <= EVENT_TIME_TOLERANCE:
                     stopped = y.copy()
-                    stopped[_V] = r * y[_W_R] * y[_GAMMA]
+                    stopped[V] = r * y[W_R] * y[GAMMA]
                     return 0.0, stopped, True
                 h = min(h, 0.5 * stop)
         y_next = self._rk4(SLIP, y, inputs, h)
@@ -548,7 +420,7 @@ class DynamicModel:
         new = mode
         if mode == SLIP:
             r = self.robot.disk_radius
-            v_s = y[_V] - r * y[_W_R] * y[_GAMMA]
+            v_s = y[V] - r * y[W_R] * y[GAMMA]
             if self._contact(SLIP, y, inputs).normal_force < 0.0:
                 new = DETACHED
             elif float(v_s @ v_s) == 0.0 and not self._stick_event(y, inputs):
@@ -561,8 +433,8 @@ class DynamicModel:
                 new = SLIP
         if new == DETACHED:
             y = y.copy()
-            y[_V] = 0.0
-            y[_W_R] = y[_W_S] = 0.0
+            y[V] = 0.0
+            y[W_R] = y[W_S] = 0.0
         if new != mode:
             events.append((t, new))
         return new, y
@@ -578,31 +450,31 @@ class DynamicModel:
         h k <= RESISTANCE_STEP (RK4 is unstable beyond 2.8).
         """
         robot = self.robot
-        n, shape = self.surface.normal_and_shape_operator(y[_X])
-        v = robot.disk_radius * y[_W_R] * y[_GAMMA] if mode == STICK else y[_V]
-        rate = abs(y[_W_S]) + math.sqrt(float(v @ v)) * float(np.linalg.norm(shape))
+        n, shape = self.surface.normal_and_shape_operator(y[X])
+        v = robot.disk_radius * y[W_R] * y[GAMMA] if mode == STICK else y[V]
+        rate = abs(y[W_S]) + math.sqrt(float(v @ v)) * float(np.linalg.norm(shape))
         # (Compared before dividing: a rate of 1e-310 rad/s would overflow the quotient.)
         h = SUBSTEP_ANGLE / rate if rate * MAX_SUBSTEP > SUBSTEP_ANGLE else MAX_SUBSTEP
         load_n = float((robot.mass * robot.gravity + inputs.disturbance) @ n)
         pressed = max(inputs.magnet_force - load_n - robot.mass * float(v @ shape @ v), 0.0)
         w_e = robot.friction_smoothing_rate
-        wheel = robot.wheel_inertia if mode == SLIP else self._stick_inertia
+        wheel = robot.wheel_inertia if mode == SLIP else robot.rolling_inertia
         stiffness = max(
-            robot.rolling_resistance_arm / wheel * (1.0 - math.tanh(y[_W_R] / w_e) ** 2),
+            robot.rolling_resistance_arm / wheel * (1.0 - math.tanh(y[W_R] / w_e) ** 2),
             (2.0 / 3.0) * robot.friction_coefficient * robot.contact_patch_radius
-            / robot.steer_inertia * (1.0 - math.tanh(y[_W_S] / w_e) ** 2)) * pressed / w_e
+            / robot.steer_inertia * (1.0 - math.tanh(y[W_S] / w_e) ** 2)) * pressed / w_e
         return min(h, RESISTANCE_STEP / stiffness) if stiffness > 0.0 else h
 
     def _vector(self, state: DynamicState) -> np.ndarray:
         y = np.empty(13)
-        y[_X], y[_GAMMA] = state.position, state.heading
-        y[_V] = self.velocity(state)
-        y[_W_R], y[_W_S] = state.rolling_rate, state.steering_rate
-        y[_ROLL], y[_STEER] = state.roll_angle, state.steer_angle
+        y[X], y[GAMMA] = state.position, state.heading
+        y[V] = self.velocity(state)
+        y[W_R], y[W_S] = state.rolling_rate, state.steering_rate
+        y[ROLL], y[STEER] = state.roll_angle, state.steer_angle
         return y
 
     def _state(self, mode: str, y: np.ndarray) -> DynamicState:
         r = self.robot.disk_radius
-        slip = np.zeros(3) if mode != SLIP else y[_V] - r * y[_W_R] * y[_GAMMA]
-        return DynamicState(y[_X].copy(), y[_GAMMA].copy(), float(y[_W_R]), float(y[_W_S]),
-                            slip, float(y[_ROLL]), float(y[_STEER]), mode)
+        slip = np.zeros(3) if mode != SLIP else y[V] - r * y[W_R] * y[GAMMA]
+        return DynamicState(y[X].copy(), y[GAMMA].copy(), float(y[W_R]), float(y[W_S]),
+                            slip, float(y[ROLL]), float(y[STEER]), mode)

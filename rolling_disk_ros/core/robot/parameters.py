@@ -185,3 +185,13 @@ class RobotParameters:
         """Gravity as three floats (g_x, g_y, g_z) [m/s^2], for the scalar torque law."""
         g0, g1, g2 = self.gravity.tolist()
         return g0, g1, g2
+
+    @cached_property
+    def rolling_inertia(self) -> float:
+        """
+        I_a + m r^2 [kg m^2]: the wheel's inertia with the robot's mass rolling on it.
+
+        What the wheel torque accelerates while the contact sticks (the bridge's law, the
+        sticking dynamic model, the reachability's loads).
+        """
+        return self.wheel_inertia + self.mass * self.disk_radius * self.disk_radius
