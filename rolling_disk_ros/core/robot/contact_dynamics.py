@@ -325,7 +325,7 @@ class DynamicModel:
 
     def _rhs(self, mode: str, y: np.ndarray, inputs: DynamicInputs,
              horizon: float = 0.0) -> np.ndarray:
-        return np.array(self._contact(mode, y, inputs, horizon).rates)
+        return np.array(self._equations.evaluate(mode == STICK, y, inputs, horizon).rates)
 
     def _rk4(self, mode: str, y: np.ndarray, inputs: DynamicInputs, h: float) -> np.ndarray:
         k1 = self._rhs(mode, y, inputs, h)
