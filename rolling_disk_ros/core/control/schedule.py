@@ -138,7 +138,7 @@ class CommandSchedule:
         self._integrate_to(int(time_ns))
 
     def _switch(self) -> None:
-        """Take the input changed now: the rates and angles are exact polynomials from here."""
+        """Restart the rates and angles from now, where the input changed (exact polynomials)."""
         self._origin = (self._time_ns, self._state)
 
     def _integrate_to(self, time_ns: int) -> None:
