@@ -2,10 +2,10 @@
 The robots of the tests, as RobotParameters: the command bridge's and a strong one.
 
 ``bridge_robot`` has the command bridge's default limits, magnet and resistances
-(rolling_disk_ros/ros/robot.py declares them), and by default config/flat.yaml's 1 kg robot on
-the paper's r = 0.2 m disk. ``strong_robot`` is a 2 kg, r = 5 cm robot whose limits a test's
-maneuver does not reach. Every other field takes RobotParameters' default; ``changes`` replace
-any field.
+(rolling_disk_ros/core/robot/parameter_specs.py holds them), and by default config/flat.yaml's 1 kg
+robot on the paper's r = 0.2 m disk. ``strong_robot`` is a 2 kg, r = 5 cm robot whose limits a
+test's maneuver does not reach. Every other field takes RobotParameters' default; ``changes``
+replace any field.
 """
 
 from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters

@@ -111,8 +111,8 @@ def test_bag_messages_carry_the_numbers_given(tmp_path):
 
 
 def test_bridge_robot_has_the_bridges_declared_defaults():
-    from rolling_disk_ros.ros.robot import ROBOT_PARAMETERS, robot_parameters
-    declared = robot_parameters({p.name: p.default for p in ROBOT_PARAMETERS}, 0.2)
+    from rolling_disk_ros.core.robot.parameter_specs import robot_defaults, robot_parameters
+    declared = robot_parameters(robot_defaults(), 0.2)
     ours = bridge_robot(mass=declared.mass)
     for field in dataclasses.fields(declared):
         mine, theirs = getattr(ours, field.name), getattr(declared, field.name)
