@@ -14,8 +14,8 @@ with its own step length: a step costs mostly numpy's overhead, so k rows cost l
 than one (:mod:`rolling_disk_ros.core.geodesics.solver` is built on that).
 
 Like every integration function here they run under ``np.errstate(all='ignore')`` (set by
-:func:`rolling_disk_ros.core.geodesics.solver.shortest_geodesic`): non-finite numbers are detected,
-not trapped; a row that meets a degenerate point is NaN from there on.
+:func:`rolling_disk_ros.core.geodesics.solver.numerical_shortest_geodesic`): non-finite numbers
+are detected, not trapped; a row that meets a degenerate point is NaN from there on.
 """
 
 from __future__ import annotations

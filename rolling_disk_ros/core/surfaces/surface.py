@@ -260,7 +260,7 @@ class Surface(abc.ABC):
         Shortest geodesic from x0 to xf (both on M) in closed form; ``heading`` breaks ties.
 
         None where the kind has no closed form: then
-        :func:`rolling_disk_ros.core.geodesics.solver.shortest_geodesic` solves for one. A surface
+        :func:`rolling_disk_ros.core.geodesics.shortest_geodesic` solves for one. A surface
         never calls the solver itself (the solver is written against this class).
         """
         return None
