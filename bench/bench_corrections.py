@@ -15,8 +15,10 @@ node
   plans them, rolling backwards when that turns less and only turning in place when the
   position is already within its tolerance.
 
-It prints each attempt's final errors and the phases of each correction, and for the first run
-the heading error at times after the plan's end (the heading loop at rest, docs/tracking.md).
+It prints each attempt's final errors (to the goal, in the disk's frame: the heading signed; on
+these flat scenarios the planner's success metric has the same magnitudes) and the phases of
+each correction, and for the first run the heading error at times after the plan's end (the
+heading loop at rest, docs/tracking.md).
 The offline graph loop does not brake at the end as the node does: each run's last command
 stays in force until its end and the next attempt starts from its pose at rest; live the node
 brakes at a time that varies with the machine's load, which is why the ``paper`` corrections
@@ -32,7 +34,8 @@ import numpy as np
 
 from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.offline.graph_loop import GraphTiming, run_graph
-from rolling_disk_ros.core.planning.corrections import goal_error, plan_correction
+from rolling_disk_ros.core.planning.corrections import plan_correction
+from rolling_disk_ros.core.planning.tracking_errors import tracking_error
 from rolling_disk_ros.scenarios import BRIDGE_LEAD, BRIDGE_RATE, CONTROL_SETTLE_TIME, \
     offline_run, SCENARIOS
 
@@ -53,8 +56,8 @@ def rest_headings(w, run):
     out = []
     for dt in REST_TIMES:
         j = min(int(np.searchsorted(run.times, w.plan.duration + dt)), len(run.times) - 1)
-        err = goal_error(w.surface, DiskState(run.positions[j], run.headings[j]),
-                         w.goal_position, w.goal_heading)
+        err = tracking_error(w.surface, run.positions[j], run.headings[j], w.goal_position,
+                             w.goal_heading)
         out.append(math.degrees(err.heading))
     return out
 
@@ -72,7 +75,8 @@ def corrections(name, way, most):
     print(f'{name}, {way}: heading error after the plan (deg, at +{REST_TIMES[0]:g} .. '
           f'+{REST_TIMES[-1]:g} s): {rest}')
     state = DiskState(run.final.position, run.final.heading)
-    err = goal_error(w.surface, state, w.goal_position, w.goal_heading)
+    err = tracking_error(w.surface, state.position, state.heading, w.goal_position,
+                         w.goal_heading)
     print(f'  plan: {err.position * 1e3:.4f} mm, {math.degrees(err.heading):+.4f} deg')
     for k in range(1, most + 1):
         if within(err):
@@ -84,7 +88,8 @@ def corrections(name, way, most):
         run = run_graph(w.surface, w.believed, plan, plan.duration + CONTROL_SETTLE_TIME,
                         timing, w.actual)
         state = DiskState(run.final.position, run.final.heading)
-        err = goal_error(w.surface, state, w.goal_position, w.goal_heading)
+        err = tracking_error(w.surface, state.position, state.heading, w.goal_position,
+                             w.goal_heading)
         phases = ', '.join(f'{p.kind} {phase_angle(p):+.3f}'
                            for p in plan.phases)
         print(f'  correction {k} ({phases}; steer in deg, roll in rad): '

@@ -17,13 +17,13 @@ import pytest
 from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.base.limits import MotionLimits
 from rolling_disk_ros.core.base.profiles import Segment
+from rolling_disk_ros.core.control.goal_outcome import GoalTolerances, judge_at_rest
 from rolling_disk_ros.core.control.tracking import Tracker, TrackingGains
 from rolling_disk_ros.core.geodesics import shortest_geodesic
 from rolling_disk_ros.core.model.dynamics import DiskState, project_state
 from rolling_disk_ros.core.model.integrator import simulate
 from rolling_disk_ros.core.offline.closed_loop import bridge_plant, kinematic_plant, Push, \
     reach_goal, run_tracking
-from rolling_disk_ros.core.planning.corrections import correction_needed
 from rolling_disk_ros.core.planning.maneuver import Plan, plan_maneuver
 from rolling_disk_ros.core.planning.tracking_errors import log_map, tracking_error
 from rolling_disk_ros.core.robot.parameters import MagnetModel, RobotParameters
@@ -292,8 +292,8 @@ def test_weak_motors_feedback_reaches_the_goal_open_loop_misses(plans, name):
                         MAX_CORRECTIONS)
     final = closed[-1].goal_error
     assert final.position < GOAL_POSITION and abs(final.heading) < GOAL_HEADING
-    assert not correction_needed(surface, closed[-1].run.final, plan.goal_position,
-                                 plan.goal_heading, *tolerances)
+    assert not correction_needed(closed[-1].run.final, plan.goal_position, plan.goal_heading,
+                                 *tolerances)
     opened = reach_goal(surface, R_DISK, plan, plant, PERIOD, SETTLE, tolerances,
                         MAX_CORRECTIONS, open_loop=True)
     assert len(opened) == 1
@@ -360,19 +360,26 @@ def test_commands_stay_within_the_motion_limits(plans):
 
 # --- final correction -------------------------------------------------------------------------
 
+def correction_needed(state, goal_position, goal_heading, position_tolerance,
+                      heading_tolerance):
+    """Whether the goal life's rule plans a correction from ``state`` (rates not judged)."""
+    tolerances = GoalTolerances(position_tolerance, heading_tolerance, math.inf)
+    return judge_at_rest(state, goal_position, goal_heading, tolerances, 0, 1).status is None
+
+
 def test_correction_needed_uses_both_tolerances():
     plane = make_surface('plane', {})
     goal_x, goal_h = np.array([1.0, 2.0, 0.0]), np.array([1.0, 0.0, 0.0])
     at_goal = DiskState(goal_x, goal_h)
-    assert not correction_needed(plane, at_goal, goal_x, goal_h, 1e-3, 1e-3)
+    assert not correction_needed(at_goal, goal_x, goal_h, 1e-3, 1e-3)
     off = jumped(plane, at_goal, cross=2e-3)
-    assert correction_needed(plane, off, goal_x, goal_h, 1e-3, 1e-3)
-    assert not correction_needed(plane, off, goal_x, goal_h, 3e-3, 1e-3)
+    assert correction_needed(off, goal_x, goal_h, 1e-3, 1e-3)
+    assert not correction_needed(off, goal_x, goal_h, 3e-3, 1e-3)
     turned = jumped(plane, at_goal, turn=2e-3)
-    assert correction_needed(plane, turned, goal_x, goal_h, 1e-3, 1e-3)
-    assert not correction_needed(plane, turned, goal_x, goal_h, 1e-3, 3e-3)
+    assert correction_needed(turned, goal_x, goal_h, 1e-3, 1e-3)
+    assert not correction_needed(turned, goal_x, goal_h, 1e-3, 3e-3)
     with pytest.raises(InvalidParameterError, match='position_tolerance'):
-        correction_needed(plane, at_goal, goal_x, goal_h, -1.0, 1e-3)
+        correction_needed(at_goal, goal_x, goal_h, -1.0, 1e-3)
 
 
 def test_corrections_stop_at_max_corrections(plans):

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import Iterator, List, NamedTuple, Optional, Tuple
+from typing import Iterable, Iterator, List, NamedTuple, Optional, Tuple
 
 
 class Command(NamedTuple):
@@ -58,6 +58,16 @@ class CommandTimeline:
         del self._commands[bisect.bisect_left(self._commands, (effective,)):]
         self._commands.append(Command(effective, float(u1), float(u2)))
         return effective - stamp
+
+    def replace(self, commands: Iterable[Command]) -> None:
+        """
+        Queue ``commands`` (in time order): the first replaces every command from its stamp on.
+
+        Each is pushed by the replacement rule (:meth:`push`, without ``now``), so a schedule
+        sent whole, or one feedback tick's commands, replace what was queued from their start.
+        """
+        for stamp_ns, u1, u2 in commands:
+            self.push(stamp_ns, u1, u2)
 
     def clear(self) -> None:
         """Forget every command: nothing is in force."""

@@ -8,22 +8,27 @@ any callable advancing a state under such a held command; :func:`kinematic_plant
 with an optional scale on the inputs (a motor weaker or stronger than believed),
 :func:`bridge_plant` the command bridge's torque law on the dynamic model (possibly of another
 robot than the bridge believes), and tests wrap them with pushes. :func:`reach_goal` adds the
-final corrections of :mod:`rolling_disk_ros.core.planning.corrections`.
+final corrections of :mod:`rolling_disk_ros.core.planning.corrections`, decided at rest by the
+planner node's own rule
+(:func:`rolling_disk_ros.core.control.goal_outcome.judge_at_rest`: succeed within the goal
+tolerances, else correct while corrections are left), with the same metric.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from rolling_disk_ros.core.base.limits import MotionLimits
+from rolling_disk_ros.core.control.goal_outcome import GoalTolerances, judge_at_rest
 from rolling_disk_ros.core.control.tracking import Tracker, TrackingGains
 from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.model.integrator import integrate_segment
-from rolling_disk_ros.core.planning.corrections import correction_needed, goal_error, \
-    plan_correction
+from rolling_disk_ros.core.planning.corrections import plan_correction
+from rolling_disk_ros.core.planning.goal_errors import GoalErrors
 from rolling_disk_ros.core.planning.maneuver import Plan
 from rolling_disk_ros.core.planning.tracking_errors import TrackingError
 from rolling_disk_ros.core.robot.actuation import actuate_ahead
@@ -201,8 +206,9 @@ class Attempt:
         The maneuver.
     run : TrackingRun
         How it went.
-    goal_error : TrackingError
-        The disk's error with respect to the goal at the end of the run.
+    goal_error : GoalErrors
+        The disk's errors with respect to the goal at the end of the run (the planner's
+        success metric).
     start_time : float
         When the maneuver started on the plant's clock [s].
 
@@ -210,7 +216,7 @@ class Attempt:
 
     plan: Plan
     run: TrackingRun
-    goal_error: TrackingError
+    goal_error: GoalErrors
     start_time: float
 
 
@@ -234,7 +240,8 @@ def reach_goal(surface: Surface, radius: float, plan: Plan, plant: Plant, period
     settle_time : float
         How long each run goes on after its plan's end [s], with the reference at rest.
     tolerances : (float, float)
-        Goal position [m] and heading [rad] tolerances.
+        Goal position [m] and heading [rad] tolerances (the rates at the end of a run are not
+        judged: the plant is not brought to rest as the node brakes it).
     max_corrections : int
         Most corrections planned after the first maneuver (0: none).
     gains, limits
@@ -261,17 +268,18 @@ def reach_goal(surface: Surface, radius: float, plan: Plan, plant: Plant, period
     clock = 0.0
     # A correction that only turns ends at its own position: the goal stays the first plan's.
     goal_position, goal_heading = plan.goal_position, plan.goal_heading
+    accepted = GoalTolerances(tolerances[0], tolerances[1], math.inf)
+    most = 0 if open_loop else max_corrections
     while True:
         tracker = Tracker(surface, radius, plan, gains, limits)
         run = run_tracking(tracker, plant, state, period, plan.duration + settle_time,
                            open_loop, clock)
         state = run.final
-        attempts.append(Attempt(plan, run, goal_error(surface, state, goal_position,
-                                                      goal_heading), clock))
+        verdict = judge_at_rest(state, goal_position, goal_heading, accepted, len(attempts),
+                                most)
+        attempts.append(Attempt(plan, run, verdict.errors, clock))
         clock += float(run.times[-1])
-        if (open_loop or len(attempts) > max_corrections
-                or not correction_needed(surface, state, goal_position, goal_heading,
-                                         *tolerances)):
+        if verdict.status is not None:
             return attempts
         plan = plan_correction(surface, radius, state, goal_position, goal_heading,
                                phase_time, limits, position_tolerance=tolerances[0])

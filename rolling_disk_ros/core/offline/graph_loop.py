@@ -5,10 +5,13 @@ What runs through ROS with ``control: feedback`` and ``model: dynamic`` (simulat
 with the bridge), with the same timing and without ROS:
 
 - at each odometry message (every bridge period, the simulator's lockstep) the planner
-  computes, from it, the commands of every control tick up to ``lead`` ahead
+  computes, from it, the commands of every control tick up to ``lead`` ahead, as the planner
+  node's goal life does, with the same
+  :class:`~rolling_disk_ros.core.control.feedback_loop.FeedbackLoop`
   (:func:`rolling_disk_ros.core.control.feedback_schedule.feedback_commands`: the state predicted
-  under the commands already sent, the tracker's law), and sends them (the replacement rule: a
-  command replaces every one sent for its stamp or later);
+  under the commands already sent, the tracker's law), and sends them (the replacement rule of
+  :class:`~rolling_disk_ros.core.model.command_timeline.CommandTimeline`: a command replaces
+  every one sent for its stamp or later);
 - the bridge ticks every bridge period: the command in force then and the odometry of that
   instant go through its torque law (:func:`rolling_disk_ros.core.robot.actuation.actuate_ahead`,
   with its ``command_lead``, and its integral action on the wheel:
@@ -26,16 +29,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import time
-from typing import List, Optional, Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
 from rolling_disk_ros.core.base.units import NS_PER_S
-from rolling_disk_ros.core.control.feedback_schedule import AccelerationObserver, feedback_commands
+from rolling_disk_ros.core.control.feedback_loop import FeedbackLoop
+from rolling_disk_ros.core.control.feedback_schedule import FeedbackTick
 from rolling_disk_ros.core.control.schedule import plan_commands
 from rolling_disk_ros.core.control.tracking import Tracker
 from rolling_disk_ros.core.control.wheel_integral import WheelIntegral
-from rolling_disk_ros.core.model.command_timeline import Command
+from rolling_disk_ros.core.model.command_timeline import CommandTimeline
 from rolling_disk_ros.core.model.dynamics import DiskState
 from rolling_disk_ros.core.offline.closed_loop import Push
 from rolling_disk_ros.core.planning.maneuver import Plan
@@ -113,20 +117,6 @@ class GraphRun:
     control_cpu: float
 
 
-def _replace(sent: List[Command], commands: Sequence[Command]) -> List[Command]:
-    """Apply the replacement rule: ``commands`` replace all sent from their first stamp on."""
-    first = commands[0][0]
-    return [c for c in sent if c[0] < first] + list(commands)
-
-
-def _in_force(sent: Sequence[Command], time_ns: int) -> Tuple[float, float]:
-    current = (0.0, 0.0)
-    for stamp, u1, u2 in sent:
-        if stamp <= time_ns:
-            current = (u1, u2)
-    return current
-
-
 def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: float,
               timing: GraphTiming = GraphTiming(), actual: Optional[RobotParameters] = None,
               pushes: Sequence[Push] = (), open_loop: bool = False,
@@ -168,14 +158,22 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
     end_ns = round(until * NS_PER_S)
     if tracker is None:
         tracker = Tracker(surface, radius, plan)
-    sent: List[Command] = plan_commands(plan.segments, 0) if open_loop else []
-    next_tick_ns = 0
-    observer = AccelerationObserver()
+    sent = CommandTimeline()
+    if open_loop:
+        sent.replace(plan_commands(plan.segments, 0))
+    # The node's loop for a plan started at 0 whose last tick is the last before ``until``.
+    loop = FeedbackLoop(tracker, surface, radius, 0, end_ns - control_ns, control_ns)
     wheel = WheelIntegral(timing.wheel_integral_gain)
     state = dynamic_state_from(plan.start)
     times, positions, headings, modes, errors = [], [], [], [], []
     now_ns = 0
     cpu = 0.0
+
+    def on_tick(tick_ns: int, tick: FeedbackTick) -> None:
+        sent.replace(tick.commands)
+        errors.append((tick_ns / NS_PER_S, tick.error.along, tick.error.cross,
+                       tick.error.heading))
+
     while True:
         odom = kinematic_state(state)
         times.append(now_ns / NS_PER_S)
@@ -187,20 +185,15 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
         if open_loop and now_ns % control_ns == 0:
             error = tracker.error(now_ns / NS_PER_S, odom)
             errors.append((now_ns / NS_PER_S, error.along, error.cross, error.heading))
-        elif not open_loop:
+        elif not open_loop and loop.running:
             started = time.process_time()
-            bias = observer.update(odom, now_ns, sent)
-            while next_tick_ns <= min(now_ns + lead_ns, end_ns - control_ns):
-                tick = feedback_commands(tracker, surface, radius, odom, now_ns, sent, 0,
-                                         next_tick_ns, control_ns, bias)
-                sent = _replace(sent, tick.commands)
-                errors.append((next_tick_ns / NS_PER_S, tick.error.along, tick.error.cross,
-                               tick.error.heading))
-                next_tick_ns += control_ns
+            failure = loop.advance(odom, now_ns, now_ns, lead_ns, sent, on_tick)
+            if failure is not None:
+                raise failure
             cpu += time.process_time() - started
-        command = _in_force(sent, now_ns)
-        upcoming = [(u1, u2) for stamp, u1, u2 in sent
-                    if now_ns < stamp <= now_ns + lookahead_ns]
+        command = sent.in_force(now_ns)
+        upcoming = [(u1, u2) for stamp, u1, u2 in sent.after(now_ns)
+                    if stamp <= now_ns + lookahead_ns]
         if wheel.holds(command, odom, timing.bridge_period, timing.brake_deceleration):
             out = wheel.hold(believed, surface, odom, timing.bridge_period,
                              timing.brake_deceleration)

@@ -3,8 +3,11 @@ Final correction: a new rest-to-rest maneuver when the disk comes to rest outsid
 
 Tracking cannot remove a cross-track error once the reference has stopped (see
 :mod:`rolling_disk_ros.core.control.tracking`), and a big push or a slip can leave the disk
-anywhere. So, with the disk at rest, :func:`correction_needed` compares its pose with the goal
-(geodesic distance and transported heading, as the tracking errors are measured) and
+anywhere. So, with the disk at rest, the goal life
+(:func:`rolling_disk_ros.core.control.goal_outcome.judge_at_rest`) compares its pose with the
+goal (by :func:`~rolling_disk_ros.core.planning.goal_errors.goal_errors`, the one success metric
+of the package: the distance to the goal and the angle between the headings, which the planner
+node publishes) and
 :func:`plan_correction` plans the paper's three-phase maneuver again from where the disk is,
 rolling forwards or backwards, whichever turns less (``direction='shorter'`` of
 :func:`~rolling_disk_ros.core.planning.maneuver.plan_maneuver`): a residual of a few mm behind the
@@ -15,54 +18,17 @@ disk is rolled back to, not reached by two half turns in place, which on a robot
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.base.limits import check_plan, MotionLimits
 from rolling_disk_ros.core.model.dynamics import DiskState
+from rolling_disk_ros.core.planning.goal_errors import goal_errors
 from rolling_disk_ros.core.planning.maneuver import Plan, plan_maneuver
-from rolling_disk_ros.core.planning.tracking_errors import tracking_error, TrackingError
 from rolling_disk_ros.core.surfaces import Surface
 
 
-def goal_error(surface: Surface, state: DiskState, goal_position: np.ndarray,
-               goal_heading: np.ndarray) -> TrackingError:
-    """Errors of ``state`` with respect to the goal pose, in the disk's body frame."""
-    return tracking_error(surface, state.position, state.heading, goal_position, goal_heading)
-
-
-def correction_needed(surface: Surface, state: DiskState, goal_position: np.ndarray,
-                      goal_heading: np.ndarray, position_tolerance: float,
-                      heading_tolerance: float) -> bool:
-    """
-    Whether the disk, at rest in ``state``, is outside the goal's tolerances.
-
-    Parameters
-    ----------
-    surface : Surface
-        The surface M.
-    state : DiskState
-        The disk at rest (its rates are not looked at: the caller waits for rest).
-    goal_position, goal_heading : ndarray, shape (3,)
-        The goal pose, on M and tangent (as a :class:`Plan` holds it).
-    position_tolerance : float
-        Largest geodesic distance to the goal accepted [m], >= 0.
-    heading_tolerance : float
-        Largest heading error accepted [rad], >= 0.
-
-    """
-    for name, value in (('position_tolerance', position_tolerance),
-                        ('heading_tolerance', heading_tolerance)):
-        if not (math.isfinite(value) and value >= 0.0):
-            raise InvalidParameterError(name, value, 'a finite number >= 0')
-    err = goal_error(surface, state, goal_position, goal_heading)
-    return err.position > position_tolerance or abs(err.heading) > heading_tolerance
-
-
-def correction_target(surface: Surface, state: DiskState, goal_position: np.ndarray,
-                      goal_heading: np.ndarray, position_tolerance: float) -> np.ndarray:
+def correction_target(state: DiskState, goal_position: np.ndarray, goal_heading: np.ndarray,
+                      position_tolerance: float) -> np.ndarray:
     """
     Return the position a correction from ``state`` aims at, shape (3,).
 
@@ -72,7 +38,7 @@ def correction_target(surface: Surface, state: DiskState, goal_position: np.ndar
     around a roll of nothing, each turn leaving a new heading error on a robot unlike its
     model (docs/tracking.md, "Final correction").
     """
-    if goal_error(surface, state, goal_position, goal_heading).position <= position_tolerance:
+    if goal_errors(state, goal_position, goal_heading).position <= position_tolerance:
         return np.array(state.position, dtype=float)
     return np.asarray(goal_position, dtype=float)
 
@@ -102,7 +68,7 @@ def plan_correction(surface: Surface, radius: float, state: DiskState,
         As for :func:`plan_maneuver`; by default the rolling direction that turns less (the
         first turn is then at most 90 degrees plus half the heading error on the plane).
     position_tolerance : float
-        Within this geodesic distance of the goal [m] the correction turns in place
+        Within this distance of the goal [m] the correction turns in place
         (:func:`correction_target`); 0: always to the goal's position.
 
     Raises
@@ -111,7 +77,7 @@ def plan_correction(surface: Surface, radius: float, state: DiskState,
         The planner's errors, or PlanLimitError if the maneuver needs more than ``limits``.
 
     """
-    target = correction_target(surface, state, goal_position, goal_heading, position_tolerance)
+    target = correction_target(state, goal_position, goal_heading, position_tolerance)
     plan = plan_maneuver(surface, radius, state.position, state.heading, target, goal_heading,
                          phase_time=phase_time, path=path, direction=direction)
     check_plan(plan.segments, limits)
