@@ -113,11 +113,6 @@ class GoalLife:
         """Return the goal under way, if any."""
         return self._active
 
-    @property
-    def real_time_factor(self) -> Optional[float]:
-        """Return odom seconds per wall second (None until measured under sim time)."""
-        return self._odometry.real_time_factor
-
     def latest_odometry(self, wall_ns: int) -> Tuple[np.ndarray, np.ndarray]:
         """Return the latest odometry's pose (get_plan's empty start; ValueError: none)."""
         return self._odometry.latest_pose(wall_ns, self.settings.odom_timeout)
@@ -272,7 +267,7 @@ class GoalLife:
             return
         state, stamp_ns = odometry.latest
         if goal.plan is None:
-            if stamp_ns < goal.rest_after_ns or self.real_time_factor is None:
+            if stamp_ns < goal.rest_after_ns or odometry.real_time_factor is None:
                 return  # braking, or sim time whose pace is not measured yet
             if odometry.wall_ns < goal.received_wall_ns:
                 return  # odometry from before the goal may be stale (a stopped simulator)

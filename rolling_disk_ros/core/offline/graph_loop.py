@@ -170,6 +170,8 @@ def run_graph(surface: Surface, believed: RobotParameters, plan: Plan, until: fl
     cpu = 0.0
 
     def on_tick(tick_ns: int, tick: FeedbackTick) -> None:
+        # As the node sends: of the commands before the odometry only the one in force counts.
+        sent.forget(now_ns)
         sent.replace(tick.commands)
         errors.append((tick_ns / NS_PER_S, tick.error.along, tick.error.cross,
                        tick.error.heading))
