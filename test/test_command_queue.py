@@ -77,3 +77,18 @@ def test_the_queue_follows_the_simulators_replacement_rule(steps):
         assert queue.in_force(now) == schedule.command
     for stamp, u1, u2 in schedule.pending:
         assert queue.in_force(stamp) == (u1, u2)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.lists(st.tuples(st.integers(0, 50), st.floats(-5.0, 5.0)), min_size=1,
+                         max_size=6), max_size=12))
+def test_replace_is_the_planners_rule_for_a_batch_in_time_order(batches):
+    # A batch (a schedule sent whole, or one feedback tick) replaces every command sent from
+    # its first stamp on, and all of it is kept: as a list spliced at the first stamp.
+    queue, spliced = CommandTimeline(), []
+    for batch in batches:
+        stamps = sorted({d for d, _ in batch})
+        commands = [(s * S // 10, u, -u) for s, (_, u) in zip(stamps, batch)]
+        queue.replace(commands)
+        spliced = [c for c in spliced if c[0] < commands[0][0]] + commands
+        assert [tuple(c) for c in queue] == spliced

@@ -39,13 +39,13 @@ HEADING_TOLERANCE = math.radians(0.1)
 
 
 def goal_settings(**changes):
-    """The planner's default parameters, as its node passes them, with ``changes``."""
-    values = dict(tolerances=GoalTolerances(POSITION_TOLERANCE, HEADING_TOLERANCE, 1e-6),
-                  surface_tolerance=0.01, odom_timeout=1.0, settle_ns=100_000_000,
-                  lead_ns=50_000_000, brake_deceleration=20.0,
-                  limits=MotionLimits(200.0, 50.0, 500.0), horizon_ns=60 * NS_PER_S,
-                  control_lead_ns=50_000_000, control_settle_ns=1_000_000_000,
-                  max_corrections=2)
+    """Return settings as the planner's node passes them (real time, short leads)."""
+    values = {'tolerances': GoalTolerances(POSITION_TOLERANCE, HEADING_TOLERANCE, 1e-6),
+              'surface_tolerance': 0.01, 'odom_timeout': 1.0, 'settle_ns': 100_000_000,
+              'lead_ns': 50_000_000, 'brake_deceleration': 20.0,
+              'limits': MotionLimits(200.0, 50.0, 500.0), 'horizon_ns': 60 * NS_PER_S,
+              'control_lead_ns': 50_000_000, 'control_settle_ns': 1_000_000_000,
+              'max_corrections': 2}
     values.update(changes)
     return GoalSettings(**values)
 

@@ -26,7 +26,7 @@ import math
 import sys
 import threading
 import time
-from typing import Deque, Dict, List, Optional, Tuple
+from typing import Callable, Deque, Dict, List, Optional, Tuple
 
 from action_msgs.msg import GoalStatusArray
 from geometry_msgs.msg import AccelStamped, PoseStamped, Vector3Stamped
@@ -272,7 +272,7 @@ class PlannerNode(Node):
             self._act(self._life.planned(goal, outcome, error, self._now_ns(),
                                          time.monotonic_ns()))
 
-    def _plan_on_worker(self, goal: Goal, compute) -> None:
+    def _plan_on_worker(self, goal: Goal, compute: Callable[[], PlanOutcome]) -> None:
         """Run on the worker thread: compute, queue the outcome, wake the executor."""
         try:
             self._planned.append((goal, compute(), None))

@@ -22,13 +22,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import enum
 import math
-from typing import Dict, List, NamedTuple, Optional, Tuple, Union
+from typing import Callable, Dict, List, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
 from rolling_disk_ros.core.base.errors import InvalidParameterError
 from rolling_disk_ros.core.base.limits import MotionLimits
 from rolling_disk_ros.core.control.feedback_loop import FeedbackLoop
+from rolling_disk_ros.core.control.goal_planning import PlanOutcome
 from rolling_disk_ros.core.control.tracking import Tracker
 from rolling_disk_ros.core.model.command_timeline import Command
 from rolling_disk_ros.core.model.dynamics import DiskState
@@ -178,10 +179,10 @@ class AnnounceUntil(NamedTuple):
 
 
 class RequestPlan(NamedTuple):
-    """Run ``compute`` (``() -> PlanOutcome``) off the executor; hand back its outcome."""
+    """Run ``compute`` off the executor; hand its outcome (or failure) back to the goal life."""
 
     goal: Goal
-    compute: object
+    compute: Callable[[], PlanOutcome]
 
 
 class PublishPlan(NamedTuple):
