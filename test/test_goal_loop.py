@@ -14,10 +14,12 @@ import os
 from graph_probe import GRAPH_TOPICS, heading_error, NS, Probe, stamp_ns
 import numpy as np
 import pytest
+from robots import bridge_robot
 from rolling_disk_ros.core.control.goal_outcome import Status
 from rolling_disk_ros.core.model.dynamics import DiskState
-from rolling_disk_ros.core.offline.closed_loop import kinematic_plant
-from rolling_disk_ros.core.offline.goal_loop import GoalLoop, PlannerSettings, run_goal
+from rolling_disk_ros.core.offline.closed_loop import bridge_plant, kinematic_plant
+from rolling_disk_ros.core.offline.goal_loop import GoalLoop, PlannerSettings, run_goal, \
+    TIME_LIMIT
 from rolling_disk_ros.core.surfaces import make_surface
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -97,6 +99,24 @@ def test_feedback_corrects_weak_motors():
     assert run.status == Status.SUCCEEDED, run.reason
     assert np.linalg.norm(run.final.position - np.array([1.0, 1.0, 0.0])) <= POSITION_TOLERANCE
     assert heading_error(run.final.heading, GOAL_HEADING) <= HEADING_TOLERANCE
+
+
+def test_feedback_through_the_bridge_law_on_the_dynamic_model():
+    # The command bridge's torques on the 1 kg robot of config/flat.yaml; rest is taken at
+    # 1e-4 rad/s (the bridge holds a creeping robot's rates, docs/tracking.md).
+    plant = bridge_plant(PLANE, bridge_robot())
+    run = run_goal(PLANE, R, START, (1.0, 1.0, 0.0), GOAL_HEADING,
+                   PlannerSettings(phase_time=1.0, rest_rate_tolerance=1e-4), plant=plant)
+    assert run.status == Status.SUCCEEDED, run.reason
+    assert np.linalg.norm(run.final.position - np.array([1.0, 1.0, 0.0])) <= POSITION_TOLERANCE
+    assert heading_error(run.final.heading, GOAL_HEADING) <= HEADING_TOLERANCE
+
+
+def test_a_goal_under_way_at_the_time_limit():
+    run = run_goal(PLANE, R, START, GOAL, GOAL_HEADING, FLAT, time_limit=1.0)
+    assert run.status == Status.EXECUTING and run.reason == TIME_LIMIT
+    assert run.stamps_ns[-1] == NS  # odometry up to the limit, every 10 ms from 0
+    assert np.diff(run.stamps_ns).tolist() == [NS // 100] * 100
 
 
 def test_a_second_goal_preempts_the_first():

@@ -314,7 +314,7 @@ class GoalLoop:
             self._act(self.life.tick(self.now_ns, self.now_ns))
 
     def goal(self, position: Sequence[float], heading: Sequence[float]) -> Goal:
-        """Send a goal now (after the events of this instant), as on goal_pose; return it."""
+        """Send a goal at :attr:`now_ns` (the latest event's time), as on goal_pose; return it."""
         goal = self.life.new_goal(self.now_ns, self.now_ns)
         self._act(self.life.goal(goal, np.asarray(position, dtype=float),
                                  np.asarray(heading, dtype=float), self.now_ns, self.now_ns))
