@@ -40,6 +40,8 @@ setup(
         'all': _ros + _bags,
         'test': [
             'pytest',
+            # .ci/run runs the suite on two workers (-n 2 --dist loadgroup).
+            'pytest-xdist',
             'hypothesis',
             'rosbags>=0.11',
             'matplotlib',

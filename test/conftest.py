@@ -9,12 +9,29 @@ variables when a context is created), this module:
 
 - sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (Jazzy: discovery stays on loopback);
 - sets a ROS_DOMAIN_ID of the suite's own: ROS_DOMAIN_ID_TEST if given, otherwise
-  1 + pid % 100, so that concurrent runs rarely share a domain;
+  1 + pid % 100, so that concurrent runs rarely share a domain; each pytest-xdist worker
+  of a run gets a domain of its own (:func:`_domain_id`);
 - removes ROS_LOCALHOST_ONLY (deprecated in Jazzy, and it conflicts with the above) and
   the variables that would point discovery at other hosts (static peers, a discovery
   server, a Fast DDS XML profile).
 
+It also runs BLAS and OpenMP single-threaded (OPENBLAS_NUM_THREADS, OMP_NUM_THREADS,
+MKL_NUM_THREADS = 1, unless already set), here and in every node the tests start: the core's
+arrays are small, and OpenBLAS' worker threads spin on two busy cores (the polyline
+references of test_geodesic.py took 9 times the CPU time with two threads).
+
 Subprocesses inherit os.environ; the ``ros_env`` fixture returns it as a dict.
+
+Every test that starts a ROS node carries the ``ros`` marker, so that
+``-m 'not ros and not slow'`` is a selection without nodes: a test without it that starts
+a package executable (``start_executable``) or calls ``rclpy.init`` (a graph_probe.Probe)
+fails and says so.
+
+Under pytest-xdist (``-n 2 --dist loadgroup``, as .ci/run runs the suite) the tests go to
+the workers one by one, except the groups of :data:`XDIST_GROUPS`: the modules whose live
+graphs keep a core busy run on one worker, one after the other (two of them at once would
+starve each other's sim time on two cores), and a module that builds something once (a
+module- or session-scoped fixture) runs on one worker, so the other never waits for it.
 """
 
 import os
@@ -27,9 +44,28 @@ import pytest
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+
+def _domain_id(environ):
+    """
+    Return this test process's ROS_DOMAIN_ID, 1 to 100 (a text).
+
+    ROS_DOMAIN_ID_TEST if given, otherwise 1 + pid % 100. A pytest-xdist worker (gw0, gw1, ...)
+    takes the run's base (ROS_DOMAIN_ID_TEST, otherwise derived from the run's id, the same in
+    every worker) plus its own index, so no two workers of one run share a domain.
+    """
+    worker = environ.get('PYTEST_XDIST_WORKER')
+    if worker is None:
+        return environ.get('ROS_DOMAIN_ID_TEST', str(1 + os.getpid() % 100))
+    if 'ROS_DOMAIN_ID_TEST' in environ:
+        base = int(environ['ROS_DOMAIN_ID_TEST']) - 1
+    else:
+        base = int(environ.get('PYTEST_XDIST_TESTRUNUID', '0'), 16)
+    return str(1 + (base + int(worker.lstrip('gw'))) % 100)
+
+
 ROS_TEST_ENV = {
     'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-    'ROS_DOMAIN_ID': os.environ.get('ROS_DOMAIN_ID_TEST', str(1 + os.getpid() % 100)),
+    'ROS_DOMAIN_ID': _domain_id(os.environ),
 }
 _UNSAFE_VARIABLES = (
     'ROS_LOCALHOST_ONLY',
@@ -45,9 +81,21 @@ settings.register_profile('reproducible', derandomize=True, database=None, deadl
 settings.load_profile('reproducible')
 
 RCLPY_IMPORTED_BEFORE_CONFTEST = 'rclpy' in sys.modules
+# Before numpy: OpenBLAS reads its thread count once, when numpy loads it.
+for _name in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
+    os.environ.setdefault(_name, '1')
 os.environ.update(ROS_TEST_ENV)
 for _name in _UNSAFE_VARIABLES:
     os.environ.pop(_name, None)
+
+#: Test module -> xdist_group of its tests (see the module docstring).
+XDIST_GROUPS = {
+    **dict.fromkeys(('test_closed_loop_graph', 'test_demo', 'test_demo_dynamic',
+                     'test_demo_scenario', 'test_dynamic_graph', 'test_feedback_graph',
+                     'test_graph'), 'busy_graphs'),
+    # A colcon build per parameter; the torus plan; the stand-in tf2_msgs build.
+    **{name: name for name in ('test_colcon_build', 'test_tracking', 'test_viz')},
+}
 
 # Executable name (as in setup.py console_scripts) -> module whose main() it runs.
 EXECUTABLES = {
@@ -56,6 +104,33 @@ EXECUTABLES = {
     'planner': 'rolling_disk_ros.nodes.planner',
     'command_bridge': 'rolling_disk_ros.nodes.command_bridge',
 }
+
+
+def pytest_collection_modifyitems(config, items):
+    """Put the tests of XDIST_GROUPS' modules in their groups."""
+    for item in items:
+        group = XDIST_GROUPS.get(item.module.__name__ if item.module else None)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+
+
+@pytest.fixture(autouse=True)
+def _nodes_only_in_ros_tests(request):
+    """Fail a test without the ``ros`` marker that calls rclpy.init (starts a node here)."""
+    if request.node.get_closest_marker('ros') is not None or 'rclpy' not in sys.modules:
+        yield
+        return
+    rclpy = sys.modules['rclpy']
+    init = rclpy.init
+
+    def refuse(*args, **kwargs):
+        pytest.fail(f'{request.node.nodeid} calls rclpy.init but is not marked ros')
+
+    rclpy.init = refuse
+    try:
+        yield
+    finally:
+        rclpy.init = init
 
 
 @pytest.fixture
@@ -123,18 +198,21 @@ class PackageProcess:
 
 
 @pytest.fixture
-def start_executable(ros_env, tmp_path):
+def start_executable(request, ros_env, tmp_path):
     """
     Start package executables by name; stop them all (SIGINT, then SIGKILL) at teardown.
 
     The name is a key of EXECUTABLES or any module with a main(). For example
     ``proc = start_executable('simulator', '--ros-args', '-p', 'rate:=50.0')`` returns a
     PackageProcess; use ``proc.describe()`` in assertion messages. Keyword arguments
-    ``env`` and ``cwd`` override the defaults (``ros_env`` and the test's tmp_path).
+    ``env`` and ``cwd`` override the defaults (``ros_env`` and the test's tmp_path). A
+    package executable may start only in a test marked ``ros``.
     """
     started = []
 
     def start(name, *args, env=None, cwd=None):
+        if name in EXECUTABLES and request.node.get_closest_marker('ros') is None:
+            pytest.fail(f'{request.node.nodeid} starts {name} but is not marked ros')
         proc = PackageProcess(
             name, args, ros_env if env is None else env,
             str(tmp_path) if cwd is None else cwd, str(tmp_path))

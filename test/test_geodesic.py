@@ -237,6 +237,7 @@ def test_outer_equator_arc_of_the_torus():
     np.testing.assert_allclose(path.points[:, 2], 0.0, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('surface_kind, params, parametrisation', [
     ('torus', {'major_radius': 2.0, 'minor_radius': 0.5}, torus_parametrisation(2.0, 0.5)),
     ('ellipsoid', {'semi_axes': (2.0, 1.5, 1.0)}, ellipsoid_parametrisation(2.0, 1.5, 1.0)),
@@ -260,6 +261,7 @@ def test_lengths_against_an_independent_polyline_estimate(surface_kind, params,
         np.testing.assert_allclose(end.heading, path.end_tangent, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_long_torus_path_takes_the_shorter_of_several_geodesics():
     """From the outer equator half way round: the equator itself is a longer geodesic."""
     torus = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 0.5})
@@ -323,6 +325,7 @@ def test_steep_surface_without_a_geodesic_is_one_line_planning_error():
     assert '\n' not in str(caught.value)
 
 
+@pytest.mark.slow
 def test_thin_torus_finds_the_geodesic_past_the_inner_equator():
     """Half way round a thin torus the shortest geodesic grazes the inner equator."""
     torus = make_surface('torus', {'major_radius': 2.0, 'minor_radius': 0.2})

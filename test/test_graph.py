@@ -7,6 +7,7 @@ never taken from the planner: the goal pose itself, the peak rolling rate
 w_r* = 2 * (path length / r) / T and the heading at the end of the rolling phase.
 """
 
+from concurrent.futures import ThreadPoolExecutor
 import math
 import os
 import subprocess
@@ -278,21 +279,26 @@ def test_goal_command_line(start_executable, ros_env, probe):
                                'use_sim_time:=true')
     # A goal sent before the simulator publishes is aborted (no odometry for 1 s): wait for it.
     probe.watch(simulator, planner)
-    probe.wait_odom(what='odometry from the simulator')
-    code, out = run_cli(ros_env, 'goal', '5', '10', '0', '--heading', '1', '0', '0', '--wait',
-                        '--timeout', '60')
-    assert code == 0, out + simulator.describe() + planner.describe()
-    assert 'SUCCEEDED' in out and 'position error' in out, out
-    code, out = run_cli(ros_env, 'goal', '5', '10', '3', '--wait', '--timeout', '60')
-    assert code == 1 and 'rejected' in out and 'off the plane' in out, out
-    code, out = run_cli(ros_env, 'goal', '5', '9', '0', '--yaw', '90', '--wait', '--timeout',
-                        '60')
-    assert code == 0 and 'SUCCEEDED' in out, out
-    code, out = run_cli(ros_env, 'goal', '5', '9')
-    assert code == 2, out
-    code, out = run_cli(ros_env, 'goal', '1', '2', '0', '--timeout', '1', '--ros-args', '-r',
-                        '__ns:=/nobody')
-    assert code == 3 and 'no subscriber on /nobody/goal_pose' in out, out
+    # Two calls that do not depend on the graph run alongside the goals: a usage error and a
+    # namespace no planner listens in.
+    with ThreadPoolExecutor(2) as pool:
+        usage = pool.submit(run_cli, ros_env, 'goal', '5', '9')
+        nobody = pool.submit(run_cli, ros_env, 'goal', '1', '2', '0', '--timeout', '1',
+                             '--ros-args', '-r', '__ns:=/nobody')
+        probe.wait_odom(what='odometry from the simulator')
+        code, out = run_cli(ros_env, 'goal', '5', '10', '0', '--heading', '1', '0', '0',
+                            '--wait', '--timeout', '60')
+        assert code == 0, out + simulator.describe() + planner.describe()
+        assert 'SUCCEEDED' in out and 'position error' in out, out
+        code, out = run_cli(ros_env, 'goal', '5', '10', '3', '--wait', '--timeout', '60')
+        assert code == 1 and 'rejected' in out and 'off the plane' in out, out
+        code, out = run_cli(ros_env, 'goal', '5', '9', '0', '--yaw', '90', '--wait',
+                            '--timeout', '60')
+        assert code == 0 and 'SUCCEEDED' in out, out
+        code, out = usage.result()
+        assert code == 2, out
+        code, out = nobody.result()
+        assert code == 3 and 'no subscriber on /nobody/goal_pose' in out, out
     code, out = run_cli(ros_env, 'goal', '0', '0', '0')  # no --wait: published, delivered
     assert code == 0 and 'published goal' in out, out
     assert simulator.poll() is None and planner.poll() is None

@@ -264,6 +264,7 @@ def test_heading_error_decays_while_turning_in_place():
 
 
 # Not shrunk: each example is a 9 s closed loop.
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, phases=(Phase.explicit, Phase.generate))
 @given(along=st.floats(-0.02, 0.02, allow_subnormal=False),
        cross=st.floats(-0.02, 0.02, allow_subnormal=False),
@@ -431,6 +432,7 @@ def dynamic_plan(plane):
                          [1.0, 0.5, 0.0], [1.0, 0.0, 0.0], phase_time=DYNAMIC_PHASE_TIME)
 
 
+@pytest.mark.slow
 def test_dynamic_model_with_a_heavier_robot_than_the_bridge_believes():
     plane = make_surface('plane', {})
     radius, phase_time = DYNAMIC_RADIUS, DYNAMIC_PHASE_TIME
@@ -473,6 +475,7 @@ def test_ticks_off_the_switches_still_switch_on_time(plans, name):
         assert (u1, u2) == pytest.approx(plan.input_at(start), abs=NOMINAL_CORRECTION * 60)
 
 
+@pytest.mark.slow
 def test_dynamic_model_pushed_against_the_motion_mid_roll():
     plane = make_surface('plane', {})
     plan = dynamic_plan(plane)
@@ -495,6 +498,7 @@ def test_dynamic_model_pushed_against_the_motion_mid_roll():
     assert np.abs(closed[0].run.errors[:, 0]).max() > 0.01  # the push shows along the track
 
 
+@pytest.mark.slow
 def test_on_a_wall_with_a_weaker_magnet_feedback_reaches_the_goal():
     wall = make_surface('plane', {'normal': (1.0, 0.0, 0.0)})
     plan = plan_maneuver(wall, DYNAMIC_RADIUS, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.8, 0.6],
@@ -524,6 +528,7 @@ def test_on_a_wall_with_a_weaker_magnet_feedback_reaches_the_goal():
 TRACKERS = {}
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(direction=st.tuples(*[st.floats(-1.0, 1.0)] * 3), angle=st.floats(-math.pi, math.pi),
        w_r=st.floats(-100.0, 100.0), w_s=st.floats(-20.0, 20.0), t=st.floats(-1.0, 8.0))
