@@ -109,7 +109,8 @@ EXECUTABLES = {
 def pytest_collection_modifyitems(config, items):
     """Put the tests of XDIST_GROUPS' modules in their groups."""
     for item in items:
-        group = XDIST_GROUPS.get(item.module.__name__ if item.module else None)
+        module = getattr(item, 'module', None)
+        group = XDIST_GROUPS.get(module.__name__ if module else None)
         if group is not None:
             item.add_marker(pytest.mark.xdist_group(group))
 
