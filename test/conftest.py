@@ -212,7 +212,8 @@ def start_executable(request, ros_env, tmp_path):
     started = []
 
     def start(name, *args, env=None, cwd=None):
-        if name in EXECUTABLES and request.node.get_closest_marker('ros') is None:
+        package = name in EXECUTABLES or name in EXECUTABLES.values()
+        if package and request.node.get_closest_marker('ros') is None:
             pytest.fail(f'{request.node.nodeid} starts {name} but is not marked ros')
         proc = PackageProcess(
             name, args, ros_env if env is None else env,
