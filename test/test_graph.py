@@ -277,7 +277,6 @@ def test_goal_command_line(start_executable, ros_env, probe):
                                  'publish_clock:=true', '-p', 'real_time_factor:=10.0')
     planner = start_executable('rolling-disk', 'node', 'planner', *flat, '-p',
                                'use_sim_time:=true')
-    # A goal sent before the simulator publishes is aborted (no odometry for 1 s): wait for it.
     probe.watch(simulator, planner)
     # Two calls that do not depend on the graph run alongside the goals: a usage error and a
     # namespace no planner listens in.
@@ -285,6 +284,7 @@ def test_goal_command_line(start_executable, ros_env, probe):
         usage = pool.submit(run_cli, ros_env, 'goal', '5', '9')
         nobody = pool.submit(run_cli, ros_env, 'goal', '1', '2', '0', '--timeout', '1',
                              '--ros-args', '-r', '__ns:=/nobody')
+        # A goal sent before the simulator publishes is aborted (no odometry for 1 s): wait.
         probe.wait_odom(what='odometry from the simulator')
         code, out = run_cli(ros_env, 'goal', '5', '10', '0', '--heading', '1', '0', '0',
                             '--wait', '--timeout', '60')
