@@ -99,6 +99,9 @@ def load_peer(revision):
         return None
     for old, new in PEER_MODULES.items():
         source = source.replace(f'rolling_disk_ros.core.{old} ', f'rolling_disk_ros.core.{new} ')
+    source = source.replace('from rolling_disk_ros.core.surfaces import Geodesic, Surface',
+                            'from rolling_disk_ros.core.surfaces import Surface\n'
+                            'from rolling_disk_ros.core.surfaces.geodesic_arc import Geodesic')
     with tempfile.NamedTemporaryFile('w', suffix='.py', delete=False) as handle:
         handle.write(source)
     try:
