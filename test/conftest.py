@@ -88,13 +88,11 @@ os.environ.update(ROS_TEST_ENV)
 for _name in _UNSAFE_VARIABLES:
     os.environ.pop(_name, None)
 
-#: The group of the live graphs that keep a core busy: one after the other, on one worker.
-BUSY_GROUP = 'busy_graphs'
 #: Test module -> xdist_group of its tests (see the module docstring).
 XDIST_GROUPS = {
     **dict.fromkeys(('test_closed_loop_graph', 'test_demo', 'test_demo_dynamic',
                      'test_demo_scenario', 'test_dynamic_graph', 'test_feedback_graph',
-                     'test_graph'), BUSY_GROUP),
+                     'test_graph'), 'busy_graphs'),
     # A colcon build per parameter; the torus plan; the stand-in tf2_msgs build.
     **{name: name for name in ('test_colcon_build', 'test_tracking', 'test_viz')},
 }
@@ -109,12 +107,10 @@ EXECUTABLES = {
 
 
 def pytest_collection_modifyitems(config, items):
-    """Put the tests of XDIST_GROUPS' modules in their groups (of BUSY_GROUP, the live ones)."""
+    """Put the tests of XDIST_GROUPS' modules in their groups."""
     for item in items:
         module = getattr(item, 'module', None)
         group = XDIST_GROUPS.get(module.__name__ if module else None)
-        if group == BUSY_GROUP and item.get_closest_marker('ros') is None:
-            continue  # an offline test of a live module keeps no core busy beside the graphs
         if group is not None:
             item.add_marker(pytest.mark.xdist_group(group))
 
