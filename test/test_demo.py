@@ -109,13 +109,14 @@ def test_demo_fails_without_a_working_bridge(tmp_path, start_executable, case):
     """A bridge refusing its parameters, or publishing its torques elsewhere: exit 1, one line."""
     parameters = {'exits': {'publish_rate': 0.0}, 'silent': {'controller_name': 'elsewhere'}}
     config = _config_with_bridge_parameters(tmp_path, **parameters[case])
+    # A silent bridge is given 5 s instead of the default 30 (--bridge-wait).
     code, reasons, demo = _run_demo(start_executable, '--example', str(config),
-                                    '--out', str(tmp_path / 'demo'))
+                                    '--bridge-wait', '5', '--out', str(tmp_path / 'demo'))
     assert code == 1, f'{demo.describe()}\n{demo.stdout()}'
     assert len(reasons) == 1, demo.describe()
     assert 'Traceback' not in demo.stderr() and '--no-bridge' in reasons[0]
     expected = {'exits': 'bridge exited with code', 'silent':
-                'published no torque on /effort_controller/commands'}[case]
+                'published no torque on /effort_controller/commands in 5 s'}[case]
     assert expected in reasons[0], reasons
     assert 'SUCCEEDED' not in demo.stdout()
 

@@ -67,7 +67,7 @@ from rolling_disk_ros.config_files import config_path, example_names, read_param
 from rolling_disk_ros.graph.processes import GraphError, keep_on_this_machine, \
     localhost_environment, node_argv, parameter_overlay, Process, record_argv, RECORDER, \
     stop_graph, STOP_TIMEOUT
-from rolling_disk_ros.graph.watcher import BRIDGE, DemoWatcher
+from rolling_disk_ros.graph.watcher import BRIDGE, BRIDGE_WAIT, DemoWatcher, STARTUP_TIMEOUT
 from rolling_disk_ros.scenarios import CONTROL_SETTLE_TIME, push_window, Scenario, SCENARIOS, \
     SETTLE_TIME, world
 import yaml
@@ -133,6 +133,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--no-bridge', action='store_true',
                         help='run without the command bridge (without this option the demo '
                         'fails if the bridge cannot start, exits or publishes no torque)')
+    parser.add_argument('--bridge-wait', type=finite_float, default=BRIDGE_WAIT,
+                        metavar='SECONDS',
+                        help='how long the bridge may stay silent once the rest of the graph is '
+                        f'up (default %(default)g s; at most {STARTUP_TIMEOUT:g})')
     parser.add_argument('--model', choices=MODELS,
                         help="simulator model: 'dynamic' is driven by the bridge's torques and "
                         'magnet current, and can slip and fall (default kinematic; dynamic '
@@ -231,6 +235,10 @@ def run(args: argparse.Namespace) -> int:
     if args.model == 'dynamic' and args.no_bridge:
         print('rolling-disk demo: --model dynamic needs the command bridge (drop --no-bridge)',
               file=sys.stderr)
+        return EXIT_USAGE
+    if not 0.0 < args.bridge_wait <= STARTUP_TIMEOUT:
+        print(f'rolling-disk demo: --bridge-wait must be in (0, {STARTUP_TIMEOUT:g}] s, got '
+              f'{args.bridge_wait:g}', file=sys.stderr)
         return EXIT_USAGE
     if args.fast and not args.rate > 0.0:
         print(f'rolling-disk demo: --rate must be > 0, got {args.rate}', file=sys.stderr)
@@ -373,7 +381,7 @@ class Demo:
     def _drive(self, node) -> Optional[dict]:
         """Wait for the graph, send the goal, follow it; return the outcome (None: none)."""
         _say('demo: waiting for simulator, planner and recorder ...')
-        node.wait_for_graph(self.processes, self.out / 'logs', HINTS)
+        node.wait_for_graph(self.processes, self.out / 'logs', HINTS, self.args.bridge_wait)
         goal_position = [float(v) for v in self.parameters['example.goal_position']]
         goal_heading = [float(v) for v in self.parameters['example.goal_heading']]
         phases = self._planned_phases(goal_position, goal_heading)

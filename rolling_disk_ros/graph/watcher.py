@@ -117,14 +117,14 @@ class DemoWatcher(Node):
         rclpy.spin_once(self, timeout_sec=timeout)
 
     def wait_for_graph(self, processes: Mapping[str, Process], logs: Path,
-                       hints: Mapping[str, str]) -> None:
+                       hints: Mapping[str, str], bridge_wait: float = BRIDGE_WAIT) -> None:
         """
         Spin until the graph can take the goal; raise :class:`GraphError` if it cannot.
 
         Ready: odometry, planner and recorder matched on goal_pose, the recorder matched on
         every publisher of :data:`RECORDED_BEFORE_GOAL` (and of :data:`BRIDGE_TOPICS` with a
         :data:`BRIDGE` process, of ``disturbance`` with pushes), and the bridge's first torque
-        within :data:`BRIDGE_WAIT` of the rest being ready; all within
+        within ``bridge_wait`` s (default :data:`BRIDGE_WAIT`) of the rest being ready; all within
         :data:`STARTUP_TIMEOUT`. ``hints`` (by process name) end the messages about a process.
         """
         deadline = time.monotonic() + STARTUP_TIMEOUT
@@ -136,11 +136,11 @@ class DemoWatcher(Node):
                                    + ((DISTURBANCE_TOPIC,) if self.pusher else ()))
             if bridge and self.torque_count == 0 and not self.missing(RECORDED_BEFORE_GOAL):
                 # Its timers run on /clock: silent means it has no time (or no state) yet.
-                bridge_deadline = bridge_deadline or time.monotonic() + BRIDGE_WAIT
+                bridge_deadline = bridge_deadline or time.monotonic() + bridge_wait
                 if time.monotonic() > bridge_deadline:
                     raise GraphError(f'the command bridge published no torque on '
                                      f'{self.resolve_topic_name(BRIDGE_TOPICS[0])} in '
-                                     f'{BRIDGE_WAIT:g} s (log: {processes[BRIDGE].log_path}'
+                                     f'{bridge_wait:g} s (log: {processes[BRIDGE].log_path}'
                                      f'{hints.get(BRIDGE, "")})')
                 missing = missing or 'no torque from the bridge yet'
             if not missing:
