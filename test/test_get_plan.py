@@ -43,6 +43,8 @@ ODOM_RATE = 10.0
 #: Its heading step per message [rad]: tells the messages apart (the match is to a tenth of a
 #: step) and leaves the slow goal's start heading, so its geodesic search, as it is.
 ODOM_STEP = 1e-8
+#: How long this probe may take to receive the messages the planner answered from [s].
+REFERENCE_TIMEOUT = 10.0
 #: While a goal plans, the planner's latest odometry is at most this many periods behind an
 #: independent subscriber's: planning does not hold up the planner's odometry intake.
 ODOM_GAP = 3
@@ -234,8 +236,18 @@ def test_the_planner_is_not_held_up_while_a_slow_torus_goal_plans(
         answers.append((time.monotonic() - seconds, seconds, path, taken))
         probe.spin_for(QUERY_PAUSE)
     planned = time.monotonic()
-    probe.spin_for(0.5)  # the reference takes in the last messages the planner had
     during = [a for a in answers if a[0] >= sent + PLANNING_STARTED]
+    # The reference takes in the last messages the planner had (on a loaded machine this probe
+    # may take them in a second or more after the planner did).
+    starts = [quaternion_x_axis(path.poses[0].pose.orientation)
+              for _, _, path, _ in during if path.poses]
+
+    def reference_has_every_start():
+        headings = np.array([s.heading for s in probe.odom])
+        return all(np.min(np.linalg.norm(headings - start, axis=1)) <= ODOM_STEP / 10
+                   for start in starts)
+    probe.spin_until(reference_has_every_start, 'the messages the planner started from',
+                     timeout=REFERENCE_TIMEOUT)
     headings = np.array([s.heading for s in probe.odom])
     lags = []
     for _, _, path, taken in during:
