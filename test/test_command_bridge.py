@@ -271,11 +271,11 @@ def test_timeout_under_sim_time_holds_against_gravity_with_the_magnet_on(probe,
         probe.clock.publish(Clock(clock=rclpy.time.Time(nanoseconds=sim['now']).to_msg()))
         return False
 
-    # Let the bridge see sim time 100 s (its diagnostics are stamped with its clock).
-    probe.send_state((0.0, 0.0, 0.0), HEADING_Y, stamp_ns=t0)
-    probe.spin_until(lambda: tick(0) or (probe.diagnostics and probe.torques
-                                         and probe.diagnostics[-1].values), proc,
-                     'the bridge on sim time')
+    # Let the bridge see sim time 100 s (its diagnostics are stamped with its clock). The state
+    # is sent until the bridge answers: one sent before the bridge has matched the probe is lost.
+    probe.spin_until(lambda: tick(0) or probe.send_state((0.0, 0.0, 0.0), HEADING_Y, stamp_ns=t0)
+                     or (probe.diagnostics and probe.torques and probe.diagnostics[-1].values),
+                     proc, 'the bridge on sim time')
     hold_force = SF * M * G / MU
     probe.send_state((0.0, 0.0, 0.0), HEADING_Y, stamp_ns=t0)
     probe.send_command(1.0, 0.0)       # applied on arrival, at sim time 100 s
