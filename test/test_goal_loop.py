@@ -46,7 +46,8 @@ def at(run, stamp):
 
 
 def test_the_settings_default_to_the_nodes():
-    # The planner node's and the simulator's declarations (importing them starts no node).
+    # The planner node declares its defaults from PlannerSettings; the simulator's odometry
+    # rate and every field's being a declared parameter are what this checks.
     from rolling_disk_ros.nodes.planner import PARAMETERS as PLANNER
     from rolling_disk_ros.nodes.simulator import PARAMETERS as SIMULATOR
     declared = {p.name: p.default for p in PLANNER}

@@ -44,6 +44,7 @@ from rolling_disk_ros.core.control.goal_outcome import Action, AnnounceUntil, CO
     PublishStatus, PublishTrackingError, RequestPlan, SendCommands
 from rolling_disk_ros.core.control.goal_planning import ManeuverPlanner, PlanOutcome
 from rolling_disk_ros.core.control.schedule import NS_PER_S, plan_path
+from rolling_disk_ros.core.offline.goal_loop import PlannerSettings
 from rolling_disk_ros.core.planning.maneuver import PATHS, project_pose
 from rolling_disk_ros.ros import qos
 from rolling_disk_ros.ros.conversions import accel_command, goal_status_array, \
@@ -70,51 +71,54 @@ MAX_FRAME_SHOWN = 40
 #: Longest wait for a get_plan query under way when the node is destroyed [s].
 QUERY_STOP_TIMEOUT = 5.0
 
+#: The defaults, one definition for the node and the offline goal loop.
+_DEFAULTS = PlannerSettings()
+
 PARAMETERS = (
     DISK_RADIUS,
-    NodeParameter('goal_position_tolerance', 1e-3,
+    NodeParameter('goal_position_tolerance', _DEFAULTS.goal_position_tolerance,
                   'largest position error on odom for SUCCEEDED', 'm', 0.0, 1e3),
-    NodeParameter('goal_heading_tolerance', 1.745e-3,
+    NodeParameter('goal_heading_tolerance', _DEFAULTS.goal_heading_tolerance,
                   'largest heading error on odom for SUCCEEDED', 'rad', 0.0, math.pi),
-    NodeParameter('rest_rate_tolerance', 1e-6,
+    NodeParameter('rest_rate_tolerance', _DEFAULTS.rest_rate_tolerance,
                   'largest |w_r|, |w_s| that counts as at rest (to start, and to succeed)',
                   'rad/s', 0.0, 1e3),
-    NodeParameter('surface_tolerance', 0.01,
+    NodeParameter('surface_tolerance', _DEFAULTS.surface_tolerance,
                   'largest distance of a goal from the surface that is projected, not rejected',
                   'm', 0.0, 1e3),
-    NodeParameter('odom_timeout', 1.0,
+    NodeParameter('odom_timeout', _DEFAULTS.odom_timeout,
                   'abort when odom stops for this long (steady clock, so it also fires when '
                   '/clock stops with the simulator)', 's', 1e-3, 3600.0),
-    NodeParameter('settle_time', 0.1,
+    NodeParameter('settle_time', _DEFAULTS.settle_time,
                   'margin after the last phase before the end state is checked', 's', 0.0,
                   60.0),
-    NodeParameter('command_lead_time', 0.5,
+    NodeParameter('command_lead_time', _DEFAULTS.command_lead_time,
                   'wall-clock margin from publishing commands to the first taking effect; '
                   'under sim time it is scaled by the real-time factor seen on odom', 's', 0.0,
                   60.0),
-    NodeParameter('brake_deceleration', 20.0,
+    NodeParameter('brake_deceleration', _DEFAULTS.brake_deceleration,
                   'largest |u1| and |u2| when braking to rest for a preempting goal',
                   'rad/s^2', 1e-3, 1e6),
-    NodeParameter('path', 'geodesic',
+    NodeParameter('path', _DEFAULTS.path,
                   'rolling path: geodesic (shortest, pure rolling) or plane_section (the '
                   "paper's section of the surface, steered while rolling)", read_only=True),
-    NodeParameter('section_segments', 200,
+    NodeParameter('section_segments', _DEFAULTS.section_segments,
                   'with path plane_section: commands per half of the rolling phase (the end '
                   'error falls as their number squared: 7e-5 m on the cylinder example at 200)',
                   '', 1, 2000, read_only=True),
     NodeParameter('control', FEEDBACK,
                   "open_loop: the paper's schedule, sent once; feedback: corrected commands at "
                   'control_rate towards the plan, then final corrections', read_only=True),
-    NodeParameter('control_rate', 50.0, 'rate of the feedback commands', 'Hz', 1.0, 1e3,
-                  read_only=True),
-    NodeParameter('control_lead_time', 0.05,
+    NodeParameter('control_rate', _DEFAULTS.control_rate, 'rate of the feedback commands', 'Hz',
+                  1.0, 1e3, read_only=True),
+    NodeParameter('control_lead_time', _DEFAULTS.control_lead_time,
                   'feedback: margin from computing a command to its taking effect (in sim '
                   "seconds under sim time: the simulator's sim time waits for the commands)",
                   's', 0.0, 10.0),
-    NodeParameter('control_settle_time', 2.0,
+    NodeParameter('control_settle_time', _DEFAULTS.control_settle_time,
                   'feedback: how long the loop keeps regulating towards the goal after the '
                   "plan's end, before braking to rest", 's', 0.0, 60.0),
-    NodeParameter('max_corrections', 2,
+    NodeParameter('max_corrections', _DEFAULTS.max_corrections,
                   'feedback: new maneuvers planned from where the disk rests outside the goal '
                   'tolerances, at most', '', 0, 100),
     MAX_ROLL_RATE,
